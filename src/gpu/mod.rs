@@ -1,0 +1,312 @@
+//! GPU context: adapter choice, device creation, feature detection.
+//!
+//! This is the one place (with [`buffer`] and [`kernel`]) that touches wgpu's
+//! device/queue API, which changes between wgpu versions.
+//!
+//! Adapter choice: `WGPU_BACKEND` (e.g. `vulkan`, `gl`) restricts the backends,
+//! `WGPU_ADAPTER_NAME` picks an adapter whose name contains the string; otherwise
+//! hardware adapters (discrete, then integrated) are preferred over software ones
+//! (lavapipe, llvmpipe).
+//!
+//! ```no_run
+//! let gpu = voxframe::gpu::Gpu::new().expect("no adapter");
+//! println!("{} on {}", gpu.info.name, gpu.backend_name());
+//! ```
+
+pub mod buffer;
+pub mod kernel;
+pub mod timing;
+
+use crate::error::{Error, Result};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+/// Optional capabilities, detected and used when present, never required.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct Capabilities {
+    pub timestamps: bool,
+    pub f64: bool,
+    pub subgroups: bool,
+}
+
+/// A device and queue with the adapter's description and a pipeline cache.
+pub struct Gpu {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+    pub caps: Capabilities,
+    pipelines: Mutex<HashMap<String, Arc<wgpu::ComputePipeline>>>,
+}
+
+/// One adapter as `voxframe info` lists it.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct AdapterSummary {
+    pub name: String,
+    pub backend: String,
+    pub device_type: String,
+    pub driver: String,
+}
+
+fn instance() -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.backends = wgpu::Backends::from_env().unwrap_or(
+        wgpu::Backends::VULKAN | wgpu::Backends::GL | wgpu::Backends::METAL | wgpu::Backends::DX12,
+    );
+    desc.flags = wgpu::InstanceFlags::empty().with_env();
+    wgpu::Instance::new(desc)
+}
+
+fn rank(t: wgpu::DeviceType) -> u32 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    }
+}
+
+/// Vulkan before GL at equal device type: lavapipe has f64 and subgroups.
+fn backend_rank(b: wgpu::Backend) -> u32 {
+    match b {
+        wgpu::Backend::Vulkan | wgpu::Backend::Metal | wgpu::Backend::Dx12 => 0,
+        _ => 1,
+    }
+}
+
+/// Lists every adapter wgpu finds, honouring `WGPU_BACKEND`.
+pub fn list_adapters() -> Vec<AdapterSummary> {
+    let inst = instance();
+    pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()))
+        .into_iter()
+        .map(|a| summarize(&a.get_info()))
+        .collect()
+}
+
+fn summarize(i: &wgpu::AdapterInfo) -> AdapterSummary {
+    AdapterSummary {
+        name: i.name.clone(),
+        backend: format!("{:?}", i.backend),
+        device_type: format!("{:?}", i.device_type),
+        driver: format!("{} {}", i.driver, i.driver_info).trim().to_string(),
+    }
+}
+
+impl Gpu {
+    /// Picks an adapter (see module docs) and creates a device on it.
+    pub fn new() -> Result<Self> {
+        let inst = instance();
+        let mut adapters = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()));
+        if let Ok(want) = std::env::var("WGPU_ADAPTER_NAME") {
+            let want = want.to_lowercase();
+            adapters.retain(|a| a.get_info().name.to_lowercase().contains(&want));
+            if adapters.is_empty() {
+                return Err(Error::Gpu(format!(
+                    "no adapter matches WGPU_ADAPTER_NAME={want}"
+                )));
+            }
+        }
+        adapters.sort_by_key(|a| {
+            let i = a.get_info();
+            (rank(i.device_type), backend_rank(i.backend))
+        });
+        let mut last_err =
+            String::from("no adapter found (install mesa-vulkan-drivers for lavapipe)");
+        for adapter in adapters {
+            match Self::open(&adapter) {
+                Ok(g) => return Ok(g),
+                Err(e) => last_err = e.to_string(),
+            }
+        }
+        Err(Error::Gpu(last_err))
+    }
+
+    fn open(adapter: &wgpu::Adapter) -> Result<Self> {
+        let info = adapter.get_info();
+        let feats = adapter.features();
+        let mut want = wgpu::Features::empty();
+        for f in [
+            wgpu::Features::TIMESTAMP_QUERY,
+            wgpu::Features::SHADER_F64,
+            wgpu::Features::SUBGROUP,
+        ] {
+            if feats.contains(f) {
+                want |= f;
+            }
+        }
+        // Ask for the adapter's own storage limits (up to what we use), default otherwise.
+        let alim = adapter.limits();
+        let mut limits = wgpu::Limits::downlevel_defaults();
+        limits.max_storage_buffers_per_shader_stage =
+            alim.max_storage_buffers_per_shader_stage.min(16);
+        limits.max_storage_buffer_binding_size = alim.max_storage_buffer_binding_size;
+        limits.max_buffer_size = alim.max_buffer_size;
+        limits.max_compute_workgroup_storage_size =
+            alim.max_compute_workgroup_storage_size.min(32768);
+        limits.max_compute_invocations_per_workgroup =
+            alim.max_compute_invocations_per_workgroup.min(256);
+        limits.max_compute_workgroup_size_x = alim.max_compute_workgroup_size_x.min(256);
+        limits.max_compute_workgroup_size_y = alim.max_compute_workgroup_size_y.min(256);
+        limits.max_compute_workgroups_per_dimension =
+            alim.max_compute_workgroups_per_dimension.min(65535);
+        limits.max_texture_dimension_2d = alim.max_texture_dimension_2d.min(8192);
+        limits.max_storage_textures_per_shader_stage =
+            alim.max_storage_textures_per_shader_stage.min(4);
+        limits.max_bind_groups = alim.max_bind_groups.min(4);
+        let desc = wgpu::DeviceDescriptor {
+            label: Some("voxframe"),
+            required_features: want,
+            required_limits: limits,
+            ..Default::default()
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&desc))
+            .map_err(|e| Error::Gpu(format!("{}: {e}", info.name)))?;
+        Ok(Self::from_device(device, queue, info))
+    }
+
+    /// Wraps an embedding application's device and queue. `info` describes the
+    /// adapter they came from (`adapter.get_info()`); features are read from the device.
+    pub fn from_device(device: wgpu::Device, queue: wgpu::Queue, info: wgpu::AdapterInfo) -> Self {
+        let f = device.features();
+        let caps = Capabilities {
+            timestamps: f.contains(wgpu::Features::TIMESTAMP_QUERY),
+            f64: f.contains(wgpu::Features::SHADER_F64),
+            subgroups: f.contains(wgpu::Features::SUBGROUP),
+        };
+        device.on_uncaptured_error(Arc::new(|e: wgpu::Error| {
+            eprintln!("voxframe: gpu error: {}", one_line(&e));
+        }));
+        Gpu {
+            limits: device.limits(),
+            device,
+            queue,
+            info,
+            caps,
+            pipelines: Mutex::new(HashMap::new()),
+        }
+    }
+
+    /// "Vulkan", "Gl", ...
+    pub fn backend_name(&self) -> String {
+        format!("{:?}", self.info.backend)
+    }
+
+    /// True on CPU-emulated adapters (lavapipe, llvmpipe): their timings are not GPU timings.
+    pub fn is_software(&self) -> bool {
+        self.info.device_type == wgpu::DeviceType::Cpu
+            || self.info.name.to_lowercase().contains("llvmpipe")
+            || self.info.name.to_lowercase().contains("lavapipe")
+    }
+
+    pub fn summary(&self) -> AdapterSummary {
+        summarize(&self.info)
+    }
+
+    /// Builds a compute pipeline once per `(name, entry)` and returns the cached one after.
+    pub fn pipeline(
+        &self,
+        k: &kernel::KernelSource,
+        entry: &str,
+    ) -> Result<Arc<wgpu::ComputePipeline>> {
+        let key = format!("{}::{entry}", k.name);
+        if let Some(p) = self.pipelines.lock().unwrap().get(&key) {
+            return Ok(p.clone());
+        }
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = self
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(k.name),
+                source: wgpu::ShaderSource::Wgsl(k.wgsl.into()),
+            });
+        let p = self
+            .device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(&key),
+                layout: None,
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(Error::Gpu(format!("pipeline {key}: {}", one_line(&e))));
+        }
+        let p = Arc::new(p);
+        self.pipelines.lock().unwrap().insert(key, p.clone());
+        Ok(p)
+    }
+
+    /// Blocks until all submitted work is done.
+    pub fn wait(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(|e| Error::Gpu(format!("poll: {e}")))
+    }
+}
+
+/// A wgpu error with its source chain, folded onto one line.
+fn one_line(e: &wgpu::Error) -> String {
+    use std::error::Error as _;
+    let mut s = e.to_string();
+    let mut src = e.source();
+    while let Some(x) = src {
+        s.push_str(": ");
+        s.push_str(&x.to_string());
+        src = x.source();
+    }
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Where a stage runs: the plain Rust reference or a GPU.
+#[derive(Clone)]
+pub enum Exec {
+    Cpu,
+    Gpu(Arc<Gpu>),
+}
+
+/// The user's choice (`--backend`).
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Default,
+    clap::ValueEnum,
+    serde::Deserialize,
+    serde::Serialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendChoice {
+    /// GPU when an adapter exists, else CPU (with a warning).
+    #[default]
+    Auto,
+    Gpu,
+    Cpu,
+}
+
+impl Exec {
+    /// Resolves a choice: `Gpu` fails without an adapter, `Auto` falls back to the CPU.
+    pub fn from_choice(c: BackendChoice) -> Result<Exec> {
+        match c {
+            BackendChoice::Cpu => Ok(Exec::Cpu),
+            BackendChoice::Gpu => Ok(Exec::Gpu(Arc::new(Gpu::new()?))),
+            BackendChoice::Auto => match Gpu::new() {
+                Ok(g) => Ok(Exec::Gpu(Arc::new(g))),
+                Err(e) => {
+                    eprintln!("voxframe: warning: {e}; running on the CPU path");
+                    Ok(Exec::Cpu)
+                }
+            },
+        }
+    }
+    pub fn gpu(&self) -> Option<&Arc<Gpu>> {
+        match self {
+            Exec::Gpu(g) => Some(g),
+            Exec::Cpu => None,
+        }
+    }
+}

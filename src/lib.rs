@@ -1,0 +1,19 @@
+//! # voxframe
+//!
+//! GPU-first simulation of heterogeneous solids given as voxel maps, after
+//! G. Bousquet's thesis (Grenoble, 2012): frame-based meshless dynamics with
+//! material-aware shape functions, hexahedral FEM on voxels, marching-cubes
+//! surfaces, collision and cutting.
+//!
+//! Every hot loop is a WGSL kernel under `shaders/<stage>/` dispatched by a thin
+//! Rust host ([`gpu`]); every kernel has a plain Rust twin, selected with
+//! [`gpu::Exec::Cpu`].
+
+pub mod error;
+pub mod gpu;
+pub mod mesh;
+pub mod prim;
+pub mod render;
+pub mod voxel;
+
+pub use error::{Error, Result};

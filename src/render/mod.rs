@@ -1,0 +1,4 @@
+//! Pictures a person looks at: colour maps and PNG slices of voxel fields
+//! (and, later, offscreen renders of meshes).
+
+pub mod slices;
