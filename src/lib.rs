@@ -14,6 +14,7 @@ pub mod gpu;
 pub mod mesh;
 pub mod prim;
 pub mod render;
+pub mod shape;
 pub mod voxel;
 
 pub use error::{Error, Result};
