@@ -14,7 +14,9 @@ pub mod gpu;
 pub mod mesh;
 pub mod prim;
 pub mod render;
+pub mod report;
 pub mod shape;
+pub mod stages;
 pub mod voxel;
 
 pub use error::{Error, Result};

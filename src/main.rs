@@ -1,1 +1,5 @@
-fn main() {}
+fn main() {
+    for a in voxframe::gpu::list_adapters() {
+        println!("{} {} {}", a.name, a.backend, a.device_type);
+    }
+}
