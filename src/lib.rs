@@ -14,6 +14,7 @@ pub mod gpu;
 pub mod mesh;
 pub mod prim;
 pub mod render;
+pub mod scene;
 pub mod shape;
 pub mod voxel;
 

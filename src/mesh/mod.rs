@@ -1,6 +1,8 @@
 //! Triangle meshes: the surfaces made from the voxel map (marching cubes), the
 //! meshes read from files (OBJ, STL) for voxelisation, and their export.
 
+pub mod load;
+
 /// An indexed triangle mesh. Triangles are counter-clockwise seen from outside.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct TriMesh {

@@ -13,8 +13,10 @@
 //! assert!((g.centre(g.index(1, 2, 3))[0] - 0.015).abs() < 1e-12);
 //! ```
 
+pub mod from_mesh;
 pub mod lame;
 pub mod mhd;
+pub mod mhd_read;
 
 use crate::error::{Error, Result};
 

@@ -1,0 +1,238 @@
+//! Scene files: one TOML file describes the volume, its materials, the model, the
+//! solver, boundary conditions and probes. Every section except `[volume]` is
+//! optional and every key has a default. Unknown keys, wrong types and bad values
+//! are refused while parsing with one line, `file:line: dotted.key: message`
+//! ([`Error::Scene`]).
+//!
+//! ```
+//! use voxframe::scene::Scene;
+//! let s = Scene::from_str(r#"
+//! [volume]
+//! shape = "box"
+//! size = [0.08, 0.03, 0.02]
+//! voxel = 0.01
+//! [material]
+//! young = 5e4
+//! "#, "doc.toml").unwrap();
+//! let g = s.build_grid().unwrap();
+//! assert_eq!(g.dims, [10, 5, 4]);   // 8x3x2 voxels + one empty voxel each side
+//! assert_eq!(g.material_count(), 48);
+//! let e = Scene::from_str("[volume]\n[material]\nyoung = 0\n", "bad.toml").unwrap_err();
+//! assert!(e.to_string().starts_with("bad.toml:3: material.young:"));
+//! ```
+//!
+//! # Keys (defaults in brackets)
+//!
+//! - `name` [file stem, or "scene"]: the scene's name.
+//! - `[volume]` (required)
+//!   - `shape` ["box"]: `"box" | "sphere" | "cylinder" | "file" | "meshes"`.
+//!   - `size` [[0.1, 0.1, 0.1]] (box): edge lengths; the box's min corner is the origin.
+//!   - `center` [[0,0,0]], `radius` [0.05] (sphere, cylinder); `height` [0.1] and
+//!     `axis` ["z"] (cylinder, centred on `center` along `axis`).
+//!   - `file` (file, required): a MetaImage `.mhd` label image (value 0 = empty).
+//!     Its spacing must be cubic (voxframe refuses anisotropic images rather than
+//!     resampling them silently: resample beforehand). Values must be integers >= 0.
+//!   - `voxel` [0.01] (all but file): voxel edge in metres.
+//!   - `[[volume.mesh]]` (meshes, at least one): `path` (OBJ/STL, closed), `label`
+//!     [position + 1]. Later meshes override earlier ones where they overlap.
+//!   - `max_voxels` [64_000_000]: the grid (margin included) is refused before
+//!     allocation when larger.
+//!   - A key the shape does not use is an error (it would be silently ignored).
+//! - `[material]`: default material `young` [1e6 Pa], `poisson` [0.3] in (-1, 0.5),
+//!   `density` [1000 kg/m³].
+//!   - `[[material.label]]`: `value` (>= 1), `young`, `poisson`, `density` (each
+//!     defaulting to `[material]`), `rigid` [false]. A voxel's label picks its
+//!     material here; a label without an entry gets the default material. Procedural
+//!     shapes give label 1; `file` gives the image value; `meshes` the mesh's label.
+//!     `rigid = true` raises the label's modulus to at least
+//!     `10 × shape.rigid_ratio × E_min` (E_min over the non-rigid voxels), so it is
+//!     near-rigid for the compliance distance; see [`MaterialSpec::rigid_labels`].
+//!   - `[[material.region]]`: one of `box = [[min],[max]]`, `sphere = {center, radius}`,
+//!     `label = N`; then `young`/`poisson`/`density` overrides, `empty` [false] carves
+//!     the region out. With box/sphere, `label = N` assigns label N (and N's table
+//!     material before the overrides); alone, `label = N` selects the voxels labelled
+//!     N at that point. Regions apply in file order, later over earlier, and only to
+//!     material voxels (they never add material).
+//! - `[model]`: `kind` ["frames"] | "hexfem"; `frames` [9] total frames (user frames
+//!   included); `frame_type` ["affine"] | "rigid" | "quadratic"; `blending` ["linear"]
+//!   | "dual_quaternion" (rigid frames only); `integration_points` [20] or "voxels";
+//!   `strain` ["green_lagrange"] | "corotational"; `law` ["hooke"] | "svk" |
+//!   "neo_hookean" | "mooney_rivlin"; `levels` [0] hexfem coarsenings (<= 12);
+//!   `budget_ms`, `target_error`, `volume_stiffness` (k of k/2 (J-1)²): optional.
+//! - `[shape]`: `kind` ["voronoi"] | "harmonic"; `subdivisions` [1]; `max_influences`
+//!   [4] (1..=16); `distance` ["dijkstra"] | "fast_marching"; `lloyd_iterations` [10];
+//!   `rigid_ratio` [100] (> 1): E above ratio × E_min is near-rigid.
+//! - `[[frame]]`: `point` — user frames, kept fixed by placement.
+//! - `[[pin]]`: a region (box/sphere/label) and `frame` (index into `[[frame]]`):
+//!   the region's weights are pinned to that frame.
+//! - `[solver]`: `mode` ["dynamic"] | "static"; `dt` [0.01 s]; `steps` [200];
+//!   `gravity` [[0, -9.81, 0]]; `rayleigh_mass` [0], `rayleigh_stiffness` [0];
+//!   `cg_iterations` [200]; `cg_tolerance` [1e-6]; `newton_iterations` [20];
+//!   `load_steps` [1]; `residual_tolerance` [1e-6]; `every` [0] (output every N steps,
+//!   0 = at the end only).
+//! - `[surface]`: `file` (optional mesh skinned onto the model); `smooth_iterations` [10].
+//! - `[[fixed]]`: a region whose material is held fixed.
+//! - `[[load]]`: a region and `force` (N, total, spread over the region's material).
+//! - `[[probe]]`: `name` [probe<i>], `point`.
+//!
+//! Relative paths are relative to the scene file ([`Scene::resolve`]).
+
+mod build;
+mod check;
+pub mod de;
+pub mod locate;
+mod region;
+mod spec;
+
+pub use region::{Load, MaterialRegion, Pin, Region, SphereSpec};
+pub use spec::*;
+
+use crate::error::{Error, Result};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// A parsed, validated scene.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    #[serde(default)]
+    pub name: String,
+    pub volume: VolumeSpec,
+    #[serde(default)]
+    pub material: MaterialSpec,
+    #[serde(default)]
+    pub model: ModelSpec,
+    #[serde(default)]
+    pub shape: ShapeSpec,
+    #[serde(default, rename = "frame")]
+    pub frames: Vec<FrameSpec>,
+    #[serde(default, rename = "pin")]
+    pub pins: Vec<Pin>,
+    #[serde(default)]
+    pub solver: SolverSpec,
+    #[serde(default)]
+    pub surface: SurfaceSpec,
+    #[serde(default)]
+    pub fixed: Vec<Region>,
+    #[serde(default, rename = "load")]
+    pub loads: Vec<Load>,
+    #[serde(default, rename = "probe")]
+    pub probes: Vec<ProbeSpec>,
+    /// Directory relative paths are resolved against.
+    #[serde(skip)]
+    pub base_dir: PathBuf,
+    /// The file name used in error messages.
+    #[serde(skip)]
+    pub file: String,
+    /// The TOML text, kept to point later errors (missing files) at their line.
+    #[serde(skip)]
+    source: String,
+}
+
+impl Scene {
+    /// Parses and validates a scene; `file` names it in errors. Relative paths
+    /// resolve against the current directory; no file is touched.
+    #[allow(clippy::should_implement_trait)]
+    pub fn from_str(text: &str, file: &str) -> Result<Scene> {
+        let de = toml::Deserializer::new(text);
+        let mut scene: Scene = serde_path_to_error::deserialize(de).map_err(|e| {
+            let mut key = e.path().to_string();
+            let inner = e.into_inner();
+            let msg = inner.message().trim().to_string();
+            // The offending key is in the message, not the path, for these two.
+            for pat in ["unknown field `", "missing field `"] {
+                if let Some(rest) = msg.strip_prefix(pat) {
+                    if let Some(name) = rest.split('`').next() {
+                        key = if key == "." {
+                            name.to_string()
+                        } else {
+                            format!("{key}.{name}")
+                        };
+                    }
+                }
+            }
+            let line = locate::line_of(text, &key)
+                .or_else(|| inner.span().map(|s| locate::line_of_offset(text, s.start)))
+                .unwrap_or(1);
+            let key = if key == "." { "(toml)".into() } else { key };
+            Error::Scene {
+                file: file.to_string(),
+                line,
+                key,
+                msg: one_line(&msg),
+            }
+        })?;
+        scene.file = file.to_string();
+        scene.source = text.to_string();
+        scene.base_dir = PathBuf::from(".");
+        if scene.name.is_empty() {
+            scene.name = Path::new(file)
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .filter(|s| !s.is_empty())
+                .unwrap_or_else(|| "scene".into());
+        }
+        for (i, p) in scene.probes.iter_mut().enumerate() {
+            if p.name.is_empty() {
+                p.name = format!("probe{i}");
+            }
+        }
+        check::check(&scene).map_err(|(key, msg)| scene.err_at(&key, msg))?;
+        Ok(scene)
+    }
+
+    /// Reads a scene file; relative paths inside resolve against its directory,
+    /// and the files it names must exist.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Scene> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let mut scene = Scene::from_str(&text, &path.display().to_string())?;
+        scene.base_dir = path
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."))
+            .to_path_buf();
+        let mut files: Vec<(String, PathBuf)> = Vec::new();
+        if let (VolumeShape::File, Some(f)) = (scene.volume.shape, &scene.volume.file) {
+            files.push(("volume.file".into(), f.clone()));
+        }
+        if scene.volume.shape == VolumeShape::Meshes {
+            for (i, m) in scene.volume.mesh.iter().enumerate() {
+                files.push((format!("volume.mesh[{i}].path"), m.path.clone()));
+            }
+        }
+        if let Some(f) = &scene.surface.file {
+            files.push(("surface.file".into(), f.clone()));
+        }
+        for (key, f) in files {
+            let full = scene.resolve(&f);
+            if !full.is_file() {
+                return Err(scene.err_at(&key, format!("no such file {}", full.display())));
+            }
+        }
+        Ok(scene)
+    }
+
+    /// `p` relative to the scene file's directory (unchanged when absolute).
+    pub fn resolve(&self, p: &Path) -> PathBuf {
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.base_dir.join(p)
+        }
+    }
+
+    /// An [`Error::Scene`] at `key` (dotted path), with the key's line in the file.
+    pub fn err_at(&self, key: &str, msg: impl std::fmt::Display) -> Error {
+        Error::Scene {
+            file: self.file.clone(),
+            line: locate::line_of(&self.source, key).unwrap_or(1),
+            key: key.to_string(),
+            msg: one_line(&msg.to_string()),
+        }
+    }
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}

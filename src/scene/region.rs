@@ -1,0 +1,217 @@
+//! Regions of space or of the segmentation, shared by `[[fixed]]`, `[[load]]`,
+//! `[[pin]]` and `[[material.region]]`. In a scene a region is written as exactly
+//! one of `box = [[min], [max]]`, `sphere = { center = [..], radius = r }` or
+//! `label = N` (the voxels carrying label N). Membership is tested at voxel centres.
+
+use super::de;
+use serde::Deserialize;
+
+/// A set of voxels: by position (box, sphere) or by label.
+///
+/// ```
+/// use voxframe::scene::Region;
+/// let b = Region::Box { min: [0.0; 3], max: [1.0; 3] };
+/// assert!(b.contains([0.5, 0.5, 1.0], 0));
+/// assert!(!b.contains([0.5, 0.5, 1.01], 0));
+/// assert!(Region::Label(3).contains([9.0; 3], 3));
+/// ```
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(try_from = "RegionFields")]
+pub enum Region {
+    /// Closed axis-aligned box, min < max on every axis.
+    Box { min: [f64; 3], max: [f64; 3] },
+    /// Closed ball, radius > 0.
+    Sphere { center: [f64; 3], radius: f64 },
+    /// Every voxel whose label equals this one (>= 1).
+    Label(u32),
+}
+
+impl Region {
+    /// Whether a voxel with centre `p` and label `label` belongs to the region.
+    pub fn contains(&self, p: [f64; 3], label: u32) -> bool {
+        match self {
+            Region::Box { min, max } => (0..3).all(|a| p[a] >= min[a] && p[a] <= max[a]),
+            Region::Sphere { center, radius } => {
+                let d2: f64 = (0..3).map(|a| (p[a] - center[a]).powi(2)).sum();
+                d2 <= radius * radius
+            }
+            Region::Label(l) => label == *l,
+        }
+    }
+}
+
+/// The sphere form of a region.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphereSpec {
+    #[serde(deserialize_with = "de::finite3")]
+    pub center: [f64; 3],
+    #[serde(deserialize_with = "de::positive")]
+    pub radius: f64,
+}
+
+fn pick(
+    bx: Option<[[f64; 3]; 2]>,
+    sphere: Option<SphereSpec>,
+    label: Option<u32>,
+) -> Result<Region, String> {
+    match (bx, sphere, label) {
+        (Some([min, max]), None, None) => Ok(Region::Box { min, max }),
+        (None, Some(s), None) => Ok(Region::Sphere {
+            center: s.center,
+            radius: s.radius,
+        }),
+        (None, None, Some(l)) => Ok(Region::Label(l)),
+        (None, None, None) => Err("needs a region: one of box, sphere or label".into()),
+        _ => Err("give only one of box, sphere or label".into()),
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RegionFields {
+    #[serde(rename = "box", default, deserialize_with = "de::opt_aabb")]
+    bx: Option<[[f64; 3]; 2]>,
+    #[serde(default)]
+    sphere: Option<SphereSpec>,
+    #[serde(default, deserialize_with = "de::opt_label")]
+    label: Option<u32>,
+}
+
+impl TryFrom<RegionFields> for Region {
+    type Error = String;
+    fn try_from(r: RegionFields) -> Result<Self, String> {
+        pick(r.bx, r.sphere, r.label)
+    }
+}
+
+/// `[[load]]`: a total force spread over the material inside a region.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(try_from = "LoadFields")]
+pub struct Load {
+    pub region: Region,
+    /// Total force (N), shared among the region's material voxels by mass.
+    pub force: [f64; 3],
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LoadFields {
+    #[serde(rename = "box", default, deserialize_with = "de::opt_aabb")]
+    bx: Option<[[f64; 3]; 2]>,
+    #[serde(default)]
+    sphere: Option<SphereSpec>,
+    #[serde(default, deserialize_with = "de::opt_label")]
+    label: Option<u32>,
+    #[serde(deserialize_with = "de::finite3")]
+    force: [f64; 3],
+}
+
+impl TryFrom<LoadFields> for Load {
+    type Error = String;
+    fn try_from(r: LoadFields) -> Result<Self, String> {
+        Ok(Load {
+            region: pick(r.bx, r.sphere, r.label)?,
+            force: r.force,
+        })
+    }
+}
+
+/// `[[pin]]`: the region's weights are pinned to one user frame (`[[frame]]` index),
+/// so the region moves rigidly with it.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(try_from = "PinFields")]
+pub struct Pin {
+    pub region: Region,
+    /// Index into `Scene::frames`.
+    pub frame: usize,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PinFields {
+    #[serde(rename = "box", default, deserialize_with = "de::opt_aabb")]
+    bx: Option<[[f64; 3]; 2]>,
+    #[serde(default)]
+    sphere: Option<SphereSpec>,
+    #[serde(default, deserialize_with = "de::opt_label")]
+    label: Option<u32>,
+    frame: usize,
+}
+
+impl TryFrom<PinFields> for Pin {
+    type Error = String;
+    fn try_from(r: PinFields) -> Result<Self, String> {
+        Ok(Pin {
+            region: pick(r.bx, r.sphere, r.label)?,
+            frame: r.frame,
+        })
+    }
+}
+
+/// `[[material.region]]`: changes the material voxels inside a region, in file order.
+///
+/// With `box` or `sphere`, `label = N` *assigns* label N (and N's `[[material.label]]`
+/// material, if any, before the overrides); without them, `label = N` *selects* the
+/// voxels currently labelled N.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(try_from = "MaterialRegionFields")]
+pub struct MaterialRegion {
+    pub region: Region,
+    pub young: Option<f64>,
+    pub poisson: Option<f64>,
+    pub density: Option<f64>,
+    /// Carve the region out (voxels become empty).
+    pub empty: bool,
+    /// Label assigned to the region's voxels.
+    pub assign_label: Option<u32>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MaterialRegionFields {
+    #[serde(rename = "box", default, deserialize_with = "de::opt_aabb")]
+    bx: Option<[[f64; 3]; 2]>,
+    #[serde(default)]
+    sphere: Option<SphereSpec>,
+    #[serde(default, deserialize_with = "de::opt_label")]
+    label: Option<u32>,
+    #[serde(default, deserialize_with = "de::opt_young")]
+    young: Option<f64>,
+    #[serde(default, deserialize_with = "de::opt_poisson")]
+    poisson: Option<f64>,
+    #[serde(default, deserialize_with = "de::opt_density")]
+    density: Option<f64>,
+    #[serde(default)]
+    empty: bool,
+}
+
+impl TryFrom<MaterialRegionFields> for MaterialRegion {
+    type Error = String;
+    fn try_from(r: MaterialRegionFields) -> Result<Self, String> {
+        let positional = r.bx.is_some() || r.sphere.is_some();
+        let (region, assign_label) = if positional {
+            (pick(r.bx, r.sphere, None)?, r.label)
+        } else {
+            (pick(None, None, r.label)?, None)
+        };
+        let overrides = r.young.is_some() || r.poisson.is_some() || r.density.is_some();
+        if r.empty && (overrides || assign_label.is_some()) {
+            return Err("empty = true carves the region out; it takes no young, poisson, density or label".into());
+        }
+        if !r.empty && !overrides && assign_label.is_none() {
+            return Err(
+                "region changes nothing: give young, poisson, density, label or empty = true"
+                    .into(),
+            );
+        }
+        Ok(MaterialRegion {
+            region,
+            young: r.young,
+            poisson: r.poisson,
+            density: r.density,
+            empty: r.empty,
+            assign_label,
+        })
+    }
+}
