@@ -142,7 +142,10 @@ impl Scene {
             // The offending key is in the message, not the path, for these two.
             for pat in ["unknown field `", "missing field `"] {
                 if let Some(rest) = msg.strip_prefix(pat) {
-                    if let Some(name) = rest.split('`').next() {
+                    let name = rest.split('`').next().unwrap_or("");
+                    // serde_path_to_error already ends the path with an unknown key.
+                    let last = key.rsplit(['.', ']']).next().unwrap_or("");
+                    if !name.is_empty() && last != name {
                         key = if key == "." {
                             name.to_string()
                         } else {
