@@ -9,12 +9,14 @@
 //! Rust host ([`gpu`]); every kernel has a plain Rust twin, selected with
 //! [`gpu::Exec::Cpu`].
 
+pub mod app;
 pub mod error;
 pub mod gpu;
 pub mod mesh;
 pub mod prim;
 pub mod render;
 pub mod report;
+pub mod scene;
 pub mod shape;
 pub mod stages;
 pub mod voxel;

@@ -1,5 +1,111 @@
-fn main() {
-    for a in voxframe::gpu::list_adapters() {
-        println!("{} {} {}", a.name, a.backend, a.device_type);
+//! The `voxframe` command line: run, prepare, demo, info.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use voxframe::gpu::BackendChoice;
+
+#[derive(Parser)]
+#[command(
+    name = "voxframe",
+    version,
+    about = "GPU-first simulation of heterogeneous voxel solids (frames, hexahedral FEM)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Simulate a scene and write report.json (and meshes) into DIR.
+    Run {
+        scene: PathBuf,
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+        backend: BackendChoice,
+        /// Override [solver] steps.
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Also write surface_<step>.obj every N steps.
+        #[arg(long)]
+        every: Option<usize>,
+        /// Write PNG renders of the rest and final states.
+        #[arg(long)]
+        png: bool,
+    },
+    /// Build the voxel maps and each stage's fields, write them as .mhd/.raw and PNG slices.
+    Prepare {
+        scene: PathBuf,
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+        backend: BackendChoice,
+    },
+    /// Run the embedded default scene (a T-bone steak) end to end.
+    Demo {
+        #[arg(long, default_value = "demo-out")]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+        backend: BackendChoice,
+        #[arg(long)]
+        steps: Option<usize>,
+    },
+    /// List the GPU adapters wgpu finds (honours WGPU_BACKEND).
+    Info,
+}
+
+fn main() -> ExitCode {
+    // User errors are Results; a panic is a bug, but still gets one line.
+    std::panic::set_hook(Box::new(|info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        let at = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        eprintln!(
+            "voxframe: internal error: {}{at}",
+            msg.lines().next().unwrap_or("")
+        );
+    }));
+    let cli = Cli::parse();
+    let r = match cli.cmd {
+        Cmd::Info => voxframe::app::info(),
+        Cmd::Run {
+            scene,
+            out,
+            backend,
+            steps,
+            every,
+            png,
+        } => voxframe::app::run_file(
+            &scene,
+            &out,
+            backend,
+            voxframe::app::RunOptions { steps, every, png },
+        ),
+        Cmd::Prepare {
+            scene,
+            out,
+            backend,
+        } => voxframe::app::prepare_file(&scene, &out, backend),
+        Cmd::Demo {
+            out,
+            backend,
+            steps,
+        } => voxframe::app::demo(&out, backend, steps),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("voxframe: error: {e}");
+            ExitCode::FAILURE
+        }
     }
 }

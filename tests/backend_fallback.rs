@@ -8,7 +8,9 @@ use voxframe::voxel::{lame, Material, VoxelGrid};
 fn no_adapter_means_cpu_path() {
     // DX12 does not exist on Linux: wgpu then finds no adapter at all.
     std::env::set_var("WGPU_BACKEND", "dx12");
-    let e = Exec::from_choice(BackendChoice::Gpu).err().expect("no adapter");
+    let e = Exec::from_choice(BackendChoice::Gpu)
+        .err()
+        .expect("no adapter");
     let msg = e.to_string();
     assert!(msg.starts_with("gpu: ") && !msg.contains('\n'), "{msg}");
     let exec = Exec::from_choice(BackendChoice::Auto).unwrap();

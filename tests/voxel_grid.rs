@@ -46,10 +46,22 @@ fn bad_values_are_refused_in_one_line() {
 fn material_validation() {
     assert!(Material::default().validate().is_ok());
     for m in [
-        Material { young: 0.0, ..Default::default() },
-        Material { density: -1.0, ..Default::default() },
-        Material { poisson: 0.5, ..Default::default() },
-        Material { poisson: f64::NAN, ..Default::default() },
+        Material {
+            young: 0.0,
+            ..Default::default()
+        },
+        Material {
+            density: -1.0,
+            ..Default::default()
+        },
+        Material {
+            poisson: 0.5,
+            ..Default::default()
+        },
+        Material {
+            poisson: f64::NAN,
+            ..Default::default()
+        },
     ] {
         assert!(m.validate().is_err(), "{m:?}");
     }
