@@ -147,7 +147,10 @@ fn every_example_key_parses() {
     assert!(matches!(m.region[1].region, Region::Sphere { radius, .. } if radius == 0.02));
     assert_eq!(m.region[2].region, Region::Label(2));
     assert_eq!(m.region[2].assign_label, None);
-    assert_eq!((m.region[2].poisson, m.region[2].density), (Some(0.2), Some(1500.0)));
+    assert_eq!(
+        (m.region[2].poisson, m.region[2].density),
+        (Some(0.2), Some(1500.0))
+    );
     let md = &s.model;
     assert_eq!(md.kind, ModelKind::Hexfem);
     assert_eq!(md.frames, 11);
@@ -157,26 +160,52 @@ fn every_example_key_parses() {
     assert_eq!(md.strain, StrainMeasure::Corotational);
     assert_eq!(md.law, MaterialLaw::MooneyRivlin);
     assert_eq!(md.levels, 2);
-    assert_eq!((md.budget_ms, md.target_error, md.volume_stiffness), (Some(16.5), Some(0.01), Some(1e4)));
+    assert_eq!(
+        (md.budget_ms, md.target_error, md.volume_stiffness),
+        (Some(16.5), Some(0.01), Some(1e4))
+    );
     let sh = &s.shape;
     assert_eq!(sh.kind, ShapeKind::Harmonic);
-    assert_eq!((sh.subdivisions, sh.max_influences, sh.lloyd_iterations), (3, 6, 7));
+    assert_eq!(
+        (sh.subdivisions, sh.max_influences, sh.lloyd_iterations),
+        (3, 6, 7)
+    );
     assert_eq!(sh.distance, DistanceMethod::FastMarching);
     assert_eq!(sh.rigid_ratio, 50.0);
     assert_eq!(s.frames.len(), 2);
     assert_eq!(s.frames[1].point, [0.1, 0.25, 0.3]);
-    assert_eq!(s.pins[0], Pin { region: Region::Label(2), frame: 1 });
+    assert_eq!(
+        s.pins[0],
+        Pin {
+            region: Region::Label(2),
+            frame: 1
+        }
+    );
     assert_eq!(s.pins[1].frame, 0);
     let so = &s.solver;
     assert_eq!(so.mode, SolverMode::Static);
     assert_eq!((so.dt, so.steps, so.gravity), (0.005, 17, [0.0, 0.0, -9.8]));
     assert_eq!((so.rayleigh_mass, so.rayleigh_stiffness), (0.1, 0.02));
     assert_eq!((so.cg_iterations, so.cg_tolerance), (300, 1e-8));
-    assert_eq!((so.newton_iterations, so.load_steps, so.residual_tolerance, so.every), (9, 4, 1e-7, 5));
+    assert_eq!(
+        (
+            so.newton_iterations,
+            so.load_steps,
+            so.residual_tolerance,
+            so.every
+        ),
+        (9, 4, 1e-7, 5)
+    );
     assert_eq!(s.surface.file, Some(PathBuf::from("skin.obj")));
     assert_eq!(s.surface.smooth_iterations, 3);
     assert_eq!(s.fixed.len(), 3);
-    assert_eq!(s.fixed[0], Region::Box { min: [0.0; 3], max: [1.0, 0.15, 1.0] });
+    assert_eq!(
+        s.fixed[0],
+        Region::Box {
+            min: [0.0; 3],
+            max: [1.0, 0.15, 1.0]
+        }
+    );
     assert_eq!(s.fixed[2], Region::Label(5));
     assert_eq!(s.loads[0].force, [1.0, -2.0, 3.0]);
     assert_eq!(s.probes[0].name, "top");
@@ -203,9 +232,17 @@ fn fail(text: &str) -> (usize, String, String) {
             let shown = e.to_string();
             assert!(!shown.contains('\n'), "error is not one line: {shown:?}");
             match e {
-                Error::Scene { file, line, key, msg } => {
+                Error::Scene {
+                    file,
+                    line,
+                    key,
+                    msg,
+                } => {
                     assert_eq!(file, "t.toml");
-                    assert!(shown.starts_with(&format!("t.toml:{line}: {key}: ")), "{shown}");
+                    assert!(
+                        shown.starts_with(&format!("t.toml:{line}: {key}: ")),
+                        "{shown}"
+                    );
                     (line, key, msg)
                 }
                 other => panic!("not a scene error: {other}"),
@@ -219,7 +256,9 @@ fn unknown_key_names_key_and_line() {
     let (line, key, msg) = fail("[volume]\nshape = \"box\"\n\n[material]\nyoung = 1e5\nyung = 3\n");
     assert_eq!((line, key.as_str()), (6, "material.yung"));
     assert!(msg.contains("unknown field `yung`"), "{msg}");
-    let (line, key, _) = fail("[volume]\n[solver]\ndt = 0.1\n[[fixed]]\nbox = [[0,0,0],[1,1,1]]\n[[fixed]]\nbx = 1\n");
+    let (line, key, _) = fail(
+        "[volume]\n[solver]\ndt = 0.1\n[[fixed]]\nbox = [[0,0,0],[1,1,1]]\n[[fixed]]\nbx = 1\n",
+    );
     assert_eq!((line, key.as_str()), (7, "fixed[1].bx"));
     let (line, key, _) = fail("[volume]\n[[volume.mesh]]\npath = \"a.obj\"\ncolour = 3\n");
     assert_eq!((line, key.as_str()), (4, "volume.mesh[0].colour"));
@@ -246,9 +285,13 @@ fn wrong_type_names_key_and_line() {
 
 #[test]
 fn bad_values_are_refused_at_parse_time() {
-    let (line, key, msg) = fail("[volume]\nshape = \"box\"\n\n[material]\npoisson = 0.3\nyoung = 0\n");
+    let (line, key, msg) =
+        fail("[volume]\nshape = \"box\"\n\n[material]\npoisson = 0.3\nyoung = 0\n");
     assert_eq!((line, key.as_str()), (6, "material.young"));
-    assert!(msg.contains("Young's modulus") && msg.contains("> 0"), "{msg}");
+    assert!(
+        msg.contains("Young's modulus") && msg.contains("> 0"),
+        "{msg}"
+    );
     let (line, key, msg) = fail("[volume]\n[material]\npoisson = 0.5\n");
     assert_eq!((line, key.as_str()), (3, "material.poisson"));
     assert!(msg.contains("(-1, 0.5)"), "{msg}");
@@ -256,7 +299,9 @@ fn bad_values_are_refused_at_parse_time() {
     assert_eq!(key, "material.young");
     let (_, key, _) = fail("[volume]\n[material]\npoisson = -1.0\n");
     assert_eq!(key, "material.poisson");
-    let (line, key, _) = fail("[volume]\n[[material.label]]\nvalue = 1\n[[material.label]]\nvalue = 2\ndensity = -3\n");
+    let (line, key, _) = fail(
+        "[volume]\n[[material.label]]\nvalue = 1\n[[material.label]]\nvalue = 2\ndensity = -3\n",
+    );
     assert_eq!((line, key.as_str()), (6, "material.label[1].density"));
     let (line, key, _) = fail("[volume]\nvoxel = 0.0\n");
     assert_eq!((line, key.as_str()), (2, "volume.voxel"));
@@ -284,7 +329,9 @@ fn bad_values_are_refused_at_parse_time() {
     let (line, key, msg) = fail("[volume]\n[[fixed]]\nbox = [[0, 0, 0], [1, 1, 1]]\n\n[[fixed]]\nbox = [[0, 0, 0], [1, -1, 1]]\n");
     assert_eq!((line, key.as_str()), (6, "fixed[1].box"));
     assert!(msg.contains("min < max"), "{msg}");
-    let (line, key, _) = fail("[volume]\n[[load]]\nforce = [0, 0, 1]\nsphere = { center = [0, 0, 0], radius = 0 }\n");
+    let (line, key, _) = fail(
+        "[volume]\n[[load]]\nforce = [0, 0, 1]\nsphere = { center = [0, 0, 0], radius = 0 }\n",
+    );
     assert_eq!((line, key.as_str()), (4, "load[0].sphere.radius"));
     let (_, key, _) = fail("[volume]\n[[fixed]]\nlabel = 0\n");
     assert_eq!(key, "fixed[0].label");
@@ -310,10 +357,12 @@ fn cross_key_mistakes_name_the_key() {
     assert_eq!((line, key.as_str()), (1, "volume.file"));
     let (_, key, _) = fail("[volume]\nshape = \"meshes\"\n");
     assert_eq!(key, "volume.mesh");
-    let (line, key, msg) = fail("[volume]\n[[frame]]\npoint = [0, 0, 0]\n[[pin]]\nlabel = 1\nframe = 1\n");
+    let (line, key, msg) =
+        fail("[volume]\n[[frame]]\npoint = [0, 0, 0]\n[[pin]]\nlabel = 1\nframe = 1\n");
     assert_eq!((line, key.as_str()), (6, "pin[0].frame"));
     assert!(msg.contains("frame 1 does not exist"), "{msg}");
-    let (line, key, _) = fail("[volume]\n[[material.label]]\nvalue = 3\n[[material.label]]\nvalue = 3\n");
+    let (line, key, _) =
+        fail("[volume]\n[[material.label]]\nvalue = 3\n[[material.label]]\nvalue = 3\n");
     assert_eq!((line, key.as_str()), (5, "material.label[1].value"));
     let (_, key, _) = fail("[volume]\n[model]\nblending = \"dual_quaternion\"\n");
     assert_eq!(key, "model.blending");
@@ -342,12 +391,23 @@ fn tmpdir(name: &str) -> PathBuf {
 fn missing_files_name_the_key_and_line() {
     let dir = tmpdir("missing");
     let p = dir.join("knee.toml");
-    std::fs::write(&p, "name = \"knee\"\n\n[volume]\nshape = \"file\"\nfile = \"knee.mhd\"\n").unwrap();
+    std::fs::write(
+        &p,
+        "name = \"knee\"\n\n[volume]\nshape = \"file\"\nfile = \"knee.mhd\"\n",
+    )
+    .unwrap();
     let e = Scene::from_file(&p).unwrap_err().to_string();
-    assert!(e.starts_with(&format!("{}:5: volume.file: no such file", p.display())), "{e}");
+    assert!(
+        e.starts_with(&format!("{}:5: volume.file: no such file", p.display())),
+        "{e}"
+    );
     assert!(e.contains("knee.mhd"), "{e}");
     // From text, the check happens when building.
-    let s = Scene::from_str("[volume]\nshape = \"meshes\"\n[[volume.mesh]]\npath = \"/nonexistent/a.obj\"\n", "m.toml").unwrap();
+    let s = Scene::from_str(
+        "[volume]\nshape = \"meshes\"\n[[volume.mesh]]\npath = \"/nonexistent/a.obj\"\n",
+        "m.toml",
+    )
+    .unwrap();
     let e = s.build_grid().unwrap_err().to_string();
     assert!(e.starts_with("m.toml:4: volume.mesh[0].path: "), "{e}");
     assert!(e.contains("/nonexistent/a.obj"), "{e}");
@@ -355,25 +415,37 @@ fn missing_files_name_the_key_and_line() {
     std::fs::write(&p2, "[volume]\n[surface]\nfile = \"skin.obj\"\n").unwrap();
     let e = Scene::from_file(&p2).unwrap_err().to_string();
     assert!(e.contains(":3: surface.file: no such file"), "{e}");
-    let e = Scene::from_file(dir.join("absent.toml")).unwrap_err().to_string();
+    let e = Scene::from_file(dir.join("absent.toml"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("absent.toml"), "{e}");
 }
 
 /// Counts a procedural scene's material voxels; checks the one-voxel empty margin.
 fn build(text: &str) -> voxframe::voxel::VoxelGrid {
-    let g = Scene::from_str(text, "p.toml").unwrap().build_grid().unwrap();
+    let g = Scene::from_str(text, "p.toml")
+        .unwrap()
+        .build_grid()
+        .unwrap();
     let [nx, ny, nz] = g.dims;
     for i in 0..g.len() {
         let [x, y, z] = g.coords(i);
         if x == 0 || y == 0 || z == 0 || x == nx - 1 || y == ny - 1 || z == nz - 1 {
-            assert!(!g.is_material(i), "margin voxel {:?} is material", [x, y, z]);
+            assert!(
+                !g.is_material(i),
+                "margin voxel {:?} is material",
+                [x, y, z]
+            );
         }
     }
     for a in 0..3 {
         // ...and exactly one: the next layer in has material.
         let touches = (0..g.len()).any(|i| g.is_material(i) && g.coords(i)[a] == 1);
         let touches_hi = (0..g.len()).any(|i| g.is_material(i) && g.coords(i)[a] == g.dims[a] - 2);
-        assert!(touches && touches_hi, "axis {a}: margin thicker than one voxel");
+        assert!(
+            touches && touches_hi,
+            "axis {a}: margin thicker than one voxel"
+        );
     }
     g
 }
@@ -382,7 +454,11 @@ fn build(text: &str) -> voxframe::voxel::VoxelGrid {
 fn box_voxels_match_volume_and_margin() {
     let g = build("[volume]\nshape = \"box\"\nsize = [0.13, 0.07, 0.05]\nvoxel = 0.01\n");
     assert_eq!(g.dims, [15, 9, 7]);
-    assert_eq!(g.material_count(), 13 * 7 * 5, "a box whose sides are whole voxels is exact");
+    assert_eq!(
+        g.material_count(),
+        13 * 7 * 5,
+        "a box whose sides are whole voxels is exact"
+    );
     assert!((g.origin[0] + 0.01).abs() < 1e-12 && (g.origin[1] + 0.01).abs() < 1e-12);
     // Min corner at the origin: the first material voxel's centre is (h/2, h/2, h/2).
     let first = (0..g.len()).find(|&i| g.is_material(i)).unwrap();
@@ -393,14 +469,20 @@ fn box_voxels_match_volume_and_margin() {
     // Sides that are not whole voxels: rounded up, centred.
     let g = build("[volume]\nsize = [0.125, 0.07, 0.05]\nvoxel = 0.01\n");
     assert_eq!(g.dims, [15, 9, 7]);
-    assert_eq!(g.material_count(), 13 * 7 * 5, "12.5 voxels of side, centred: 13 centres inside");
+    assert_eq!(
+        g.material_count(),
+        13 * 7 * 5,
+        "12.5 voxels of side, centred: 13 centres inside"
+    );
 }
 
 #[test]
 fn sphere_voxels_match_volume() {
     // r = 9.3 voxels: 4/3 pi r^3 = 3369 voxels; the centre-in test's error is a
     // surface effect of order (area * h) with cancelling signs: stated tolerance 2 %.
-    let g = build("[volume]\nshape = \"sphere\"\ncenter = [0.3, -0.2, 0.1]\nradius = 0.093\nvoxel = 0.01\n");
+    let g = build(
+        "[volume]\nshape = \"sphere\"\ncenter = [0.3, -0.2, 0.1]\nradius = 0.093\nvoxel = 0.01\n",
+    );
     let exact = 4.0 / 3.0 * std::f64::consts::PI * 9.3f64.powi(3);
     let n = g.material_count() as f64;
     let rel = (n - exact).abs() / exact;
@@ -430,17 +512,26 @@ fn cylinder_voxels_match_volume() {
 
 #[test]
 fn max_voxels_is_refused_before_allocating() {
-    let e = Scene::from_str("[volume]\nsize = [100.0, 100.0, 100.0]\nvoxel = 0.001\n", "big.toml")
-        .unwrap()
-        .build_grid()
-        .unwrap_err()
-        .to_string();
-    assert!(e.starts_with("big.toml:3: volume.voxel:") && e.contains("max_voxels"), "{e}");
-    let e = Scene::from_str("[volume]\nsize = [0.1, 0.1, 0.1]\nvoxel = 0.01\nmax_voxels = 1000\n", "b.toml")
-        .unwrap()
-        .build_grid()
-        .unwrap_err()
-        .to_string();
+    let e = Scene::from_str(
+        "[volume]\nsize = [100.0, 100.0, 100.0]\nvoxel = 0.001\n",
+        "big.toml",
+    )
+    .unwrap()
+    .build_grid()
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.starts_with("big.toml:3: volume.voxel:") && e.contains("max_voxels"),
+        "{e}"
+    );
+    let e = Scene::from_str(
+        "[volume]\nsize = [0.1, 0.1, 0.1]\nvoxel = 0.01\nmax_voxels = 1000\n",
+        "b.toml",
+    )
+    .unwrap()
+    .build_grid()
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("12x12x12"), "{e}");
 }
 
@@ -475,7 +566,10 @@ poisson = 0.45
 sphere = { center = [0.05, 0.025, 0.015], radius = 0.016 }
 empty = true
 "#;
-    let g = Scene::from_str(text, "r.toml").unwrap().build_grid().unwrap();
+    let g = Scene::from_str(text, "r.toml")
+        .unwrap()
+        .build_grid()
+        .unwrap();
     let at = |x: f64| g.voxel_at([x, 0.005, 0.005]).unwrap();
     let e = |x: f64| g.young[at(x)];
     assert_eq!(e(0.035), 1e5);
@@ -485,19 +579,34 @@ empty = true
     assert_eq!(g.poisson[at(0.065)], 0.3, "untouched properties stay");
     // Label 4 got its table material, then the label region's override.
     let i = at(0.015);
-    assert_eq!((g.label[i], g.young[i], g.density[i], g.poisson[i]), (4, 9e6, 3000.0, 0.45));
+    assert_eq!(
+        (g.label[i], g.young[i], g.density[i], g.poisson[i]),
+        (4, 9e6, 3000.0, 0.45)
+    );
     assert_eq!(g.label[at(0.035)], 1);
-    assert_eq!(g.poisson[at(0.035)], 0.3, "label region only touches label 4");
+    assert_eq!(
+        g.poisson[at(0.035)],
+        0.3,
+        "label region only touches label 4"
+    );
     // Carved sphere: centre voxel column at y,z centre is empty near x = 0.05.
     let c = g.voxel_at([0.045, 0.025, 0.015]).unwrap();
     assert!(!g.is_material(c));
     assert_eq!(g.label[c], 0);
     let carved = (0..g.len()).filter(|&i| {
         let p = g.centre(i);
-        let d2: f64 = [0.05, 0.025, 0.015].iter().zip(p).map(|(a, b)| (a - b).powi(2)).sum();
+        let d2: f64 = [0.05, 0.025, 0.015]
+            .iter()
+            .zip(p)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum();
         d2 <= 0.016f64.powi(2)
     });
-    assert_eq!(carved.clone().count(), 20, "2x3x3 centres within 0.016 m, plus 2 on the x axis");
+    assert_eq!(
+        carved.clone().count(),
+        20,
+        "2x3x3 centres within 0.016 m, plus 2 on the x axis"
+    );
     assert!(carved.into_iter().all(|i| !g.is_material(i)));
     assert_eq!(g.material_count(), 10 * 5 * 3 - 20);
 }
@@ -507,10 +616,17 @@ fn rigid_labels_become_near_rigid() {
     let text = "[volume]\nsize = [0.05, 0.02, 0.02]\nvoxel = 0.01\n[material]\nyoung = 1e4\n\
                 [[material.label]]\nvalue = 2\nyoung = 2e4\nrigid = true\n\
                 [[material.region]]\nbox = [[0, 0, 0], [0.02, 0.02, 0.02]]\nlabel = 2\n";
-    let g = Scene::from_str(text, "r.toml").unwrap().build_grid().unwrap();
+    let g = Scene::from_str(text, "r.toml")
+        .unwrap()
+        .build_grid()
+        .unwrap();
     let i = g.voxel_at([0.005, 0.005, 0.005]).unwrap();
     assert_eq!(g.label[i], 2);
-    assert_eq!(g.young[i], 10.0 * 100.0 * 1e4, "raised to 10 x rigid_ratio x E_min");
+    assert_eq!(
+        g.young[i],
+        10.0 * 100.0 * 1e4,
+        "raised to 10 x rigid_ratio x E_min"
+    );
     assert_eq!(g.young[g.voxel_at([0.045, 0.005, 0.005]).unwrap()], 1e4);
 }
 
@@ -524,7 +640,10 @@ fn empty_volume_is_an_error() {
     .build_grid()
     .unwrap_err()
     .to_string();
-    assert!(e.starts_with("e.toml:1: volume:") && e.contains("no material"), "{e}");
+    assert!(
+        e.starts_with("e.toml:1: volume:") && e.contains("no material"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -540,16 +659,27 @@ fn every_asset_scene_parses_and_builds() {
             } else if p.extension().is_some_and(|e| e == "toml") {
                 let s = Scene::from_file(&p).unwrap_or_else(|e| panic!("{e}"));
                 let g = s.build_grid().unwrap_or_else(|e| panic!("{e}"));
-                println!("{}: {:?} grid, {} material voxels", p.display(), g.dims, g.material_count());
+                println!(
+                    "{}: {:?} grid, {} material voxels",
+                    p.display(),
+                    g.dims,
+                    g.material_count()
+                );
                 seen.push((s, g));
             }
         }
     }
-    let beam = seen.iter().find(|(s, _)| s.name == "beam").expect("assets/beam.toml");
+    let beam = seen
+        .iter()
+        .find(|(s, _)| s.name == "beam")
+        .expect("assets/beam.toml");
     assert_eq!(beam.1.material_count(), 40 * 5 * 5);
     assert_eq!(beam.0.solver.mode, SolverMode::Static);
     assert_eq!(beam.0.probes[0].name, "tip");
-    let steak = seen.iter().find(|(s, _)| s.name == "steak").expect("assets/steak.toml");
+    let steak = seen
+        .iter()
+        .find(|(s, _)| s.name == "steak")
+        .expect("assets/steak.toml");
     assert_eq!(steak.1.dims, [60, 40, 12]);
     let labels: std::collections::BTreeSet<u32> = steak.1.label.iter().copied().collect();
     assert_eq!(labels.into_iter().collect::<Vec<_>>(), vec![0, 1, 2, 3]);

@@ -2,7 +2,8 @@
 //! fan-triangulated; `i`, `i/t`, `i/t/n`, `i//n` and negative indices; other
 //! statements ignored) and STL, ASCII or binary. Binary is recognised by its exact
 //! size `84 + 50 n` (even when its header starts with "solid", as some exporters
-//! write), ASCII by a leading `solid`. STL vertices are welded by exact position so
+//! write), ASCII by a leading `solid` and a `facet` keyword; anything else of 84
+//! bytes or more is reported as a truncated binary STL. STL vertices are welded by exact position so
 //! that closed meshes come out closed.
 //!
 //! ```no_run
@@ -45,10 +46,12 @@ fn check(m: &TriMesh, name: &str) -> Result<()> {
     if m.triangles.is_empty() {
         return Err(Error::Volume(format!("{name}: the mesh has no triangle")));
     }
-    if let Some(p) = m.positions.iter().find(|p| p.iter().any(|x| !x.is_finite())) {
-        return Err(Error::Volume(format!(
-            "{name}: vertex {p:?} is not finite"
-        )));
+    if let Some(p) = m
+        .positions
+        .iter()
+        .find(|p| p.iter().any(|x| !x.is_finite()))
+    {
+        return Err(Error::Volume(format!("{name}: vertex {p:?} is not finite")));
     }
     Ok(())
 }
@@ -64,7 +67,9 @@ pub fn parse_obj(text: &str, name: &str) -> Result<TriMesh> {
             Some("v") => {
                 let mut p = [0f32; 3];
                 for c in &mut p {
-                    let t = it.next().ok_or_else(|| err("vertex needs 3 coordinates".into()))?;
+                    let t = it
+                        .next()
+                        .ok_or_else(|| err("vertex needs 3 coordinates".into()))?;
                     *c = t
                         .parse()
                         .map_err(|_| err(format!("bad coordinate \"{t}\"")))?;
@@ -112,6 +117,7 @@ pub fn parse_stl(bytes: &[u8], name: &str) -> Result<TriMesh> {
         .take(5)
         .copied()
         .eq(*b"solid")
+        && bytes.windows(5).any(|w| w == b"facet")
     {
         ascii_stl(bytes, name)?
     } else if let Some(s) = binary_size {

@@ -32,8 +32,10 @@ impl Scene {
                 let lo = [0, 1, 2].map(|a| c[a] - half(a));
                 let hi = [0, 1, 2].map(|a| c[a] + half(a));
                 self.procedural(lo, hi, |p| {
-                    let radial: f64 =
-                        (0..3).filter(|&a| a != ax).map(|a| (p[a] - c[a]).powi(2)).sum();
+                    let radial: f64 = (0..3)
+                        .filter(|&a| a != ax)
+                        .map(|a| (p[a] - c[a]).powi(2))
+                        .sum();
                     (p[ax] - c[ax]).abs() <= h / 2.0 && radial <= r * r
                 })?
             }
@@ -64,9 +66,14 @@ impl Scene {
         let mut dims = [0usize; 3];
         let mut origin = [0.0; 3];
         for a in 0..3 {
-            let cells = ((hi[a] - lo[a]) / h - 1e-9).ceil().max(1.0);
+            // The slack absorbs f32 mesh coordinates and decimal voxel sizes (0.8/0.02):
+            // an overhang under 1e-4 voxel stays far from the margin voxel's centre.
+            let cells = ((hi[a] - lo[a]) / h - 1e-4).ceil().max(1.0);
             if !(cells < 1e12) {
-                return Err(self.err_at("volume.voxel", format!("voxel {h} m is far too small for the volume")));
+                return Err(self.err_at(
+                    "volume.voxel",
+                    format!("voxel {h} m is far too small for the volume"),
+                ));
             }
             dims[a] = cells as usize + 2;
             origin[a] = 0.5 * (lo[a] + hi[a]) - 0.5 * dims[a] as f64 * h;
@@ -102,7 +109,11 @@ impl Scene {
         let n = dims[0] * dims[1] * dims[2];
         let mut labels = vec![0u32; n];
         for (i, l) in labels.iter_mut().enumerate() {
-            let c = [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
+            let c = [
+                i % dims[0],
+                (i / dims[0]) % dims[1],
+                i / (dims[0] * dims[1]),
+            ];
             let p = [0, 1, 2].map(|a| origin[a] + (c[a] as f64 + 0.5) * h);
             if inside(p) {
                 *l = 1;
@@ -115,7 +126,15 @@ impl Scene {
     fn from_image(&self) -> Result<([usize; 3], f64, [f64; 3], Vec<u32>)> {
         let key = "volume.file";
         let path = self.resolve(self.volume.file.as_deref().unwrap_or(Path::new("")));
-        let wrap = |e: Error| self.err_at(key, e.to_string().strip_prefix("volume: ").map(str::to_string).unwrap_or(e.to_string()));
+        let wrap = |e: Error| {
+            self.err_at(
+                key,
+                e.to_string()
+                    .strip_prefix("volume: ")
+                    .map(str::to_string)
+                    .unwrap_or(e.to_string()),
+            )
+        };
         let h = mhd_read::read_header(&path).map_err(wrap)?;
         let s = h.spacing;
         if (1..3).any(|a| (s[a] - s[0]).abs() > 1e-6 * s[0]) {
@@ -158,7 +177,9 @@ impl Scene {
                 let s = e.to_string();
                 self.err_at(&key, s.strip_prefix("volume: ").unwrap_or(&s))
             })?;
-            let (a, b) = m.bounds().ok_or_else(|| self.err_at(&key, "the mesh has no vertex"))?;
+            let (a, b) = m
+                .bounds()
+                .ok_or_else(|| self.err_at(&key, "the mesh has no vertex"))?;
             for k in 0..3 {
                 lo[k] = lo[k].min(a[k] as f64);
                 hi[k] = hi[k].max(b[k] as f64);

@@ -115,7 +115,9 @@ fn volume(v: &VolumeSpec) -> Result<(), Fail> {
         }
     }
     match v.shape {
-        File if v.file.is_none() => fail("volume.file", "shape = \"file\" needs file = \"....mhd\""),
+        File if v.file.is_none() => {
+            fail("volume.file", "shape = \"file\" needs file = \"....mhd\"")
+        }
         Meshes if v.mesh.is_empty() => fail(
             "volume.mesh",
             "shape = \"meshes\" needs at least one [[volume.mesh]] path = \"...\"",

@@ -103,10 +103,9 @@ pub fn size3<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
 /// An axis-aligned box `[[min x, y, z], [max x, y, z]]` with min < max on every axis.
 pub fn aabb<'de, D: Deserializer<'de>>(d: D) -> Result<[[f64; 3]; 2], D::Error> {
     let [lo, hi] = <[[f64; 3]; 2]>::deserialize(d)?;
-    check(
-        lo.iter().chain(hi.iter()).all(|x| x.is_finite()),
-        || format!("box corners must be finite, got {lo:?} {hi:?}"),
-    )?;
+    check(lo.iter().chain(hi.iter()).all(|x| x.is_finite()), || {
+        format!("box corners must be finite, got {lo:?} {hi:?}")
+    })?;
     check((0..3).all(|a| lo[a] < hi[a]), || {
         format!("box must be [[min], [max]] with min < max on every axis, got {lo:?} {hi:?}")
     })?;

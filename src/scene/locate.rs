@@ -39,7 +39,10 @@ enum Node<'a> {
 /// 1-based line of byte offset `at`.
 pub fn line_of_offset(text: &str, at: usize) -> usize {
     let at = at.min(text.len());
-    1 + text.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count()
+    1 + text.as_bytes()[..at]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
 }
 
 /// Span of the deepest part of `path` present in `text` (the key itself when found).

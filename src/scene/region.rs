@@ -197,7 +197,10 @@ impl TryFrom<MaterialRegionFields> for MaterialRegion {
         };
         let overrides = r.young.is_some() || r.poisson.is_some() || r.density.is_some();
         if r.empty && (overrides || assign_label.is_some()) {
-            return Err("empty = true carves the region out; it takes no young, poisson, density or label".into());
+            return Err(
+                "empty = true carves the region out; it takes no young, poisson, density or label"
+                    .into(),
+            );
         }
         if !r.empty && !overrides && assign_label.is_none() {
             return Err(

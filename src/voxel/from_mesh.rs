@@ -61,7 +61,11 @@ pub fn inside_mask(
     origin: [f64; 3],
 ) -> Result<Vec<bool>> {
     let nv = mesh.positions.len();
-    if let Some(t) = mesh.triangles.iter().find(|t| t.iter().any(|&i| i as usize >= nv)) {
+    if let Some(t) = mesh
+        .triangles
+        .iter()
+        .find(|t| t.iter().any(|&i| i as usize >= nv))
+    {
         return Err(Error::Volume(format!(
             "triangle {t:?} indexes past the {nv} vertices"
         )));
@@ -102,8 +106,7 @@ pub fn inside_mask(
                     Some((i0 as usize, (i1 as usize).min(n - 1)))
                 }
             };
-            let (Some((iu0, iu1)), Some((iv0, iv1))) = (range(u, ju, nu), range(v, jv, nvv))
-            else {
+            let (Some((iu0, iu1)), Some((iv0, iv1))) = (range(u, ju, nu), range(v, jv, nvv)) else {
                 continue;
             };
             for iv in iv0..=iv1 {

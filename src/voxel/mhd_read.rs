@@ -116,7 +116,10 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<MetaHeader> {
             continue;
         }
         let Some((k, v)) = line.split_once('=') else {
-            return Err(bad(path, format!("not a MetaImage header line: \"{line}\"")));
+            return Err(bad(
+                path,
+                format!("not a MetaImage header line: \"{line}\""),
+            ));
         };
         let (k, v) = (k.trim(), v.trim());
         match k.to_ascii_lowercase().as_str() {
@@ -137,7 +140,10 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<MetaHeader> {
                 return Err(bad(path, "ASCII MetaImage data is not supported"))
             }
             "elementnumberofchannels" if v != "1" => {
-                return Err(bad(path, format!("{v} channels per voxel: only 1 is supported")))
+                return Err(bad(
+                    path,
+                    format!("{v} channels per voxel: only 1 is supported"),
+                ))
             }
             "headersize" => {
                 header_size = v
@@ -148,16 +154,23 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<MetaHeader> {
                 let m: Vec<f64> = numbers(path, k, v)?;
                 let n = (m.len() as f64).sqrt() as usize;
                 let identity = n * n == m.len()
-                    && (0..m.len()).all(|i| (m[i] - f64::from(u8::from(i % (n + 1) == 0))).abs() < 1e-9);
+                    && (0..m.len())
+                        .all(|i| (m[i] - f64::from(u8::from(i % (n + 1) == 0))).abs() < 1e-9);
                 if !identity {
-                    return Err(bad(path, "rotated images (TransformMatrix not identity) are not supported"));
+                    return Err(bad(
+                        path,
+                        "rotated images (TransformMatrix not identity) are not supported",
+                    ));
                 }
             }
             "elementdatafile" => {
                 data_file = Some(if v.eq_ignore_ascii_case("LOCAL") {
                     DataFile::Local(pos)
                 } else if v.eq_ignore_ascii_case("LIST") || v.contains('%') || v.contains(' ') {
-                    return Err(bad(path, format!("ElementDataFile = {v}: only one data file or LOCAL is supported")));
+                    return Err(bad(
+                        path,
+                        format!("ElementDataFile = {v}: only one data file or LOCAL is supported"),
+                    ));
                 } else {
                     let p = Path::new(v);
                     DataFile::File(if p.is_absolute() {
@@ -174,10 +187,16 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<MetaHeader> {
     let dims = dims.ok_or_else(|| bad(path, "no DimSize in the header"))?;
     let nd = ndims.unwrap_or(dims.len());
     if !(2..=3).contains(&nd) {
-        return Err(bad(path, format!("NDims = {nd}: only 2-D and 3-D images are supported")));
+        return Err(bad(
+            path,
+            format!("NDims = {nd}: only 2-D and 3-D images are supported"),
+        ));
     }
     if dims.len() != nd {
-        return Err(bad(path, format!("DimSize has {} values for NDims = {nd}", dims.len())));
+        return Err(bad(
+            path,
+            format!("DimSize has {} values for NDims = {nd}", dims.len()),
+        ));
     }
     if dims.contains(&0) {
         return Err(bad(path, format!("DimSize {dims:?} has a zero size")));
@@ -185,7 +204,10 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<MetaHeader> {
     let fill = |v: Option<Vec<f64>>, key: &str, default: f64| -> Result<[f64; 3]> {
         let v = v.unwrap_or_else(|| vec![default; nd]);
         if v.len() != nd {
-            return Err(bad(path, format!("{key} has {} values for NDims = {nd}", v.len())));
+            return Err(bad(
+                path,
+                format!("{key} has {} values for NDims = {nd}", v.len()),
+            ));
         }
         if v.iter().any(|x| !x.is_finite()) {
             return Err(bad(path, format!("{key} {v:?} is not finite")));
@@ -210,7 +232,15 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<MetaHeader> {
     dims.iter()
         .try_fold(1usize, |a, &d| a.checked_mul(d))
         .ok_or_else(|| bad(path, format!("DimSize {dims:?} is too large")))?;
-    Ok(MetaHeader { dims, spacing, offset, element, msb, header_size, data_file })
+    Ok(MetaHeader {
+        dims,
+        spacing,
+        offset,
+        element,
+        msb,
+        header_size,
+        data_file,
+    })
 }
 
 /// Reads a MetaImage. Errors name the file: missing data file, truncated data,
@@ -231,33 +261,55 @@ pub fn read(path: &Path) -> Result<MetaImage> {
             // Check the size before reading, so a wrong header cannot allocate wildly.
             let want = need as u64 + h.header_size.max(0) as u64;
             if len < want {
-                return Err(bad(p, format!("truncated: has {len} bytes, {} (+ HeaderSize {})", describe(), h.header_size.max(0))));
+                return Err(bad(
+                    p,
+                    format!(
+                        "truncated: has {len} bytes, {} (+ HeaderSize {})",
+                        describe(),
+                        h.header_size.max(0)
+                    ),
+                ));
             }
             (p.clone(), std::fs::read(p).map_err(|e| Error::io(p, e))?)
         }
     };
     let body: &[u8] = if h.header_size < 0 {
         if raw.len() < need {
-            return Err(bad(&data_path, format!("truncated: has {} bytes, {}", raw.len(), describe())));
+            return Err(bad(
+                &data_path,
+                format!("truncated: has {} bytes, {}", raw.len(), describe()),
+            ));
         }
         &raw[raw.len() - need..]
     } else {
         let skip = (h.header_size as usize).min(raw.len());
         let body = &raw[skip..];
         if body.len() < need {
-            return Err(bad(&data_path, format!("truncated: has {} data bytes, {}", body.len(), describe())));
+            return Err(bad(
+                &data_path,
+                format!("truncated: has {} data bytes, {}", body.len(), describe()),
+            ));
         }
         if body.len() > need {
-            return Err(bad(&data_path, format!(
-                "has {} data bytes but {}: DimSize does not match the data",
-                body.len(),
-                describe()
-            )));
+            return Err(bad(
+                &data_path,
+                format!(
+                    "has {} data bytes but {}: DimSize does not match the data",
+                    body.len(),
+                    describe()
+                ),
+            ));
         }
         body
     };
     let data = decode(body, &h.element, h.msb, n);
-    Ok(MetaImage { dims: h.dims, spacing: h.spacing, offset: h.offset, data, element: h.element })
+    Ok(MetaImage {
+        dims: h.dims,
+        spacing: h.spacing,
+        offset: h.offset,
+        data,
+        element: h.element,
+    })
 }
 
 fn decode(b: &[u8], element: &str, msb: bool, n: usize) -> Vec<f32> {
@@ -267,7 +319,11 @@ fn decode(b: &[u8], element: &str, msb: bool, n: usize) -> Vec<f32> {
                 .map(|i| {
                     let mut a = [0u8; $w];
                     a.copy_from_slice(&b[i * $w..(i + 1) * $w]);
-                    (if msb { <$t>::from_be_bytes(a) } else { <$t>::from_le_bytes(a) }) as f32
+                    (if msb {
+                        <$t>::from_be_bytes(a)
+                    } else {
+                        <$t>::from_le_bytes(a)
+                    }) as f32
                 })
                 .collect()
         };
