@@ -685,4 +685,46 @@ fn every_asset_scene_parses_and_builds() {
     assert_eq!(labels.into_iter().collect::<Vec<_>>(), vec![0, 1, 2, 3]);
     let bone = steak.1.label.iter().position(|&l| l == 3).unwrap();
     assert_eq!(steak.1.young[bone], 1.5e10);
+    let knee = seen
+        .iter()
+        .find(|(s, _)| s.name == "knee")
+        .expect("assets/knee/knee.toml");
+    assert_eq!(knee.1.dims, [24, 36, 20], "22 x 34 x 18 image + margin");
+    assert_eq!(knee.1.material_count(), 4416 + 1968 + 976 + 288);
+    let soft = knee.1.label.iter().position(|&l| l == 4).unwrap();
+    assert_eq!(
+        knee.1.young[soft], 3e4,
+        "unmapped label 4 takes the default material"
+    );
+}
+
+#[test]
+fn region_voxels_and_load_shares() {
+    let text = "[volume]\nsize = [0.05, 0.02, 0.02]\nvoxel = 0.01\n\
+                [[material.region]]\nbox = [[0.03, 0, 0], [0.05, 0.02, 0.02]]\ndensity = 3000.0\n\
+                [[load]]\nbox = [[0.02, 0, 0], [0.05, 0.02, 0.02]]\nforce = [0, -10, 5]\n\
+                [[fixed]]\nbox = [[-1, -1, -1], [0.01, 1, 1]]\n\
+                [[fixed]]\nbox = [[1, 1, 1], [2, 2, 2]]\n";
+    let s = Scene::from_str(text, "l.toml").unwrap();
+    let g = s.build_grid().unwrap();
+    assert_eq!(s.fixed[0].voxels(&g).len(), 4, "one layer of 2 x 2");
+    assert!(s.fixed[1].voxels(&g).is_empty());
+    let f = s.loads[0].voxel_forces(&g).unwrap();
+    assert_eq!(f.len(), 12);
+    let sum = f.iter().fold([0.0; 3], |a, (_, v)| {
+        [a[0] + v[0], a[1] + v[1], a[2] + v[2]]
+    });
+    assert!(
+        (sum[1] + 10.0).abs() < 1e-12 && (sum[2] - 5.0).abs() < 1e-12 && sum[0] == 0.0,
+        "{sum:?}"
+    );
+    // Shares follow mass: a 3000 kg/m^3 voxel gets 3x a 1000 kg/m^3 one.
+    let light = f.iter().find(|(i, _)| g.density[*i] == 1000.0).unwrap().1[1];
+    let heavy = f.iter().find(|(i, _)| g.density[*i] == 3000.0).unwrap().1[1];
+    assert!((heavy / light - 3.0).abs() < 1e-12, "{heavy} {light}");
+    let empty = Load {
+        region: s.fixed[1].clone(),
+        force: [1.0, 0.0, 0.0],
+    };
+    assert!(empty.voxel_forces(&g).unwrap_err().contains("no material"));
 }

@@ -39,8 +39,8 @@ impl Scene {
                     (p[ax] - c[ax]).abs() <= h / 2.0 && radial <= r * r
                 })?
             }
-            VolumeShape::File => self.from_image()?,
-            VolumeShape::Meshes => self.from_meshes()?,
+            VolumeShape::File => self.image_labels()?,
+            VolumeShape::Meshes => self.mesh_labels()?,
         };
         let mut grid = VoxelGrid::empty(dims, spacing, origin);
         let mut table: HashMap<u32, Material> = HashMap::new();
@@ -69,7 +69,7 @@ impl Scene {
             // The slack absorbs f32 mesh coordinates and decimal voxel sizes (0.8/0.02):
             // an overhang under 1e-4 voxel stays far from the margin voxel's centre.
             let cells = ((hi[a] - lo[a]) / h - 1e-4).ceil().max(1.0);
-            if !(cells < 1e12) {
+            if !cells.is_finite() || cells >= 1e12 {
                 return Err(self.err_at(
                     "volume.voxel",
                     format!("voxel {h} m is far too small for the volume"),
@@ -123,7 +123,7 @@ impl Scene {
     }
 
     #[allow(clippy::type_complexity)]
-    fn from_image(&self) -> Result<([usize; 3], f64, [f64; 3], Vec<u32>)> {
+    fn image_labels(&self) -> Result<([usize; 3], f64, [f64; 3], Vec<u32>)> {
         let key = "volume.file";
         let path = self.resolve(self.volume.file.as_deref().unwrap_or(Path::new("")));
         let wrap = |e: Error| {
@@ -166,7 +166,7 @@ impl Scene {
     }
 
     #[allow(clippy::type_complexity)]
-    fn from_meshes(&self) -> Result<([usize; 3], f64, [f64; 3], Vec<u32>)> {
+    fn mesh_labels(&self) -> Result<([usize; 3], f64, [f64; 3], Vec<u32>)> {
         let h = self.volume.voxel();
         let mut meshes = Vec::new();
         let mut lo = [f64::INFINITY; 3];

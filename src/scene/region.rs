@@ -4,6 +4,7 @@
 //! `label = N` (the voxels carrying label N). Membership is tested at voxel centres.
 
 use super::de;
+use crate::voxel::VoxelGrid;
 use serde::Deserialize;
 
 /// A set of voxels: by position (box, sphere) or by label.
@@ -37,6 +38,37 @@ impl Region {
             }
             Region::Label(l) => label == *l,
         }
+    }
+
+    /// Indices of the grid's material voxels in the region.
+    pub fn voxels(&self, grid: &VoxelGrid) -> Vec<usize> {
+        (0..grid.len())
+            .filter(|&i| grid.is_material(i) && self.contains(grid.centre(i), grid.label[i]))
+            .collect()
+    }
+}
+
+impl Load {
+    /// The load as per-voxel forces `(voxel, force)`: the total force shared among
+    /// the region's material voxels in proportion to their mass (density), so a
+    /// uniform region gets equal shares and the shares sum to `force`.
+    /// Refuses a region without material.
+    pub fn voxel_forces(&self, grid: &VoxelGrid) -> Result<Vec<(usize, [f64; 3])>, String> {
+        let ids = self.region.voxels(grid);
+        let total: f64 = ids.iter().map(|&i| grid.density[i] as f64).sum();
+        if ids.is_empty() || total <= 0.0 {
+            return Err(format!(
+                "the load's region {:?} holds no material voxel",
+                self.region
+            ));
+        }
+        Ok(ids
+            .into_iter()
+            .map(|i| {
+                let w = grid.density[i] as f64 / total;
+                (i, self.force.map(|f| f * w))
+            })
+            .collect())
     }
 }
 
