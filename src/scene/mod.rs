@@ -21,59 +21,59 @@
 //! assert!(e.to_string().starts_with("bad.toml:3: material.young:"));
 //! ```
 //!
-//! # Keys (defaults in brackets)
+//! # Keys (`key` = `default`)
 //!
-//! - `name` [file stem, or "scene"]: the scene's name.
+//! - `name` = the file stem (or `"scene"`): the scene's name.
 //! - `[volume]` (required)
-//!   - `shape` ["box"]: `"box" | "sphere" | "cylinder" | "file" | "meshes"`.
-//!   - `size` [[0.1, 0.1, 0.1]] (box): edge lengths; the box's min corner is the origin.
-//!   - `center` [[0,0,0]], `radius` [0.05] (sphere, cylinder); `height` [0.1] and
-//!     `axis` ["z"] (cylinder, centred on `center` along `axis`).
+//!   - `shape` = `"box"`: `"box" | "sphere" | "cylinder" | "file" | "meshes"`.
+//!   - `size` = `[0.1, 0.1, 0.1]` (box): edge lengths; the box's min corner is the origin.
+//!   - `center` = `[0,0,0]`, `radius` = `0.05` (sphere, cylinder); `height` = `0.1` and
+//!     `axis` = `"z"` (cylinder, centred on `center` along `axis`).
 //!   - `file` (file, required): a MetaImage `.mhd` label image (value 0 = empty).
 //!     Its spacing must be cubic (voxframe refuses anisotropic images rather than
 //!     resampling them silently: resample beforehand). Values must be integers >= 0.
-//!   - `voxel` [0.01] (all but file): voxel edge in metres.
+//!   - `voxel` = `0.01` (all but file): voxel edge in metres.
 //!   - `[[volume.mesh]]` (meshes, at least one): `path` (OBJ/STL, closed), `label`
-//!     [position + 1]. Later meshes override earlier ones where they overlap.
-//!   - `max_voxels` [64_000_000]: the grid (margin included) is refused before
+//!     = position + 1. Later meshes override earlier ones where they overlap.
+//!   - `max_voxels` = `64_000_000`: the grid (margin included) is refused before
 //!     allocation when larger.
 //!   - A key the shape does not use is an error (it would be silently ignored).
-//! - `[material]`: default material `young` [1e6 Pa], `poisson` [0.3] in (-1, 0.5),
-//!   `density` [1000 kg/m³].
+//! - `[material]`: default material `young` = `1e6 Pa`, `poisson` = `0.3` in (-1, 0.5),
+//!   `density` = `1000 kg/m³`.
 //!   - `[[material.label]]`: `value` (>= 1), `young`, `poisson`, `density` (each
-//!     defaulting to `[material]`), `rigid` [false]. A voxel's label picks its
+//!     defaulting to `[material]`), `rigid` = `false`. A voxel's label picks its
 //!     material here; a label without an entry gets the default material. Procedural
 //!     shapes give label 1; `file` gives the image value; `meshes` the mesh's label.
 //!     `rigid = true` raises the label's modulus to at least
 //!     `10 × shape.rigid_ratio × E_min` (E_min over the non-rigid voxels), so it is
 //!     near-rigid for the compliance distance; see [`MaterialSpec::rigid_labels`].
 //!   - `[[material.region]]`: one of `box = [[min],[max]]`, `sphere = {center, radius}`,
-//!     `label = N`; then `young`/`poisson`/`density` overrides, `empty` [false] carves
+//!     `label = N`; then `young`/`poisson`/`density` overrides, `empty` = `false` carves
 //!     the region out. With box/sphere, `label = N` assigns label N (and N's table
 //!     material before the overrides); alone, `label = N` selects the voxels labelled
 //!     N at that point. Regions apply in file order, later over earlier, and only to
 //!     material voxels (they never add material).
-//! - `[model]`: `kind` ["frames"] | "hexfem"; `frames` [9] total frames (user frames
-//!   included); `frame_type` ["affine"] | "rigid" | "quadratic"; `blending` ["linear"]
-//!   | "dual_quaternion" (rigid frames only); `integration_points` [20] or "voxels";
-//!   `strain` ["green_lagrange"] | "corotational"; `law` ["hooke"] | "svk" |
-//!   "neo_hookean" | "mooney_rivlin"; `levels` [0] hexfem coarsenings (<= 12);
+//! - `[model]`: `kind` = `"frames"` | "hexfem"; `frames` = `9` total frames (user frames
+//!   included); `frame_type` = `"affine"` | "rigid" | "quadratic"; `blending` = `"linear"`
+//!   | "dual_quaternion" (rigid frames only); `integration_points` = `20` or "voxels";
+//!   `strain` = `"green_lagrange"` | "corotational"; `law` = `"hooke"` | "svk" |
+//!   "neo_hookean" | "mooney_rivlin"; `levels` = `0` hexfem coarsenings (<= 12);
 //!   `budget_ms`, `target_error`, `volume_stiffness` (k of k/2 (J-1)²): optional.
-//! - `[shape]`: `kind` ["voronoi"] | "harmonic"; `subdivisions` [1]; `max_influences`
-//!   [4] (1..=16); `distance` ["dijkstra"] | "fast_marching"; `lloyd_iterations` [10];
-//!   `rigid_ratio` [100] (> 1): E above ratio × E_min is near-rigid.
+//! - `[shape]`: `kind` = `"voronoi"` | "harmonic"; `subdivisions` = `1`; `max_influences`
+//!   = `4` (1..=16); `distance` = `"dijkstra"` | "fast_marching"; `lloyd_iterations` = `10`;
+//!   `rigid_ratio` = `100` (> 1): E above ratio × E_min is near-rigid.
 //! - `[[frame]]`: `point` — user frames, kept fixed by placement.
 //! - `[[pin]]`: a region (box/sphere/label) and `frame` (index into `[[frame]]`):
 //!   the region's weights are pinned to that frame.
-//! - `[solver]`: `mode` ["dynamic"] | "static"; `dt` [0.01 s]; `steps` [200];
-//!   `gravity` [[0, -9.81, 0]]; `rayleigh_mass` [0], `rayleigh_stiffness` [0];
-//!   `cg_iterations` [200]; `cg_tolerance` [1e-6]; `newton_iterations` [20];
-//!   `load_steps` [1]; `residual_tolerance` [1e-6]; `every` [0] (output every N steps,
+//! - `[solver]`: `mode` = `"dynamic"` | "static"; `dt` = `0.01 s`; `steps` = `200`;
+//!   `gravity` = `[0, -9.81, 0]`; `rayleigh_mass` = `0`, `rayleigh_stiffness` = `0`;
+//!   `cg_iterations` = `200`; `cg_tolerance` = `1e-6`; `newton_iterations` = `20`;
+//!   `load_steps` = `1`; `residual_tolerance` = `1e-6`; `every` = `0` (output every N steps,
 //!   0 = at the end only).
-//! - `[surface]`: `file` (optional mesh skinned onto the model); `smooth_iterations` [10].
+//! - `[surface]`: `file` (optional mesh skinned onto the model); `smooth_iterations` = `10`.
 //! - `[[fixed]]`: a region whose material is held fixed.
 //! - `[[load]]`: a region and `force` (N, total, spread over the region's material).
-//! - `[[probe]]`: `name` [probe<i>], `point`.
+//! - `[[probe]]`: `name` = `"probe<i>"`, `point`.
 //!
 //! Relative paths are relative to the scene file ([`Scene::resolve`]).
 

@@ -90,7 +90,12 @@ fn truthy(v: &str) -> bool {
 
 /// Reads only the header of `path`.
 pub fn read_header(path: &Path) -> Result<MetaHeader> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    use std::io::Read;
+    // Headers are small; with LOCAL data the file may be large, so read its start only.
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(1 << 20).read_to_end(&mut bytes))
+        .map_err(|e| Error::io(path, e))?;
     parse_header(path, &bytes)
 }
 
