@@ -2,7 +2,8 @@
 //! fan-triangulated; `i`, `i/t`, `i/t/n`, `i//n` and negative indices; other
 //! statements ignored) and STL, ASCII or binary. Binary is recognised by its exact
 //! size `84 + 50 n` (even when its header starts with "solid", as some exporters
-//! write), ASCII by a leading `solid`. STL vertices are welded by exact position so
+//! write), ASCII by a leading `solid` and a `facet` keyword; anything else of 84
+//! bytes or more is reported as a truncated binary STL. STL vertices are welded by exact position so
 //! that closed meshes come out closed.
 //!
 //! ```no_run
@@ -116,6 +117,7 @@ pub fn parse_stl(bytes: &[u8], name: &str) -> Result<TriMesh> {
         .take(5)
         .copied()
         .eq(*b"solid")
+        && bytes.windows(5).any(|w| w == b"facet")
     {
         ascii_stl(bytes, name)?
     } else if let Some(s) = binary_size {
