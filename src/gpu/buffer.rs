@@ -105,3 +105,21 @@ pub fn read<T: bytemuck::Pod>(gpu: &Gpu, buf: &wgpu::Buffer, count: usize) -> Re
     staging.unmap();
     Ok(out)
 }
+
+/// A buffer initialised with `data` for a non-storage use (vertex buffers of the
+/// offscreen renderer), also copyable both ways.
+pub fn with_usage<T: bytemuck::Pod>(
+    gpu: &Gpu,
+    label: &str,
+    data: &[T],
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
+    let mut bytes = bytemuck::cast_slice::<T, u8>(data).to_vec();
+    bytes.resize(bytes.len().max(MIN_BYTES).next_multiple_of(4), 0);
+    gpu.device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: &bytes,
+            usage: usage | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        })
+}

@@ -1,0 +1,397 @@
+//! Marching cubes on voxel centres (§3.2.3) as a stream-compaction pipeline
+//! (`shaders/mesh/marching_cubes.wgsl`):
+//!
+//! 1. `classify`: per cell of the padded lattice, the case (8 inside bits), its
+//!    triangle count, and the 3-bit mask of its *owned* edges that are cut (the
+//!    x, y, z edges leaving its corner 0);
+//! 2. three exclusive scans ([`Scan`]): triangle offsets, vertex offsets, and
+//!    active-cell ranks;
+//! 3. `compact`: the list of active cells with their two offsets;
+//! 4. `emit`: per active cell, its owned vertices (position, nearest-voxel label,
+//!    edge id) and its triangles, whose corners are resolved through the owning
+//!    cell's vertex offset plus the rank of the edge in the owner's mask.
+//!
+//! The mesh is therefore indexed (one vertex per cut lattice edge, shared by the
+//! up to 4 cells around it) and its order is fixed by the cell order: the CPU
+//! twin [`marching_cubes_cpu`] makes the *same* arrays (positions to f32
+//! rounding: the GPU interpolates in f32, the CPU in f64).
+//!
+//! Vertex id of an edge = `vert_offset[owner] + popcount(mask[owner] & ((1 << axis) - 1))`;
+//! global edge id = `owner * 3 + axis` (cells numbered `x + cx*(y + cy*z)`).
+//!
+//! ```
+//! use voxframe::mesh::{marching_cubes::marching_cubes_cpu, volume::McVolume};
+//! use voxframe::voxel::{Material, VoxelGrid};
+//! let mut g = VoxelGrid::empty([3, 3, 3], 1.0, [0.0; 3]);
+//! g.set(g.index(1, 1, 1), Material::default(), 7);
+//! let m = marching_cubes_cpu(&McVolume::occupancy(&g, false).unwrap()).unwrap();
+//! assert_eq!(m.mesh.positions.len(), 6); // an octahedron around the voxel
+//! assert_eq!(m.mesh.triangles.len(), 8);
+//! assert!(m.mesh.labels.iter().all(|&l| l == 7));
+//! ```
+
+use super::tables::{self, EDGE_CORNERS};
+use super::volume::McVolume;
+use super::TriMesh;
+use crate::error::{Error, Result};
+use crate::gpu::{buffer, kernel, Exec, Gpu};
+use crate::prim::scan::Scan;
+use std::sync::OnceLock;
+use std::time::Instant;
+
+pub const SOURCE: kernel::KernelSource = crate::kernel_source!("mesh", "marching_cubes");
+
+/// A marching-cubes mesh with the per-element lattice ids the topology maps need.
+#[derive(Clone, Debug, Default)]
+pub struct McMesh {
+    pub mesh: TriMesh,
+    /// Global edge id (`owner_cell * 3 + axis`) of each vertex.
+    pub vertex_edge: Vec<u32>,
+    /// Cell of the padded lattice holding each triangle.
+    pub triangle_cell: Vec<u32>,
+    pub stats: McStats,
+}
+
+/// Diagnostics of one run.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct McStats {
+    pub cells: usize,
+    pub active_cells: usize,
+    pub vertices: usize,
+    pub triangles: usize,
+    /// Wall time of the whole call (upload, kernels, readback on the GPU path).
+    pub ms: f64,
+}
+
+/// The packed triangle table (see [`tables`]).
+pub fn packed_table() -> &'static [u64; 256] {
+    static T: OnceLock<[u64; 256]> = OnceLock::new();
+    T.get_or_init(|| {
+        let mut t = [0u64; 256];
+        for (k, w) in t.iter_mut().enumerate() {
+            *w = tables::TRI_TABLE[2 * k] as u64 | (tables::TRI_TABLE[2 * k + 1] as u64) << 32;
+        }
+        t
+    })
+}
+
+/// Marching cubes on `exec`.
+pub fn marching_cubes(exec: &Exec, vol: &McVolume) -> Result<McMesh> {
+    match exec {
+        Exec::Cpu => marching_cubes_cpu(vol),
+        Exec::Gpu(g) => marching_cubes_gpu(g, vol),
+    }
+}
+
+/// Cell index of cell coordinates.
+#[inline]
+pub fn cell_index(cd: [usize; 3], c: [usize; 3]) -> usize {
+    c[0] + cd[0] * (c[1] + cd[1] * c[2])
+}
+
+/// Cell coordinates of a cell index.
+#[inline]
+pub fn cell_coords(cd: [usize; 3], i: usize) -> [usize; 3] {
+    [i % cd[0], (i / cd[0]) % cd[1], i / (cd[0] * cd[1])]
+}
+
+/// Owner cell offset and axis of edge `e` of a cell.
+#[inline]
+pub fn edge_owner(e: usize) -> ([usize; 3], usize) {
+    let k = EDGE_CORNERS[e][0] as usize;
+    ([k & 1, (k >> 1) & 1, (k >> 2) & 1], e / 4)
+}
+
+/// Inside test of a padded sample.
+#[inline]
+pub fn inside(vol: &McVolume, p: [usize; 3]) -> bool {
+    vol.sample(p) > vol.level
+}
+
+/// Case (8 inside bits) of cell `c`.
+pub fn cell_case(vol: &McVolume, c: [usize; 3]) -> usize {
+    let mut case = 0;
+    for k in 0..8 {
+        let p = [c[0] + (k & 1), c[1] + ((k >> 1) & 1), c[2] + ((k >> 2) & 1)];
+        if inside(vol, p) {
+            case |= 1 << k;
+        }
+    }
+    case
+}
+
+/// Mask of the cut edges a cell owns (bit = axis).
+pub fn owned_mask(vol: &McVolume, c: [usize; 3]) -> usize {
+    let i0 = inside(vol, c);
+    let mut m = 0;
+    for a in 0..3 {
+        let mut q = c;
+        q[a] += 1;
+        if inside(vol, q) != i0 {
+            m |= 1 << a;
+        }
+    }
+    m
+}
+
+/// Position (f64 interpolation, rounded to f32) and label of the vertex on the
+/// edge leaving padded sample `o` along `axis`. The label is the voxel at the
+/// inside end (the material voxel of the edge).
+pub fn edge_vertex(vol: &McVolume, o: [usize; 3], axis: usize) -> ([f32; 3], u32) {
+    let mut q = o;
+    q[axis] += 1;
+    let (a, b) = (vol.sample(o) as f64, vol.sample(q) as f64);
+    let t = (vol.level as f64 - a) / (b - a);
+    let mut p = [o[0] as f64, o[1] as f64, o[2] as f64];
+    p[axis] += t;
+    let w = vol.sample_pos(p);
+    let inner = if a > vol.level as f64 { o } else { q };
+    let label = vol.voxel_of(inner).map_or(0, |i| vol.labels[i]);
+    (w.map(|x| x as f32), label)
+}
+
+/// Triangles of cell `c` as edge indices (0..12), in table order.
+pub fn cell_triangles(case: usize) -> impl Iterator<Item = [usize; 3]> {
+    let w = packed_table()[case];
+    (0..tables::packed_count(w)).map(move |t| {
+        [0, 1, 2].map(|k| tables::packed_edge(w, 3 * t + k))
+    })
+}
+
+/// CPU twin: the same arrays as the GPU pipeline, in the same order.
+pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
+    vol.validate()?;
+    let t0 = Instant::now();
+    let cd = vol.cell_dims();
+    let pd = vol.dims.map(|d| d + 2);
+    let ncell = cd.iter().product::<usize>();
+    // Inside bits on the padded sample lattice.
+    let mut ins = vec![false; pd.iter().product()];
+    for z in 1..=vol.dims[2] {
+        for y in 1..=vol.dims[1] {
+            let row = vol.dims[0] * ((y - 1) + vol.dims[1] * (z - 1));
+            let base = pd[0] * (y + pd[1] * z);
+            for x in 1..=vol.dims[0] {
+                ins[base + x] = vol.values[row + x - 1] > vol.level;
+            }
+        }
+    }
+    let sidx = |p: [usize; 3]| p[0] + pd[0] * (p[1] + pd[1] * p[2]);
+    let (sx, sy, sz) = (1, pd[0], pd[0] * pd[1]);
+    // Pass 1: cases and owned masks, vertex offsets.
+    let mut info = vec![0u16; ncell];
+    let mut vert_off = vec![0u32; ncell];
+    let (mut nv, mut nt, mut na) = (0u32, 0usize, 0usize);
+    let table = packed_table();
+    for z in 0..cd[2] {
+        for y in 0..cd[1] {
+            for x in 0..cd[0] {
+                let s = sidx([x, y, z]);
+                let b = [
+                    ins[s],
+                    ins[s + sx],
+                    ins[s + sy],
+                    ins[s + sx + sy],
+                    ins[s + sz],
+                    ins[s + sx + sz],
+                    ins[s + sy + sz],
+                    ins[s + sx + sy + sz],
+                ];
+                let case = b.iter().enumerate().fold(0usize, |c, (k, &v)| c | (v as usize) << k);
+                let mask = (b[0] != b[1]) as usize
+                    | ((b[0] != b[2]) as usize) << 1
+                    | ((b[0] != b[4]) as usize) << 2;
+                let ci = x + cd[0] * (y + cd[1] * z);
+                info[ci] = (case | mask << 8) as u16;
+                vert_off[ci] = nv;
+                nv += mask.count_ones();
+                let c = tables::packed_count(table[case]);
+                nt += c;
+                na += (c > 0) as usize;
+            }
+        }
+    }
+    // Pass 2: emit.
+    let mut out = McMesh {
+        mesh: TriMesh {
+            positions: Vec::with_capacity(nv as usize),
+            triangles: Vec::with_capacity(nt),
+            labels: Vec::with_capacity(nv as usize),
+        },
+        vertex_edge: Vec::with_capacity(nv as usize),
+        triangle_cell: Vec::with_capacity(nt),
+        stats: McStats::default(),
+    };
+    for ci in 0..ncell {
+        let case = (info[ci] & 255) as usize;
+        if tables::packed_count(table[case]) == 0 {
+            continue;
+        }
+        let c = cell_coords(cd, ci);
+        let mask = (info[ci] >> 8) as usize;
+        for a in 0..3 {
+            if mask >> a & 1 == 1 {
+                let (p, l) = edge_vertex(vol, c, a);
+                out.mesh.positions.push(p);
+                out.mesh.labels.push(l);
+                out.vertex_edge.push((ci * 3 + a) as u32);
+            }
+        }
+        for tri in cell_triangles(case) {
+            let ids = tri.map(|e| {
+                let (off, a) = edge_owner(e);
+                let oi = cell_index(cd, [c[0] + off[0], c[1] + off[1], c[2] + off[2]]);
+                let m = (info[oi] >> 8) as u32;
+                vert_off[oi] + (m & ((1 << a) - 1)).count_ones()
+            });
+            out.mesh.triangles.push(ids);
+            out.triangle_cell.push(ci as u32);
+        }
+    }
+    out.stats = McStats {
+        cells: ncell,
+        active_cells: na,
+        vertices: nv as usize,
+        triangles: nt,
+        ms: t0.elapsed().as_secs_f64() * 1e3,
+    };
+    Ok(out)
+}
+
+/// The uniform of every entry point.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct McParams {
+    /// Voxel dims (unpadded).
+    dims: [u32; 4],
+    /// origin xyz, spacing.
+    origin: [f32; 4],
+    /// level, outside, active-cell count (as u32 bits), cell count (as u32 bits).
+    level: f32,
+    outside: f32,
+    active: u32,
+    cells: u32,
+}
+
+/// GPU pipeline (see module docs). Allocates per call; reads back the three totals
+/// once (to size the outputs) and the mesh at the end.
+pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
+    vol.validate()?;
+    let t0 = Instant::now();
+    let cd = vol.cell_dims();
+    let ncell = cd.iter().product::<usize>();
+    let max_bind = gpu.limits.max_storage_buffer_binding_size as u64;
+    if (ncell as u64) * 4 > max_bind || (vol.values.len() as u64) * 4 > max_bind {
+        return Err(Error::Gpu(format!(
+            "marching cubes: {ncell} cells exceed the adapter's {max_bind}-byte binding limit"
+        )));
+    }
+    let mut prm = McParams {
+        dims: [vol.dims[0] as u32, vol.dims[1] as u32, vol.dims[2] as u32, 0],
+        origin: [
+            vol.origin[0] as f32,
+            vol.origin[1] as f32,
+            vol.origin[2] as f32,
+            vol.spacing as f32,
+        ],
+        level: vol.level,
+        outside: vol.outside,
+        active: 0,
+        cells: ncell as u32,
+    };
+    let uni = buffer::uniform(gpu, "mc-params", &prm);
+    let values = buffer::storage(gpu, "mc-values", &vol.values);
+    let labels = buffer::storage(gpu, "mc-labels", &vol.labels);
+    let info = buffer::storage_zeroed(gpu, "mc-info", ncell * 4);
+    let ntri = buffer::storage_zeroed(gpu, "mc-ntri", ncell * 4);
+    let nvert = buffer::storage_zeroed(gpu, "mc-nvert", ncell * 4);
+    let act = buffer::storage_zeroed(gpu, "mc-active", ncell * 4);
+    let classify = gpu.pipeline(&SOURCE, "classify")?;
+    let bg = kernel::bind_at(
+        gpu,
+        &classify,
+        0,
+        &[(0, &uni), (1, &values), (3, &info), (4, &ntri), (5, &nvert), (6, &act)],
+    );
+    let s_tri = Scan::new(gpu, &ntri, ncell as u32)?;
+    let s_vert = Scan::new(gpu, &nvert, ncell as u32)?;
+    let s_act = Scan::new(gpu, &act, ncell as u32)?;
+    let totals = buffer::storage_zeroed(gpu, "mc-totals", 16);
+    let grid = kernel::grid_1d(ncell as u32, 256);
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    kernel::dispatch(&mut enc, &classify, &[&bg], grid, None);
+    s_tri.encode(&mut enc);
+    s_vert.encode(&mut enc);
+    s_act.encode(&mut enc);
+    enc.copy_buffer_to_buffer(s_tri.total(), 0, &totals, 0, 4);
+    enc.copy_buffer_to_buffer(s_vert.total(), 0, &totals, 4, 4);
+    enc.copy_buffer_to_buffer(s_act.total(), 0, &totals, 8, 4);
+    gpu.queue.submit([enc.finish()]);
+    let t = buffer::read::<u32>(gpu, &totals, 3)?;
+    let (nt, nv, na) = (t[0] as usize, t[1] as usize, t[2] as usize);
+    drop((ntri, nvert));
+    let mut out = McMesh {
+        stats: McStats {
+            cells: ncell,
+            active_cells: na,
+            vertices: nv,
+            triangles: nt,
+            ms: 0.0,
+        },
+        ..Default::default()
+    };
+    if na > 0 {
+        prm.active = na as u32;
+        buffer::write(gpu, &uni, &[prm]);
+        let recs = buffer::storage_zeroed(gpu, "mc-records", na * 16);
+        let verts = buffer::storage_zeroed(gpu, "mc-verts", nv * 16);
+        let vedge = buffer::storage_zeroed(gpu, "mc-vedge", nv * 4);
+        let tris = buffer::storage_zeroed(gpu, "mc-tris", nt * 16);
+        let compact = gpu.pipeline(&SOURCE, "compact")?;
+        let emit = gpu.pipeline(&SOURCE, "emit")?;
+        // compact: info(3), tri offsets(4), vert offsets(5), active ranks(6) -> records(7)
+        let bgc = kernel::bind_at(
+            gpu,
+            &compact,
+            0,
+            &[
+                (0, &uni),
+                (3, &info),
+                (4, s_tri.output()),
+                (5, s_vert.output()),
+                (6, s_act.output()),
+                (7, &recs),
+            ],
+        );
+        // emit: values(1), labels(2), info(3), vert offsets(5), records(7), outputs 8, 9, 10
+        let bge = kernel::bind_at(
+            gpu,
+            &emit,
+            0,
+            &[
+                (0, &uni),
+                (1, &values),
+                (2, &labels),
+                (3, &info),
+                (5, s_vert.output()),
+                (7, &recs),
+                (8, &verts),
+                (9, &vedge),
+                (10, &tris),
+            ],
+        );
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        kernel::dispatch(&mut enc, &compact, &[&bgc], grid, None);
+        kernel::dispatch(&mut enc, &emit, &[&bge], kernel::grid_1d(na as u32, 64), None);
+        gpu.queue.submit([enc.finish()]);
+        let v = buffer::read::<[u32; 4]>(gpu, &verts, nv)?;
+        let tr = buffer::read::<[u32; 4]>(gpu, &tris, nt)?;
+        out.vertex_edge = buffer::read::<u32>(gpu, &vedge, nv)?;
+        out.mesh.positions = v.iter().map(|w| [0, 1, 2].map(|k| f32::from_bits(w[k]))).collect();
+        out.mesh.labels = v.iter().map(|w| w[3]).collect();
+        out.mesh.triangles = tr.iter().map(|w| [w[0], w[1], w[2]]).collect();
+        out.triangle_cell = tr.iter().map(|w| w[3]).collect();
+    }
+    out.stats.ms = t0.elapsed().as_secs_f64() * 1e3;
+    Ok(out)
+}
