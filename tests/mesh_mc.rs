@@ -42,16 +42,6 @@ fn const_tables_match_the_generator() {
         let w = pack(c);
         assert_eq!(TRI_TABLE[2 * k] as u64 | (TRI_TABLE[2 * k + 1] as u64) << 32, w, "case {k}");
     }
-    // The WGSL copy holds the same words.
-    let wgsl = include_str!("../shaders/mesh/marching_cubes.wgsl");
-    let body = &wgsl[wgsl.find("array<u32, 512>(").unwrap()..];
-    let words: Vec<u32> = body
-        .split(|c: char| !c.is_ascii_hexdigit() && c != 'x')
-        .filter(|s| s.starts_with("0x"))
-        .take(512)
-        .map(|s| u32::from_str_radix(&s[2..], 16).unwrap())
-        .collect();
-    assert_eq!(words, TRI_TABLE.to_vec());
     assert_eq!(t[0].count, 0);
     assert_eq!(t[255].count, 0);
     assert!(t[1..255].iter().all(|c| c.count > 0));

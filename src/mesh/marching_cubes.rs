@@ -300,6 +300,7 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
         cells: ncell as u32,
     };
     let uni = buffer::uniform(gpu, "mc-params", &prm);
+    let table = buffer::uniform(gpu, "mc-table", &tables::TRI_TABLE);
     let values = buffer::storage(gpu, "mc-values", &vol.values);
     let labels = buffer::storage(gpu, "mc-labels", &vol.labels);
     let info = buffer::storage_zeroed(gpu, "mc-info", ncell * 4);
@@ -311,7 +312,15 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
         gpu,
         &classify,
         0,
-        &[(0, &uni), (1, &values), (3, &info), (4, &ntri), (5, &nvert), (6, &act)],
+        &[
+            (0, &uni),
+            (1, &values),
+            (3, &info),
+            (4, &ntri),
+            (5, &nvert),
+            (6, &act),
+            (11, &table),
+        ],
     );
     let s_tri = Scan::new(gpu, &ntri, ncell as u32)?;
     let s_vert = Scan::new(gpu, &nvert, ncell as u32)?;
@@ -378,6 +387,7 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
                 (8, &verts),
                 (9, &vedge),
                 (10, &tris),
+                (11, &table),
             ],
         );
         let mut enc = gpu.device.create_command_encoder(&Default::default());

@@ -18,9 +18,9 @@
 //! empty space 18/26-connected; every mesh edge on a cube face is shared by the
 //! two cubes on that face.
 //!
-//! [`TRI_TABLE`] is the output of [`generate`], written out as a `const` (the
-//! same numbers as `shaders/mesh/marching_cubes.wgsl`'s `TRIS`; a test checks
-//! both against the generator).
+//! [`TRI_TABLE`] is the output of [`generate`], written out as a `const` (a test
+//! checks it against the generator); the GPU kernels read this same array from a
+//! uniform buffer (see `shaders/mesh/marching_cubes.wgsl` for why not a WGSL const).
 
 /// Packed cases, two words each (see [`pack`]).
 pub const TRI_TABLE: [u32; 512] = [
