@@ -14,6 +14,12 @@
 use crate::error::{Error, Result};
 use crate::voxel::VoxelGrid;
 
+/// Level of the blurred occupancy: 0.5 − 1/256. Blurred values are multiples of
+/// 1/64, so inside ⇔ value ≥ 0.5 and no sample lies *on* the level (a sample
+/// equal to the level would put the vertices of all its cut edges at its centre:
+/// coincident vertices and zero-area triangles).
+pub const SMOOTH_LEVEL: f32 = 0.5 - 1.0 / 256.0;
+
 /// A sampled field with per-voxel labels, ready for marching cubes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct McVolume {
@@ -54,7 +60,7 @@ impl McVolume {
             origin: grid.origin,
             values,
             labels,
-            level: 0.5,
+            level: if smooth { SMOOTH_LEVEL } else { 0.5 },
             outside: 0.0,
         })
     }
