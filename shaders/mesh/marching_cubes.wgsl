@@ -14,12 +14,14 @@ struct Params {
 
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read> values: array<f32>;
-@group(0) @binding(2) var<storage, read> labels: array<u32>;
+@group(0) @binding(12) var<storage, read> labels: array<u32>;
+@group(0) @binding(2) var<storage, read_write> voff: array<u32>;   // per-cell vertex offsets
 // case | owned-cut-mask << 8
 @group(0) @binding(3) var<storage, read_write> info: array<u32>;
-@group(0) @binding(4) var<storage, read_write> ntri: array<u32>;   // counts, then tri offsets (scan output)
-@group(0) @binding(5) var<storage, read_write> nvert: array<u32>;  // counts, then vertex offsets
-@group(0) @binding(6) var<storage, read_write> act: array<u32>;    // flags, then active ranks
+// Per group of GROUP cells: counts (classify), then their scans (compact).
+@group(0) @binding(4) var<storage, read_write> ntri: array<u32>;
+@group(0) @binding(5) var<storage, read_write> nvert: array<u32>;
+@group(0) @binding(6) var<storage, read_write> act: array<u32>;
 @group(0) @binding(7) var<storage, read_write> recs: array<vec4<u32>>; // cell, tri off, vert off, case|mask
 @group(0) @binding(8) var<storage, read_write> verts: array<vec4<u32>>; // xyz bits, label
 @group(0) @binding(9) var<storage, read_write> vedge: array<u32>;
@@ -79,10 +81,9 @@ fn item(gid: vec3<u32>, nwg: vec3<u32>, wg: u32) -> u32 {
     return gid.x + gid.y * nwg.x * wg;
 }
 
-@compute @workgroup_size(256)
-fn classify(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = item(gid, nwg, 256u);
-    if (i >= P.cells) { return; }
+const GROUP: u32 = 8u;
+
+fn classify_cell(i: u32) -> u32 {
     let c = cell_coords(i);
     var case_ = 0u;
     for (var k = 0u; k < 8u; k++) {
@@ -93,21 +94,53 @@ fn classify(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
     let mask = select(0u, 1u, b0 != ((case_ >> 1u) & 1u))
              | select(0u, 2u, b0 != ((case_ >> 2u) & 1u))
              | select(0u, 4u, b0 != ((case_ >> 4u) & 1u));
-    info[i] = case_ | (mask << 8u);
-    ntri[i] = tri_word(case_, 1u) >> 28u;
-    nvert[i] = countOneBits(mask);
-    act[i] = select(0u, 1u, case_ != 0u && case_ != 255u);
+    return case_ | (mask << 8u);
 }
 
-// After the scans: ntri = triangle offsets, nvert = vertex offsets, act = ranks.
+// One thread per group of GROUP consecutive cells: info per cell, sums per group.
+@compute @workgroup_size(256)
+fn classify(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let g = item(gid, nwg, 256u);
+    let first = g * GROUP;
+    if (first >= P.cells) { return; }
+    let last = min(first + GROUP, P.cells);
+    var nt = 0u;
+    var nv = 0u;
+    var na = 0u;
+    for (var i = first; i < last; i++) {
+        let inf = classify_cell(i);
+        info[i] = inf;
+        let case_ = inf & 255u;
+        nt += tri_word(case_, 1u) >> 28u;
+        nv += countOneBits(inf >> 8u);
+        na += select(0u, 1u, case_ != 0u && case_ != 255u);
+    }
+    ntri[g] = nt;
+    nvert[g] = nv;
+    act[g] = na;
+}
+
+// After the scans: ntri / nvert / act hold each group's first offsets.
 @compute @workgroup_size(256)
 fn compact(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = item(gid, nwg, 256u);
-    if (i >= P.cells) { return; }
-    let inf = info[i];
-    let case_ = inf & 255u;
-    if (case_ == 0u || case_ == 255u) { return; }
-    recs[act[i]] = vec4<u32>(i, ntri[i], nvert[i], inf);
+    let g = item(gid, nwg, 256u);
+    let first = g * GROUP;
+    if (first >= P.cells) { return; }
+    let last = min(first + GROUP, P.cells);
+    var to = ntri[g];
+    var vo = nvert[g];
+    var r = act[g];
+    for (var i = first; i < last; i++) {
+        let inf = info[i];
+        let case_ = inf & 255u;
+        voff[i] = vo;
+        if (case_ != 0u && case_ != 255u) {
+            recs[r] = vec4<u32>(i, to, vo, inf);
+            r++;
+        }
+        to += tri_word(case_, 1u) >> 28u;
+        vo += countOneBits(inf >> 8u);
+    }
 }
 
 fn nibble(case_: u32, j: u32) -> u32 {
@@ -154,7 +187,7 @@ fn emit(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             let oi = cell_index(c + edge_base(e));
             var om = mask;
             if (oi != ci) { om = (info[oi] >> 8u) & 7u; }
-            ids[j] = nvert[oi] + countOneBits(om & ((1u << axis) - 1u));
+            ids[j] = voff[oi] + countOneBits(om & ((1u << axis) - 1u));
         }
         tris[rec.y + t] = vec4<u32>(ids, ci);
     }

@@ -5,8 +5,10 @@
 //!    triangle count, and the 3-bit mask of its *owned* edges that are cut (the
 //!    x, y, z edges leaving its corner 0);
 //! 2. three exclusive scans ([`Scan`]): triangle offsets, vertex offsets, and
-//!    active-cell ranks;
-//! 3. `compact`: the list of active cells with their two offsets;
+//!    active-cell ranks; each thread of `classify` sums [`GROUP`] consecutive
+//!    cells, so the scans run over `cells / GROUP` partial sums;
+//! 3. `compact`: each thread walks its group again, giving every cell its vertex
+//!    offset and every active cell a record (cell, offsets, case);
 //! 4. `emit`: per active cell, its owned vertices (position, nearest-voxel label,
 //!    edge id) and its triangles, whose corners are resolved through the owning
 //!    cell's vertex offset plus the rank of the edge in the owner's mask.
@@ -273,6 +275,10 @@ struct McParams {
     cells: u32,
 }
 
+/// Cells per classify/compact thread: the scans run over `cells / GROUP`
+/// partial sums (a software adapter spends most of its time in the scans).
+pub const GROUP: usize = 8;
+
 /// GPU pipeline (see module docs). Allocates per call; reads back the three totals
 /// once (to size the outputs) and the mesh at the end.
 pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
@@ -280,6 +286,7 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
     let t0 = Instant::now();
     let cd = vol.cell_dims();
     let ncell = cd.iter().product::<usize>();
+    let ngroup = ncell.div_ceil(GROUP);
     let max_bind = gpu.limits.max_storage_buffer_binding_size as u64;
     if (ncell as u64) * 4 > max_bind || (vol.values.len() as u64) * 4 > max_bind {
         return Err(Error::Gpu(format!(
@@ -304,9 +311,9 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
     let values = buffer::storage(gpu, "mc-values", &vol.values);
     let labels = buffer::storage(gpu, "mc-labels", &vol.labels);
     let info = buffer::storage_zeroed(gpu, "mc-info", ncell * 4);
-    let ntri = buffer::storage_zeroed(gpu, "mc-ntri", ncell * 4);
-    let nvert = buffer::storage_zeroed(gpu, "mc-nvert", ncell * 4);
-    let act = buffer::storage_zeroed(gpu, "mc-active", ncell * 4);
+    let ntri = buffer::storage_zeroed(gpu, "mc-ntri", ngroup * 4);
+    let nvert = buffer::storage_zeroed(gpu, "mc-nvert", ngroup * 4);
+    let act = buffer::storage_zeroed(gpu, "mc-active", ngroup * 4);
     let classify = gpu.pipeline(&SOURCE, "classify")?;
     let bg = kernel::bind_at(
         gpu,
@@ -322,11 +329,11 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
             (11, &table),
         ],
     );
-    let s_tri = Scan::new(gpu, &ntri, ncell as u32)?;
-    let s_vert = Scan::new(gpu, &nvert, ncell as u32)?;
-    let s_act = Scan::new(gpu, &act, ncell as u32)?;
+    let s_tri = Scan::new(gpu, &ntri, ngroup as u32)?;
+    let s_vert = Scan::new(gpu, &nvert, ngroup as u32)?;
+    let s_act = Scan::new(gpu, &act, ngroup as u32)?;
     let totals = buffer::storage_zeroed(gpu, "mc-totals", 16);
-    let grid = kernel::grid_1d(ncell as u32, 256);
+    let grid = kernel::grid_1d(ngroup as u32, 256);
     let mut enc = gpu.device.create_command_encoder(&Default::default());
     kernel::dispatch(&mut enc, &classify, &[&bg], grid, None);
     s_tri.encode(&mut enc);
@@ -353,26 +360,29 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
         prm.active = na as u32;
         buffer::write(gpu, &uni, &[prm]);
         let recs = buffer::storage_zeroed(gpu, "mc-records", na * 16);
+        let voff = buffer::storage_zeroed(gpu, "mc-vert-offsets", ncell * 4);
         let verts = buffer::storage_zeroed(gpu, "mc-verts", nv * 16);
         let vedge = buffer::storage_zeroed(gpu, "mc-vedge", nv * 4);
         let tris = buffer::storage_zeroed(gpu, "mc-tris", nt * 16);
         let compact = gpu.pipeline(&SOURCE, "compact")?;
         let emit = gpu.pipeline(&SOURCE, "emit")?;
-        // compact: info(3), tri offsets(4), vert offsets(5), active ranks(6) -> records(7)
+        // compact: info(3), group offsets (4, 5, 6) -> records(7), per-cell vertex offsets(2)
         let bgc = kernel::bind_at(
             gpu,
             &compact,
             0,
             &[
                 (0, &uni),
+                (2, &voff),
                 (3, &info),
                 (4, s_tri.output()),
                 (5, s_vert.output()),
                 (6, s_act.output()),
                 (7, &recs),
+                (11, &table),
             ],
         );
-        // emit: values(1), labels(2), info(3), vert offsets(5), records(7), outputs 8, 9, 10
+        // emit: values(1), labels(12), info(3), per-cell vertex offsets(2), records(7), outputs 8, 9, 10
         let bge = kernel::bind_at(
             gpu,
             &emit,
@@ -380,14 +390,14 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
             &[
                 (0, &uni),
                 (1, &values),
-                (2, &labels),
+                (2, &voff),
                 (3, &info),
-                (5, s_vert.output()),
                 (7, &recs),
                 (8, &verts),
                 (9, &vedge),
                 (10, &tris),
                 (11, &table),
+                (12, &labels),
             ],
         );
         let mut enc = gpu.device.create_command_encoder(&Default::default());
