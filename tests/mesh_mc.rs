@@ -250,3 +250,26 @@ fn obj_and_ply_round_trip_counts() {
     assert!(voxframe::mesh::export::write_ply(&ply, &m, Some(&sc[1..])).is_err());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn trilinear_attachment_reproduces_rest_positions() {
+    let g = sphere_grid(19, 0.35);
+    let m = marching_cubes_cpu(&McVolume::occupancy(&g, false).unwrap()).unwrap().mesh;
+    let t = voxframe::mesh::attach::trilinear(&g, &m);
+    assert_eq!(t.len(), m.positions.len());
+    for (p, a) in m.positions.iter().zip(&t) {
+        let w = a.weights();
+        assert!((w.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+        // Interpolating the 8 voxel centres gives back the vertex (linear precision).
+        let mut q = [0.0f64; 3];
+        for (k, wk) in w.iter().enumerate() {
+            for ax in 0..3 {
+                let idx = a.base[ax] + (k >> ax & 1) as i64;
+                q[ax] += *wk as f64 * (g.origin[ax] + (idx as f64 + 0.5) * g.spacing);
+            }
+        }
+        for ax in 0..3 {
+            assert!((q[ax] - p[ax] as f64).abs() < 1e-6, "{p:?} vs {q:?}");
+        }
+    }
+}
