@@ -227,3 +227,34 @@ fn surface_built_on_gpu_equals_cpu_and_remeshes_locally() {
     let cl = s.rest.closure();
     assert!(cl.watertight() && cl.euler == 2 && cl.unused_vertices == 0, "{cl:?}");
 }
+
+#[test]
+fn gpu_sphere_converges_and_is_closed() {
+    let Some(gpu) = common::gpu() else { return };
+    let r = 0.4;
+    let a0 = 4.0 * std::f64::consts::PI * r * r;
+    let v0 = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+    let mut prev = (f64::INFINITY, f64::INFINITY);
+    for n in [64usize, 96] {
+        let h = 1.0 / n as f64;
+        let mut v = Vec::new();
+        for z in 0..n {
+            for y in 0..n {
+                for x in 0..n {
+                    let p = [x, y, z].map(|c| (c as f64 + 0.5) * h - 0.5);
+                    v.push((r - (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()) as f32);
+                }
+            }
+        }
+        let vol = McVolume::scalar([n; 3], h, [0.0; 3], v, None, 0.0).unwrap();
+        let m = marching_cubes_gpu(&gpu, &vol).unwrap().mesh;
+        let cl = m.closure();
+        let ea = (m.area() - a0).abs() / a0;
+        let ev = (m.enclosed_volume() - v0).abs() / v0;
+        eprintln!("gpu sphere N={n}: {} tris, area err {ea:.3e}, volume err {ev:.3e}, euler {}", cl.faces, cl.euler);
+        assert!(cl.watertight() && cl.euler == 2 && cl.unused_vertices == 0, "{cl:?}");
+        // Second order: (64/96)^2 = 0.44; allow 0.6.
+        assert!(ea < 0.6 * prev.0 && ev < 0.6 * prev.1, "N={n}: {ea} {ev} vs {prev:?}");
+        prev = (ea, ev);
+    }
+}
