@@ -21,7 +21,8 @@ fn field(n: usize, gyroid: bool) -> McVolume {
                     let q = p.map(|c| c * 2.0 * std::f64::consts::PI * 4.0);
                     q[0].sin() * q[1].cos() + q[1].sin() * q[2].cos() + q[2].sin() * q[0].cos()
                 } else {
-                    0.4 - ((p[0] - 0.5).powi(2) + (p[1] - 0.5).powi(2) + (p[2] - 0.5).powi(2)).sqrt()
+                    0.4 - ((p[0] - 0.5).powi(2) + (p[1] - 0.5).powi(2) + (p[2] - 0.5).powi(2))
+                        .sqrt()
                 };
                 v.push(f as f32);
             }
@@ -31,7 +32,9 @@ fn field(n: usize, gyroid: bool) -> McVolume {
 }
 
 fn best<F: FnMut() -> (f64, usize)>(reps: usize, mut f: F) -> (f64, usize) {
-    (0..reps).map(|_| f()).fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a })
+    (0..reps)
+        .map(|_| f())
+        .fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a })
 }
 
 fn main() {
@@ -41,7 +44,10 @@ fn main() {
     }
     let gpu = match Gpu::new() {
         Ok(g) => {
-            println!("adapter: {} ({:?}, {:?})", g.info.name, g.info.backend, g.info.device_type);
+            println!(
+                "adapter: {} ({:?}, {:?})",
+                g.info.name, g.info.backend, g.info.device_type
+            );
             Some(g)
         }
         Err(e) => {
@@ -49,7 +55,10 @@ fn main() {
             None
         }
     };
-    println!("{:>5} {:>7} {:>4} {:>10} {:>11} {:>10} {:>10}", "N", "field", "path", "ms", "triangles", "Mvox/s", "Mtri/s");
+    println!(
+        "{:>5} {:>7} {:>4} {:>10} {:>11} {:>10} {:>10}",
+        "N", "field", "path", "ms", "triangles", "Mvox/s", "Mtri/s"
+    );
     for &n in &sizes {
         for gyroid in [false, true] {
             let vol = field(n, gyroid);
@@ -63,18 +72,24 @@ fn main() {
                     tris as f64 / ms * 1e-3
                 );
             };
-            row("cpu", best(reps, || {
-                let t = Instant::now();
-                let m = marching_cubes_cpu(&vol).unwrap();
-                (t.elapsed().as_secs_f64() * 1e3, m.stats.triangles)
-            }));
+            row(
+                "cpu",
+                best(reps, || {
+                    let t = Instant::now();
+                    let m = marching_cubes_cpu(&vol).unwrap();
+                    (t.elapsed().as_secs_f64() * 1e3, m.stats.triangles)
+                }),
+            );
             if let Some(g) = &gpu {
                 let _ = marching_cubes_gpu(g, &vol); // warm-up: pipelines
-                row("gpu", best(reps, || {
-                    let t = Instant::now();
-                    let m = marching_cubes_gpu(g, &vol).unwrap();
-                    (t.elapsed().as_secs_f64() * 1e3, m.stats.triangles)
-                }));
+                row(
+                    "gpu",
+                    best(reps, || {
+                        let t = Instant::now();
+                        let m = marching_cubes_gpu(g, &vol).unwrap();
+                        (t.elapsed().as_secs_f64() * 1e3, m.stats.triangles)
+                    }),
+                );
             }
         }
     }

@@ -62,7 +62,12 @@ fn assert_same_set(a: &TriMesh, b: &TriMesh, tol: f32) {
                     }
                 }
             }
-            assert_eq!(found.len(), 1, "vertex {p:?}: {} matches within {tol}", found.len());
+            assert_eq!(
+                found.len(),
+                1,
+                "vertex {p:?}: {} matches within {tol}",
+                found.len()
+            );
             found[0]
         })
         .collect();
@@ -70,7 +75,11 @@ fn assert_same_set(a: &TriMesh, b: &TriMesh, tol: f32) {
         let r = (0..3).min_by_key(|&k| t[k]).unwrap();
         [t[r], t[(r + 1) % 3], t[(r + 2) % 3]]
     };
-    let mut ta: Vec<[u32; 3]> = a.triangles.iter().map(|t| canon(t.map(|i| map[i as usize]))).collect();
+    let mut ta: Vec<[u32; 3]> = a
+        .triangles
+        .iter()
+        .map(|t| canon(t.map(|i| map[i as usize])))
+        .collect();
     let mut tb: Vec<[u32; 3]> = b.triangles.iter().map(|&t| canon(t)).collect();
     ta.sort_unstable();
     tb.sort_unstable();
@@ -164,7 +173,10 @@ fn taubin_gpu_matches_cpu_and_reduces_roughness_without_shrinking() {
         .zip(&g)
         .flat_map(|(a, b)| (0..3).map(move |k| (a[k] - b[k]).abs()))
         .fold(0.0f32, f32::max);
-    eprintln!("taubin {} vertices: worst |gpu - cpu| = {worst:.2e}", m.positions.len());
+    eprintln!(
+        "taubin {} vertices: worst |gpu - cpu| = {worst:.2e}",
+        m.positions.len()
+    );
     assert!(worst < 1e-5, "{worst}");
     // Roughness: spread of distances to the centre falls; the volume is kept
     // within 1 % (Taubin does not shrink like plain Laplacian smoothing).
@@ -172,13 +184,21 @@ fn taubin_gpu_matches_cpu_and_reduces_roughness_without_shrinking() {
     let spread = |pos: &[[f32; 3]]| {
         let d: Vec<f64> = pos
             .iter()
-            .map(|p| (0..3).map(|k| (p[k] as f64 - centre[k]).powi(2)).sum::<f64>().sqrt())
+            .map(|p| {
+                (0..3)
+                    .map(|k| (p[k] as f64 - centre[k]).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
             .collect();
         let mean = d.iter().sum::<f64>() / d.len() as f64;
         (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / d.len() as f64).sqrt()
     };
     let (s0, s1) = (spread(&m.positions), spread(&c));
-    let smoothed = TriMesh { positions: c.clone(), ..m.clone() };
+    let smoothed = TriMesh {
+        positions: c.clone(),
+        ..m.clone()
+    };
     let (v0, v1) = (m.enclosed_volume(), smoothed.enclosed_volume());
     eprintln!("radial spread {s0:.3e} -> {s1:.3e}, volume {v0:.5} -> {v1:.5}");
     assert!(s1 < 0.6 * s0, "{s0} -> {s1}");
@@ -199,7 +219,9 @@ fn surface_built_on_gpu_equals_cpu_and_remeshes_locally() {
     let mut g = VoxelGrid::empty([27, 22, 19], 0.01, [0.0; 3]);
     for i in 0..g.len() {
         let [x, y, z] = g.coords(i).map(|c| c as f64);
-        if ((x - 13.0) / 11.0).powi(2) + ((y - 11.0) / 9.0).powi(2) + ((z - 9.0) / 8.0).powi(2) < 1.0 {
+        if ((x - 13.0) / 11.0).powi(2) + ((y - 11.0) / 9.0).powi(2) + ((z - 9.0) / 8.0).powi(2)
+            < 1.0
+        {
             g.set(i, Material::default(), 1 + (x > 13.0) as u32);
         }
     }
@@ -225,7 +247,10 @@ fn surface_built_on_gpu_equals_cpu_and_remeshes_locally() {
     let fresh = marching_cubes_cpu(&McVolume::occupancy(&g, false).unwrap()).unwrap();
     assert_same_set(&s.rest, &fresh.mesh, 1e-5);
     let cl = s.rest.closure();
-    assert!(cl.watertight() && cl.euler == 2 && cl.unused_vertices == 0, "{cl:?}");
+    assert!(
+        cl.watertight() && cl.euler == 2 && cl.unused_vertices == 0,
+        "{cl:?}"
+    );
 }
 
 #[test]
@@ -251,10 +276,19 @@ fn gpu_sphere_converges_and_is_closed() {
         let cl = m.closure();
         let ea = (m.area() - a0).abs() / a0;
         let ev = (m.enclosed_volume() - v0).abs() / v0;
-        eprintln!("gpu sphere N={n}: {} tris, area err {ea:.3e}, volume err {ev:.3e}, euler {}", cl.faces, cl.euler);
-        assert!(cl.watertight() && cl.euler == 2 && cl.unused_vertices == 0, "{cl:?}");
+        eprintln!(
+            "gpu sphere N={n}: {} tris, area err {ea:.3e}, volume err {ev:.3e}, euler {}",
+            cl.faces, cl.euler
+        );
+        assert!(
+            cl.watertight() && cl.euler == 2 && cl.unused_vertices == 0,
+            "{cl:?}"
+        );
         // Second order: (64/96)^2 = 0.44; allow 0.6.
-        assert!(ea < 0.6 * prev.0 && ev < 0.6 * prev.1, "N={n}: {ea} {ev} vs {prev:?}");
+        assert!(
+            ea < 0.6 * prev.0 && ev < 0.6 * prev.1,
+            "N={n}: {ea} {ev} vs {prev:?}"
+        );
         prev = (ea, ev);
     }
 }

@@ -40,7 +40,11 @@ fn const_tables_match_the_generator() {
     let t = generate().expect("rule closes every case");
     for (k, c) in t.iter().enumerate() {
         let w = pack(c);
-        assert_eq!(TRI_TABLE[2 * k] as u64 | (TRI_TABLE[2 * k + 1] as u64) << 32, w, "case {k}");
+        assert_eq!(
+            TRI_TABLE[2 * k] as u64 | (TRI_TABLE[2 * k + 1] as u64) << 32,
+            w,
+            "case {k}"
+        );
     }
     assert_eq!(t[0].count, 0);
     assert_eq!(t[255].count, 0);
@@ -85,8 +89,15 @@ fn every_case_alone_is_closed_with_its_components_and_positive_volume() {
         let m = marching_cubes_cpu(&vol).unwrap();
         let cl = m.mesh.closure();
         assert!(cl.watertight(), "case {case}: {cl:?}");
-        assert_eq!(cl.euler, 2 * components6(case) as i64, "case {case}: {cl:?}");
-        assert!(m.mesh.enclosed_volume() > 0.0, "case {case}: inward normals");
+        assert_eq!(
+            cl.euler,
+            2 * components6(case) as i64,
+            "case {case}: {cl:?}"
+        );
+        assert!(
+            m.mesh.enclosed_volume() > 0.0,
+            "case {case}: inward normals"
+        );
         assert_eq!(m.mesh.duplicate_vertices(), 0);
     }
 }
@@ -122,7 +133,10 @@ fn random_fields_give_watertight_consistently_oriented_meshes() {
 #[test]
 fn sphere_area_and_volume_converge_and_mesh_is_a_closed_sphere() {
     let r = 0.4;
-    let (a0, v0) = (4.0 * std::f64::consts::PI * r * r, 4.0 / 3.0 * std::f64::consts::PI * r * r * r);
+    let (a0, v0) = (
+        4.0 * std::f64::consts::PI * r * r,
+        4.0 / 3.0 * std::f64::consts::PI * r * r * r,
+    );
     let mut prev = (f64::INFINITY, f64::INFINITY);
     eprintln!("   N  field      tris   area err   vol err   euler");
     for n in [64usize, 128, 256] {
@@ -135,21 +149,30 @@ fn sphere_area_and_volume_converge_and_mesh_is_a_closed_sphere() {
         );
         // Occupancy of the same sphere (raw voxels): volume converges, area does not
         // (staircase normals), so only its volume and closure are checked.
-        let occ = marching_cubes_cpu(&McVolume::occupancy(&sphere_grid(n, r), false).unwrap()).unwrap();
+        let occ =
+            marching_cubes_cpu(&McVolume::occupancy(&sphere_grid(n, r), false).unwrap()).unwrap();
         let clo = occ.mesh.closure();
         let evo = (occ.mesh.enclosed_volume() - v0).abs() / v0;
         let eao = (occ.mesh.area() - a0) / a0;
         eprintln!(
             "{n:4}  sdf  {:9}  {ea:.3e}  {ev:.3e}  {}   ({:.0} ms)",
-            cl.faces, cl.euler, t0.elapsed().as_secs_f64() * 1e3
+            cl.faces,
+            cl.euler,
+            t0.elapsed().as_secs_f64() * 1e3
         );
-        eprintln!("{n:4}  occ  {:9}  {eao:+.3e}  {evo:.3e}  {}", clo.faces, clo.euler);
+        eprintln!(
+            "{n:4}  occ  {:9}  {eao:+.3e}  {evo:.3e}  {}",
+            clo.faces, clo.euler
+        );
         for c in [cl, clo] {
             assert!(c.watertight(), "N={n}: {c:?}");
             assert_eq!(c.euler, 2, "N={n}: {c:?}");
             assert_eq!(c.unused_vertices, 0);
         }
-        assert!(ea < prev.0 * 0.5 && ev < prev.1 * 0.5, "N={n}: sdf errors {ea} {ev} vs {prev:?}");
+        assert!(
+            ea < prev.0 * 0.5 && ev < prev.1 * 0.5,
+            "N={n}: sdf errors {ea} {ev} vs {prev:?}"
+        );
         // Raw voxels: the volume error is O(h) with voxelisation noise, not monotone.
         assert!(evo < 2e-3, "N={n}: occupancy volume error {evo}");
         assert!(ea < 2e-3 && ev < 2e-3, "N={n}: {ea} {ev}");
@@ -163,8 +186,15 @@ fn sphere_area_and_volume_converge_and_mesh_is_a_closed_sphere() {
                 let p = t.map(|i| m.mesh.positions[i as usize].map(|x| x as f64 - 0.5));
                 let u = [0, 1, 2].map(|k| p[1][k] - p[0][k]);
                 let w = [0, 1, 2].map(|k| p[2][k] - p[0][k]);
-                let nrm = [u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]];
-                (0..3).map(|k| nrm[k] * (p[0][k] + p[1][k] + p[2][k])).sum::<f64>() < 0.0
+                let nrm = [
+                    u[1] * w[2] - u[2] * w[1],
+                    u[2] * w[0] - u[0] * w[2],
+                    u[0] * w[1] - u[1] * w[0],
+                ];
+                (0..3)
+                    .map(|k| nrm[k] * (p[0][k] + p[1][k] + p[2][k]))
+                    .sum::<f64>()
+                    < 0.0
             })
             .count();
         assert_eq!(inward, 0, "N={n}");
@@ -184,8 +214,14 @@ fn material_at_the_grid_border_is_closed() {
     // Box of voxel centres, grown by half a spacing on each side: 3.5 x 2.5 x 3,
     // minus the chamfered edges and corners of the midpoint surface.
     let (lo, hi) = m.mesh.bounds().unwrap();
-    assert!((lo[0] - 1.0).abs() < 1e-6 && (hi[0] - 4.5).abs() < 1e-6, "{lo:?} {hi:?}");
-    assert!((lo[1] + 2.0).abs() < 1e-6 && (hi[2] - 3.0).abs() < 1e-6, "{lo:?} {hi:?}");
+    assert!(
+        (lo[0] - 1.0).abs() < 1e-6 && (hi[0] - 4.5).abs() < 1e-6,
+        "{lo:?} {hi:?}"
+    );
+    assert!(
+        (lo[1] + 2.0).abs() < 1e-6 && (hi[2] - 3.0).abs() < 1e-6,
+        "{lo:?} {hi:?}"
+    );
 }
 
 #[test]
@@ -230,8 +266,14 @@ fn obj_and_ply_round_trip_counts() {
     let obj = dir.join("s.obj");
     voxframe::mesh::export::write_obj(&obj, &m).unwrap();
     let s = std::fs::read_to_string(&obj).unwrap();
-    assert_eq!(s.lines().filter(|l| l.starts_with("v ")).count(), m.positions.len());
-    assert_eq!(s.lines().filter(|l| l.starts_with("f ")).count(), m.triangles.len());
+    assert_eq!(
+        s.lines().filter(|l| l.starts_with("v ")).count(),
+        m.positions.len()
+    );
+    assert_eq!(
+        s.lines().filter(|l| l.starts_with("f ")).count(),
+        m.triangles.len()
+    );
     let first_f: Vec<u32> = s.lines().find(|l| l.starts_with("f ")).unwrap()[2..]
         .split_whitespace()
         .map(|x| x.parse().unwrap())
@@ -254,7 +296,9 @@ fn obj_and_ply_round_trip_counts() {
 #[test]
 fn trilinear_attachment_reproduces_rest_positions() {
     let g = sphere_grid(19, 0.35);
-    let m = marching_cubes_cpu(&McVolume::occupancy(&g, false).unwrap()).unwrap().mesh;
+    let m = marching_cubes_cpu(&McVolume::occupancy(&g, false).unwrap())
+        .unwrap()
+        .mesh;
     let t = voxframe::mesh::attach::trilinear(&g, &m);
     assert_eq!(t.len(), m.positions.len());
     for (p, a) in m.positions.iter().zip(&t) {

@@ -13,7 +13,8 @@ fn blob() -> VoxelGrid {
     let mut g = VoxelGrid::empty(dims, 0.01, [0.0; 3]);
     for i in 0..g.len() {
         let [x, y, z] = g.coords(i).map(|c| c as f64);
-        let q = ((x - 10.0) / 13.0).powi(2) + ((y - 12.5) / 10.0).powi(2) + ((z - 11.0) / 9.0).powi(2);
+        let q =
+            ((x - 10.0) / 13.0).powi(2) + ((y - 12.5) / 10.0).powi(2) + ((z - 11.0) / 9.0).powi(2);
         if q < 1.0 {
             g.set(i, Material::default(), if z < 11.0 { 1 } else { 2 });
         }
@@ -23,9 +24,17 @@ fn blob() -> VoxelGrid {
 
 fn check_against_scratch(s: &SurfaceMesh, g: &VoxelGrid, smooth_field: bool, what: &str) {
     let fresh = marching_cubes_cpu(&McVolume::occupancy(g, smooth_field).unwrap()).unwrap();
-    assert_eq!(s.volume, McVolume::occupancy(g, smooth_field).unwrap(), "{what}: field");
+    assert_eq!(
+        s.volume,
+        McVolume::occupancy(g, smooth_field).unwrap(),
+        "{what}: field"
+    );
     let (a, b) = (&s.rest, &fresh.mesh);
-    assert_eq!(a.triangles.len(), b.triangles.len(), "{what}: triangle count");
+    assert_eq!(
+        a.triangles.len(),
+        b.triangles.len(),
+        "{what}: triangle count"
+    );
     assert_eq!(a.positions.len(), b.positions.len(), "{what}: vertex count");
     let (aa, ab) = (a.area(), b.area());
     eprintln!(
@@ -35,16 +44,28 @@ fn check_against_scratch(s: &SurfaceMesh, g: &VoxelGrid, smooth_field: bool, wha
     );
     assert!(((aa - ab) / ab).abs() < 1e-6, "{what}: area {aa} vs {ab}");
     // Same triangle set, exactly (same CPU arithmetic).
-    assert_eq!(a.canonical_triangles(), b.canonical_triangles(), "{what}: triangle set");
+    assert_eq!(
+        a.canonical_triangles(),
+        b.canonical_triangles(),
+        "{what}: triangle set"
+    );
     let cl = a.closure();
     assert!(cl.watertight(), "{what}: {cl:?}");
     assert_eq!(cl.unused_vertices, 0, "{what}");
     assert_eq!(a.duplicate_vertices(), 0, "{what}");
     // Labels follow their vertices.
-    let mut la: Vec<([u32; 3], u32)> =
-        a.positions.iter().zip(&a.labels).map(|(p, &l)| (p.map(f32::to_bits), l)).collect();
-    let mut lb: Vec<([u32; 3], u32)> =
-        b.positions.iter().zip(&b.labels).map(|(p, &l)| (p.map(f32::to_bits), l)).collect();
+    let mut la: Vec<([u32; 3], u32)> = a
+        .positions
+        .iter()
+        .zip(&a.labels)
+        .map(|(p, &l)| (p.map(f32::to_bits), l))
+        .collect();
+    let mut lb: Vec<([u32; 3], u32)> = b
+        .positions
+        .iter()
+        .zip(&b.labels)
+        .map(|(p, &l)| (p.map(f32::to_bits), l))
+        .collect();
     la.sort_unstable();
     lb.sort_unstable();
     assert_eq!(la, lb, "{what}: labels");
@@ -56,7 +77,10 @@ fn check_against_scratch(s: &SurfaceMesh, g: &VoxelGrid, smooth_field: bool, wha
     }
     for t in (0..a.triangles.len()).step_by(7) {
         let vox = s.triangle_voxels(t);
-        assert!(!vox.is_empty(), "{what}: triangle {t} has no material voxel");
+        assert!(
+            !vox.is_empty(),
+            "{what}: triangle {t} has no material voxel"
+        );
         for v in vox {
             assert!(s.voxel_triangles(v).contains(&(t as u32)));
         }
@@ -66,7 +90,10 @@ fn check_against_scratch(s: &SurfaceMesh, g: &VoxelGrid, smooth_field: bool, wha
 
 fn run(smooth_field: bool) {
     let mut g = blob();
-    let params = SurfaceParams { smooth_field, ..Default::default() };
+    let params = SurfaceParams {
+        smooth_field,
+        ..Default::default()
+    };
     let mut s = SurfaceMesh::build(&Exec::Cpu, &g, params).unwrap();
     check_against_scratch(&s, &g, smooth_field, "initial");
     let before_visual = s.visual.clone();
@@ -93,14 +120,19 @@ fn run(smooth_field: bool) {
     let mut kept = 0;
     for (v, p) in s.rest.positions.iter().enumerate() {
         if far(p) {
-            let old = before_pos.iter().position(|q| q == p).expect("far vertex kept");
+            let old = before_pos
+                .iter()
+                .position(|q| q == p)
+                .expect("far vertex kept");
             assert_eq!(s.visual[v], before_visual[old], "far vertex {v} moved");
             kept += 1;
         }
     }
     assert!(kept > 100);
     // A slab through the whole object: cuts it in two.
-    let slab: Vec<usize> = (0..g.len()).filter(|&i| (9..12).contains(&g.coords(i)[0])).collect();
+    let slab: Vec<usize> = (0..g.len())
+        .filter(|&i| (9..12).contains(&g.coords(i)[0]))
+        .collect();
     for &i in &slab {
         g.clear(i);
     }

@@ -155,9 +155,7 @@ pub fn edge_vertex(vol: &McVolume, o: [usize; 3], axis: usize) -> ([f32; 3], u32
 /// Triangles of cell `c` as edge indices (0..12), in table order.
 pub fn cell_triangles(case: usize) -> impl Iterator<Item = [usize; 3]> {
     let w = packed_table()[case];
-    (0..tables::packed_count(w)).map(move |t| {
-        [0, 1, 2].map(|k| tables::packed_edge(w, 3 * t + k))
-    })
+    (0..tables::packed_count(w)).map(move |t| [0, 1, 2].map(|k| tables::packed_edge(w, 3 * t + k)))
 }
 
 /// CPU twin: the same arrays as the GPU pipeline, in the same order.
@@ -199,7 +197,10 @@ pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
                     ins[s + sy + sz],
                     ins[s + sx + sy + sz],
                 ];
-                let case = b.iter().enumerate().fold(0usize, |c, (k, &v)| c | (v as usize) << k);
+                let case = b
+                    .iter()
+                    .enumerate()
+                    .fold(0usize, |c, (k, &v)| c | (v as usize) << k);
                 let mask = (b[0] != b[1]) as usize
                     | ((b[0] != b[2]) as usize) << 1
                     | ((b[0] != b[4]) as usize) << 2;
@@ -294,7 +295,12 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
         )));
     }
     let mut prm = McParams {
-        dims: [vol.dims[0] as u32, vol.dims[1] as u32, vol.dims[2] as u32, 0],
+        dims: [
+            vol.dims[0] as u32,
+            vol.dims[1] as u32,
+            vol.dims[2] as u32,
+            0,
+        ],
         origin: [
             vol.origin[0] as f32,
             vol.origin[1] as f32,
@@ -402,12 +408,21 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
         );
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         kernel::dispatch(&mut enc, &compact, &[&bgc], grid, None);
-        kernel::dispatch(&mut enc, &emit, &[&bge], kernel::grid_1d(na as u32, 64), None);
+        kernel::dispatch(
+            &mut enc,
+            &emit,
+            &[&bge],
+            kernel::grid_1d(na as u32, 64),
+            None,
+        );
         gpu.queue.submit([enc.finish()]);
         let v = buffer::read::<[u32; 4]>(gpu, &verts, nv)?;
         let tr = buffer::read::<[u32; 4]>(gpu, &tris, nt)?;
         out.vertex_edge = buffer::read::<u32>(gpu, &vedge, nv)?;
-        out.mesh.positions = v.iter().map(|w| [0, 1, 2].map(|k| f32::from_bits(w[k]))).collect();
+        out.mesh.positions = v
+            .iter()
+            .map(|w| [0, 1, 2].map(|k| f32::from_bits(w[k])))
+            .collect();
         out.mesh.labels = v.iter().map(|w| w[3]).collect();
         out.mesh.triangles = tr.iter().map(|w| [w[0], w[1], w[2]]).collect();
         out.triangle_cell = tr.iter().map(|w| w[3]).collect();

@@ -281,7 +281,10 @@ impl SurfaceMesh {
             }
         }
         // 2. Affected cells.
-        let mut cells: Vec<u32> = changed.iter().flat_map(|&v| self.cells_of_voxel(v)).collect();
+        let mut cells: Vec<u32> = changed
+            .iter()
+            .flat_map(|&v| self.cells_of_voxel(v))
+            .collect();
         cells.sort_unstable();
         cells.dedup();
         st.affected_cells = cells.len();
@@ -411,10 +414,6 @@ impl SurfaceMesh {
                 |v| !free.contains(&v),
                 &self.params.taubin,
             );
-        } else {
-            for &v in &free {
-                self.visual[v as usize] = self.rest.positions[v as usize];
-            }
         }
         st.ms = t0.elapsed().as_secs_f64() * 1e3;
         Ok(st)

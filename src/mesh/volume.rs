@@ -179,7 +179,11 @@ pub fn blur121(dims: [usize; 3], f: &[f32]) -> Vec<f32> {
         for (i, o) in next.iter_mut().enumerate() {
             let c = (i / stride[a]) % dims[a];
             let lo = if c > 0 { cur[i - stride[a]] } else { 0.0 };
-            let hi = if c + 1 < dims[a] { cur[i + stride[a]] } else { 0.0 };
+            let hi = if c + 1 < dims[a] {
+                cur[i + stride[a]]
+            } else {
+                0.0
+            };
             *o = 0.25 * lo + 0.5 * cur[i] + 0.25 * hi;
         }
         cur = next;
@@ -191,7 +195,11 @@ pub fn blur121(dims: [usize; 3], f: &[f32]) -> Vec<f32> {
 /// the same operation order as [`blur121`] so results are bit-identical.
 pub fn blur121_at(dims: [usize; 3], mask: &[f32], i: usize) -> f32 {
     let stride = [1, dims[0], dims[0] * dims[1]];
-    let c = [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
+    let c = [
+        i % dims[0],
+        (i / dims[0]) % dims[1],
+        i / (dims[0] * dims[1]),
+    ];
     // tap(a, j, off): value after blurring axes < a, at index j shifted by off on axis a.
     fn pass(
         dims: [usize; 3],
@@ -238,7 +246,11 @@ pub fn spread_label_at(dims: [usize; 3], mask: &[f32], label: &[u32], i: usize) 
         return label[i];
     }
     let stride = [1, dims[0], dims[0] * dims[1]];
-    let c = [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
+    let c = [
+        i % dims[0],
+        (i / dims[0]) % dims[1],
+        i / (dims[0] * dims[1]),
+    ];
     for a in 0..3 {
         if c[a] > 0 && mask[i - stride[a]] > 0.0 {
             return label[i - stride[a]];

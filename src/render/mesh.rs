@@ -183,7 +183,9 @@ pub fn render_rgb(gpu: &Gpu, mesh: &TriMesh, o: &RenderOptions) -> Result<(Vec<u
     }
     let nv = mesh.positions.len();
     if let Some(i) = mesh.triangles.iter().flatten().find(|&&i| i as usize >= nv) {
-        return Err(Error::Model(format!("render: triangle index {i} >= {nv} vertices")));
+        return Err(Error::Model(format!(
+            "render: triangle index {i} >= {nv} vertices"
+        )));
     }
     let Some(bounds) = mesh.bounds() else {
         return Err(Error::Model("render: empty mesh".into()));
@@ -207,7 +209,9 @@ pub fn render_rgb(gpu: &Gpu, mesh: &TriMesh, o: &RenderOptions) -> Result<(Vec<u
             let (lo, hi) = s
                 .iter()
                 .filter(|v| v.is_finite())
-                .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+                    (a.min(v), b.max(v))
+                });
             let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 1.0) };
             info.range = Some((lo, hi));
             let span = if hi > lo { hi - lo } else { 1.0 };
@@ -222,7 +226,11 @@ pub fn render_rgb(gpu: &Gpu, mesh: &TriMesh, o: &RenderOptions) -> Result<(Vec<u
                 .collect()
         }
     };
-    let bar = if info.range.is_some() { bar_width(w) } else { 0 };
+    let bar = if info.range.is_some() {
+        bar_width(w)
+    } else {
+        0
+    };
     let vw = w - bar;
     info.viewport_width = vw;
     let normals = mesh.vertex_normals();
