@@ -1,7 +1,8 @@
 //! Marching-cubes throughput, CPU twin and GPU pipeline: voxels/s and
 //! triangles/s at 128³ and 256³ (512³ with VOXFRAME_BENCH_512=1), on a sphere
-//! (R = 0.4) and a gyroid (dense surface, most cells active). GPU time is wall
-//! time of `marching_cubes_gpu` (upload, 4 kernels + 3 scans, two readbacks).
+//! (R = 0.4) and a gyroid (dense surface, most cells active). GPU "gpu" rows are
+//! wall time of `marching_cubes_gpu` (upload, 4 kernels + 3 scans, two
+//! readbacks); "gpuK" rows count only its kernel phases (`McStats::kernels_ms`).
 //!
 //! `cargo bench --bench mc` (add `--profile dev` to reuse debug dependencies).
 
@@ -82,14 +83,18 @@ fn main() {
             );
             if let Some(g) = &gpu {
                 let _ = marching_cubes_gpu(g, &vol); // warm-up: pipelines
+                let (mut kern, mut tris) = (f64::INFINITY, 0);
                 row(
                     "gpu",
                     best(reps, || {
                         let t = Instant::now();
                         let m = marching_cubes_gpu(g, &vol).unwrap();
+                        kern = kern.min(m.stats.kernels_ms);
+                        tris = m.stats.triangles;
                         (t.elapsed().as_secs_f64() * 1e3, m.stats.triangles)
                     }),
                 );
+                row("gpuK", (kern, tris));
             }
         }
     }

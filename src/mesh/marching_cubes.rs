@@ -63,6 +63,12 @@ pub struct McStats {
     pub triangles: usize,
     /// Wall time of the whole call (upload, kernels, readback on the GPU path).
     pub ms: f64,
+    /// GPU path: host-timed kernel phases (classify + scans up to the 12-byte
+    /// totals readback, then compact + emit up to completion), excluding buffer
+    /// creation/upload and the mesh readback. 0 on the CPU path.
+    pub kernels_ms: f64,
+    /// GPU path: reading the mesh back.
+    pub readback_ms: f64,
 }
 
 /// The packed triangle table (see [`tables`]).
@@ -257,6 +263,7 @@ pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
         vertices: nv as usize,
         triangles: nt,
         ms: t0.elapsed().as_secs_f64() * 1e3,
+        ..Default::default()
     };
     Ok(out)
 }
@@ -340,6 +347,8 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
     let s_act = Scan::new(gpu, &act, ngroup as u32)?;
     let totals = buffer::storage_zeroed(gpu, "mc-totals", 16);
     let grid = kernel::grid_1d(ngroup as u32, 256);
+    gpu.wait()?;
+    let tk = Instant::now();
     let mut enc = gpu.device.create_command_encoder(&Default::default());
     kernel::dispatch(&mut enc, &classify, &[&bg], grid, None);
     s_tri.encode(&mut enc);
@@ -351,6 +360,8 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
     gpu.queue.submit([enc.finish()]);
     let t = buffer::read::<u32>(gpu, &totals, 3)?;
     let (nt, nv, na) = (t[0] as usize, t[1] as usize, t[2] as usize);
+    let mut kernels_ms = tk.elapsed().as_secs_f64() * 1e3;
+    let mut readback_ms = 0.0;
     drop((ntri, nvert));
     let mut out = McMesh {
         stats: McStats {
@@ -358,7 +369,7 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
             active_cells: na,
             vertices: nv,
             triangles: nt,
-            ms: 0.0,
+            ..Default::default()
         },
         ..Default::default()
     };
@@ -406,6 +417,8 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
                 (12, &labels),
             ],
         );
+        gpu.wait()?;
+        let tk = Instant::now();
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         kernel::dispatch(&mut enc, &compact, &[&bgc], grid, None);
         kernel::dispatch(
@@ -416,6 +429,9 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
             None,
         );
         gpu.queue.submit([enc.finish()]);
+        gpu.wait()?;
+        kernels_ms += tk.elapsed().as_secs_f64() * 1e3;
+        let tr0 = Instant::now();
         let v = buffer::read::<[u32; 4]>(gpu, &verts, nv)?;
         let tr = buffer::read::<[u32; 4]>(gpu, &tris, nt)?;
         out.vertex_edge = buffer::read::<u32>(gpu, &vedge, nv)?;
@@ -426,7 +442,10 @@ pub fn marching_cubes_gpu(gpu: &Gpu, vol: &McVolume) -> Result<McMesh> {
         out.mesh.labels = v.iter().map(|w| w[3]).collect();
         out.mesh.triangles = tr.iter().map(|w| [w[0], w[1], w[2]]).collect();
         out.triangle_cell = tr.iter().map(|w| w[3]).collect();
+        readback_ms = tr0.elapsed().as_secs_f64() * 1e3;
     }
     out.stats.ms = t0.elapsed().as_secs_f64() * 1e3;
+    out.stats.kernels_ms = kernels_ms;
+    out.stats.readback_ms = readback_ms;
     Ok(out)
 }
