@@ -317,3 +317,63 @@ fn trilinear_attachment_reproduces_rest_positions() {
         }
     }
 }
+
+#[test]
+fn closure_detects_holes_flips_and_pinched_vertices() {
+    use voxframe::mesh::TriMesh;
+    // A tetrahedron, outward.
+    let tet = |o: [f32; 3], base: u32| {
+        let p = vec![
+            o,
+            [o[0] + 1.0, o[1], o[2]],
+            [o[0], o[1] + 1.0, o[2]],
+            [o[0], o[1], o[2] + 1.0],
+        ];
+        let t = vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]
+            .into_iter()
+            .map(|t: [u32; 3]| t.map(|i| i + base))
+            .collect::<Vec<_>>();
+        (p, t)
+    };
+    let (p, t) = tet([0.0; 3], 0);
+    let m = TriMesh {
+        positions: p.clone(),
+        triangles: t.clone(),
+        labels: vec![],
+    };
+    let c = m.closure();
+    assert!(c.watertight() && c.euler == 2, "{c:?}");
+    assert!(m.enclosed_volume() > 0.0);
+    let mut holed = m.clone();
+    holed.triangles.pop();
+    assert_eq!(holed.closure().bad_edges, 3);
+    let mut flipped = m.clone();
+    flipped.triangles[0].swap(1, 2);
+    assert_eq!(flipped.closure().misoriented_edges, 3);
+    // Two tetrahedra sharing vertex 0: every edge fine, vertex 0 pinched.
+    let (p2, mut t2) = tet([-1.0, -1.0, -1.0], 3);
+    // Reuse vertex 0 of the first as the far corner (index 3 + 0 -> 0).
+    let mut pos = p;
+    pos.extend(p2);
+    for tr in t2.iter_mut() {
+        for v in tr.iter_mut() {
+            if *v == 3 {
+                *v = 0;
+            }
+        }
+    }
+    let mut tris = t;
+    tris.extend(t2);
+    let pinched = TriMesh {
+        positions: pos,
+        triangles: tris,
+        labels: vec![],
+    }
+    .closure();
+    assert_eq!(
+        (pinched.bad_edges, pinched.nonmanifold_vertices),
+        (0, 1),
+        "{pinched:?}"
+    );
+    assert!(!pinched.watertight());
+}

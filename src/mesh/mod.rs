@@ -40,14 +40,18 @@ pub struct Closure {
     pub misoriented_edges: usize,
     /// Vertices no triangle uses.
     pub unused_vertices: usize,
+    /// Vertices whose triangles do not form one fan (e.g. two cones touching at
+    /// a vertex): counted only where all their edges are good.
+    pub nonmanifold_vertices: usize,
     /// V - E + F over used vertices.
     pub euler: i64,
 }
 
 impl Closure {
-    /// Every edge in exactly two oppositely oriented triangles.
+    /// Every edge in exactly two oppositely oriented triangles, and every vertex
+    /// a single fan.
     pub fn watertight(&self) -> bool {
-        self.bad_edges == 0 && self.misoriented_edges == 0
+        self.bad_edges == 0 && self.misoriented_edges == 0 && self.nonmanifold_vertices == 0
     }
 }
 
@@ -129,8 +133,49 @@ impl TriMesh {
             bad_edges: bad,
             misoriented_edges: mis,
             unused_vertices: self.positions.len() - nused,
+            nonmanifold_vertices: if bad == 0 && mis == 0 {
+                self.nonmanifold_vertices()
+            } else {
+                0
+            },
             euler: nused as i64 - dir.len() as i64 + self.triangles.len() as i64,
         }
+    }
+
+    /// Vertices whose incident triangles form more than one fan. On an oriented
+    /// closed mesh each triangle (a, b, c) at vertex a links b -> c; a manifold
+    /// vertex's links form one cycle.
+    fn nonmanifold_vertices(&self) -> usize {
+        let mut link: HashMap<u32, Vec<(u32, u32)>> = HashMap::new();
+        for t in &self.triangles {
+            for k in 0..3 {
+                link.entry(t[k])
+                    .or_default()
+                    .push((t[(k + 1) % 3], t[(k + 2) % 3]));
+            }
+        }
+        link.values()
+            .filter(|l| {
+                let next: HashMap<u32, u32> = l.iter().copied().collect();
+                // Walk the cycle from the first link; a single fan visits all.
+                let start = l[0].0;
+                let mut v = start;
+                let mut steps = 0;
+                loop {
+                    match next.get(&v) {
+                        Some(&w) => {
+                            v = w;
+                            steps += 1;
+                        }
+                        None => return true,
+                    }
+                    if v == start || steps > l.len() {
+                        break;
+                    }
+                }
+                steps != l.len() || next.len() != l.len()
+            })
+            .count()
     }
 
     /// Number of vertex pairs at the same position (bit-identical f32).
