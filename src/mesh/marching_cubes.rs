@@ -18,6 +18,10 @@
 //! twin [`marching_cubes_cpu`] makes the *same* arrays (positions to f32
 //! rounding: the GPU interpolates in f32, the CPU in f64).
 //!
+//! The case table ([`tables::TRI_TABLE`]) reaches the kernels as a 2 KiB uniform
+//! buffer rather than a WGSL `const` array: runtime indexing of a const array
+//! made lavapipe copy it into every invocation (60 s pipeline build, 75x slower).
+//!
 //! Vertex id of an edge = `vert_offset[owner] + popcount(mask[owner] & ((1 << axis) - 1))`;
 //! global edge id = `owner * 3 + axis` (cells numbered `x + cx*(y + cy*z)`).
 //!

@@ -1,5 +1,5 @@
 //! Pictures a person looks at: colour maps and PNG slices of voxel fields
-//! (and, later, offscreen renders of meshes).
+//! ([`slices`]) and offscreen renders of meshes ([`mesh`]).
 
 pub mod mesh;
 pub mod slices;
