@@ -9,6 +9,10 @@ use crate::gpu::{BackendChoice, Exec};
 use crate::report::{BackendReport, Report};
 use crate::scene::Scene;
 use crate::stages::Stages;
+use crate::mesh::export::{write_obj, write_ply};
+use crate::mesh::topology::{SurfaceMesh, SurfaceParams};
+use crate::mesh::TriMesh;
+use crate::render::mesh::{render_png, RenderOptions, View};
 use crate::voxel::{lame, mhd, VoxelGrid};
 use std::path::Path;
 
@@ -82,8 +86,32 @@ fn ensure_dir(dir: &Path) -> Result<()> {
 pub struct Prepared {
     pub grid: VoxelGrid,
     pub lame: lame::LameField,
+    /// The surface: marching cubes of the map (raw = collision, smoothed = visual),
+    /// or the scene's `[surface] file` when given (then `maps` is `None`).
+    pub surface: Surface,
     pub report: Report,
     pub stages: Stages,
+}
+
+/// The mesh that follows the model, with the voxel↔triangle maps when it came
+/// from the voxels (needed by cutting).
+pub struct Surface {
+    /// What is drawn and skinned (smoothed marching cubes or the given file).
+    pub visual: TriMesh,
+    pub maps: Option<SurfaceMesh>,
+}
+
+/// Marching cubes of the map (or the scene's surface file).
+fn surface(scene: &Scene, exec: &Exec, grid: &VoxelGrid) -> Result<Surface> {
+    if let Some(f) = &scene.surface.file {
+        let visual = crate::mesh::load::load(&scene.resolve(f)).map_err(|e| scene.err_at("surface.file", e))?;
+        return Ok(Surface { visual, maps: None });
+    }
+    let mut params = SurfaceParams::default();
+    params.taubin.iterations = scene.surface.smooth_iterations as usize;
+    params.smooth_visual = params.taubin.iterations > 0;
+    let maps = SurfaceMesh::build(exec, grid, params)?;
+    Ok(Surface { visual: maps.visual_mesh(), maps: Some(maps) })
 }
 
 /// Voxelises the scene and derives per-voxel material fields.
@@ -110,6 +138,7 @@ pub fn init(scene: &Scene, exec: &Exec) -> Result<Prepared> {
     Ok(Prepared {
         grid,
         lame,
+        surface,
         report,
         stages,
     })
@@ -145,6 +174,39 @@ pub fn write_maps(dir: &Path, g: &VoxelGrid, field: &lame::LameField) -> Result<
     mhd::write(&dir.join("label.mhd"), g.dims, s, o, &g.label)?;
     crate::render::slices::write_mid_slices(dir, "label", g.dims, &label_f)?;
     Ok(())
+}
+
+/// Writes `<stem>.obj` and `<stem>.ply` (with per-vertex labels).
+pub fn write_surface(dir: &Path, stem: &str, mesh: &TriMesh) -> Result<()> {
+    write_obj(&dir.join(format!("{stem}.obj")), mesh)?;
+    write_ply(&dir.join(format!("{stem}.ply")), mesh, None)
+}
+
+/// Renders `mesh` coloured by label into `<stem>_<view>.png` for a few views.
+/// Needs an adapter; on the CPU path one is borrowed if any exists.
+pub fn write_pictures(dir: &Path, stem: &str, exec: &Exec, mesh: &TriMesh) -> Result<Vec<String>> {
+    let owned;
+    let gpu = match exec.gpu() {
+        Some(g) => g,
+        None => match crate::gpu::Gpu::new() {
+            Ok(g) => {
+                owned = std::sync::Arc::new(g);
+                &owned
+            }
+            Err(e) => {
+                eprintln!("voxframe: warning: no adapter for pictures ({e})");
+                return Ok(Vec::new());
+            }
+        },
+    };
+    let mut written = Vec::new();
+    for (view, name) in [(View::Iso, "iso"), (View::Front, "front"), (View::Top, "top")] {
+        let file = format!("{stem}_{name}.png");
+        let opts = RenderOptions { view, ..Default::default() };
+        render_png(gpu, mesh, &opts, &dir.join(&file))?;
+        written.push(file);
+    }
+    Ok(written)
 }
 
 /// `voxframe prepare`: init stages, maps and fields written to `dir`.
