@@ -10,6 +10,7 @@
 //! [`gpu::Exec::Cpu`].
 
 pub mod error;
+pub mod fem;
 pub mod gpu;
 pub mod mesh;
 pub mod prim;

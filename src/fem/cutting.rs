@@ -1,0 +1,132 @@
+//! Topology changes (thesis §3.2.2, "Relation avec les voxels"): removing voxels
+//! deletes emptied elements, splits cells whose material splits into one element
+//! per new component, disconnects nodes whose last material link went away, and
+//! updates the condensed matrices directly from the fine level,
+//! `A_L −= Σ H_{(L)i}ᵀ A_0 H_{(L)i}` over the voxels an element lost.
+//!
+//! The component/node pass is recomputed over the hierarchy (integer work,
+//! cheap); matrices are only touched for elements whose voxel set changed, and
+//! unchanged elements keep theirs. A new element is derived from the old one it
+//! came from by subtraction, or condensed afresh from its own voxels when it
+//! keeps fewer voxels than it lost (same result, less work).
+
+use super::hex;
+use super::model::{voxel_interpolation, HexModel};
+use super::topology;
+use crate::error::{Error, Result};
+
+/// What a removal changed.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct RemovalReport {
+    pub removed_voxels: usize,
+    pub elements_before: usize,
+    pub elements_after: usize,
+    /// Elements whose matrices were updated (subtraction or fresh condensation).
+    pub updated: usize,
+    pub nodes_before: usize,
+    pub nodes_after: usize,
+}
+
+impl HexModel {
+    /// Removes material voxels (indices into the grid; empty ones are ignored).
+    /// Displacements and velocities carry over to the surviving nodes.
+    pub fn remove_voxels(&mut self, voxels: &[usize]) -> Result<RemovalReport> {
+        if let Some(&v) = voxels.iter().find(|&&v| v >= self.grid.len()) {
+            return Err(Error::Model(format!("hexfem: voxel {v} outside the grid")));
+        }
+        self.sync()?;
+        let mut removed = 0;
+        for &v in voxels {
+            if self.grid.is_material(v) {
+                self.grid.clear(v);
+                removed += 1;
+            }
+        }
+        let old_top = self.levels.last().unwrap().clone();
+        let old_vox_el = self.voxel_element.clone();
+        let old_k = std::mem::take(&mut self.matrices.stiffness);
+        let old_m = std::mem::take(&mut self.matrices.mass);
+        let (old_u, old_v) = (std::mem::take(&mut self.u), std::mem::take(&mut self.v));
+        let mut rep = RemovalReport {
+            removed_voxels: removed,
+            elements_before: old_top.elements.len(),
+            nodes_before: old_top.node_count,
+            ..Default::default()
+        };
+        if self.grid.material_count() == 0 {
+            return Err(Error::Model("hexfem: removal left no material".into()));
+        }
+        self.levels = topology::hierarchy(&self.grid, self.params.levels);
+        let level = self.params.levels;
+        let top = self.levels.last().unwrap().clone();
+        let ne = top.elements.len();
+        let mut k = vec![0.0; ne * 576];
+        let mut mass = vec![[0.0; 8]; ne];
+        let mut kv = vec![0.0; 576];
+        let mut add_voxel = |v: usize, cell: [usize; 3], sign: f64, kout: &mut [f64], mout: &mut [f64; 8], grid: &crate::voxel::VoxelGrid| {
+            let h = voxel_interpolation(grid, v, cell, level);
+            kv.iter_mut().for_each(|x| *x = 0.0);
+            self.material.voxel_stiffness(v, &mut kv);
+            if sign < 0.0 {
+                kv.iter_mut().for_each(|x| *x = -*x);
+            }
+            hex::condense_add(&h, &kv, kout);
+            let mv = sign * self.material.voxel_mass(v) / 8.0;
+            for c in 0..8 {
+                for kk in 0..8 {
+                    mout[kk] += h[c][kk] * mv;
+                }
+            }
+        };
+        let mut new_u = vec![0.0; 3 * top.node_count];
+        let mut new_v = vec![0.0; 3 * top.node_count];
+        for (e, el) in top.elements.iter().enumerate() {
+            let o = old_vox_el[el.voxels[0] as usize] as usize;
+            let old = &old_top.elements[o];
+            let ko = &mut k[e * 576..(e + 1) * 576];
+            if old.voxels == el.voxels {
+                ko.copy_from_slice(&old_k[o * 576..(o + 1) * 576]);
+                mass[e] = old_m[o];
+            } else {
+                rep.updated += 1;
+                let lost: Vec<u32> = old
+                    .voxels
+                    .iter()
+                    .copied()
+                    .filter(|v| el.voxels.binary_search(v).is_err())
+                    .collect();
+                if lost.len() <= el.voxels.len() {
+                    ko.copy_from_slice(&old_k[o * 576..(o + 1) * 576]);
+                    mass[e] = old_m[o];
+                    for &v in &lost {
+                        add_voxel(v as usize, el.cell, -1.0, ko, &mut mass[e], &self.grid);
+                    }
+                } else {
+                    for &v in &el.voxels {
+                        add_voxel(v as usize, el.cell, 1.0, ko, &mut mass[e], &self.grid);
+                    }
+                }
+            }
+            // State carries over corner by corner (same cell, same corner).
+            for c in 0..8 {
+                let (nn, on) = (el.nodes[c] as usize, old.nodes[c] as usize);
+                for a in 0..3 {
+                    new_u[3 * nn + a] = old_u[3 * on + a];
+                    new_v[3 * nn + a] = old_v[3 * on + a];
+                }
+            }
+        }
+        self.matrices.stiffness = k;
+        self.matrices.mass = mass;
+        self.derive()?;
+        self.u = new_u;
+        self.v = new_v;
+        self.upload()?;
+        if let Some(g) = &self.gpu {
+            g.write_state(&self.u, &self.v);
+        }
+        rep.elements_after = ne;
+        rep.nodes_after = top.node_count;
+        Ok(rep)
+    }
+}

@@ -1,0 +1,211 @@
+//! GPU state of a [`HexModel`] (`shaders/fem/corot.wgsl`): the simulated level's
+//! topology (node → element incidences in CSR), condensed stiffness (f32),
+//! rotations and state, with bind groups made once; the CG operator binds the
+//! solver's fixed `p`/`q` buffers. Corotational law only.
+
+use super::model::{HexModel, Law};
+use crate::error::{Error, Result};
+use crate::gpu::{buffer, kernel, Gpu};
+use crate::solve::{GpuOperator, GpuPcg};
+use std::sync::Arc;
+
+pub const SOURCE: kernel::KernelSource = crate::kernel_source!("fem", "corot");
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub(crate) struct Params {
+    pub nn: u32,
+    pub ne: u32,
+    pub elem_off: u32,
+    pub mode: u32,
+    pub size: f32,
+    pub s_f: f32,
+    pub c_m: f32,
+    pub c_k: f32,
+    pub mc: f32,
+    pub kc: f32,
+    pub load: f32,
+    pub h: f32,
+}
+
+type Pass = (Arc<wgpu::ComputePipeline>, wgpu::BindGroup);
+
+/// The CG operator `mc M + kc K̂` on the solver's `p → q`.
+pub(crate) struct ApplyOp {
+    nn: u32,
+    pass: Pass,
+}
+
+impl GpuOperator for ApplyOp {
+    fn dim(&self) -> u32 {
+        3 * self.nn
+    }
+    fn encode_apply(&self, enc: &mut wgpu::CommandEncoder, _x: &wgpu::Buffer, _y: &wgpu::Buffer) {
+        kernel::dispatch(enc, &self.pass.0, &[&self.pass.1], kernel::grid_1d(self.nn, 256), None);
+    }
+}
+
+pub(crate) struct GpuHex {
+    pub gpu: Arc<Gpu>,
+    pub nn: u32,
+    pub ne: u32,
+    pub base: Params,
+    pub uni: wgpu::Buffer,
+    pub state: wgpu::Buffer,
+    pub _rot: wgpu::Buffer,
+    pub solver: GpuPcg,
+    pub op: ApplyOp,
+    rotations: Pass,
+    rhs: Pass,
+    integrate: Pass,
+    _keep: Vec<wgpu::Buffer>,
+}
+
+impl GpuHex {
+    pub fn new(gpu: &Arc<Gpu>, m: &HexModel) -> Result<Self> {
+        if m.params.law != Law::Corotational {
+            return Err(Error::Model(
+                "hexfem: the GPU path runs the corotational law; St Venant-Kirchhoff runs on the CPU".into(),
+            ));
+        }
+        let top = m.topology();
+        let (nn, ne) = (top.node_count as u32, top.elements.len() as u32);
+        // topo = [inc_ptr | incidences | element nodes]
+        let mut count = vec![0u32; nn as usize + 1];
+        for el in &top.elements {
+            for &n in &el.nodes {
+                count[n as usize + 1] += 1;
+            }
+        }
+        for i in 0..nn as usize {
+            count[i + 1] += count[i];
+        }
+        let mut fill = count.clone();
+        let mut inc = vec![0u32; 8 * ne as usize];
+        for (e, el) in top.elements.iter().enumerate() {
+            for (k, &n) in el.nodes.iter().enumerate() {
+                inc[fill[n as usize] as usize] = (8 * e + k) as u32;
+                fill[n as usize] += 1;
+            }
+        }
+        let mut topo = count;
+        topo.extend_from_slice(&inc);
+        let elem_off = topo.len() as u32;
+        for el in &top.elements {
+            topo.extend_from_slice(&el.nodes);
+        }
+        let node: Vec<[f32; 4]> = (0..nn as usize)
+            .map(|n| {
+                let mass = m.mass[3 * n] as f32;
+                let fixed = m.fixed[3 * n];
+                [
+                    m.fext[3 * n] as f32,
+                    m.fext[3 * n + 1] as f32,
+                    m.fext[3 * n + 2] as f32,
+                    if fixed { -mass.max(f32::MIN_POSITIVE) } else { mass },
+                ]
+            })
+            .collect();
+        let k: Vec<f32> = m.matrices.stiffness.iter().map(|&v| v as f32).collect();
+        let mut st: Vec<f32> = m.u.iter().map(|&v| v as f32).collect();
+        st.extend(m.v.iter().map(|&v| v as f32));
+        let base = Params {
+            nn,
+            ne,
+            elem_off,
+            size: m.size as f32,
+            load: 1.0,
+            ..Default::default()
+        };
+        let uni = buffer::uniform(gpu, "hex-params", &base);
+        let topo_b = buffer::storage(gpu, "hex-topo", &topo);
+        let rot_init: Vec<[f32; 4]> = (0..ne)
+            .flat_map(|_| [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+            .collect();
+        let rot = buffer::storage(gpu, "hex-rot", &rot_init);
+        let state = buffer::storage(gpu, "hex-state", &st);
+        let node_b = buffer::storage(gpu, "hex-node", &node);
+        let kmat = buffer::storage(gpu, "hex-k", &k);
+        let solver = GpuPcg::new(gpu, 3 * nn, 3)?;
+        let mk = |entry: &str, list: &[(u32, &wgpu::Buffer)]| -> Result<Pass> {
+            let p = gpu.pipeline(&SOURCE, entry)?;
+            let bg = kernel::bind_at(gpu, &p, 0, list);
+            Ok((p, bg))
+        };
+        let rotations = mk("rotations", &[(0, &uni), (1, &topo_b), (2, &rot), (3, &state)])?;
+        let rhs = mk(
+            "rhs",
+            &[
+                (0, &uni),
+                (1, &topo_b),
+                (2, &rot),
+                (3, &state),
+                (4, &node_b),
+                (5, &kmat),
+                (6, solver.rhs()),
+                (7, solver.preconditioner()),
+            ],
+        )?;
+        let apply = mk(
+            "apply",
+            &[
+                (0, &uni),
+                (1, &topo_b),
+                (2, &rot),
+                (4, &node_b),
+                (5, &kmat),
+                (6, solver.apply_output()),
+                (8, solver.apply_input()),
+            ],
+        )?;
+        let integrate = mk(
+            "integrate",
+            &[(0, &uni), (3, &state), (4, &node_b), (9, solver.solution())],
+        )?;
+        Ok(GpuHex {
+            gpu: gpu.clone(),
+            nn,
+            ne,
+            base,
+            uni,
+            state,
+            _rot: rot,
+            solver,
+            op: ApplyOp { nn, pass: apply },
+            rotations,
+            rhs,
+            integrate,
+            _keep: vec![topo_b, node_b, kmat],
+        })
+    }
+
+    pub fn set_params(&self, p: &Params) {
+        self.gpu.queue.write_buffer(&self.uni, 0, bytemuck::bytes_of(p));
+    }
+
+    /// Records rotations then the right-hand side and preconditioner.
+    pub fn encode_linearise(&self, enc: &mut wgpu::CommandEncoder) {
+        kernel::dispatch(enc, &self.rotations.0, &[&self.rotations.1], kernel::grid_1d(self.ne, 256), None);
+        kernel::dispatch(enc, &self.rhs.0, &[&self.rhs.1], kernel::grid_1d(self.nn, 256), None);
+    }
+
+    pub fn encode_integrate(&self, enc: &mut wgpu::CommandEncoder) {
+        kernel::dispatch(enc, &self.integrate.0, &[&self.integrate.1], kernel::grid_1d(self.nn, 256), None);
+    }
+
+    /// Reads `(u, v)` back.
+    pub fn read_state(&self) -> Result<(Vec<f64>, Vec<f64>)> {
+        let s: Vec<f32> = buffer::read(&self.gpu, &self.state, 6 * self.nn as usize)?;
+        let n = 3 * self.nn as usize;
+        Ok((
+            s[..n].iter().map(|&v| v as f64).collect(),
+            s[n..].iter().map(|&v| v as f64).collect(),
+        ))
+    }
+
+    pub fn write_state(&self, u: &[f64], v: &[f64]) {
+        let mut st: Vec<f32> = u.iter().map(|&x| x as f32).collect();
+        st.extend(v.iter().map(|&x| x as f32));
+        buffer::write(&self.gpu, &self.state, &st);
+    }
+}

@@ -1,0 +1,563 @@
+//! The hexahedral FEM model on one level of the hierarchy: condensed matrices,
+//! corotational (all levels) or St Venant-Kirchhoff (fine level) forces,
+//! boundary conditions, loads, probes, and the CPU [`Mechanical`] view used by
+//! the shared solvers.
+
+use super::hex::{self, UnitStiffness, M3};
+use super::topology::{self, Topology};
+use crate::error::{Error, Result};
+use crate::solve::Mechanical;
+use crate::voxel::VoxelGrid;
+
+/// Constitutive law.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Law {
+    /// Linear elasticity in the element's rotated frame (rotation from the polar
+    /// decomposition of F at the element centre); every level.
+    #[default]
+    Corotational,
+    /// Green-Lagrange strain, Hooke in (E, S), integrated at the 8 Gauss points;
+    /// fine level (`levels = 0`) only, since coarse matrices are condensed linear ones.
+    StVenantKirchhoff,
+}
+
+/// A set of voxels or nodes.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Region {
+    /// Axis-aligned box (closed), world coordinates.
+    Box { min: [f64; 3], max: [f64; 3] },
+    /// Voxel indices: the nodes of their elements lying on these voxels' closed boxes.
+    Voxels(Vec<usize>),
+}
+
+/// A total force spread evenly over the material voxels whose centres lie in a box.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Load {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+    pub force: [f64; 3],
+}
+
+/// Parameters of the hexahedral model (scene `[model] kind = "hexfem"`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct HexParams {
+    /// Number of coarsenings (0: one element per voxel).
+    pub levels: u32,
+    pub law: Law,
+    /// Gravity (m/s²); default `[0, 0, −9.81]` (z up).
+    pub gravity: [f64; 3],
+    pub fixed: Vec<Region>,
+    pub loads: Vec<Load>,
+    /// Time step, Rayleigh coefficients and CG settings for [`HexModel::step`].
+    pub euler: crate::solve::EulerParams,
+    /// Newton settings for [`HexModel::solve_static`].
+    pub statics: crate::solve::StaticParams,
+}
+
+impl Default for HexParams {
+    fn default() -> Self {
+        HexParams {
+            levels: 0,
+            law: Law::Corotational,
+            gravity: [0.0, 0.0, -9.81],
+            fixed: Vec::new(),
+            loads: Vec::new(),
+            euler: Default::default(),
+            statics: crate::solve::StaticParams {
+                max_newton: 60,
+                ..Default::default()
+            },
+        }
+    }
+}
+
+/// Condensed matrices of one level: dense 24×24 stiffness per element (rest
+/// frame) and lumped corner masses.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct LevelMatrices {
+    pub stiffness: Vec<f64>,
+    pub mass: Vec<[f64; 8]>,
+}
+
+/// Per-voxel material and the reference element.
+pub(crate) struct Material {
+    pub lambda: Vec<f64>,
+    pub mu: Vec<f64>,
+    pub density: Vec<f64>,
+    pub unit: UnitStiffness,
+    pub h: f64,
+}
+
+impl Material {
+    pub fn new(grid: &VoxelGrid) -> Self {
+        let lame = crate::voxel::lame::compute_cpu(grid);
+        Material {
+            lambda: lame.lambda.iter().map(|&v| v as f64).collect(),
+            mu: lame.mu.iter().map(|&v| v as f64).collect(),
+            density: grid.density.iter().map(|&v| v as f64).collect(),
+            unit: UnitStiffness::new(),
+            h: grid.spacing,
+        }
+    }
+    pub fn voxel_stiffness(&self, v: usize, out: &mut [f64]) {
+        self.unit
+            .add_voxel(self.h, self.lambda[v], self.mu[v], out);
+    }
+    pub fn voxel_mass(&self, v: usize) -> f64 {
+        self.density[v] * self.h.powi(3)
+    }
+}
+
+/// Level-0 matrices, or the level-1 ones condensed from voxels directly.
+pub(crate) fn condense(mat: &Material, levels: &[Topology]) -> LevelMatrices {
+    let l0 = &levels[0];
+    if levels.len() == 1 {
+        let mut m = LevelMatrices {
+            stiffness: vec![0.0; l0.elements.len() * 576],
+            mass: Vec::with_capacity(l0.elements.len()),
+        };
+        for (e, el) in l0.elements.iter().enumerate() {
+            let v = el.voxels[0] as usize;
+            mat.voxel_stiffness(v, &mut m.stiffness[e * 576..(e + 1) * 576]);
+            m.mass.push([mat.voxel_mass(v) / 8.0; 8]);
+        }
+        return m;
+    }
+    // Recursive condensation A_{l+1} = Σ H_iᵀ A_l H_i, the fine level on the fly.
+    let hs: Vec<[[f64; 8]; 8]> = (0..8)
+        .map(|o| hex::interpolation([o & 1, (o >> 1) & 1, (o >> 2) & 1], 2))
+        .collect();
+    let mut prev: Option<LevelMatrices> = None;
+    let mut kv = vec![0.0; 576];
+    for l in 1..levels.len() {
+        let (fine, top) = (&levels[l - 1], &levels[l]);
+        let mut m = LevelMatrices {
+            stiffness: vec![0.0; top.elements.len() * 576],
+            mass: vec![[0.0; 8]; top.elements.len()],
+        };
+        for (e, el) in top.elements.iter().enumerate() {
+            let out = &mut m.stiffness[e * 576..(e + 1) * 576];
+            for &c in &el.children {
+                let ch = &fine.elements[c as usize];
+                let o = [0, 1, 2].map(|a| ch.cell[a] - 2 * el.cell[a]);
+                let h = &hs[o[0] + 2 * o[1] + 4 * o[2]];
+                let (kc, mc): (&[f64], [f64; 8]) = match &prev {
+                    None => {
+                        let v = ch.voxels[0] as usize;
+                        kv.iter_mut().for_each(|x| *x = 0.0);
+                        mat.voxel_stiffness(v, &mut kv);
+                        (&kv, [mat.voxel_mass(v) / 8.0; 8])
+                    }
+                    Some(p) => (
+                        &p.stiffness[c as usize * 576..(c as usize + 1) * 576],
+                        p.mass[c as usize],
+                    ),
+                };
+                hex::condense_add(h, kc, out);
+                // Lumped mass: row-sum lumping of Hᵀ diag(m) H is Hᵀ m.
+                for k in 0..8 {
+                    for kk in 0..8 {
+                        m.mass[e][kk] += h[k][kk] * mc[k];
+                    }
+                }
+            }
+        }
+        prev = Some(m);
+    }
+    prev.unwrap()
+}
+
+/// `(H ⊗ I3)` of voxel `v` inside element cell `cell` at `level` (direct fine→coarse).
+pub(crate) fn voxel_interpolation(grid: &VoxelGrid, v: usize, cell: [usize; 3], level: u32) -> [[f64; 8]; 8] {
+    let c = grid.coords(v);
+    let n = 1usize << level;
+    hex::interpolation([0, 1, 2].map(|a| c[a] - cell[a] * n), n)
+}
+
+/// Hexahedral FEM model on the coarsest requested level.
+pub struct HexModel {
+    pub params: HexParams,
+    pub(crate) grid: VoxelGrid,
+    pub(crate) material: Material,
+    /// Topologies of levels `0..=levels`.
+    pub levels: Vec<Topology>,
+    /// Matrices of the simulated level (the last of `levels`).
+    pub matrices: LevelMatrices,
+    /// Element size (m).
+    pub size: f64,
+    /// Rest position of each node.
+    pub rest: Vec<[f64; 3]>,
+    /// Element of each voxel (`u32::MAX` for empty voxels).
+    pub voxel_element: Vec<u32>,
+    pub(crate) mass: Vec<f64>,
+    pub(crate) fixed: Vec<bool>,
+    pub(crate) fext: Vec<f64>,
+    /// Nodal displacement and velocity (3 per node).
+    pub u: Vec<f64>,
+    pub v: Vec<f64>,
+    pub(crate) rot: Vec<M3>,
+    /// Linearisation point of the St Venant-Kirchhoff law.
+    pub(crate) lin_u: Vec<f64>,
+    pub(crate) gpu: Option<super::gpu::GpuHex>,
+    pub(crate) exec: crate::gpu::Exec,
+}
+
+impl HexModel {
+    /// Builds the hierarchy, condenses the matrices and applies the boundary
+    /// conditions; on `Exec::Gpu` also uploads the simulated level.
+    pub fn build(exec: &crate::gpu::Exec, grid: &VoxelGrid, params: &HexParams) -> Result<Self> {
+        grid.validate()?;
+        if grid.material_count() == 0 {
+            return Err(Error::Model("hexfem: the voxel map has no material".into()));
+        }
+        if params.levels > 12 {
+            return Err(Error::Model(format!("hexfem: {} levels is too many", params.levels)));
+        }
+        if params.law == Law::StVenantKirchhoff && params.levels > 0 {
+            return Err(Error::Model(
+                "hexfem: St Venant-Kirchhoff is a fine-level law (levels = 0); coarse levels are corotational".into(),
+            ));
+        }
+        let material = Material::new(grid);
+        let levels = topology::hierarchy(grid, params.levels);
+        let matrices = condense(&material, &levels);
+        let mut m = HexModel {
+            params: params.clone(),
+            grid: grid.clone(),
+            material,
+            levels,
+            matrices,
+            size: grid.spacing * (1u64 << params.levels) as f64,
+            rest: Vec::new(),
+            voxel_element: Vec::new(),
+            mass: Vec::new(),
+            fixed: Vec::new(),
+            fext: Vec::new(),
+            u: Vec::new(),
+            v: Vec::new(),
+            rot: Vec::new(),
+            lin_u: Vec::new(),
+            gpu: None,
+            exec: exec.clone(),
+        };
+        m.derive()?;
+        m.upload()?;
+        Ok(m)
+    }
+
+    /// The simulated level's topology.
+    pub fn topology(&self) -> &Topology {
+        self.levels.last().unwrap()
+    }
+    pub fn node_count(&self) -> usize {
+        self.topology().node_count
+    }
+    pub fn element_count(&self) -> usize {
+        self.topology().elements.len()
+    }
+    /// Lumped mass per DOF.
+    pub fn mass_per_dof(&self) -> &[f64] {
+        &self.mass
+    }
+    /// Dirichlet mask per DOF.
+    pub fn fixed_dofs(&self) -> &[bool] {
+        &self.fixed
+    }
+    /// External force per DOF (gravity and loads, at full load).
+    pub fn external_force(&self) -> &[f64] {
+        &self.fext
+    }
+
+    pub(crate) fn upload(&mut self) -> Result<()> {
+        self.gpu = match &self.exec {
+            crate::gpu::Exec::Gpu(g) => Some(super::gpu::GpuHex::new(g, self)?),
+            crate::gpu::Exec::Cpu => None,
+        };
+        Ok(())
+    }
+
+    /// Everything that follows from topology + matrices + params.
+    pub(crate) fn derive(&mut self) -> Result<()> {
+        let top = self.levels.last().unwrap();
+        let nn = top.node_count;
+        let o = self.grid.origin;
+        self.rest = top
+            .node_lattice
+            .iter()
+            .map(|p| [0, 1, 2].map(|a| o[a] + p[a] as f64 * self.size))
+            .collect();
+        self.voxel_element = vec![u32::MAX; self.grid.len()];
+        for (e, el) in top.elements.iter().enumerate() {
+            for &v in &el.voxels {
+                self.voxel_element[v as usize] = e as u32;
+            }
+        }
+        self.mass = vec![0.0; 3 * nn];
+        for (e, el) in top.elements.iter().enumerate() {
+            for k in 0..8 {
+                for a in 0..3 {
+                    self.mass[3 * el.nodes[k] as usize + a] += self.matrices.mass[e][k];
+                }
+            }
+        }
+        // Dirichlet nodes.
+        self.fixed = vec![false; 3 * nn];
+        let tol = 1e-9 * self.size;
+        let inside = |p: &[f64; 3], lo: &[f64; 3], hi: &[f64; 3]| {
+            (0..3).all(|a| p[a] >= lo[a] - tol && p[a] <= hi[a] + tol)
+        };
+        for r in &self.params.fixed {
+            match r {
+                Region::Box { min, max } => {
+                    for (n, p) in self.rest.iter().enumerate() {
+                        if inside(p, min, max) {
+                            self.fixed[3 * n..3 * n + 3].iter_mut().for_each(|f| *f = true);
+                        }
+                    }
+                }
+                Region::Voxels(list) => {
+                    for &v in list {
+                        if v >= self.grid.len() {
+                            return Err(Error::Model(format!("hexfem: fixed voxel {v} outside the grid")));
+                        }
+                        let e = self.voxel_element[v];
+                        if e == u32::MAX {
+                            continue;
+                        }
+                        let c = self.grid.coords(v);
+                        let lo = [0, 1, 2].map(|a| o[a] + c[a] as f64 * self.grid.spacing);
+                        let hi = lo.map(|x| x + self.grid.spacing);
+                        for &n in &top.elements[e as usize].nodes {
+                            if inside(&self.rest[n as usize], &lo, &hi) {
+                                let n = n as usize;
+                                self.fixed[3 * n..3 * n + 3].iter_mut().for_each(|f| *f = true);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        // External forces: gravity on the lumped mass, loads at voxel centres.
+        self.fext = (0..3 * nn).map(|i| self.mass[i] * self.params.gravity[i % 3]).collect();
+        for l in &self.params.loads {
+            let vox: Vec<usize> = (0..self.grid.len())
+                .filter(|&v| {
+                    self.voxel_element[v] != u32::MAX && inside(&self.grid.centre(v), &l.min, &l.max)
+                })
+                .collect();
+            if vox.is_empty() {
+                return Err(Error::Model(format!(
+                    "hexfem: load box {:?}..{:?} holds no material",
+                    l.min, l.max
+                )));
+            }
+            let share = l.force.map(|f| f / vox.len() as f64);
+            for v in vox {
+                let (e, w) = self.locate_in(v, self.grid.centre(v));
+                for k in 0..8 {
+                    let n = top.elements[e].nodes[k] as usize;
+                    for a in 0..3 {
+                        self.fext[3 * n + a] += w[k] * share[a];
+                    }
+                }
+            }
+        }
+        self.u = vec![0.0; 3 * nn];
+        self.v = vec![0.0; 3 * nn];
+        self.lin_u = vec![0.0; 3 * nn];
+        self.rot = vec![[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]; top.elements.len()];
+        Ok(())
+    }
+
+    /// Element of material voxel `v` and trilinear weights of point `p` in it.
+    fn locate_in(&self, v: usize, p: [f64; 3]) -> (usize, [f64; 8]) {
+        let e = self.voxel_element[v] as usize;
+        let cell = self.topology().elements[e].cell;
+        let o = self.grid.origin;
+        let local = [0, 1, 2].map(|a| ((p[a] - o[a]) / self.size - cell[a] as f64).clamp(0.0, 1.0));
+        (e, hex::weights(local))
+    }
+
+    /// Element and trilinear weights of a point: inside the material voxel that
+    /// holds it (the component of that voxel), or of a material voxel touching it
+    /// (points on the surface: mesh vertices, voxel corners). `None` off material.
+    pub fn locate(&self, p: [f64; 3]) -> Option<(usize, [f64; 8])> {
+        let g = &self.grid;
+        let h = g.spacing;
+        let f = [0, 1, 2].map(|a| (p[a] - g.origin[a]) / h);
+        let tol = 1e-9;
+        let mut best: Option<usize> = None;
+        'outer: for dz in [0i64, -1, 1] {
+            for dy in [0i64, -1, 1] {
+                for dx in [0i64, -1, 1] {
+                    let c = [f[0].floor() as i64 + dx, f[1].floor() as i64 + dy, f[2].floor() as i64 + dz];
+                    if (0..3).any(|a| c[a] < 0 || c[a] >= g.dims[a] as i64) {
+                        continue;
+                    }
+                    if (0..3).any(|a| f[a] < c[a] as f64 - tol || f[a] > (c[a] + 1) as f64 + tol) {
+                        continue;
+                    }
+                    let v = g.index(c[0] as usize, c[1] as usize, c[2] as usize);
+                    if self.voxel_element[v] != u32::MAX {
+                        best = Some(v);
+                        break 'outer;
+                    }
+                }
+            }
+        }
+        best.map(|v| self.locate_in(v, p))
+    }
+
+    /// Displacement at a point (trilinear inside its element), `None` off material.
+    pub fn probe(&self, p: [f64; 3]) -> Option<[f64; 3]> {
+        let (e, w) = self.locate(p)?;
+        let el = &self.topology().elements[e];
+        let mut d = [0.0; 3];
+        for k in 0..8 {
+            let n = el.nodes[k] as usize;
+            for a in 0..3 {
+                d[a] += w[k] * self.u[3 * n + a];
+            }
+        }
+        Some(d)
+    }
+
+    /// Element `e`'s corner positions relative to its corner 0 at rest, plus `u`.
+    fn local_positions(&self, e: usize, u: &[f64]) -> [[f64; 3]; 8] {
+        let el = &self.topology().elements[e];
+        let mut x = [[0.0; 3]; 8];
+        for k in 0..8 {
+            let c = hex::corner(k);
+            let n = el.nodes[k] as usize;
+            for a in 0..3 {
+                x[k][a] = c[a] * self.size + u[3 * n + a];
+            }
+        }
+        x
+    }
+
+    /// Element rotations from the polar decomposition of F at the centre.
+    pub(crate) fn update_rotations(&mut self, u: &[f64]) {
+        for e in 0..self.element_count() {
+            let x = self.local_positions(e, u);
+            self.rot[e] = hex::polar_rotation(&hex::centre_gradient(&x, self.size));
+        }
+    }
+
+    /// Adds `sign · R K Rᵀ w` (corotational) for element `e` into `out`, where
+    /// `w` gathers element-corner vectors already rotated if `pre_rotate`.
+    fn corot_apply(&self, e: usize, local: &[f64; 24], out: &mut [f64], sign: f64) {
+        let r = &self.rot[e];
+        let k = &self.matrices.stiffness[e * 576..(e + 1) * 576];
+        let el = &self.topology().elements[e];
+        for i in 0..8 {
+            let mut g = [0.0; 3];
+            for a in 0..3 {
+                let row = &k[(3 * i + a) * 24..(3 * i + a + 1) * 24];
+                g[a] = row.iter().zip(local).map(|(x, y)| x * y).sum();
+            }
+            let n = el.nodes[i] as usize;
+            for a in 0..3 {
+                out[3 * n + a] += sign * (r[a * 3] * g[0] + r[a * 3 + 1] * g[1] + r[a * 3 + 2] * g[2]);
+            }
+        }
+    }
+
+    /// Elastic force at displacement `u` (re-linearises).
+    pub(crate) fn elastic_force(&mut self, u: &[f64], f: &mut [f64]) {
+        match self.params.law {
+            Law::Corotational => {
+                self.update_rotations(u);
+                for e in 0..self.element_count() {
+                    let x = self.local_positions(e, u);
+                    let r = self.rot[e];
+                    let mut w = [0.0; 24];
+                    for k in 0..8 {
+                        let c = hex::corner(k);
+                        for a in 0..3 {
+                            // Rᵀ x − X
+                            w[3 * k + a] = r[a] * x[k][0] + r[3 + a] * x[k][1] + r[6 + a] * x[k][2]
+                                - c[a] * self.size;
+                        }
+                    }
+                    self.corot_apply(e, &w, f, -1.0);
+                }
+            }
+            Law::StVenantKirchhoff => {
+                self.lin_u.copy_from_slice(u);
+                super::stvk::force(self, u, f);
+            }
+        }
+    }
+
+    /// `out += (∂f_elastic/∂u) v`.
+    pub(crate) fn elastic_df(&self, v: &[f64], out: &mut [f64]) {
+        match self.params.law {
+            Law::Corotational => {
+                for e in 0..self.element_count() {
+                    let el = &self.topology().elements[e];
+                    let r = &self.rot[e];
+                    let mut w = [0.0; 24];
+                    for k in 0..8 {
+                        let n = el.nodes[k] as usize;
+                        for a in 0..3 {
+                            w[3 * k + a] = r[a] * v[3 * n] + r[3 + a] * v[3 * n + 1] + r[6 + a] * v[3 * n + 2];
+                        }
+                    }
+                    self.corot_apply(e, &w, out, -1.0);
+                }
+            }
+            Law::StVenantKirchhoff => super::stvk::df(self, &self.lin_u, v, out),
+        }
+    }
+
+    /// Diagonal 3×3 blocks of `R K Rᵀ` (rest-frame blocks for St Venant-Kirchhoff).
+    pub(crate) fn diagonal_blocks(&self) -> Vec<f64> {
+        let mut b = vec![0.0; 9 * self.node_count()];
+        for (e, el) in self.topology().elements.iter().enumerate() {
+            let r = &self.rot[e];
+            let k = &self.matrices.stiffness[e * 576..(e + 1) * 576];
+            for c in 0..8 {
+                let n = el.nodes[c] as usize;
+                let mut kb = [0.0; 9];
+                for a in 0..3 {
+                    for bb in 0..3 {
+                        kb[a * 3 + bb] = k[(3 * c + a) * 24 + 3 * c + bb];
+                    }
+                }
+                let rt = [r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]];
+                let m = hex::mul(&hex::mul(r, &kb), &rt);
+                for i in 0..9 {
+                    b[9 * n + i] += m[i];
+                }
+            }
+        }
+        b
+    }
+}
+
+impl Mechanical for HexModel {
+    fn dim(&self) -> usize {
+        3 * self.node_count()
+    }
+    fn force(&mut self, u: &[f64], load: f64, f: &mut [f64]) {
+        for i in 0..f.len() {
+            f[i] = load * self.fext[i];
+        }
+        self.elastic_force(u, f);
+    }
+    fn df_du(&self, v: &[f64], out: &mut [f64]) {
+        out.iter_mut().for_each(|x| *x = 0.0);
+        self.elastic_df(v, out);
+    }
+    fn mass(&self) -> &[f64] {
+        &self.mass
+    }
+    fn fixed(&self) -> &[bool] {
+        &self.fixed
+    }
+    fn stiffness_blocks(&self) -> Option<Vec<f64>> {
+        Some(self.diagonal_blocks())
+    }
+}

@@ -1,0 +1,203 @@
+//! Composite cells with virtual nodes (Nesme et al. 2009; thesis §3.2.2).
+//!
+//! Level 0 has one element per material voxel, nodes shared by lattice point.
+//! Level `l+1` groups the level-`l` elements by parent cell (cells double in
+//! size); within a parent, children that share a level-`l` node form one
+//! connected component, and each component becomes one element (several
+//! elements may overlap one cell). Two coarse elements in neighbouring cells
+//! share their common corners only if some of their children share a level-`l`
+//! node, i.e. where material connects them; otherwise they get distinct
+//! ("virtual") nodes at the same place.
+
+use crate::voxel::VoxelGrid;
+use std::collections::BTreeMap;
+
+/// One element of a level.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TopoElement {
+    /// Cell coordinates at this level (voxel coordinates `>> level`).
+    pub cell: [usize; 3],
+    pub nodes: [u32; 8],
+    /// Indices of the level-`l−1` elements condensed into this one (empty at level 0).
+    pub children: Vec<u32>,
+    /// The fine voxels of this component, sorted.
+    pub voxels: Vec<u32>,
+}
+
+/// The elements and nodes of one level.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Topology {
+    pub level: u32,
+    pub elements: Vec<TopoElement>,
+    pub node_count: usize,
+    /// Lattice coordinates of each node (in cells of this level).
+    pub node_lattice: Vec<[usize; 3]>,
+}
+
+struct Dsu(Vec<u32>);
+impl Dsu {
+    fn new(n: usize) -> Self {
+        Dsu((0..n as u32).collect())
+    }
+    fn find(&mut self, mut a: u32) -> u32 {
+        while self.0[a as usize] != a {
+            let p = self.0[self.0[a as usize] as usize];
+            self.0[a as usize] = p;
+            a = p;
+        }
+        a
+    }
+    fn union(&mut self, a: u32, b: u32) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra != rb {
+            let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+            self.0[hi as usize] = lo;
+        }
+    }
+}
+
+fn corner_off(k: usize) -> [usize; 3] {
+    [k & 1, (k >> 1) & 1, (k >> 2) & 1]
+}
+
+/// Level 0: one element per material voxel.
+pub fn fine(grid: &VoxelGrid) -> Topology {
+    let [nx, ny, _] = grid.dims;
+    let (lx, ly) = (nx + 1, ny + 1);
+    let mut ids: std::collections::HashMap<usize, u32> = Default::default();
+    let mut node_lattice = Vec::new();
+    let mut elements = Vec::new();
+    for i in 0..grid.len() {
+        if !grid.is_material(i) {
+            continue;
+        }
+        let c = grid.coords(i);
+        let mut nodes = [0u32; 8];
+        for (k, n) in nodes.iter_mut().enumerate() {
+            let o = corner_off(k);
+            let p = [c[0] + o[0], c[1] + o[1], c[2] + o[2]];
+            let key = p[0] + lx * (p[1] + ly * p[2]);
+            *n = *ids.entry(key).or_insert_with(|| {
+                node_lattice.push(p);
+                (node_lattice.len() - 1) as u32
+            });
+        }
+        elements.push(TopoElement {
+            cell: c,
+            nodes,
+            children: Vec::new(),
+            voxels: vec![i as u32],
+        });
+    }
+    Topology {
+        level: 0,
+        node_count: node_lattice.len(),
+        elements,
+        node_lattice,
+    }
+}
+
+/// Level `l+1` from level `l`.
+pub fn coarsen(prev: &Topology) -> Topology {
+    // 1. Children by parent cell (ordered: z, y, x).
+    let mut parents: BTreeMap<[usize; 3], Vec<u32>> = BTreeMap::new();
+    for (e, el) in prev.elements.iter().enumerate() {
+        let p = el.cell.map(|c| c >> 1);
+        parents.entry([p[2], p[1], p[0]]).or_default().push(e as u32);
+    }
+    // 2. Components within each parent: children sharing a node.
+    let mut elements: Vec<TopoElement> = Vec::new();
+    for (key, kids) in &parents {
+        let cell = [key[2], key[1], key[0]];
+        let mut dsu = Dsu::new(kids.len());
+        for a in 0..kids.len() {
+            for b in a + 1..kids.len() {
+                let (na, nb) = (
+                    &prev.elements[kids[a] as usize].nodes,
+                    &prev.elements[kids[b] as usize].nodes,
+                );
+                if na.iter().any(|n| nb.contains(n)) {
+                    dsu.union(a as u32, b as u32);
+                }
+            }
+        }
+        let mut comps: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
+        for a in 0..kids.len() {
+            comps.entry(dsu.find(a as u32)).or_default().push(kids[a]);
+        }
+        for (_, children) in comps {
+            let mut voxels: Vec<u32> = children
+                .iter()
+                .flat_map(|&c| prev.elements[c as usize].voxels.iter().copied())
+                .collect();
+            voxels.sort_unstable();
+            elements.push(TopoElement {
+                cell,
+                nodes: [0; 8],
+                children,
+                voxels,
+            });
+        }
+    }
+    // 3. Corner slots merged where children share a fine node.
+    let mut users: Vec<Vec<u32>> = vec![Vec::new(); prev.node_count];
+    for (e, el) in elements.iter().enumerate() {
+        for &c in &el.children {
+            for &n in &prev.elements[c as usize].nodes {
+                let u = &mut users[n as usize];
+                if !u.contains(&(e as u32)) {
+                    u.push(e as u32);
+                }
+            }
+        }
+    }
+    let mut dsu = Dsu::new(elements.len() * 8);
+    let lattice = |e: &TopoElement, k: usize| {
+        let o = corner_off(k);
+        [e.cell[0] + o[0], e.cell[1] + o[1], e.cell[2] + o[2]]
+    };
+    for u in &users {
+        for a in 0..u.len() {
+            for b in a + 1..u.len() {
+                let (ea, eb) = (&elements[u[a] as usize], &elements[u[b] as usize]);
+                for ka in 0..8 {
+                    let pa = lattice(ea, ka);
+                    for kb in 0..8 {
+                        if lattice(eb, kb) == pa {
+                            dsu.union(u[a] * 8 + ka as u32, u[b] * 8 + kb as u32);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // 4. Compact node ids.
+    let mut id = vec![u32::MAX; elements.len() * 8];
+    let mut node_lattice = Vec::new();
+    for e in 0..elements.len() {
+        for k in 0..8 {
+            let r = dsu.find((e * 8 + k) as u32) as usize;
+            if id[r] == u32::MAX {
+                id[r] = node_lattice.len() as u32;
+                node_lattice.push(lattice(&elements[e], k));
+            }
+            elements[e].nodes[k] = id[r];
+        }
+    }
+    Topology {
+        level: prev.level + 1,
+        node_count: node_lattice.len(),
+        elements,
+        node_lattice,
+    }
+}
+
+/// Levels `0..=levels` of the grid.
+pub fn hierarchy(grid: &VoxelGrid, levels: u32) -> Vec<Topology> {
+    let mut out = vec![fine(grid)];
+    for _ in 0..levels {
+        let next = coarsen(out.last().unwrap());
+        out.push(next);
+    }
+    out
+}
