@@ -2,12 +2,14 @@
 //!
 //! Level 0 has one element per material voxel, nodes shared by lattice point.
 //! Level `l+1` groups the level-`l` elements by parent cell (cells double in
-//! size); within a parent, children that share a level-`l` node form one
-//! connected component, and each component becomes one element (several
+//! size); within a parent, children whose voxels touch inside that cell form
+//! one connected component, and each component becomes one element (several
 //! elements may overlap one cell). Two coarse elements in neighbouring cells
-//! share their common corners only if some of their children share a level-`l`
-//! node, i.e. where material connects them; otherwise they get distinct
-//! ("virtual") nodes at the same place.
+//! share their common corners only if some of their voxels touch, i.e. where
+//! material connects them across their common boundary; otherwise they get
+//! distinct ("virtual") nodes at the same place. Connectivity through material
+//! outside the cell (the base of a U joining its prongs) does not merge the
+//! prongs' elements, though they may share the nodes where the base meets them.
 
 use crate::voxel::VoxelGrid;
 use std::collections::BTreeMap;
@@ -97,28 +99,62 @@ pub fn fine(grid: &VoxelGrid) -> Topology {
     }
 }
 
-/// Level `l+1` from level `l`.
-pub fn coarsen(prev: &Topology) -> Topology {
+/// The 26 neighbours of voxel `v` that hold material.
+fn neighbours(grid: &VoxelGrid, v: usize, mut f: impl FnMut(usize)) {
+    let c = grid.coords(v);
+    for dz in -1i64..=1 {
+        for dy in -1i64..=1 {
+            for dx in -1i64..=1 {
+                if dx == 0 && dy == 0 && dz == 0 {
+                    continue;
+                }
+                let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
+                if (0..3).any(|a| q[a] < 0 || q[a] >= grid.dims[a] as i64) {
+                    continue;
+                }
+                let w = grid.index(q[0] as usize, q[1] as usize, q[2] as usize);
+                if grid.is_material(w) {
+                    f(w);
+                }
+            }
+        }
+    }
+}
+
+/// Level `l+1` from level `l`. Connectivity is that of the material itself:
+/// two voxels are connected when they share a fine node (26-neighbours).
+/// Children in one parent cell form one element when their voxels connect
+/// *inside* that cell; elements of neighbouring cells share their common
+/// corners when some of their voxels are neighbours.
+pub fn coarsen(prev: &Topology, grid: &VoxelGrid) -> Topology {
+    let level = prev.level + 1;
+    let mut child_of = vec![u32::MAX; grid.len()];
+    for (e, el) in prev.elements.iter().enumerate() {
+        for &v in &el.voxels {
+            child_of[v as usize] = e as u32;
+        }
+    }
     // 1. Children by parent cell (ordered: z, y, x).
     let mut parents: BTreeMap<[usize; 3], Vec<u32>> = BTreeMap::new();
     for (e, el) in prev.elements.iter().enumerate() {
         let p = el.cell.map(|c| c >> 1);
         parents.entry([p[2], p[1], p[0]]).or_default().push(e as u32);
     }
-    // 2. Components within each parent: children sharing a node.
+    let parent_cell = |v: usize| grid.coords(v).map(|c| c >> level);
+    // 2. Components within each parent: children whose voxels touch inside it.
     let mut elements: Vec<TopoElement> = Vec::new();
     for (key, kids) in &parents {
         let cell = [key[2], key[1], key[0]];
         let mut dsu = Dsu::new(kids.len());
-        for a in 0..kids.len() {
-            for b in a + 1..kids.len() {
-                let (na, nb) = (
-                    &prev.elements[kids[a] as usize].nodes,
-                    &prev.elements[kids[b] as usize].nodes,
-                );
-                if na.iter().any(|n| nb.contains(n)) {
-                    dsu.union(a as u32, b as u32);
-                }
+        let local = |c: u32| kids.iter().position(|&k| k == c).unwrap() as u32;
+        for (a, &kid) in kids.iter().enumerate() {
+            for &v in &prev.elements[kid as usize].voxels {
+                neighbours(grid, v as usize, |w| {
+                    let cw = child_of[w];
+                    if cw != kid && cw != u32::MAX && parent_cell(w) == cell {
+                        dsu.union(a as u32, local(cw));
+                    }
+                });
             }
         }
         let mut comps: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
@@ -139,16 +175,22 @@ pub fn coarsen(prev: &Topology) -> Topology {
             });
         }
     }
-    // 3. Corner slots merged where children share a fine node.
-    let mut users: Vec<Vec<u32>> = vec![Vec::new(); prev.node_count];
+    // 3. Corner slots merged between elements whose voxels are neighbours.
+    let mut elem_of = vec![u32::MAX; grid.len()];
     for (e, el) in elements.iter().enumerate() {
-        for &c in &el.children {
-            for &n in &prev.elements[c as usize].nodes {
-                let u = &mut users[n as usize];
-                if !u.contains(&(e as u32)) {
-                    u.push(e as u32);
+        for &v in &el.voxels {
+            elem_of[v as usize] = e as u32;
+        }
+    }
+    let mut pairs = std::collections::BTreeSet::new();
+    for (e, el) in elements.iter().enumerate() {
+        for &v in &el.voxels {
+            neighbours(grid, v as usize, |w| {
+                let ew = elem_of[w];
+                if ew != u32::MAX && ew > e as u32 {
+                    pairs.insert((e as u32, ew));
                 }
-            }
+            });
         }
     }
     let mut dsu = Dsu::new(elements.len() * 8);
@@ -156,17 +198,13 @@ pub fn coarsen(prev: &Topology) -> Topology {
         let o = corner_off(k);
         [e.cell[0] + o[0], e.cell[1] + o[1], e.cell[2] + o[2]]
     };
-    for u in &users {
-        for a in 0..u.len() {
-            for b in a + 1..u.len() {
-                let (ea, eb) = (&elements[u[a] as usize], &elements[u[b] as usize]);
-                for ka in 0..8 {
-                    let pa = lattice(ea, ka);
-                    for kb in 0..8 {
-                        if lattice(eb, kb) == pa {
-                            dsu.union(u[a] * 8 + ka as u32, u[b] * 8 + kb as u32);
-                        }
-                    }
+    for &(a, b) in &pairs {
+        let (ea, eb) = (&elements[a as usize], &elements[b as usize]);
+        for ka in 0..8 {
+            let pa = lattice(ea, ka);
+            for kb in 0..8 {
+                if lattice(eb, kb) == pa {
+                    dsu.union(a * 8 + ka as u32, b * 8 + kb as u32);
                 }
             }
         }
@@ -185,7 +223,7 @@ pub fn coarsen(prev: &Topology) -> Topology {
         }
     }
     Topology {
-        level: prev.level + 1,
+        level,
         node_count: node_lattice.len(),
         elements,
         node_lattice,
@@ -196,7 +234,7 @@ pub fn coarsen(prev: &Topology) -> Topology {
 pub fn hierarchy(grid: &VoxelGrid, levels: u32) -> Vec<Topology> {
     let mut out = vec![fine(grid)];
     for _ in 0..levels {
-        let next = coarsen(out.last().unwrap());
+        let next = coarsen(out.last().unwrap(), grid);
         out.push(next);
     }
     out
