@@ -4,7 +4,19 @@
 use super::gpu::Params;
 use super::model::HexModel;
 use crate::error::{Error, Result};
-use crate::solve::{self, CgResult};
+use crate::solve::{self, CgParams, CgResult};
+
+/// f32 floors of the GPU path: CG stops at no less than this relative residual,
+/// Newton at no less than [`GPU_NEWTON_FLOOR`] relative force residual (f32
+/// rounding of the gathered forces sits around 1e-6 of their scale).
+pub const GPU_CG_FLOOR: f64 = 1e-5;
+pub const GPU_NEWTON_FLOOR: f64 = 1e-4;
+/// GPU Newton also stops when `‖Δu‖ ≤ GPU_INCREMENT_FLOOR · ‖u‖` at the last load step.
+pub const GPU_INCREMENT_FLOOR: f64 = 1e-5;
+
+fn gpu_cg(p: &CgParams) -> CgParams {
+    CgParams { tolerance: p.tolerance.max(GPU_CG_FLOOR), ..p.clone() }
+}
 
 /// Diagnostics of one dynamic step.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
@@ -46,7 +58,7 @@ impl HexModel {
                 ..g.base
             };
             g.set_params(&prm);
-            let r = g.solver.solve_with(&g.op, &p.cg, false, |enc| g.encode_linearise(enc))?;
+            let r = g.solver.solve_with(&g.op, &gpu_cg(&p.cg), false, |enc| g.encode_linearise(enc))?;
             let mut enc = g.gpu.device.create_command_encoder(&Default::default());
             g.encode_integrate(&mut enc);
             g.gpu.queue.submit([enc.finish()]);
@@ -102,6 +114,7 @@ impl HexModel {
             .sqrt()
             .max(f64::MIN_POSITIVE);
         let mut rep = HexStaticReport::default();
+        let mut u_host = self.u.clone();
         for s in 1..=p.load_steps.max(1) {
             let load = s as f64 / p.load_steps.max(1) as f64;
             let prm = Params {
@@ -124,7 +137,7 @@ impl HexModel {
                 let f: Vec<f32> = crate::gpu::buffer::read(&g.gpu, g.solver.rhs(), 3 * g.nn as usize)?;
                 let res = f.iter().map(|&v| (v as f64).powi(2)).sum::<f64>().sqrt() / fext;
                 rep.residual = res;
-                if res <= p.tolerance {
+                if res <= p.tolerance.max(GPU_NEWTON_FLOOR) {
                     break;
                 }
                 if it >= p.max_newton || !res.is_finite() {
@@ -132,13 +145,25 @@ impl HexModel {
                         "static (gpu): Newton not converged at load step {s} after {it} iterations (residual {res:.3e})"
                     )));
                 }
-                let r = g.solver.solve(&g.op, &p.cg, false)?;
+                let r = g.solver.solve(&g.op, &gpu_cg(&p.cg), false)?;
                 rep.cg_iterations += r.iterations;
                 let mut enc = g.gpu.device.create_command_encoder(&Default::default());
                 g.encode_integrate(&mut enc);
                 g.gpu.queue.submit([enc.finish()]);
                 it += 1;
                 rep.newton_iterations += 1;
+                // f32 forces have a residual floor that depends on conditioning:
+                // also stop once the Newton increment is below f32 resolution.
+                let du: Vec<f32> = crate::gpu::buffer::read(&g.gpu, g.solver.solution(), u_host.len())?;
+                let mut dn = 0.0;
+                for (x, d) in u_host.iter_mut().zip(&du) {
+                    *x += *d as f64;
+                    dn += (*d as f64).powi(2);
+                }
+                let un = u_host.iter().map(|x| x * x).sum::<f64>();
+                if dn.sqrt() <= GPU_INCREMENT_FLOOR * un.sqrt() && s == p.load_steps.max(1) {
+                    break;
+                }
             }
         }
         self.sync()?;

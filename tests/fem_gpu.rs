@@ -1,0 +1,92 @@
+//! GPU against CPU for the hexahedral model (corotational): forces, K·v, a few
+//! implicit Euler steps and a static solve, on the fine level and on level 1.
+
+mod common;
+
+use voxframe::fem::{HexModel, HexParams, Region};
+use voxframe::gpu::Exec;
+use voxframe::voxel::{Material, VoxelGrid};
+
+fn grid(d: [usize; 3]) -> VoxelGrid {
+    let mut g = VoxelGrid::empty(d, 0.01, [0.0; 3]);
+    for i in 0..g.len() {
+        let c = g.coords(i);
+        // A hole makes virtual nodes appear on level 1; materials vary per voxel.
+        if c[0] == 4 && c[2] >= 2 {
+            continue;
+        }
+        g.set(i, Material { density: 1000.0, young: 1e5 * (1.0 + (i % 4) as f64), poisson: 0.3 }, 1);
+    }
+    g
+}
+
+fn rel(a: &[f64], b: &[f64]) -> f64 {
+    let s = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / s
+}
+
+fn check(level: u32, d: [usize; 3]) {
+    let Some(gpu) = common::gpu() else { return };
+    let g = grid(d);
+    let p = HexParams {
+        levels: level,
+        fixed: vec![Region::Box { min: [-1.0; 3], max: [0.0, 1.0, 1.0] }],
+        ..Default::default()
+    };
+    let mut c = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
+    let mut q = HexModel::build(&Exec::Gpu(gpu.gpu.clone()), &g, &p).unwrap();
+    let n = 3 * c.node_count();
+    eprintln!("level {level}: {} elements, {} nodes", c.element_count(), c.node_count());
+    // A 25° rigid rotation about z plus a small random field: rotations matter.
+    let mut rng = common::Rng(11);
+    let (s, co) = (25f64.to_radians().sin(), 25f64.to_radians().cos());
+    let mut u = vec![0.0; n];
+    for (k, x) in c.rest.iter().enumerate() {
+        u[3 * k] = co * x[0] - s * x[1] - x[0] + 1e-3 * (rng.next_f64() - 0.5);
+        u[3 * k + 1] = s * x[0] + co * x[1] - x[1] + 1e-3 * (rng.next_f64() - 0.5);
+        u[3 * k + 2] = 1e-3 * (rng.next_f64() - 0.5);
+    }
+    let (fc, fg) = (c.force_at(&u).unwrap(), q.force_at(&u).unwrap());
+    let ef = rel(&fg, &fc);
+    let v: Vec<f64> = (0..n).map(|_| rng.next_f64() - 0.5).collect();
+    let (kc, kg) = (c.stiffness_product(&v).unwrap(), q.stiffness_product(&v).unwrap());
+    let ek = rel(&kg, &kc);
+    eprintln!("  force max diff / max |f| = {ef:.2e}; K·v: {ek:.2e}");
+    // f32 kernels: ~1e-7 rounding times sums of ~200 terms with cancellation.
+    assert!(ef < 1e-4 && ek < 1e-4, "force {ef}, K·v {ek}");
+
+    // Implicit Euler from rest under gravity, 3 steps on both.
+    let mut c = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
+    let mut q = HexModel::build(&Exec::Gpu(gpu.gpu.clone()), &g, &p).unwrap();
+    for s in 0..3 {
+        let rc = c.step().unwrap();
+        let rg = q.step().unwrap();
+        eprintln!("  step {s}: cpu {} its res {:.1e}; gpu {} its res {:.1e}", rc.cg.iterations, rc.cg.residual, rg.cg.iterations, rg.cg.residual);
+        assert!(rg.cg.converged);
+    }
+    q.sync().unwrap();
+    let (eu, ev) = (rel(&q.u, &c.u), rel(&q.v, &c.v));
+    eprintln!("  after 3 steps: u diff {eu:.2e}, v diff {ev:.2e} (relative to max)");
+    // CG stops at 1e-5 (GPU) / 1e-6 (CPU) relative residual: allow 1e-3.
+    assert!(eu < 1e-3 && ev < 1e-3);
+    assert!(c.u.iter().any(|x| x.abs() > 1e-6), "nothing moved");
+
+    // Static under gravity.
+    let mut c = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
+    let mut q = HexModel::build(&Exec::Gpu(gpu.gpu.clone()), &g, &p).unwrap();
+    let rc = c.solve_static().unwrap();
+    let rg = q.solve_static().unwrap();
+    let es = rel(&q.u, &c.u);
+    eprintln!("  static: cpu {} Newton/{} CG, gpu {} Newton/{} CG (res {:.1e}); u diff {es:.2e}", rc.newton_iterations, rc.cg_iterations, rg.newton_iterations, rg.cg_iterations, rg.residual);
+    assert!(es < 2e-3, "static mismatch {es}");
+}
+
+#[test]
+fn gpu_matches_cpu_fine_level() {
+    check(0, [9, 7, 5]);
+}
+
+#[test]
+fn gpu_matches_cpu_level_1() {
+    check(1, [17, 11, 7]);
+}
