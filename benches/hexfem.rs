@@ -1,0 +1,93 @@
+//! Steps per second of the hexahedral model, CPU and GPU paths.
+//!
+//! Cases: (a) a 96 000-voxel block (64×50×30) simulated on coarse levels 3 and
+//! 2 (the thesis's cutting scene ran its whole pipeline at 16 FPS with ~500
+//! elements); (b) the SofaCUDA benchmark beam of 16×16×76 hexahedra on the fine
+//! level. Each step is one implicit Euler step with a fixed budget of 25 CG
+//! iterations (no convergence check: `require_convergence = false`) and also,
+//! for the coarse cases, CG to 1e-5.
+//!
+//! `cargo bench --bench hexfem` (quick: 3 steps per path). Environment:
+//! `HEXFEM_STEPS=n` steps per path, `HEXFEM_CASES=coarse,beam` to choose.
+
+use std::time::Instant;
+use voxframe::fem::{HexModel, HexParams, Region};
+use voxframe::gpu::{Exec, Gpu};
+use voxframe::solve::CgParams;
+use voxframe::voxel::{Material, VoxelGrid};
+
+fn block(d: [usize; 3], h: f64) -> VoxelGrid {
+    let mut g = VoxelGrid::empty(d, h, [0.0; 3]);
+    for i in 0..g.len() {
+        g.set(i, Material { density: 1000.0, young: 1e6, poisson: 0.3 }, 1);
+    }
+    g
+}
+
+fn run(name: &str, exec: &Exec, grid: &VoxelGrid, levels: u32, cg: CgParams, steps: usize) {
+    let p = HexParams {
+        levels,
+        fixed: vec![Region::Box { min: [-1.0; 3], max: [0.0, 10.0, 10.0] }],
+        euler: voxframe::solve::EulerParams { dt: 0.01, cg: cg.clone(), ..Default::default() },
+        ..Default::default()
+    };
+    let t0 = Instant::now();
+    let mut m = match HexModel::build(exec, grid, &p) {
+        Ok(m) => m,
+        Err(e) => {
+            println!("{name}: build failed: {e}");
+            return;
+        }
+    };
+    let build = t0.elapsed().as_secs_f64();
+    // One warm-up step (pipelines, caches).
+    if let Err(e) = m.step() {
+        println!("{name}: step failed: {e}");
+        return;
+    }
+    let _ = m.sync();
+    let t = Instant::now();
+    let mut its = 0;
+    for _ in 0..steps {
+        its += m.step().map(|r| r.cg.iterations).unwrap_or(0);
+    }
+    let _ = m.sync();
+    let dt = t.elapsed().as_secs_f64();
+    let budget = if cg.require_convergence { format!("tol {:.0e}", cg.tolerance) } else { format!("{} its", cg.max_iterations) };
+    println!(
+        "{name:<44} {:>7} el {:>7} nodes  build {build:>7.2} s  {:>9.2} steps/s  ({} CG its/step, {budget})",
+        m.element_count(),
+        m.node_count(),
+        steps as f64 / dt,
+        its / steps.max(1),
+    );
+}
+
+fn main() {
+    let steps: usize = std::env::var("HEXFEM_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(3);
+    let cases = std::env::var("HEXFEM_CASES").unwrap_or_else(|_| "coarse,beam".into());
+    let gpu = Gpu::new().ok().map(std::sync::Arc::new);
+    let mut execs = vec![("cpu".to_string(), Exec::Cpu)];
+    match &gpu {
+        Some(g) => execs.push((format!("gpu {} ({})", g.info.name, g.backend_name()), Exec::Gpu(g.clone()))),
+        None => println!("no GPU adapter: CPU only"),
+    }
+    let fixed = CgParams { max_iterations: 25, tolerance: 0.0, require_convergence: false, ..Default::default() };
+    let tol = CgParams { tolerance: 1e-5, max_iterations: 2000, ..Default::default() };
+    println!("hexfem bench: {steps} steps per path (after 1 warm-up), dt = 0.01 s");
+    if cases.contains("coarse") {
+        let g = block([64, 50, 30], 0.005);
+        for (label, exec) in &execs {
+            for levels in [3, 2] {
+                run(&format!("block 96k voxels, level {levels}, {label}"), exec, &g, levels, fixed.clone(), steps);
+                run(&format!("block 96k voxels, level {levels}, {label}"), exec, &g, levels, tol.clone(), steps);
+            }
+        }
+    }
+    if cases.contains("beam") {
+        let g = block([76, 16, 16], 0.01);
+        for (label, exec) in &execs {
+            run(&format!("SofaCUDA beam 16x16x76, {label}"), exec, &g, 0, fixed.clone(), steps);
+        }
+    }
+}
