@@ -19,7 +19,15 @@ use voxframe::voxel::{Material, VoxelGrid};
 fn block(d: [usize; 3], h: f64) -> VoxelGrid {
     let mut g = VoxelGrid::empty(d, h, [0.0; 3]);
     for i in 0..g.len() {
-        g.set(i, Material { density: 1000.0, young: 1e6, poisson: 0.3 }, 1);
+        g.set(
+            i,
+            Material {
+                density: 1000.0,
+                young: 1e6,
+                poisson: 0.3,
+            },
+            1,
+        );
     }
     g
 }
@@ -27,8 +35,15 @@ fn block(d: [usize; 3], h: f64) -> VoxelGrid {
 fn run(name: &str, exec: &Exec, grid: &VoxelGrid, levels: u32, cg: CgParams, steps: usize) {
     let p = HexParams {
         levels,
-        fixed: vec![Region::Box { min: [-1.0; 3], max: [0.0, 10.0, 10.0] }],
-        euler: voxframe::solve::EulerParams { dt: 0.01, cg: cg.clone(), ..Default::default() },
+        fixed: vec![Region::Box {
+            min: [-1.0; 3],
+            max: [0.0, 10.0, 10.0],
+        }],
+        euler: voxframe::solve::EulerParams {
+            dt: 0.01,
+            cg: cg.clone(),
+            ..Default::default()
+        },
         ..Default::default()
     };
     let t0 = Instant::now();
@@ -53,7 +68,11 @@ fn run(name: &str, exec: &Exec, grid: &VoxelGrid, levels: u32, cg: CgParams, ste
     }
     let _ = m.sync();
     let dt = t.elapsed().as_secs_f64();
-    let budget = if cg.require_convergence { format!("tol {:.0e}", cg.tolerance) } else { format!("{} its", cg.max_iterations) };
+    let budget = if cg.require_convergence {
+        format!("tol {:.0e}", cg.tolerance)
+    } else {
+        format!("{} its", cg.max_iterations)
+    };
     println!(
         "{name:<44} {:>7} el {:>7} nodes  build {build:>7.2} s  {:>9.2} steps/s  ({} CG its/step, {budget})",
         m.element_count(),
@@ -64,30 +83,66 @@ fn run(name: &str, exec: &Exec, grid: &VoxelGrid, levels: u32, cg: CgParams, ste
 }
 
 fn main() {
-    let steps: usize = std::env::var("HEXFEM_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(3);
+    let steps: usize = std::env::var("HEXFEM_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3);
     let cases = std::env::var("HEXFEM_CASES").unwrap_or_else(|_| "coarse,beam".into());
     let gpu = Gpu::new().ok().map(std::sync::Arc::new);
     let mut execs = vec![("cpu".to_string(), Exec::Cpu)];
     match &gpu {
-        Some(g) => execs.push((format!("gpu {} ({})", g.info.name, g.backend_name()), Exec::Gpu(g.clone()))),
+        Some(g) => execs.push((
+            format!("gpu {} ({})", g.info.name, g.backend_name()),
+            Exec::Gpu(g.clone()),
+        )),
         None => println!("no GPU adapter: CPU only"),
     }
-    let fixed = CgParams { max_iterations: 25, tolerance: 0.0, require_convergence: false, ..Default::default() };
-    let tol = CgParams { tolerance: 1e-5, max_iterations: 2000, ..Default::default() };
+    let fixed = CgParams {
+        max_iterations: 25,
+        tolerance: 0.0,
+        require_convergence: false,
+        ..Default::default()
+    };
+    let tol = CgParams {
+        tolerance: 1e-5,
+        max_iterations: 2000,
+        ..Default::default()
+    };
     println!("hexfem bench: {steps} steps per path (after 1 warm-up), dt = 0.01 s");
     if cases.contains("coarse") {
         let g = block([64, 50, 30], 0.005);
         for (label, exec) in &execs {
             for levels in [3, 2] {
-                run(&format!("block 96k voxels, level {levels}, {label}"), exec, &g, levels, fixed.clone(), steps);
-                run(&format!("block 96k voxels, level {levels}, {label}"), exec, &g, levels, tol.clone(), steps);
+                run(
+                    &format!("block 96k voxels, level {levels}, {label}"),
+                    exec,
+                    &g,
+                    levels,
+                    fixed.clone(),
+                    steps,
+                );
+                run(
+                    &format!("block 96k voxels, level {levels}, {label}"),
+                    exec,
+                    &g,
+                    levels,
+                    tol.clone(),
+                    steps,
+                );
             }
         }
     }
     if cases.contains("beam") {
         let g = block([76, 16, 16], 0.01);
         for (label, exec) in &execs {
-            run(&format!("SofaCUDA beam 16x16x76, {label}"), exec, &g, 0, fixed.clone(), steps);
+            run(
+                &format!("SofaCUDA beam 16x16x76, {label}"),
+                exec,
+                &g,
+                0,
+                fixed.clone(),
+                steps,
+            );
         }
     }
 }

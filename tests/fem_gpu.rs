@@ -3,7 +3,7 @@
 
 mod common;
 
-use voxframe::fem::{HexModel, HexParams, Region};
+use voxframe::fem::{HexModel, HexParams, Law, Region};
 use voxframe::gpu::Exec;
 use voxframe::voxel::{Material, VoxelGrid};
 
@@ -15,28 +15,47 @@ fn grid(d: [usize; 3]) -> VoxelGrid {
         if c[0] == 4 && c[2] >= 2 {
             continue;
         }
-        g.set(i, Material { density: 1000.0, young: 1e5 * (1.0 + (i % 4) as f64), poisson: 0.3 }, 1);
+        g.set(
+            i,
+            Material {
+                density: 1000.0,
+                young: 1e5 * (1.0 + (i % 4) as f64),
+                poisson: 0.3,
+            },
+            1,
+        );
     }
     g
 }
 
 fn rel(a: &[f64], b: &[f64]) -> f64 {
     let s = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / s
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        / s
 }
 
-fn check(level: u32, d: [usize; 3]) {
+fn check(level: u32, d: [usize; 3], law: Law) {
     let Some(gpu) = common::gpu() else { return };
     let g = grid(d);
     let p = HexParams {
         levels: level,
-        fixed: vec![Region::Box { min: [-1.0; 3], max: [0.0, 1.0, 1.0] }],
+        law,
+        fixed: vec![Region::Box {
+            min: [-1.0; 3],
+            max: [0.0, 1.0, 1.0],
+        }],
         ..Default::default()
     };
     let mut c = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
     let mut q = HexModel::build(&Exec::Gpu(gpu.gpu.clone()), &g, &p).unwrap();
     let n = 3 * c.node_count();
-    eprintln!("level {level}: {} elements, {} nodes", c.element_count(), c.node_count());
+    eprintln!(
+        "level {level} {law:?}: {} elements, {} nodes",
+        c.element_count(),
+        c.node_count()
+    );
     // A 25° rigid rotation about z plus a small random field: rotations matter.
     let mut rng = common::Rng(11);
     let (s, co) = (25f64.to_radians().sin(), 25f64.to_radians().cos());
@@ -49,7 +68,10 @@ fn check(level: u32, d: [usize; 3]) {
     let (fc, fg) = (c.force_at(&u).unwrap(), q.force_at(&u).unwrap());
     let ef = rel(&fg, &fc);
     let v: Vec<f64> = (0..n).map(|_| rng.next_f64() - 0.5).collect();
-    let (kc, kg) = (c.stiffness_product(&v).unwrap(), q.stiffness_product(&v).unwrap());
+    let (kc, kg) = (
+        c.stiffness_product(&v).unwrap(),
+        q.stiffness_product(&v).unwrap(),
+    );
     let ek = rel(&kg, &kc);
     eprintln!("  force max diff / max |f| = {ef:.2e}; K·v: {ek:.2e}");
     // f32 kernels: ~1e-7 rounding times sums of ~200 terms with cancellation.
@@ -61,7 +83,10 @@ fn check(level: u32, d: [usize; 3]) {
     for s in 0..3 {
         let rc = c.step().unwrap();
         let rg = q.step().unwrap();
-        eprintln!("  step {s}: cpu {} its res {:.1e}; gpu {} its res {:.1e}", rc.cg.iterations, rc.cg.residual, rg.cg.iterations, rg.cg.residual);
+        eprintln!(
+            "  step {s}: cpu {} its res {:.1e}; gpu {} its res {:.1e}",
+            rc.cg.iterations, rc.cg.residual, rg.cg.iterations, rg.cg.residual
+        );
         assert!(rg.cg.converged);
     }
     q.sync().unwrap();
@@ -77,16 +102,65 @@ fn check(level: u32, d: [usize; 3]) {
     let rc = c.solve_static().unwrap();
     let rg = q.solve_static().unwrap();
     let es = rel(&q.u, &c.u);
-    eprintln!("  static: cpu {} Newton/{} CG, gpu {} Newton/{} CG (res {:.1e}); u diff {es:.2e}", rc.newton_iterations, rc.cg_iterations, rg.newton_iterations, rg.cg_iterations, rg.residual);
+    eprintln!(
+        "  static: cpu {} Newton/{} CG, gpu {} Newton/{} CG (res {:.1e}); u diff {es:.2e}",
+        rc.newton_iterations, rc.cg_iterations, rg.newton_iterations, rg.cg_iterations, rg.residual
+    );
     assert!(es < 2e-3, "static mismatch {es}");
 }
 
 #[test]
 fn gpu_matches_cpu_fine_level() {
-    check(0, [9, 7, 5]);
+    check(0, [9, 7, 5], Law::Corotational);
 }
 
 #[test]
 fn gpu_matches_cpu_level_1() {
-    check(1, [17, 11, 7]);
+    check(1, [17, 11, 7], Law::Corotational);
+}
+
+#[test]
+fn gpu_matches_cpu_stvk_fine_level() {
+    check(0, [9, 6, 4], Law::StVenantKirchhoff);
+}
+
+#[test]
+fn gpu_removal_matches_cpu() {
+    let Some(gpu) = common::gpu() else { return };
+    let g = grid([13, 7, 5]);
+    let p = HexParams {
+        levels: 1,
+        fixed: vec![Region::Box {
+            min: [-1.0; 3],
+            max: [0.0, 1.0, 1.0],
+        }],
+        ..Default::default()
+    };
+    let mut c = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
+    let mut q = HexModel::build(&Exec::Gpu(gpu.gpu.clone()), &g, &p).unwrap();
+    for _ in 0..2 {
+        c.step().unwrap();
+        q.step().unwrap();
+    }
+    // Cut a slot through the middle: state carries over, both paths agree after.
+    let cut: Vec<usize> = (0..g.len())
+        .filter(|&i| {
+            let k = g.coords(i);
+            k[0] == 7 && k[2] >= 1
+        })
+        .collect();
+    let rc = c.remove_voxels(&cut).unwrap();
+    let rq = q.remove_voxels(&cut).unwrap();
+    assert_eq!(rc, rq);
+    for _ in 0..2 {
+        c.step().unwrap();
+        q.step().unwrap();
+    }
+    q.sync().unwrap();
+    let e = rel(&q.u, &c.u);
+    eprintln!(
+        "removal {} voxels: elements {} -> {}; u diff after 2+2 steps {e:.2e}",
+        rc.removed_voxels, rc.elements_before, rc.elements_after
+    );
+    assert!(e < 1e-3);
 }

@@ -11,7 +11,15 @@ use voxframe::voxel::{Material, VoxelGrid};
 fn block(dims: [usize; 3], h: f64, e: f64) -> VoxelGrid {
     let mut g = VoxelGrid::empty(dims, h, [0.0; 3]);
     for i in 0..g.len() {
-        g.set(i, Material { density: 1000.0, young: e, poisson: 0.3 }, 1);
+        g.set(
+            i,
+            Material {
+                density: 1000.0,
+                young: e,
+                poisson: 0.3,
+            },
+            1,
+        );
     }
     g
 }
@@ -20,9 +28,18 @@ fn patch(level: u32, law: Law) {
     // 13×10×9 voxels: not aligned with coarse cells, so coarse boundary elements are partial.
     // Homogeneous: with per-voxel materials, interfaces carry interior forces.
     let g = block([13, 10, 9], 0.01, 1e6);
-    let p = HexParams { levels: level, law, gravity: [0.0; 3], ..Default::default() };
+    let p = HexParams {
+        levels: level,
+        law,
+        gravity: [0.0; 3],
+        ..Default::default()
+    };
     let mut m = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
-    let a = [[2e-3, 1e-3, -5e-4], [3e-4, -1e-3, 7e-4], [-2e-4, 6e-4, 1.5e-3]];
+    let a = [
+        [2e-3, 1e-3, -5e-4],
+        [3e-4, -1e-3, 7e-4],
+        [-2e-4, 6e-4, 1.5e-3],
+    ];
     let t = [1e-3, -2e-3, 5e-4];
     let n = m.node_count();
     let mut u = vec![0.0; 3 * n];
@@ -53,7 +70,9 @@ fn patch(level: u32, law: Law) {
             }
         }
     }
-    let net: Vec<f64> = (0..3).map(|a| (0..n).map(|k| f[3 * k + a]).sum::<f64>()).collect();
+    let net: Vec<f64> = (0..3)
+        .map(|a| (0..n).map(|k| f[3 * k + a]).sum::<f64>())
+        .collect();
     eprintln!("patch level {level} {law:?}: {interior} interior nodes, max |f| {worst:.2e} (boundary scale {scale:.2e}), net {net:?}");
     assert!(interior > 0 && scale > 0.0);
     assert!(worst <= 1e-9 * scale, "interior force {worst} vs {scale}");
@@ -72,7 +91,10 @@ fn patch(level: u32, law: Law) {
         for r in 0..3 {
             for c in 0..3 {
                 let want = a[r][c] + if r == c { 1.0 } else { 0.0 };
-                assert!((fm[3 * r + c] - want).abs() < 1e-12, "element {e} F mismatch");
+                assert!(
+                    (fm[3 * r + c] - want).abs() < 1e-12,
+                    "element {e} F mismatch"
+                );
             }
         }
     }
@@ -80,7 +102,11 @@ fn patch(level: u32, law: Law) {
     m.u = u;
     let mut rng = common::Rng(5);
     for _ in 0..50 {
-        let p = [0.13 * rng.next_f64(), 0.1 * rng.next_f64(), 0.09 * rng.next_f64()];
+        let p = [
+            0.13 * rng.next_f64(),
+            0.1 * rng.next_f64(),
+            0.09 * rng.next_f64(),
+        ];
         let d = m.probe(p).unwrap();
         for r in 0..3 {
             let want = t[r] + (0..3).map(|c| a[r][c] * p[c]).sum::<f64>();
@@ -105,7 +131,10 @@ fn cantilever(n: usize, levels: u32, law: Law) -> (f64, voxframe::fem::HexStatic
         levels,
         law,
         gravity: [0.0, 0.0, -9.81],
-        fixed: vec![Region::Box { min: [-1.0, -1.0, -1.0], max: [0.0, 1.0, 1.0] }],
+        fixed: vec![Region::Box {
+            min: [-1.0, -1.0, -1.0],
+            max: [0.0, 1.0, 1.0],
+        }],
         ..Default::default()
     };
     let mut m = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
@@ -149,8 +178,15 @@ fn cantilever_converges_to_timoshenko_and_coarse_to_fine() {
     let (d1, _) = cantilever(4, 1, Law::Corotational);
     let (d2, _) = cantilever(4, 2, Law::Corotational);
     let (e1, e2) = ((d1 - fine4).abs() / fine4, (d2 - fine4).abs() / fine4);
-    eprintln!("coarse levels (32x4x4): level1 {d1:.4e} ({:+.1}% vs fine), level2 {d2:.4e} ({:+.1}%)", 100.0 * (d1 - fine4) / fine4, 100.0 * (d2 - fine4) / fine4);
-    assert!(e1 < e2 && d2 < d1 && d1 < fine4, "levels do not converge to the fine level");
+    eprintln!(
+        "coarse levels (32x4x4): level1 {d1:.4e} ({:+.1}% vs fine), level2 {d2:.4e} ({:+.1}%)",
+        100.0 * (d1 - fine4) / fine4,
+        100.0 * (d2 - fine4) / fine4
+    );
+    assert!(
+        e1 < e2 && d2 < d1 && d1 < fine4,
+        "levels do not converge to the fine level"
+    );
     // St Venant-Kirchhoff agrees with corotational at this small strain (~1.5% deflection/length).
     let (ds, _) = cantilever(3, 0, Law::StVenantKirchhoff);
     let (dc, _) = cantilever(3, 0, Law::Corotational);

@@ -7,7 +7,11 @@ use voxframe::voxel::{Material, VoxelGrid};
 const H: f64 = 0.01;
 
 fn mat(e: f64) -> Material {
-    Material { density: 1000.0, young: e, poisson: 0.3 }
+    Material {
+        density: 1000.0,
+        young: e,
+        poisson: 0.3,
+    }
 }
 
 /// U-shaped part: a base (y < 4) and two prongs at x = 0 and x = 3 (two empty
@@ -34,8 +38,15 @@ fn virtual_nodes_keep_prongs_independent() {
         let p = HexParams {
             levels: level,
             gravity: [0.0; 3],
-            fixed: vec![Region::Box { min: [-1.0; 3], max: [1.0, 4.0 * H, 1.0] }],
-            loads: vec![Load { min: [0.0, 10.0 * H, 0.0], max: [H, 12.0 * H, 1.0], force: [0.0, 0.0, 2.0] }],
+            fixed: vec![Region::Box {
+                min: [-1.0; 3],
+                max: [1.0, 4.0 * H, 1.0],
+            }],
+            loads: vec![Load {
+                min: [0.0, 10.0 * H, 0.0],
+                max: [H, 12.0 * H, 1.0],
+                force: [0.0, 0.0, 2.0],
+            }],
             ..Default::default()
         };
         let mut m = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
@@ -51,7 +62,11 @@ fn virtual_nodes_keep_prongs_independent() {
         assert!(na > 1e-4, "pushed prong did not move");
         assert!(nb <= 1e-12 * na, "the other prong moved: {nb}");
         if level == 2 {
-            assert_eq!(t.elements.len(), 5, "base cell + 2 cells × 2 prong components");
+            assert_eq!(
+                t.elements.len(),
+                5,
+                "base cell + 2 cells × 2 prong components"
+            );
             assert_eq!(cells.len(), 3);
         }
     }
@@ -66,7 +81,9 @@ fn compress(beads: bool, level: u32) -> f64 {
         for y in 0..d[1] {
             for x in 0..d[0] {
                 let c = [x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5];
-                let inside = centres.iter().any(|b| (0..3).map(|a| (c[a] - b[a]).powi(2)).sum::<f64>() <= 2.3f64.powi(2));
+                let inside = centres
+                    .iter()
+                    .any(|b| (0..3).map(|a| (c[a] - b[a]).powi(2)).sum::<f64>() <= 2.3f64.powi(2));
                 let i = g.index(x, y, z);
                 g.set(i, mat(if beads && inside { 5e6 } else { 1e5 }), 1);
             }
@@ -75,8 +92,15 @@ fn compress(beads: bool, level: u32) -> f64 {
     let p = HexParams {
         levels: level,
         gravity: [0.0; 3],
-        fixed: vec![Region::Box { min: [-1.0; 3], max: [1.0, 1.0, 0.0] }],
-        loads: vec![Load { min: [-1.0, -1.0, 8.0 * H], max: [1.0, 1.0, 1.0], force: [0.0, 0.0, -5.0] }],
+        fixed: vec![Region::Box {
+            min: [-1.0; 3],
+            max: [1.0, 1.0, 0.0],
+        }],
+        loads: vec![Load {
+            min: [-1.0, -1.0, 8.0 * H],
+            max: [1.0, 1.0, 1.0],
+            force: [0.0, 0.0, -5.0],
+        }],
         ..Default::default()
     };
     let mut m = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
@@ -85,7 +109,9 @@ fn compress(beads: bool, level: u32) -> f64 {
     let mut n = 0;
     for x in 0..d[0] {
         for y in 0..d[1] {
-            s += m.probe([(x as f64 + 0.5) * H, (y as f64 + 0.5) * H, 9.0 * H]).unwrap()[2];
+            s += m
+                .probe([(x as f64 + 0.5) * H, (y as f64 + 0.5) * H, 9.0 * H])
+                .unwrap()[2];
             n += 1;
         }
     }
@@ -97,13 +123,23 @@ fn stiff_inclusions_reduce_deformation_and_coarse_tracks_fine() {
     let (h0, b0) = (compress(false, 0), compress(true, 0));
     let (h1, b1) = (compress(false, 1), compress(true, 1));
     eprintln!("top compression: homogeneous {h0:.4e} / beads {b0:.4e} (fine); {h1:.4e} / {b1:.4e} (level 1)");
-    eprintln!("bead/homogeneous ratio: fine {:.3}, level 1 {:.3}", b0 / h0, b1 / h1);
+    eprintln!(
+        "bead/homogeneous ratio: fine {:.3}, level 1 {:.3}",
+        b0 / h0,
+        b1 / h1
+    );
     assert!(b0 < 0.9 * h0, "beads did not stiffen the block (fine)");
     assert!(b1 < 0.9 * h1, "beads did not stiffen the block (coarse)");
     // Condensed coarse elements over-stiffen around stiff inclusions (a stiff
     // bead stiffens its whole coarse element's interpolation space).
-    assert!((b1 - b0).abs() < 0.3 * b0 && (h1 - h0).abs() < 0.1 * h0, "coarse level far from fine");
-    assert!((b1 / h1 - b0 / h0).abs() < 0.2, "coarse level misses the inclusions' effect");
+    assert!(
+        (b1 - b0).abs() < 0.3 * b0 && (h1 - h0).abs() < 0.1 * h0,
+        "coarse level far from fine"
+    );
+    assert!(
+        (b1 / h1 - b0 / h0).abs() < 0.2,
+        "coarse level misses the inclusions' effect"
+    );
 }
 
 fn cube() -> VoxelGrid {
@@ -123,14 +159,24 @@ fn assert_same(a: &HexModel, b: &HexModel) -> f64 {
     let mut map = vec![u32::MAX; ta.node_count];
     let mut worst = 0.0f64;
     for (eb, el) in tb.elements.iter().enumerate() {
-        let ea = ta.elements.iter().position(|x| x.voxels == el.voxels).expect("element missing");
-        let (ka, kb) = (&a.matrices.stiffness[ea * 576..(ea + 1) * 576], &b.matrices.stiffness[eb * 576..(eb + 1) * 576]);
+        let ea = ta
+            .elements
+            .iter()
+            .position(|x| x.voxels == el.voxels)
+            .expect("element missing");
+        let (ka, kb) = (
+            &a.matrices.stiffness[ea * 576..(ea + 1) * 576],
+            &b.matrices.stiffness[eb * 576..(eb + 1) * 576],
+        );
         let scale = kb.iter().fold(0.0f64, |s, v| s.max(v.abs()));
         for i in 0..576 {
             worst = worst.max((ka[i] - kb[i]).abs() / scale);
         }
         for k in 0..8 {
-            worst = worst.max((a.matrices.mass[ea][k] - b.matrices.mass[eb][k]).abs() / b.matrices.mass[eb].iter().sum::<f64>());
+            worst = worst.max(
+                (a.matrices.mass[ea][k] - b.matrices.mass[eb][k]).abs()
+                    / b.matrices.mass[eb].iter().sum::<f64>(),
+            );
             let (na, nb) = (ta.elements[ea].nodes[k], el.nodes[k]);
             if map[na as usize] == u32::MAX {
                 map[na as usize] = nb;
@@ -145,14 +191,25 @@ fn assert_same(a: &HexModel, b: &HexModel) -> f64 {
 fn local_removal_equals_rebuild() {
     for level in [1, 2] {
         let g = cube();
-        let p = HexParams { levels: level, ..Default::default() };
+        let p = HexParams {
+            levels: level,
+            ..Default::default()
+        };
         let mut m = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
         let (e0, n0) = (m.element_count(), m.node_count());
         // Cut planes x = 5 and 6 through everything: level-2 cell x∈[4,8) splits in two,
         // and the two halves lose their connection (nodes disconnect).
-        let mut cut: Vec<usize> = (0..g.len()).filter(|&i| { let c = g.coords(i); c[0] == 5 || c[0] == 6 }).collect();
+        let mut cut: Vec<usize> = (0..g.len())
+            .filter(|&i| {
+                let c = g.coords(i);
+                c[0] == 5 || c[0] == 6
+            })
+            .collect();
         // Empty one whole cell at the corner (x≥8, y≥4, z≥4 at level 1 and 2 ... part of).
-        cut.extend((0..g.len()).filter(|&i| { let c = g.coords(i); c[0] >= 8 && c[1] >= 4 && c[2] >= 4 }));
+        cut.extend((0..g.len()).filter(|&i| {
+            let c = g.coords(i);
+            c[0] >= 8 && c[1] >= 4 && c[2] >= 4
+        }));
         let rep = m.remove_voxels(&cut).unwrap();
         let mut g2 = g.clone();
         for &i in &cut {
@@ -165,17 +222,38 @@ fn local_removal_equals_rebuild() {
         assert!(rep.updated > 0 && rep.removed_voxels == cut.len());
         if level == 2 {
             // x∈[4,8) cells now hold two components each (x=4 and x=7 columns).
-            assert!(rep.elements_after > e0 - 1, "{} -> {}", e0, rep.elements_after);
+            assert!(
+                rep.elements_after > e0 - 1,
+                "{} -> {}",
+                e0,
+                rep.elements_after
+            );
         }
         // The two halves are disconnected: pushing the right half leaves the left still.
         let mut pm = p.clone();
         pm.gravity = [0.0; 3];
-        pm.fixed = vec![Region::Box { min: [-1.0; 3], max: [0.0, 1.0, 1.0] }, Region::Box { min: [0.11, -1.0, -1.0], max: [1.0; 3] }];
-        pm.loads = vec![Load { min: [0.07, 0.0, 0.0], max: [0.08, 0.07, 0.06], force: [0.0, 0.0, 1.0] }];
+        pm.fixed = vec![
+            Region::Box {
+                min: [-1.0; 3],
+                max: [0.0, 1.0, 1.0],
+            },
+            Region::Box {
+                min: [0.11, -1.0, -1.0],
+                max: [1.0; 3],
+            },
+        ];
+        pm.loads = vec![Load {
+            min: [0.07, 0.0, 0.0],
+            max: [0.08, 0.07, 0.06],
+            force: [0.0, 0.0, 1.0],
+        }];
         let mut q = HexModel::build(&Exec::Cpu, &g2, &pm).unwrap();
         q.solve_static().unwrap();
         let right = q.probe([0.075, 0.035, 0.015]).unwrap()[2];
         let left = q.probe([0.045, 0.035, 0.015]).unwrap()[2];
-        assert!(right > 1e-6 && left.abs() <= 1e-12 * right, "left {left} right {right}");
+        assert!(
+            right > 1e-6 && left.abs() <= 1e-12 * right,
+            "left {left} right {right}"
+        );
     }
 }

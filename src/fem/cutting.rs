@@ -63,7 +63,12 @@ impl HexModel {
         let mut k = vec![0.0; ne * 576];
         let mut mass = vec![[0.0; 8]; ne];
         let mut kv = vec![0.0; 576];
-        let mut add_voxel = |v: usize, cell: [usize; 3], sign: f64, kout: &mut [f64], mout: &mut [f64; 8], grid: &crate::voxel::VoxelGrid| {
+        let mut add_voxel = |v: usize,
+                             cell: [usize; 3],
+                             sign: f64,
+                             kout: &mut [f64],
+                             mout: &mut [f64; 8],
+                             grid: &crate::voxel::VoxelGrid| {
             let h = voxel_interpolation(grid, v, cell, level);
             kv.iter_mut().for_each(|x| *x = 0.0);
             self.material.voxel_stiffness(v, &mut kv);

@@ -15,7 +15,10 @@ pub const GPU_NEWTON_FLOOR: f64 = 1e-4;
 pub const GPU_INCREMENT_FLOOR: f64 = 1e-5;
 
 fn gpu_cg(p: &CgParams) -> CgParams {
-    CgParams { tolerance: p.tolerance.max(GPU_CG_FLOOR), ..p.clone() }
+    CgParams {
+        tolerance: p.tolerance.max(GPU_CG_FLOOR),
+        ..p.clone()
+    }
 }
 
 /// Diagnostics of one dynamic step.
@@ -44,7 +47,9 @@ impl HexModel {
         let cg = if let Some(g) = &self.gpu {
             let (h, a, b) = (p.dt, p.rayleigh_mass, p.rayleigh_stiffness);
             if !(h > 0.0) || a < 0.0 || b < 0.0 {
-                return Err(Error::Model("euler: dt must be > 0 and Rayleigh coefficients >= 0".into()));
+                return Err(Error::Model(
+                    "euler: dt must be > 0 and Rayleigh coefficients >= 0".into(),
+                ));
             }
             let prm = Params {
                 mode: 0,
@@ -58,7 +63,9 @@ impl HexModel {
                 ..g.base
             };
             g.set_params(&prm);
-            let r = g.solver.solve_with(&g.op, &gpu_cg(&p.cg), false, |enc| g.encode_linearise(enc))?;
+            let r = g
+                .solver
+                .solve_with(&g.op, &gpu_cg(&p.cg), false, |enc| g.encode_linearise(enc))?;
             let mut enc = g.gpu.device.create_command_encoder(&Default::default());
             g.encode_integrate(&mut enc);
             g.gpu.queue.submit([enc.finish()]);
@@ -134,7 +141,8 @@ impl HexModel {
                 let mut enc = g.gpu.device.create_command_encoder(&Default::default());
                 g.encode_linearise(&mut enc);
                 g.gpu.queue.submit([enc.finish()]);
-                let f: Vec<f32> = crate::gpu::buffer::read(&g.gpu, g.solver.rhs(), 3 * g.nn as usize)?;
+                let f: Vec<f32> =
+                    crate::gpu::buffer::read(&g.gpu, g.solver.rhs(), 3 * g.nn as usize)?;
                 let res = f.iter().map(|&v| (v as f64).powi(2)).sum::<f64>().sqrt() / fext;
                 rep.residual = res;
                 if res <= p.tolerance.max(GPU_NEWTON_FLOOR) {
@@ -154,7 +162,8 @@ impl HexModel {
                 rep.newton_iterations += 1;
                 // f32 forces have a residual floor that depends on conditioning:
                 // also stop once the Newton increment is below f32 resolution.
-                let du: Vec<f32> = crate::gpu::buffer::read(&g.gpu, g.solver.solution(), u_host.len())?;
+                let du: Vec<f32> =
+                    crate::gpu::buffer::read(&g.gpu, g.solver.solution(), u_host.len())?;
                 let mut dn = 0.0;
                 for (x, d) in u_host.iter_mut().zip(&du) {
                     *x += *d as f64;
@@ -178,11 +187,20 @@ impl HexModel {
     pub fn force_at(&mut self, u: &[f64]) -> Result<Vec<f64>> {
         let n = 3 * self.node_count();
         if u.len() != n {
-            return Err(Error::Model(format!("hexfem: displacement has {} values, expected {n}", u.len())));
+            return Err(Error::Model(format!(
+                "hexfem: displacement has {} values, expected {n}",
+                u.len()
+            )));
         }
         if let Some(g) = &self.gpu {
             g.write_state(u, &vec![0.0; n]);
-            g.set_params(&Params { mode: 1, s_f: 1.0, kc: 1.0, load: 1.0, ..g.base });
+            g.set_params(&Params {
+                mode: 1,
+                s_f: 1.0,
+                kc: 1.0,
+                load: 1.0,
+                ..g.base
+            });
             let mut enc = g.gpu.device.create_command_encoder(&Default::default());
             g.encode_linearise(&mut enc);
             g.gpu.queue.submit([enc.finish()]);
@@ -204,21 +222,39 @@ impl HexModel {
     pub fn stiffness_product(&mut self, v: &[f64]) -> Result<Vec<f64>> {
         let n = 3 * self.node_count();
         if v.len() != n {
-            return Err(Error::Model(format!("hexfem: vector has {} values, expected {n}", v.len())));
+            return Err(Error::Model(format!(
+                "hexfem: vector has {} values, expected {n}",
+                v.len()
+            )));
         }
-        let vf: Vec<f64> = (0..n).map(|i| if self.fixed[i] { 0.0 } else { v[i] }).collect();
+        let vf: Vec<f64> = (0..n)
+            .map(|i| if self.fixed[i] { 0.0 } else { v[i] })
+            .collect();
         if let Some(g) = &self.gpu {
             let x: Vec<f32> = vf.iter().map(|&a| a as f32).collect();
             crate::gpu::buffer::write(&g.gpu, g.solver.apply_input(), &x);
-            g.set_params(&Params { mode: 1, s_f: 1.0, kc: 1.0, load: 1.0, ..g.base });
+            g.set_params(&Params {
+                mode: 1,
+                s_f: 1.0,
+                kc: 1.0,
+                load: 1.0,
+                ..g.base
+            });
             let mut enc = g.gpu.device.create_command_encoder(&Default::default());
-            crate::solve::GpuOperator::encode_apply(&g.op, &mut enc, g.solver.apply_input(), g.solver.apply_output());
+            crate::solve::GpuOperator::encode_apply(
+                &g.op,
+                &mut enc,
+                g.solver.apply_input(),
+                g.solver.apply_output(),
+            );
             g.gpu.queue.submit([enc.finish()]);
             let y: Vec<f32> = crate::gpu::buffer::read(&g.gpu, g.solver.apply_output(), n)?;
             return Ok(y.iter().map(|&a| a as f64).collect());
         }
         let mut y = vec![0.0; n];
         solve::Mechanical::df_du(self, &vf, &mut y);
-        Ok((0..n).map(|i| if self.fixed[i] { 0.0 } else { -y[i] }).collect())
+        Ok((0..n)
+            .map(|i| if self.fixed[i] { 0.0 } else { -y[i] })
+            .collect())
     }
 }

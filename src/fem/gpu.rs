@@ -1,7 +1,8 @@
 //! GPU state of a [`HexModel`] (`shaders/fem/corot.wgsl`): the simulated level's
 //! topology (node → element incidences in CSR), condensed stiffness (f32),
 //! rotations and state, with bind groups made once; the CG operator binds the
-//! solver's fixed `p`/`q` buffers. Corotational law only.
+//! solver's fixed `p`/`q` buffers. Corotational (`corot.wgsl`, all levels) or
+//! St Venant-Kirchhoff (`stvk.wgsl`, fine level).
 
 use super::model::{HexModel, Law};
 use crate::error::{Error, Result};
@@ -10,6 +11,7 @@ use crate::solve::{GpuOperator, GpuPcg};
 use std::sync::Arc;
 
 pub const SOURCE: kernel::KernelSource = crate::kernel_source!("fem", "corot");
+pub const SOURCE_STVK: kernel::KernelSource = crate::kernel_source!("fem", "stvk");
 
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
@@ -41,7 +43,13 @@ impl GpuOperator for ApplyOp {
         3 * self.nn
     }
     fn encode_apply(&self, enc: &mut wgpu::CommandEncoder, _x: &wgpu::Buffer, _y: &wgpu::Buffer) {
-        kernel::dispatch(enc, &self.pass.0, &[&self.pass.1], kernel::grid_1d(self.nn, 256), None);
+        kernel::dispatch(
+            enc,
+            &self.pass.0,
+            &[&self.pass.1],
+            kernel::grid_1d(self.nn, 256),
+            None,
+        );
     }
 }
 
@@ -58,16 +66,33 @@ pub(crate) struct GpuHex {
     rotations: Pass,
     rhs: Pass,
     integrate: Pass,
+    stvk: bool,
     _keep: Vec<wgpu::Buffer>,
 }
 
 impl GpuHex {
     pub fn new(gpu: &Arc<Gpu>, m: &HexModel) -> Result<Self> {
-        if m.params.law != Law::Corotational {
+        let stvk = m.params.law == Law::StVenantKirchhoff;
+        if stvk && m.params.levels > 0 {
             return Err(Error::Model(
-                "hexfem: the GPU path runs the corotational law; St Venant-Kirchhoff runs on the CPU".into(),
+                "hexfem: St Venant-Kirchhoff needs levels = 0".into(),
             ));
         }
+        let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = Self::create(gpu, m, stvk);
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(Error::Gpu(format!(
+                "hexfem upload: {}",
+                e.to_string()
+                    .split_whitespace()
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            )));
+        }
+        out
+    }
+
+    fn create(gpu: &Arc<Gpu>, m: &HexModel, stvk: bool) -> Result<Self> {
         let top = m.topology();
         let (nn, ne) = (top.node_count as u32, top.elements.len() as u32);
         // topo = [inc_ptr | incidences | element nodes]
@@ -102,7 +127,11 @@ impl GpuHex {
                     m.fext[3 * n] as f32,
                     m.fext[3 * n + 1] as f32,
                     m.fext[3 * n + 2] as f32,
-                    if fixed { -mass.max(f32::MIN_POSITIVE) } else { mass },
+                    if fixed {
+                        -mass.max(f32::MIN_POSITIVE)
+                    } else {
+                        mass
+                    },
                 ]
             })
             .collect();
@@ -120,44 +149,108 @@ impl GpuHex {
         let uni = buffer::uniform(gpu, "hex-params", &base);
         let topo_b = buffer::storage(gpu, "hex-topo", &topo);
         let rot_init: Vec<[f32; 4]> = (0..ne)
-            .flat_map(|_| [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+            .flat_map(|_| {
+                [
+                    [1.0, 0.0, 0.0, 0.0],
+                    [0.0, 1.0, 0.0, 0.0],
+                    [0.0, 0.0, 1.0, 0.0],
+                ]
+            })
             .collect();
         let rot = buffer::storage(gpu, "hex-rot", &rot_init);
         let state = buffer::storage(gpu, "hex-state", &st);
         let node_b = buffer::storage(gpu, "hex-node", &node);
         let kmat = buffer::storage(gpu, "hex-k", &k);
         let solver = GpuPcg::new(gpu, 3 * nn, 3)?;
+        let lame: Vec<[f32; 2]> = top
+            .elements
+            .iter()
+            .map(|el| {
+                let v = el.voxels[0] as usize;
+                if stvk {
+                    [m.material.lambda[v] as f32, m.material.mu[v] as f32]
+                } else {
+                    [0.0, 0.0]
+                }
+            })
+            .collect();
+        let lame_b = buffer::storage(gpu, "hex-lame", &lame);
+        let mk_src = |src: &kernel::KernelSource,
+                      entry: &str,
+                      list: &[(u32, &wgpu::Buffer)]|
+         -> Result<Pass> {
+            let p = gpu.pipeline(src, entry)?;
+            let bg = kernel::bind_at(gpu, &p, 0, list);
+            Ok((p, bg))
+        };
         let mk = |entry: &str, list: &[(u32, &wgpu::Buffer)]| -> Result<Pass> {
             let p = gpu.pipeline(&SOURCE, entry)?;
             let bg = kernel::bind_at(gpu, &p, 0, list);
             Ok((p, bg))
         };
-        let rotations = mk("rotations", &[(0, &uni), (1, &topo_b), (2, &rot), (3, &state)])?;
-        let rhs = mk(
-            "rhs",
-            &[
-                (0, &uni),
-                (1, &topo_b),
-                (2, &rot),
-                (3, &state),
-                (4, &node_b),
-                (5, &kmat),
-                (6, solver.rhs()),
-                (7, solver.preconditioner()),
-            ],
+        let rotations = mk(
+            "rotations",
+            &[(0, &uni), (1, &topo_b), (2, &rot), (3, &state)],
         )?;
-        let apply = mk(
-            "apply",
-            &[
-                (0, &uni),
-                (1, &topo_b),
-                (2, &rot),
-                (4, &node_b),
-                (5, &kmat),
-                (6, solver.apply_output()),
-                (8, solver.apply_input()),
-            ],
-        )?;
+        let (rhs, apply) = if stvk {
+            (
+                mk_src(
+                    &SOURCE_STVK,
+                    "rhs",
+                    &[
+                        (0, &uni),
+                        (1, &topo_b),
+                        (3, &state),
+                        (4, &node_b),
+                        (5, &kmat),
+                        (6, solver.rhs()),
+                        (7, solver.preconditioner()),
+                        (8, solver.apply_input()),
+                        (10, &lame_b),
+                    ],
+                )?,
+                mk_src(
+                    &SOURCE_STVK,
+                    "apply",
+                    &[
+                        (0, &uni),
+                        (1, &topo_b),
+                        (3, &state),
+                        (4, &node_b),
+                        (6, solver.apply_output()),
+                        (8, solver.apply_input()),
+                        (10, &lame_b),
+                    ],
+                )?,
+            )
+        } else {
+            let rhs = mk(
+                "rhs",
+                &[
+                    (0, &uni),
+                    (1, &topo_b),
+                    (2, &rot),
+                    (3, &state),
+                    (4, &node_b),
+                    (5, &kmat),
+                    (6, solver.rhs()),
+                    (7, solver.preconditioner()),
+                ],
+            )?;
+            let apply = mk(
+                "apply",
+                &[
+                    (0, &uni),
+                    (1, &topo_b),
+                    (2, &rot),
+                    (4, &node_b),
+                    (5, &kmat),
+                    (6, solver.apply_output()),
+                    (8, solver.apply_input()),
+                ],
+            )?;
+            (rhs, apply)
+        };
         let integrate = mk(
             "integrate",
             &[(0, &uni), (3, &state), (4, &node_b), (9, solver.solution())],
@@ -175,22 +268,45 @@ impl GpuHex {
             rotations,
             rhs,
             integrate,
-            _keep: vec![topo_b, node_b, kmat],
+            stvk,
+            _keep: vec![topo_b, node_b, kmat, lame_b],
         })
     }
 
     pub fn set_params(&self, p: &Params) {
-        self.gpu.queue.write_buffer(&self.uni, 0, bytemuck::bytes_of(p));
+        self.gpu
+            .queue
+            .write_buffer(&self.uni, 0, bytemuck::bytes_of(p));
     }
 
     /// Records rotations then the right-hand side and preconditioner.
     pub fn encode_linearise(&self, enc: &mut wgpu::CommandEncoder) {
-        kernel::dispatch(enc, &self.rotations.0, &[&self.rotations.1], kernel::grid_1d(self.ne, 256), None);
-        kernel::dispatch(enc, &self.rhs.0, &[&self.rhs.1], kernel::grid_1d(self.nn, 256), None);
+        if !self.stvk {
+            kernel::dispatch(
+                enc,
+                &self.rotations.0,
+                &[&self.rotations.1],
+                kernel::grid_1d(self.ne, 256),
+                None,
+            );
+        }
+        kernel::dispatch(
+            enc,
+            &self.rhs.0,
+            &[&self.rhs.1],
+            kernel::grid_1d(self.nn, 256),
+            None,
+        );
     }
 
     pub fn encode_integrate(&self, enc: &mut wgpu::CommandEncoder) {
-        kernel::dispatch(enc, &self.integrate.0, &[&self.integrate.1], kernel::grid_1d(self.nn, 256), None);
+        kernel::dispatch(
+            enc,
+            &self.integrate.0,
+            &[&self.integrate.1],
+            kernel::grid_1d(self.nn, 256),
+            None,
+        );
     }
 
     /// Reads `(u, v)` back.

@@ -101,8 +101,7 @@ impl Material {
         }
     }
     pub fn voxel_stiffness(&self, v: usize, out: &mut [f64]) {
-        self.unit
-            .add_voxel(self.h, self.lambda[v], self.mu[v], out);
+        self.unit.add_voxel(self.h, self.lambda[v], self.mu[v], out);
     }
     pub fn voxel_mass(&self, v: usize) -> f64 {
         self.density[v] * self.h.powi(3)
@@ -169,7 +168,12 @@ pub(crate) fn condense(mat: &Material, levels: &[Topology]) -> LevelMatrices {
 }
 
 /// `(H ⊗ I3)` of voxel `v` inside element cell `cell` at `level` (direct fine→coarse).
-pub(crate) fn voxel_interpolation(grid: &VoxelGrid, v: usize, cell: [usize; 3], level: u32) -> [[f64; 8]; 8] {
+pub(crate) fn voxel_interpolation(
+    grid: &VoxelGrid,
+    v: usize,
+    cell: [usize; 3],
+    level: u32,
+) -> [[f64; 8]; 8] {
     let c = grid.coords(v);
     let n = 1usize << level;
     hex::interpolation([0, 1, 2].map(|a| c[a] - cell[a] * n), n)
@@ -212,7 +216,10 @@ impl HexModel {
             return Err(Error::Model("hexfem: the voxel map has no material".into()));
         }
         if params.levels > 12 {
-            return Err(Error::Model(format!("hexfem: {} levels is too many", params.levels)));
+            return Err(Error::Model(format!(
+                "hexfem: {} levels is too many",
+                params.levels
+            )));
         }
         if params.law == Law::StVenantKirchhoff && params.levels > 0 {
             return Err(Error::Model(
@@ -312,14 +319,18 @@ impl HexModel {
                 Region::Box { min, max } => {
                     for (n, p) in self.rest.iter().enumerate() {
                         if inside(p, min, max) {
-                            self.fixed[3 * n..3 * n + 3].iter_mut().for_each(|f| *f = true);
+                            self.fixed[3 * n..3 * n + 3]
+                                .iter_mut()
+                                .for_each(|f| *f = true);
                         }
                     }
                 }
                 Region::Voxels(list) => {
                     for &v in list {
                         if v >= self.grid.len() {
-                            return Err(Error::Model(format!("hexfem: fixed voxel {v} outside the grid")));
+                            return Err(Error::Model(format!(
+                                "hexfem: fixed voxel {v} outside the grid"
+                            )));
                         }
                         let e = self.voxel_element[v];
                         if e == u32::MAX {
@@ -331,7 +342,9 @@ impl HexModel {
                         for &n in &top.elements[e as usize].nodes {
                             if inside(&self.rest[n as usize], &lo, &hi) {
                                 let n = n as usize;
-                                self.fixed[3 * n..3 * n + 3].iter_mut().for_each(|f| *f = true);
+                                self.fixed[3 * n..3 * n + 3]
+                                    .iter_mut()
+                                    .for_each(|f| *f = true);
                             }
                         }
                     }
@@ -339,11 +352,14 @@ impl HexModel {
             }
         }
         // External forces: gravity on the lumped mass, loads at voxel centres.
-        self.fext = (0..3 * nn).map(|i| self.mass[i] * self.params.gravity[i % 3]).collect();
+        self.fext = (0..3 * nn)
+            .map(|i| self.mass[i] * self.params.gravity[i % 3])
+            .collect();
         for l in &self.params.loads {
             let vox: Vec<usize> = (0..self.grid.len())
                 .filter(|&v| {
-                    self.voxel_element[v] != u32::MAX && inside(&self.grid.centre(v), &l.min, &l.max)
+                    self.voxel_element[v] != u32::MAX
+                        && inside(&self.grid.centre(v), &l.min, &l.max)
                 })
                 .collect();
             if vox.is_empty() {
@@ -391,7 +407,11 @@ impl HexModel {
         'outer: for dz in [0i64, -1, 1] {
             for dy in [0i64, -1, 1] {
                 for dx in [0i64, -1, 1] {
-                    let c = [f[0].floor() as i64 + dx, f[1].floor() as i64 + dy, f[2].floor() as i64 + dz];
+                    let c = [
+                        f[0].floor() as i64 + dx,
+                        f[1].floor() as i64 + dy,
+                        f[2].floor() as i64 + dz,
+                    ];
                     if (0..3).any(|a| c[a] < 0 || c[a] >= g.dims[a] as i64) {
                         continue;
                     }
@@ -459,7 +479,8 @@ impl HexModel {
             }
             let n = el.nodes[i] as usize;
             for a in 0..3 {
-                out[3 * n + a] += sign * (r[a * 3] * g[0] + r[a * 3 + 1] * g[1] + r[a * 3 + 2] * g[2]);
+                out[3 * n + a] +=
+                    sign * (r[a * 3] * g[0] + r[a * 3 + 1] * g[1] + r[a * 3 + 2] * g[2]);
             }
         }
     }
@@ -502,7 +523,8 @@ impl HexModel {
                     for k in 0..8 {
                         let n = el.nodes[k] as usize;
                         for a in 0..3 {
-                            w[3 * k + a] = r[a] * v[3 * n] + r[3 + a] * v[3 * n + 1] + r[6 + a] * v[3 * n + 2];
+                            w[3 * k + a] =
+                                r[a] * v[3 * n] + r[3 + a] * v[3 * n + 1] + r[6 + a] * v[3 * n + 2];
                         }
                     }
                     self.corot_apply(e, &w, out, -1.0);

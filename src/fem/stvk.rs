@@ -8,7 +8,11 @@ use super::model::HexModel;
 
 /// `F = I + Σ u_k ⊗ ∇N_k` (or `dF` without the identity).
 fn gradient(x: &[[f64; 3]; 8], g: &[[f64; 3]; 8], h: f64, identity: bool) -> M3 {
-    let mut f = if identity { [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0] } else { [0.0; 9] };
+    let mut f = if identity {
+        [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    } else {
+        [0.0; 9]
+    };
     for k in 0..8 {
         for a in 0..3 {
             for b in 0..3 {

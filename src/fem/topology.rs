@@ -138,7 +138,10 @@ pub fn coarsen(prev: &Topology, grid: &VoxelGrid) -> Topology {
     let mut parents: BTreeMap<[usize; 3], Vec<u32>> = BTreeMap::new();
     for (e, el) in prev.elements.iter().enumerate() {
         let p = el.cell.map(|c| c >> 1);
-        parents.entry([p[2], p[1], p[0]]).or_default().push(e as u32);
+        parents
+            .entry([p[2], p[1], p[0]])
+            .or_default()
+            .push(e as u32);
     }
     let parent_cell = |v: usize| grid.coords(v).map(|c| c >> level);
     // 2. Components within each parent: children whose voxels touch inside it.
