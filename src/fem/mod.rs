@@ -22,6 +22,8 @@
 //! # Ok(()) }
 //! ```
 
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod cutting;
 pub mod dynamics;
 pub(crate) mod gpu;

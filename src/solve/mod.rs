@@ -6,6 +6,8 @@
 //!
 //! Depends only on `gpu`, `prim` and `error`.
 
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod cg;
 pub mod gpu_cg;
 pub mod implicit;
