@@ -120,12 +120,15 @@ pub fn init(scene: &Scene, exec: &Exec) -> Result<Prepared> {
     let grid = stages.run("voxelize", || scene.build_grid())?;
     grid.validate()?;
     let lame = stages.run("materials", || lame::compute(exec, &grid))?;
+    let surface = stages.run("marching_cubes", || surface(scene, exec, &grid))?;
     let mut report = Report {
         scene: scene.name.clone(),
         backend: backend_report(exec),
         ..Default::default()
     };
     report.counts.voxels = grid.material_count();
+    report.counts.vertices = surface.visual.positions.len();
+    report.counts.triangles = surface.visual.triangles.len();
     let vol = grid.spacing.powi(3);
     let mass: f64 = grid.density.iter().map(|&d| d as f64 * vol).sum();
     report.put(

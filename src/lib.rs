@@ -11,6 +11,7 @@
 
 pub mod app;
 pub mod error;
+pub mod fem;
 pub mod gpu;
 pub mod mesh;
 pub mod prim;
@@ -19,6 +20,7 @@ pub mod report;
 pub mod scene;
 pub mod shape;
 pub mod stages;
+pub mod solve;
 pub mod voxel;
 
 pub use error::{Error, Result};
