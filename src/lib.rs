@@ -19,8 +19,8 @@ pub mod render;
 pub mod report;
 pub mod scene;
 pub mod shape;
-pub mod stages;
 pub mod solve;
+pub mod stages;
 pub mod voxel;
 
 pub use error::{Error, Result};

@@ -49,6 +49,9 @@ pub struct HexParams {
     pub gravity: [f64; 3],
     pub fixed: Vec<Region>,
     pub loads: Vec<Load>,
+    /// Forces applied at voxel centres `(voxel index, force N)`, e.g. a scene's
+    /// `[[load]]` already split among its voxels by mass.
+    pub voxel_forces: Vec<(usize, [f64; 3])>,
     /// Time step, Rayleigh coefficients and CG settings for [`HexModel::step`].
     pub euler: crate::solve::EulerParams,
     /// Newton settings for [`HexModel::solve_static`].
@@ -63,6 +66,7 @@ impl Default for HexParams {
             gravity: [0.0, 0.0, -9.81],
             fixed: Vec::new(),
             loads: Vec::new(),
+            voxel_forces: Vec::new(),
             euler: Default::default(),
             statics: crate::solve::StaticParams {
                 max_newton: 60,
@@ -376,6 +380,20 @@ impl HexModel {
                     for a in 0..3 {
                         self.fext[3 * n + a] += w[k] * share[a];
                     }
+                }
+            }
+        }
+        for &(v, f) in &self.params.voxel_forces {
+            if v >= self.grid.len() || self.voxel_element[v] == u32::MAX {
+                return Err(Error::Model(format!(
+                    "hexfem: force at voxel {v}, which holds no material"
+                )));
+            }
+            let (e, w) = self.locate_in(v, self.grid.centre(v));
+            for k in 0..8 {
+                let n = top.elements[e].nodes[k] as usize;
+                for a in 0..3 {
+                    self.fext[3 * n + a] += w[k] * f[a];
                 }
             }
         }

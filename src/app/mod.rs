@@ -6,18 +6,24 @@
 
 use crate::error::{Error, Result};
 use crate::gpu::{BackendChoice, Exec};
-use crate::report::{BackendReport, Report};
-use crate::scene::Scene;
-use crate::stages::Stages;
 use crate::mesh::export::{write_obj, write_ply};
 use crate::mesh::topology::{SurfaceMesh, SurfaceParams};
 use crate::mesh::TriMesh;
 use crate::render::mesh::{render_png, RenderOptions, View};
+use crate::report::{BackendReport, ProbeReport, Report};
+use crate::scene::Scene;
+use crate::scene::{ModelKind, SolverMode};
+use crate::stages::Stages;
 use crate::voxel::{lame, mhd, VoxelGrid};
+use sim::Simulation;
 use std::path::Path;
+use std::time::Instant;
+
+pub mod hexfem;
+pub mod sim;
 
 /// The embedded default scene of `voxframe demo`: a T-bone steak.
-pub const DEMO_SCENE: &str = include_str!("../assets/steak.toml");
+pub const DEMO_SCENE: &str = include_str!("../../assets/steak.toml");
 
 /// Options of `voxframe run`.
 #[derive(Clone, Debug, Default)]
@@ -104,14 +110,18 @@ pub struct Surface {
 /// Marching cubes of the map (or the scene's surface file).
 fn surface(scene: &Scene, exec: &Exec, grid: &VoxelGrid) -> Result<Surface> {
     if let Some(f) = &scene.surface.file {
-        let visual = crate::mesh::load::load(&scene.resolve(f)).map_err(|e| scene.err_at("surface.file", e))?;
+        let visual = crate::mesh::load::load(&scene.resolve(f))
+            .map_err(|e| scene.err_at("surface.file", e))?;
         return Ok(Surface { visual, maps: None });
     }
     let mut params = SurfaceParams::default();
     params.taubin.iterations = scene.surface.smooth_iterations as usize;
     params.smooth_visual = params.taubin.iterations > 0;
     let maps = SurfaceMesh::build(exec, grid, params)?;
-    Ok(Surface { visual: maps.visual_mesh(), maps: Some(maps) })
+    Ok(Surface {
+        visual: maps.visual_mesh(),
+        maps: Some(maps),
+    })
 }
 
 /// Voxelises the scene and derives per-voxel material fields.
@@ -203,9 +213,16 @@ pub fn write_pictures(dir: &Path, stem: &str, exec: &Exec, mesh: &TriMesh) -> Re
         },
     };
     let mut written = Vec::new();
-    for (view, name) in [(View::Iso, "iso"), (View::Front, "front"), (View::Top, "top")] {
+    for (view, name) in [
+        (View::Iso, "iso"),
+        (View::Front, "front"),
+        (View::Top, "top"),
+    ] {
         let file = format!("{stem}_{name}.png");
-        let opts = RenderOptions { view, ..Default::default() };
+        let opts = RenderOptions {
+            view,
+            ..Default::default()
+        };
         render_png(gpu, mesh, &opts, &dir.join(&file))?;
         written.push(file);
     }
@@ -224,13 +241,119 @@ pub fn prepare(scene: &Scene, dir: &Path, exec: &Exec) -> Result<Report> {
     Ok(p.report)
 }
 
-/// `voxframe run`: init, simulate, write the report.
+/// Builds the scene's physics model.
+fn build_model(
+    scene: &Scene,
+    exec: &Exec,
+    grid: &VoxelGrid,
+    rest: &[[f32; 3]],
+) -> Result<Box<dyn Simulation>> {
+    match scene.model.kind {
+        ModelKind::Hexfem => Ok(Box::new(hexfem::HexSim::build(scene, exec, grid, rest)?)),
+        ModelKind::Frames => Err(scene.err_at(
+            "model.kind",
+            "the frame model is not available in this build; use kind = \"hexfem\"",
+        )),
+    }
+}
+
+/// Probes must sit in material: refused with the probe's key otherwise.
+fn check_probes(scene: &Scene, grid: &VoxelGrid) -> Result<()> {
+    for (k, pr) in scene.probes.iter().enumerate() {
+        let inside = grid.voxel_at(pr.point).is_some_and(|v| grid.is_material(v));
+        if !inside {
+            return Err(scene.err_at(
+                &format!("probe[{k}].point"),
+                format!(
+                    "probe '{}' at {:?} is outside the material",
+                    pr.name, pr.point
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// `voxframe run`: init, simulate, write the report, the surfaces and (with
+/// `png`) pictures. Dynamic mode runs `steps` implicit Euler steps; static mode
+/// solves once for equilibrium (load-stepped Newton).
 pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<Report> {
     let mut p = init(scene, exec)?;
+    check_probes(scene, &p.grid)?;
+    let rest = p.surface.visual.positions.clone();
+    let mut sim = p
+        .stages
+        .run("model", || build_model(scene, exec, &p.grid, &rest))?;
     ensure_dir(dir)?;
-    let _ = opts;
+    write_surface(dir, "surface_rest", &p.surface.visual)?;
+    let mode = scene.solver.mode;
+    let steps = match mode {
+        SolverMode::Dynamic => opts.steps.unwrap_or(scene.solver.steps as usize),
+        SolverMode::Static => 1,
+    };
+    let every = opts.every.unwrap_or(scene.solver.every as usize);
+    let mut times = Vec::with_capacity(steps);
+    let mut infos = Vec::with_capacity(steps);
+    let bar = p.stages.progress(steps as u64, "steps");
+    for k in 0..steps {
+        let t = Instant::now();
+        let info = sim.step(mode)?;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        infos.push(info);
+        // The report asks for the energy of every step: one state readback each.
+        sim.sync()?;
+        let e = sim.energy()?;
+        if !e.is_finite() {
+            return Err(Error::Model(format!(
+                "the simulation diverged at step {} (energy {e})",
+                k + 1
+            )));
+        }
+        p.report.energy.push(e);
+        if every > 0 && (k + 1) % every == 0 && k + 1 < steps {
+            let mut m = p.surface.visual.clone();
+            m.positions = sim.deform(&rest);
+            write_obj(&dir.join(format!("surface_{:05}.obj", k + 1)), &m)?;
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let mut fin = p.surface.visual.clone();
+    fin.positions = sim.deform(&rest);
+    write_surface(dir, "surface_final", &fin)?;
+    for pr in &scene.probes {
+        let d = sim.displacement(pr.point).unwrap_or([f64::NAN; 3]);
+        p.report.probes.push(ProbeReport {
+            name: pr.name.clone(),
+            rest: pr.point,
+            position: [0, 1, 2].map(|a| pr.point[a] + d[a]),
+            displacement: d,
+        });
+    }
+    if opts.png {
+        let mut pics = write_pictures(dir, "rest", exec, &p.surface.visual)?;
+        pics.extend(write_pictures(dir, "final", exec, &fin)?);
+        p.report.put("pictures", pics);
+    }
     p.stages.finish();
+    p.report.counts.frames = sim.frames();
+    p.report.counts.integration_points = sim.integration_points();
     p.report.timings_ms.init = p.stages.times.clone();
+    p.report.set_step_times(&times);
+    let cg: Vec<usize> = infos.iter().map(|i| i.cg_iterations).collect();
+    p.report.put(
+        "solver",
+        serde_json::json!({
+            "mode": format!("{mode:?}").to_lowercase(),
+            "steps": steps,
+            "cg_iterations": cg,
+            "cg_iterations_mean": cg.iter().sum::<usize>() as f64 / cg.len().max(1) as f64,
+            "residuals": infos.iter().map(|i| i.residual).collect::<Vec<_>>(),
+            "newton_iterations": infos.iter().map(|i| i.newton_iterations).collect::<Vec<_>>(),
+            "all_converged": infos.iter().all(|i| i.converged),
+        }),
+    );
+    p.report.put("model", sim.extra());
     p.report.write(dir)?;
     Ok(p.report)
 }

@@ -1,0 +1,181 @@
+//! `[model] kind = "hexfem"`: scene keys -> [`HexParams`], and the model seen
+//! through [`Simulation`] by the run loop.
+
+use super::sim::{Simulation, StepInfo};
+use crate::error::Result;
+use crate::fem::{HexModel, HexParams, Law, Region};
+use crate::gpu::Exec;
+use crate::scene::{MaterialLaw, Scene, SolverMode, StrainMeasure};
+use crate::solve::{CgParams, EulerParams, StaticParams};
+use crate::voxel::VoxelGrid;
+
+/// Hexahedral FEM model plus the surface vertices' attachments.
+pub struct HexSim {
+    pub model: HexModel,
+    attach: Vec<Option<(usize, [f64; 8])>>,
+}
+
+/// Maps the scene's model, solver, fixed and load keys onto hexfem parameters.
+pub fn params(scene: &Scene, grid: &VoxelGrid) -> Result<HexParams> {
+    let m = &scene.model;
+    let law = match (m.strain, m.law) {
+        (StrainMeasure::Corotational, MaterialLaw::Hooke | MaterialLaw::Svk) => Law::Corotational,
+        (StrainMeasure::GreenLagrange, MaterialLaw::Svk | MaterialLaw::Hooke) => {
+            Law::StVenantKirchhoff
+        }
+        (_, other) => {
+            return Err(scene.err_at(
+                "model.law",
+                format!(
+                    "hexfem supports hooke/svk (corotational or Green-Lagrange), not {other:?}"
+                ),
+            ))
+        }
+    };
+    if law == Law::StVenantKirchhoff && m.levels > 0 {
+        return Err(scene.err_at(
+            "model.strain",
+            "hexfem coarse levels are corotational; use strain = \"corotational\" with levels > 0",
+        ));
+    }
+    let s = &scene.solver;
+    let cg = CgParams {
+        max_iterations: s.cg_iterations as usize,
+        tolerance: s.cg_tolerance,
+        ..Default::default()
+    };
+    let mut fixed = Vec::new();
+    for (k, r) in scene.fixed.iter().enumerate() {
+        let v = r.voxels(grid);
+        if v.is_empty() {
+            return Err(scene.err_at(&format!("fixed[{k}]"), "the region holds no material"));
+        }
+        fixed.push(Region::Voxels(v));
+    }
+    let mut voxel_forces = Vec::new();
+    for (k, l) in scene.loads.iter().enumerate() {
+        voxel_forces.extend(
+            l.voxel_forces(grid)
+                .map_err(|e| scene.err_at(&format!("load[{k}]"), e))?,
+        );
+    }
+    Ok(HexParams {
+        levels: m.levels,
+        law,
+        gravity: s.gravity,
+        fixed,
+        loads: Vec::new(),
+        voxel_forces,
+        euler: EulerParams {
+            dt: s.dt,
+            rayleigh_mass: s.rayleigh_mass,
+            rayleigh_stiffness: s.rayleigh_stiffness,
+            cg: cg.clone(),
+        },
+        statics: StaticParams {
+            load_steps: s.load_steps as usize,
+            max_newton: s.newton_iterations as usize,
+            tolerance: s.residual_tolerance,
+            // Inexact Newton: an inner CG that stops early is fine, the outer
+            // force residual decides convergence.
+            cg: CgParams {
+                tolerance: s.cg_tolerance.min(1e-6),
+                require_convergence: false,
+                ..cg
+            },
+        },
+    })
+}
+
+impl HexSim {
+    pub fn build(
+        scene: &Scene,
+        exec: &Exec,
+        grid: &VoxelGrid,
+        surface_rest: &[[f32; 3]],
+    ) -> Result<HexSim> {
+        let model = HexModel::build(exec, grid, &params(scene, grid)?)?;
+        let attach = surface_rest
+            .iter()
+            .map(|p| model.locate(p.map(|x| x as f64)))
+            .collect();
+        Ok(HexSim { model, attach })
+    }
+}
+
+impl Simulation for HexSim {
+    fn frames(&self) -> usize {
+        0
+    }
+    fn integration_points(&self) -> usize {
+        // Gauss points of the simulated level's elements.
+        8 * self.model.element_count()
+    }
+    fn extra(&self) -> serde_json::Value {
+        serde_json::json!({
+            "levels": self.model.levels.len() - 1,
+            "elements": self.model.element_count(),
+            "nodes": self.model.node_count(),
+        })
+    }
+    fn step(&mut self, mode: SolverMode) -> Result<StepInfo> {
+        Ok(match mode {
+            SolverMode::Dynamic => {
+                let r = self.model.step()?;
+                StepInfo {
+                    cg_iterations: r.cg.iterations,
+                    residual: r.cg.residual,
+                    converged: r.cg.converged,
+                    newton_iterations: 0,
+                }
+            }
+            SolverMode::Static => {
+                let r = self.model.solve_static()?;
+                StepInfo {
+                    cg_iterations: r.cg_iterations,
+                    residual: r.residual,
+                    converged: true,
+                    newton_iterations: r.newton_iterations,
+                }
+            }
+        })
+    }
+    fn sync(&mut self) -> Result<()> {
+        self.model.sync()
+    }
+    fn displacement(&self, p: [f64; 3]) -> Option<[f64; 3]> {
+        self.model.probe(p)
+    }
+    fn deform(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]> {
+        let top = self.model.topology();
+        rest.iter()
+            .zip(&self.attach)
+            .map(|(p, a)| match a {
+                None => *p,
+                Some((e, w)) => {
+                    let mut d = [0.0f64; 3];
+                    for k in 0..8 {
+                        let n = top.elements[*e].nodes[k] as usize;
+                        for c in 0..3 {
+                            d[c] += w[k] * self.model.u[3 * n + c];
+                        }
+                    }
+                    [0, 1, 2].map(|c| (p[c] as f64 + d[c]) as f32)
+                }
+            })
+            .collect()
+    }
+    fn energy(&mut self) -> Result<f64> {
+        // Kinetic + potential of the constant loads + elastic, the last as
+        // -½ u·f_el(u): exact for linear elasticity, first order for corotational.
+        let u = self.model.u.clone();
+        let f = self.model.force_at(&u)?;
+        let (m, fext) = (self.model.mass_per_dof(), self.model.external_force());
+        let mut e = 0.0;
+        for i in 0..u.len() {
+            let fel = f[i] - fext[i];
+            e += 0.5 * m[i] * self.model.v[i] * self.model.v[i] - u[i] * fext[i] - 0.5 * u[i] * fel;
+        }
+        Ok(e)
+    }
+}

@@ -1,0 +1,31 @@
+//! The run loop's view of a physics model, so frames and hexfem share one loop.
+
+use crate::error::Result;
+use crate::scene::SolverMode;
+
+/// What one step (dynamic) or one solve (static) did.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct StepInfo {
+    pub cg_iterations: usize,
+    pub residual: f64,
+    pub converged: bool,
+    pub newton_iterations: usize,
+}
+
+/// A model the run loop can drive.
+pub trait Simulation {
+    fn frames(&self) -> usize;
+    fn integration_points(&self) -> usize;
+    /// Model-specific facts for report.json.
+    fn extra(&self) -> serde_json::Value;
+    /// One implicit Euler step, or (static) a solve to equilibrium.
+    fn step(&mut self, mode: SolverMode) -> Result<StepInfo>;
+    /// Brings GPU-resident state to the host (no-op on the CPU path).
+    fn sync(&mut self) -> Result<()>;
+    /// Displacement of a material point given at rest (after `sync`).
+    fn displacement(&self, p: [f64; 3]) -> Option<[f64; 3]>;
+    /// Deformed positions of surface vertices given at rest (after `sync`).
+    fn deform(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]>;
+    /// Total energy: kinetic + elastic + potential of gravity and loads (after `sync`).
+    fn energy(&mut self) -> Result<f64>;
+}
