@@ -10,7 +10,9 @@
 //! [`gpu::Exec::Cpu`].
 
 pub mod error;
+pub mod frames;
 pub mod gpu;
+pub mod material;
 pub mod mesh;
 pub mod prim;
 pub mod render;

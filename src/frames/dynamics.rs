@@ -1,0 +1,200 @@
+//! Time stepping and static equilibrium (§5.3.1).
+//!
+//! Implicit Euler, eq. 5.5, with Rayleigh damping `C = αM + βK_s`
+//! (`K_s = −K ≥ 0`):
+//! `((1 + hα) M + (hβ + h²) K_s) Δv = h (f + f_ext − (h + β) K_s v − α M v)`,
+//! then `v += Δv`, `q += h v` (rigid orientations by eq. 5.6, renormalised).
+//! The system is solved by block-Jacobi preconditioned CG with the matrix-free
+//! stiffness product; held frames are Dirichlet DOFs.
+//!
+//! Static mode: Newton on `f(q) + s·f_ext = 0` with the same CG
+//! (`K_s Δq = f + s f_ext`), backtracking when the residual grows, over
+//! `load_steps` load increments `s = 1/L … 1`, until
+//! `‖f + f_ext‖ ≤ static_tolerance · ‖f_ext‖` on free DOFs.
+
+use super::linalg::{dot, invert, matvec, pcg, CgReport};
+use super::model::{FrameModel, StaticReport, StepReport};
+use crate::error::{Error, Result};
+
+impl FrameModel {
+    fn block_preconditioner(&self, cm: f64, ck: f64) -> Vec<Vec<f64>> {
+        let nd = self.params.frame_type.dofs();
+        let kb = self.stiffness_blocks();
+        let mb = self.mass_blocks();
+        (0..self.state.len())
+            .map(|i| {
+                let mut b: Vec<f64> = (0..nd * nd).map(|k| cm * mb[i][k] + ck * kb[i][k]).collect();
+                let tr: f64 = (0..nd).map(|k| b[k * nd + k].abs()).sum::<f64>() / nd as f64;
+                for k in 0..nd {
+                    b[k * nd + k] += 1e-12 * tr.max(1e-300);
+                }
+                if self.fixed[i] {
+                    let mut id = vec![0.0; nd * nd];
+                    (0..nd).for_each(|k| id[k * nd + k] = 1.0);
+                    return id;
+                }
+                invert(&b, nd).unwrap_or_else(|| {
+                    let mut id = vec![0.0; nd * nd];
+                    (0..nd).for_each(|k| id[k * nd + k] = 1.0 / tr.max(1e-300));
+                    id
+                })
+            })
+            .collect()
+    }
+
+    fn apply_block_inverse(inv: &[Vec<f64>], nd: usize, r: &[f64], z: &mut [f64]) {
+        for (i, b) in inv.iter().enumerate() {
+            matvec(b, &r[i * nd..(i + 1) * nd], &mut z[i * nd..(i + 1) * nd]);
+        }
+    }
+
+    /// `(cm M + ck K_s) x`.
+    pub fn system_product(&self, cm: f64, ck: f64, x: &[f64]) -> Vec<f64> {
+        let mx = self.mass_product(x);
+        let kx = self.stiffness_product(x);
+        mx.iter().zip(&kx).map(|(m, k)| cm * m - ck * k).collect()
+    }
+
+    /// Right-hand side and coefficients of the implicit Euler system at the
+    /// current state (forces must be fresh): `(cm, ck, rhs)`.
+    pub fn euler_system(&mut self) -> (f64, f64, Vec<f64>, f64) {
+        let h = self.params.dt;
+        let (a, b) = (self.params.rayleigh_mass, self.params.rayleigh_stiffness);
+        let (fint, energy) = self.forces();
+        let fext = self.external_forces(1.0);
+        let ksv: Vec<f64> = self.stiffness_product(&self.velocity).iter().map(|v| -v).collect();
+        let mv = self.mass_product(&self.velocity);
+        let rhs: Vec<f64> = (0..self.ndof())
+            .map(|k| h * (fint[k] + fext[k] - (h + b) * ksv[k] - a * mv[k]))
+            .collect();
+        (1.0 + h * a, h * b + h * h, rhs, energy)
+    }
+
+    /// One implicit Euler step.
+    pub fn step(&mut self) -> Result<StepReport> {
+        if self.gpu.is_some() {
+            return self.step_gpu();
+        }
+        let t0 = std::time::Instant::now();
+        let (cm, ck, rhs, energy) = self.euler_system();
+        let nd = self.params.frame_type.dofs();
+        let inv = self.block_preconditioner(cm, ck);
+        let mask = self.free_mask();
+        let (dv, cg) = pcg(
+            |x, y| y.copy_from_slice(&self.system_product(cm, ck, x)),
+            |r, z| Self::apply_block_inverse(&inv, nd, r, z),
+            &rhs,
+            &mask,
+            self.params.cg_tolerance,
+            self.params.cg_max_iterations,
+        );
+        self.finish_step(&dv)?;
+        Ok(StepReport {
+            cg,
+            elastic_energy: energy,
+            kinetic_energy: self.kinetic_energy(),
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// `v += Δv` (held DOFs zero), `q += h v`.
+    pub(crate) fn finish_step(&mut self, dv: &[f64]) -> Result<()> {
+        let mask = self.free_mask();
+        for k in 0..self.ndof() {
+            self.velocity[k] = if mask[k] { self.velocity[k] + dv[k] } else { 0.0 };
+        }
+        if self.velocity.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Model("frame velocities became non-finite".into()));
+        }
+        let v = self.velocity.clone();
+        self.state.apply(&v, self.params.dt);
+        Ok(())
+    }
+
+    /// Solves the implicit Euler system of the current state directly (dense
+    /// LU, faer) — the reference the CG is checked against.
+    pub fn euler_direct(&mut self) -> Vec<f64> {
+        let (cm, ck, rhs, _) = self.euler_system();
+        let n = self.ndof();
+        let mask = self.free_mask();
+        let k = self.assemble_stiffness();
+        let mb = self.mass_blocks();
+        let nd = self.params.frame_type.dofs();
+        let a = faer::Mat::<f64>::from_fn(n, n, |r, c| {
+            if !mask[r] || !mask[c] {
+                return if r == c { 1.0 } else { 0.0 };
+            }
+            let m = if r / nd == c / nd { mb[r / nd][(r % nd) * nd + c % nd] } else { 0.0 };
+            cm * m - ck * k[r * n + c]
+        });
+        let b = faer::Mat::<f64>::from_fn(n, 1, |r, _| if mask[r] { rhs[r] } else { 0.0 });
+        use faer::linalg::solvers::Solve;
+        let x = a.partial_piv_lu().solve(&b);
+        (0..n).map(|r| x[(r, 0)]).collect()
+    }
+
+    /// Newton solve for static equilibrium under gravity and loads.
+    pub fn solve_static(&mut self) -> Result<StaticReport> {
+        let nd = self.params.frame_type.dofs();
+        let mask = self.free_mask();
+        let norm = |v: &[f64]| v.iter().zip(&mask).filter(|x| *x.1).map(|x| x.0 * x.0).sum::<f64>().sqrt();
+        let steps = self.params.load_steps.max(1);
+        let mut rep = StaticReport { load_steps: steps, ..Default::default() };
+        for ls in 1..=steps {
+            let s = ls as f64 / steps as f64;
+            let fext = self.external_forces(s);
+            let fnorm = norm(&fext).max(1e-300);
+            let (fint, mut energy) = self.forces();
+            let mut r: Vec<f64> = fint.iter().zip(&fext).map(|(a, b)| a + b).collect();
+            let mut rn = norm(&r);
+            for _ in 0..self.params.newton_iterations {
+                if rn <= self.params.static_tolerance * fnorm {
+                    break;
+                }
+                rep.newton_iterations += 1;
+                let inv = self.block_preconditioner(0.0, 1.0);
+                let (dq, cg): (Vec<f64>, CgReport) = pcg(
+                    |x, y| {
+                        for (o, v) in y.iter_mut().zip(self.stiffness_product(x)) {
+                            *o = -v;
+                        }
+                    },
+                    |r, z| Self::apply_block_inverse(&inv, nd, r, z),
+                    &r,
+                    &mask,
+                    self.params.cg_tolerance,
+                    self.params.cg_max_iterations,
+                );
+                rep.cg_iterations += cg.iterations;
+                let saved = (self.state.clone(), self.rot.clone());
+                let mut alpha = 1.0;
+                loop {
+                    self.state = saved.0.clone();
+                    self.rot = saved.1.clone();
+                    self.state.apply(&dq, alpha);
+                    let fext = self.external_forces(s);
+                    let (fint, e) = self.forces();
+                    let r2: Vec<f64> = fint.iter().zip(&fext).map(|(a, b)| a + b).collect();
+                    let rn2 = norm(&r2);
+                    if (rn2 < rn && rn2.is_finite()) || alpha < 1.0 / 64.0 {
+                        r = r2;
+                        rn = rn2;
+                        energy = e;
+                        break;
+                    }
+                    alpha *= 0.5;
+                }
+                let _ = dot(&r, &r);
+            }
+            rep.residual = rn;
+            rep.relative_residual = rn / fnorm;
+            rep.elastic_energy = energy;
+            rep.converged = rn <= self.params.static_tolerance * fnorm;
+            if !rn.is_finite() {
+                return Err(Error::Model("static solve diverged (non-finite residual)".into()));
+            }
+        }
+        self.velocity.fill(0.0);
+        Ok(rep)
+    }
+}

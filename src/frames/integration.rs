@@ -1,0 +1,361 @@
+//! Integration points (thesis §5.3.2): where the elastic energy is sampled.
+//!
+//! **Regions.** Material voxels are grouped by the set of frames that influence
+//! them (weight > 0), one region per set. While fewer regions than requested
+//! exist, the region whose weights a linear least-squares fit approximates
+//! worst is cut in two by the plane through its centroid normal to its
+//! principal axis. The fit treats each voxel as a cube on which the weight is
+//! `w_v + ∇w_v·(x − x_v)`, so it uses both the voxel values and gradients and
+//! stays well posed for flat regions; its error is the integrated squared
+//! residual of weights and gradients over all frames of the region. When there
+//! are more frame sets than requested points, every set still gets its point.
+//!
+//! **Points.** Each point stores its region's volume, centroid and second
+//! central moments (polynomial moments of order ≤ 2, including each voxel's own
+//! extent `h²/12`) and the fitted `w_i`, `∇w_i` at the centroid. Its material
+//! is the volume average of the *compliance*: `E = 1 / ⟨1/E⟩` (thesis §6.1.3:
+//! averaging stiffness makes soft parts too stiff); ν and ρ are averaged.
+//!
+//! **Samples.** The energy over a region is integrated elaston-style with the
+//! F field that the fitted linear weights imply (F is affine over the region
+//! for rigid/affine frames): six samples at `c ± √(3λ_k) e_k` (`λ_k`, `e_k` the
+//! eigen-pairs of the second moment), each of volume `V/6`, reproduce the
+//! region's moments up to order 2 exactly, so energies quadratic in position
+//! (corotational strain with affine frames: bending and twisting of a region)
+//! are integrated exactly; higher degrees (Green-Lagrange, quadratic frames:
+//! degree 4-8) only approximately. In [`IntegrationCount::Voxels`] mode every
+//! material voxel is one sample with its own weights, gradients and material.
+//!
+//! Weights are renormalised in f64 (`Σw = 1`, `Σ∇w = 0`), so a uniform affine
+//! motion gives the same `F` at every sample to rounding.
+
+use super::linalg::sym_eigen;
+use super::{FrameType, IntegrationCount};
+use crate::error::{Error, Result};
+use crate::material::LawParams;
+use crate::shape::Weights;
+use crate::voxel::VoxelGrid;
+use glam::{DMat3, DVec3};
+use std::collections::HashMap;
+
+/// One integration point (region) of the points mode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IntegrationPoint {
+    /// Region volume (m³).
+    pub volume: f64,
+    /// Centroid (rest).
+    pub centroid: DVec3,
+    /// Second central moment per unit volume, `⟨(x−c)(x−c)ᵀ⟩`.
+    pub second_moment: DMat3,
+    /// Fitted influences `(frame, w, ∇w)` at the centroid.
+    pub influences: Vec<(u32, f64, DVec3)>,
+    /// Compliance-averaged Young's modulus, mean ν and ρ.
+    pub young: f64,
+    pub poisson: f64,
+    pub density: f64,
+    /// Voxel count and linear-fit error of the region.
+    pub voxels: usize,
+    pub fit_error: f64,
+}
+
+/// An energy sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sample {
+    pub x: DVec3,
+    pub volume: f64,
+    pub density: f64,
+    pub law: LawParams,
+    /// `(frame, w, ∇w)` at `x`.
+    pub influences: Vec<(u32, f64, DVec3)>,
+    /// Owning integration point (or voxel index in voxels mode).
+    pub owner: u32,
+}
+
+/// All samples of a model.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Samples {
+    pub samples: Vec<Sample>,
+    /// Empty in voxels mode.
+    pub points: Vec<IntegrationPoint>,
+    /// Largest influence count of a sample.
+    pub max_influences: usize,
+    /// Mean absolute weight-fit residual over voxels (points mode; thesis §6.1.3
+    /// reports ≈ 0.05).
+    pub mean_fit_residual: f64,
+}
+
+/// Renormalised influences of voxel `i`: `Σw = 1`, `Σ∇w = 0` in f64.
+pub fn voxel_influences(weights: &Weights, i: usize) -> Vec<(u32, f64, DVec3)> {
+    let mut v: Vec<(u32, f64, DVec3)> = weights
+        .of(i)
+        .filter(|s| s.1 > 0.0 || s.2 != [0.0; 3])
+        .map(|(f, w, g)| (f, w as f64, DVec3::new(g[0] as f64, g[1] as f64, g[2] as f64)))
+        .collect();
+    renormalise(&mut v);
+    v
+}
+
+fn renormalise(v: &mut [(u32, f64, DVec3)]) {
+    let s: f64 = v.iter().map(|x| x.1).sum();
+    if s > 0.0 {
+        for x in v.iter_mut() {
+            x.1 /= s;
+        }
+    }
+    let g: DVec3 = v.iter().map(|x| x.2).sum();
+    for x in v.iter_mut() {
+        x.2 -= g * x.1;
+    }
+}
+
+fn check(grid: &VoxelGrid, weights: &Weights, frames: usize) -> Result<()> {
+    let n = grid.len();
+    if weights.k == 0 || weights.frame.len() != n * weights.k || weights.weight.len() != n * weights.k
+        || weights.gradient.len() != n * weights.k
+    {
+        return Err(Error::Model(format!(
+            "weights do not match the grid: k={}, {} slots for {} voxels",
+            weights.k,
+            weights.frame.len(),
+            n
+        )));
+    }
+    if let Some(f) = weights.frame.iter().find(|&&f| f != Weights::NONE && f as usize >= frames) {
+        return Err(Error::Model(format!("weights name frame {f} but there are {frames} frames")));
+    }
+    Ok(())
+}
+
+fn law_of(e: f64, nu: f64) -> LawParams {
+    LawParams::from_young(e, nu)
+}
+
+/// Builds the samples for `mode`.
+pub fn build(
+    grid: &VoxelGrid,
+    weights: &Weights,
+    frames: usize,
+    _ty: FrameType,
+    mode: IntegrationCount,
+) -> Result<Samples> {
+    check(grid, weights, frames)?;
+    let mat: Vec<usize> = (0..grid.len()).filter(|&i| grid.density[i] > 0.0).collect();
+    if mat.is_empty() {
+        return Err(Error::Model("the voxel map has no material".into()));
+    }
+    let h = grid.spacing;
+    let vol = h * h * h;
+    let infl: Vec<Vec<(u32, f64, DVec3)>> = mat.iter().map(|&i| voxel_influences(weights, i)).collect();
+    if let Some(k) = infl.iter().position(|v| v.is_empty()) {
+        return Err(Error::Model(format!("material voxel {} has no frame influence", mat[k])));
+    }
+    match mode {
+        IntegrationCount::Voxels => {
+            let samples: Vec<Sample> = mat
+                .iter()
+                .zip(&infl)
+                .map(|(&i, inf)| Sample {
+                    x: DVec3::from_array(grid.centre(i)),
+                    volume: vol,
+                    density: grid.density[i] as f64,
+                    law: law_of(grid.young[i] as f64, grid.poisson[i] as f64),
+                    influences: inf.clone(),
+                    owner: i as u32,
+                })
+                .collect();
+            let max_influences = samples.iter().map(|s| s.influences.len()).max().unwrap_or(0);
+            Ok(Samples { samples, points: Vec::new(), max_influences, mean_fit_residual: 0.0 })
+        }
+        IntegrationCount::Count(n) => {
+            if n == 0 {
+                return Err(Error::Model("integration_points must be > 0".into()));
+            }
+            points_mode(grid, &mat, &infl, n)
+        }
+    }
+}
+
+struct Region {
+    members: Vec<usize>, // indices into mat
+    frames: Vec<u32>,
+    fit: Fit,
+}
+
+struct Fit {
+    centroid: DVec3,
+    cov: DMat3, // per unit volume, incl. h²/12
+    infl: Vec<(u32, f64, DVec3)>,
+    error: f64,
+    residual_abs: f64,
+}
+
+fn fit(grid: &VoxelGrid, mat: &[usize], infl: &[Vec<(u32, f64, DVec3)>], members: &[usize], frames: &[u32]) -> Fit {
+    let h = grid.spacing;
+    let e = h * h / 12.0;
+    let n = members.len() as f64;
+    let pos = |m: usize| DVec3::from_array(grid.centre(mat[m]));
+    let c: DVec3 = members.iter().map(|&m| pos(m)).sum::<DVec3>() / n;
+    let mut cov = DMat3::ZERO;
+    for &m in members {
+        let d = pos(m) - c;
+        cov += DMat3::from_cols(d * d.x, d * d.y, d * d.z);
+    }
+    let sum_cov = cov + DMat3::IDENTITY * (e * n);
+    let inv = sum_cov.inverse();
+    let wget = |m: usize, f: u32| -> (f64, DVec3) {
+        infl[m].iter().find(|x| x.0 == f).map(|x| (x.1, x.2)).unwrap_or((0.0, DVec3::ZERO))
+    };
+    let mut out = Vec::with_capacity(frames.len());
+    for &f in frames {
+        let mut a = 0.0;
+        let mut b = DVec3::ZERO;
+        for &m in members {
+            let (w, g) = wget(m, f);
+            a += w;
+            b += (pos(m) - c) * w + g * e;
+        }
+        a /= n;
+        // Σ d (w − a) = Σ d w since Σ d = 0.
+        out.push((f, a, inv * b));
+    }
+    renormalise(&mut out);
+    let mut err = 0.0;
+    let mut rabs = 0.0;
+    for &m in members {
+        let d = pos(m) - c;
+        for &(f, a, g) in &out {
+            let (w, gw) = wget(m, f);
+            let r = a + g.dot(d) - w;
+            err += r * r + e * (g - gw).length_squared();
+            rabs += r.abs();
+        }
+    }
+    let vol = h * h * h;
+    Fit {
+        centroid: c,
+        cov: cov / n + DMat3::IDENTITY * e,
+        infl: out,
+        error: err * vol,
+        residual_abs: rabs / frames.len().max(1) as f64,
+    }
+}
+
+fn points_mode(grid: &VoxelGrid, mat: &[usize], infl: &[Vec<(u32, f64, DVec3)>], count: usize) -> Result<Samples> {
+    let mut groups: HashMap<Vec<u32>, Vec<usize>> = HashMap::new();
+    for (m, inf) in infl.iter().enumerate() {
+        let mut key: Vec<u32> = inf.iter().filter(|x| x.1 > 0.0).map(|x| x.0).collect();
+        if key.is_empty() {
+            key = inf.iter().map(|x| x.0).collect();
+        }
+        key.sort_unstable();
+        groups.entry(key).or_default().push(m);
+    }
+    let mut keys: Vec<Vec<u32>> = groups.keys().cloned().collect();
+    keys.sort();
+    let mut regions: Vec<Region> = keys
+        .into_iter()
+        .map(|k| {
+            let members = groups.remove(&k).unwrap_or_default();
+            // Fit every frame that touches the region (weights may be 0 on part of it).
+            let mut frames: Vec<u32> = members.iter().flat_map(|&m| infl[m].iter().map(|x| x.0)).collect();
+            frames.sort_unstable();
+            frames.dedup();
+            let fit = fit(grid, mat, infl, &members, &frames);
+            Region { members, frames, fit }
+        })
+        .collect();
+    while regions.len() < count {
+        let Some((worst, _)) = regions
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.members.len() > 1)
+            .max_by(|a, b| a.1.fit.error.total_cmp(&b.1.fit.error))
+        else {
+            break;
+        };
+        let r = regions.swap_remove(worst);
+        let (_, vecs) = sym_eigen(r.fit.cov);
+        let (vals, _) = sym_eigen(r.fit.cov);
+        let k = (0..3).max_by(|&a, &b| vals[a].total_cmp(&vals[b])).unwrap_or(0);
+        let axis = vecs.col(k);
+        let c = r.fit.centroid;
+        let (mut left, mut right): (Vec<usize>, Vec<usize>) = r
+            .members
+            .iter()
+            .partition(|&&m| (DVec3::from_array(grid.centre(mat[m])) - c).dot(axis) < 0.0);
+        if left.is_empty() || right.is_empty() {
+            // Degenerate: split by index order along the axis.
+            let mut all = r.members.clone();
+            all.sort_by(|&a, &b| {
+                let pa = DVec3::from_array(grid.centre(mat[a])).dot(axis);
+                let pb = DVec3::from_array(grid.centre(mat[b])).dot(axis);
+                pa.total_cmp(&pb)
+            });
+            right = all.split_off(all.len() / 2);
+            left = all;
+        }
+        for part in [left, right] {
+            let fit = fit(grid, mat, infl, &part, &r.frames);
+            regions.push(Region { members: part, frames: r.frames.clone(), fit });
+        }
+    }
+    let h = grid.spacing;
+    let vol = h * h * h;
+    let mut points = Vec::with_capacity(regions.len());
+    let mut samples = Vec::new();
+    let mut res_total = 0.0;
+    for r in &regions {
+        let n = r.members.len() as f64;
+        let mut comp = 0.0;
+        let mut nu = 0.0;
+        let mut rho = 0.0;
+        for &m in &r.members {
+            let i = mat[m];
+            comp += 1.0 / grid.young[i] as f64;
+            nu += grid.poisson[i] as f64;
+            rho += grid.density[i] as f64;
+        }
+        res_total += r.fit.residual_abs;
+        let p = IntegrationPoint {
+            volume: n * vol,
+            centroid: r.fit.centroid,
+            second_moment: r.fit.cov,
+            influences: r.fit.infl.clone(),
+            young: n / comp,
+            poisson: nu / n,
+            density: rho / n,
+            voxels: r.members.len(),
+            fit_error: r.fit.error,
+        };
+        let law = law_of(p.young, p.poisson);
+        let (vals, vecs) = sym_eigen(p.second_moment);
+        for k in 0..3 {
+            let off = vecs.col(k) * (3.0 * vals[k].max(0.0)).sqrt();
+            for s in [-1.0, 1.0] {
+                let x = p.centroid + off * s;
+                let mut inf: Vec<(u32, f64, DVec3)> = p
+                    .influences
+                    .iter()
+                    .map(|&(f, w, g)| (f, w + g.dot(x - p.centroid), g))
+                    .collect();
+                renormalise(&mut inf);
+                samples.push(Sample {
+                    x,
+                    volume: p.volume / 6.0,
+                    density: p.density,
+                    law,
+                    influences: inf,
+                    owner: points.len() as u32,
+                });
+            }
+        }
+        points.push(p);
+    }
+    let max_influences = samples.iter().map(|s| s.influences.len()).max().unwrap_or(0);
+    Ok(Samples {
+        samples,
+        points,
+        max_influences,
+        mean_fit_residual: res_total / mat.len() as f64,
+    })
+}

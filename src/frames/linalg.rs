@@ -1,0 +1,173 @@
+//! Small dense linear algebra for frame blocks and the CPU preconditioned
+//! conjugate gradient (block-Jacobi). The frame model has few DOFs (tens to
+//! hundreds), so blocks are dense `n×n` row-major `Vec<f64>`.
+
+use glam::{DMat3, DVec3};
+
+/// Inverse of a dense SPD-ish `n×n` block by Gauss-Jordan with partial
+/// pivoting; `None` if singular.
+pub fn invert(a: &[f64], n: usize) -> Option<Vec<f64>> {
+    let mut m = a.to_vec();
+    let mut inv = vec![0.0; n * n];
+    for i in 0..n {
+        inv[i * n + i] = 1.0;
+    }
+    for col in 0..n {
+        let piv = (col..n).max_by(|&x, &y| m[x * n + col].abs().total_cmp(&m[y * n + col].abs()))?;
+        let pv = m[piv * n + col];
+        if !(pv.abs() > 1e-300) || !pv.is_finite() {
+            return None;
+        }
+        if piv != col {
+            for k in 0..n {
+                m.swap(piv * n + k, col * n + k);
+                inv.swap(piv * n + k, col * n + k);
+            }
+        }
+        let s = 1.0 / pv;
+        for k in 0..n {
+            m[col * n + k] *= s;
+            inv[col * n + k] *= s;
+        }
+        for r in 0..n {
+            if r != col {
+                let f = m[r * n + col];
+                if f != 0.0 {
+                    for k in 0..n {
+                        m[r * n + k] -= f * m[col * n + k];
+                        inv[r * n + k] -= f * inv[col * n + k];
+                    }
+                }
+            }
+        }
+    }
+    Some(inv)
+}
+
+/// `y = A x` for a dense `n×n` block.
+pub fn matvec(a: &[f64], x: &[f64], y: &mut [f64]) {
+    let n = x.len();
+    for r in 0..n {
+        y[r] = (0..n).map(|c| a[r * n + c] * x[c]).sum();
+    }
+}
+
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Eigen-decomposition of a symmetric 3×3 matrix (cyclic Jacobi):
+/// eigenvalues and unit eigenvectors (columns).
+pub fn sym_eigen(a: DMat3) -> (DVec3, DMat3) {
+    let mut m = a.to_cols_array_2d(); // m[col][row], symmetric
+    let mut v = DMat3::IDENTITY.to_cols_array_2d();
+    for _ in 0..50 {
+        let off = m[1][0].powi(2) + m[2][0].powi(2) + m[2][1].powi(2);
+        if off < 1e-30 * (m[0][0].powi(2) + m[1][1].powi(2) + m[2][2].powi(2)).max(1e-300) {
+            break;
+        }
+        for (p, q) in [(0usize, 1usize), (0, 2), (1, 2)] {
+            let apq = m[q][p];
+            if apq.abs() < 1e-300 {
+                continue;
+            }
+            let theta = (m[q][q] - m[p][p]) / (2.0 * apq);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            for k in 0..3 {
+                let mkp = m[p][k];
+                let mkq = m[q][k];
+                m[p][k] = c * mkp - s * mkq;
+                m[q][k] = s * mkp + c * mkq;
+            }
+            for k in 0..3 {
+                let mpk = m[k][p];
+                let mqk = m[k][q];
+                m[k][p] = c * mpk - s * mqk;
+                m[k][q] = s * mpk + c * mqk;
+            }
+            for k in 0..3 {
+                let vkp = v[p][k];
+                let vkq = v[q][k];
+                v[p][k] = c * vkp - s * vkq;
+                v[q][k] = s * vkp + c * vkq;
+            }
+        }
+    }
+    (DVec3::new(m[0][0], m[1][1], m[2][2]), DMat3::from_cols_array_2d(&v))
+}
+
+/// Outcome of a CG solve.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct CgReport {
+    pub iterations: usize,
+    /// Final ‖r‖ / ‖b‖ (0 when b = 0).
+    pub relative_residual: f64,
+    pub converged: bool,
+}
+
+/// Preconditioned conjugate gradient for SPD `A`, DOFs with `mask[i] == false`
+/// held at zero (Dirichlet). Starts from `x = 0`.
+pub fn pcg(
+    mut apply: impl FnMut(&[f64], &mut [f64]),
+    precond: impl Fn(&[f64], &mut [f64]),
+    b: &[f64],
+    mask: &[bool],
+    tol: f64,
+    max_iter: usize,
+) -> (Vec<f64>, CgReport) {
+    let n = b.len();
+    let mut x = vec![0.0; n];
+    let mut r: Vec<f64> = b.iter().zip(mask).map(|(v, &m)| if m { *v } else { 0.0 }).collect();
+    let bn = dot(&r, &r).sqrt();
+    if bn == 0.0 {
+        return (x, CgReport { iterations: 0, relative_residual: 0.0, converged: true });
+    }
+    let mut z = vec![0.0; n];
+    let mask_v = |v: &mut [f64]| {
+        for (a, &m) in v.iter_mut().zip(mask) {
+            if !m {
+                *a = 0.0;
+            }
+        }
+    };
+    precond(&r, &mut z);
+    mask_v(&mut z);
+    let mut p = z.clone();
+    let mut rz = dot(&r, &z);
+    let mut ap = vec![0.0; n];
+    let mut rep = CgReport::default();
+    for it in 0..max_iter {
+        apply(&p, &mut ap);
+        mask_v(&mut ap);
+        let pap = dot(&p, &ap);
+        if !(pap > 0.0) {
+            rep.iterations = it;
+            break;
+        }
+        let alpha = rz / pap;
+        for i in 0..n {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * ap[i];
+        }
+        rep.iterations = it + 1;
+        let rn = dot(&r, &r).sqrt() / bn;
+        rep.relative_residual = rn;
+        if rn <= tol {
+            rep.converged = true;
+            break;
+        }
+        precond(&r, &mut z);
+        mask_v(&mut z);
+        let rz2 = dot(&r, &z);
+        let beta = rz2 / rz;
+        rz = rz2;
+        for i in 0..n {
+            p[i] = z[i] + beta * p[i];
+        }
+    }
+    rep.relative_residual = dot(&r, &r).sqrt() / bn;
+    (x, rep)
+}

@@ -1,0 +1,146 @@
+//! Frame-based deformable model (thesis chapters 4-5): rigid, affine or
+//! quadratic frames blended by skinning, integrated on a few integration
+//! points (or every voxel), moved by implicit Euler or a static Newton solve.
+//!
+//! Conventions (chosen here, see DESIGN.md):
+//! - A frame `i` sits at its rest position `x̄_i`; its transform acts on local
+//!   coordinates `y = p̄ − x̄_i`: `p = A_i y*` with `A_i` a 3×d matrix
+//!   (`d` = 4 or 10), stored row-major. At rest `A_i = [x̄_i | I | 0]`.
+//! - DOFs per frame: affine/quadratic — the entries of `A_i` (12 / 30);
+//!   rigid — velocity `[v, ω]` (world angular velocity), state = position `t_i`
+//!   and unit quaternion, `A_i = [t_i | R_i]`.
+//! - Elastic forces are `f = −∂W/∂q`; [`model::FrameModel::stiffness_product`]
+//!   returns `K v` with `K = ∂f/∂q` (negative semi-definite).
+
+pub mod basis;
+pub mod dual_quat;
+pub mod dynamics;
+pub mod gpu;
+pub mod integration;
+pub mod linalg;
+pub mod mapping;
+pub mod mass;
+pub mod model;
+pub mod skin;
+pub mod state;
+
+pub use integration::{IntegrationPoint, Sample, Samples};
+pub use model::{FrameModel, StaticReport, StepReport};
+pub use state::FrameState;
+
+use crate::material::{Law, StrainMeasure};
+
+/// Frame (node) type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrameType {
+    /// 6 DOF: translation + rotation.
+    Rigid,
+    /// 12 DOF: a 3×4 affine matrix.
+    #[default]
+    Affine,
+    /// 30 DOF: a 3×10 matrix on the quadratic basis.
+    Quadratic,
+}
+
+impl FrameType {
+    /// Velocity DOFs per frame.
+    pub fn dofs(self) -> usize {
+        match self {
+            FrameType::Rigid => 6,
+            FrameType::Affine => 12,
+            FrameType::Quadratic => 30,
+        }
+    }
+    /// Polynomial basis size `d`.
+    pub fn basis_len(self) -> usize {
+        match self {
+            FrameType::Quadratic => 10,
+            _ => 4,
+        }
+    }
+}
+
+/// How frame transforms are blended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Blending {
+    /// Linear blend skinning, eq. 5.1.
+    #[default]
+    Linear,
+    /// Dual-quaternion blending, eq. 5.2-5.3 (rigid frames only).
+    DualQuaternion,
+}
+
+/// Spatial integration of the elastic energy.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IntegrationCount {
+    /// This many integration points (regions), at least one per frame set.
+    Count(usize),
+    /// Every material voxel is a sample (the accuracy reference).
+    Voxels,
+}
+
+impl Default for IntegrationCount {
+    fn default() -> Self {
+        IntegrationCount::Count(10)
+    }
+}
+
+/// Parameters of the frame model.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct FrameParams {
+    pub frame_type: FrameType,
+    pub blending: Blending,
+    pub strain: StrainMeasure,
+    pub law: Law,
+    pub integration_points: IntegrationCount,
+    /// Extra volume term `k/2 (J−1)²` added to any law, as a multiple of the
+    /// point's bulk modulus (0 = none).
+    pub volume_factor: f64,
+    /// Mooney-Rivlin share of μ on the Ī2 term.
+    pub mr_fraction: f64,
+    /// Time step (s).
+    pub dt: f64,
+    /// Rayleigh damping `C = αM + βK`.
+    pub rayleigh_mass: f64,
+    pub rayleigh_stiffness: f64,
+    /// Gravity (m/s²).
+    pub gravity: [f64; 3],
+    /// Include the geometric (change of direction) stiffness term.
+    pub geometric_stiffness: bool,
+    /// CG relative residual tolerance and iteration cap.
+    pub cg_tolerance: f64,
+    pub cg_max_iterations: usize,
+    /// Static solve: force-residual tolerance relative to the external load,
+    /// Newton iterations per load step, load steps.
+    pub static_tolerance: f64,
+    pub newton_iterations: usize,
+    pub load_steps: usize,
+}
+
+impl Default for FrameParams {
+    fn default() -> Self {
+        FrameParams {
+            frame_type: FrameType::Affine,
+            blending: Blending::Linear,
+            strain: StrainMeasure::Corotational,
+            law: Law::Hooke,
+            integration_points: IntegrationCount::Count(10),
+            volume_factor: 0.0,
+            mr_fraction: 0.3,
+            dt: 1.0 / 60.0,
+            rayleigh_mass: 0.1,
+            rayleigh_stiffness: 0.01,
+            gravity: [0.0, 0.0, -9.81],
+            geometric_stiffness: false,
+            cg_tolerance: 1e-8,
+            cg_max_iterations: 500,
+            static_tolerance: 1e-6,
+            newton_iterations: 30,
+            load_steps: 1,
+        }
+    }
+}

@@ -1,0 +1,93 @@
+//! Skinning of mesh vertices on the GPU (`shaders/frames/skin.wgsl`, §5.6.2):
+//! per-vertex weights are taken once at rest ([`FrameModel::skin_weights`]),
+//! then every step each vertex is `Σ w_j A_j y_j*`. CPU twin:
+//! [`FrameModel::skin_cpu`]. Linear blending only on the GPU.
+
+use super::model::{FrameModel, SkinWeights};
+use crate::error::{Error, Result};
+use crate::gpu::buffer::{read, storage, storage_zeroed, uniform, write};
+use crate::gpu::kernel::{bind, dispatch, grid_1d, KernelSource};
+use crate::gpu::{Exec, Gpu};
+use std::sync::Arc;
+
+/// `shaders/frames/skin.wgsl`.
+pub const SKIN: KernelSource = crate::kernel_source!("frames", "skin");
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct SkinParams {
+    n: u32,
+    k: u32,
+    d: u32,
+    pad: u32,
+}
+
+/// A mesh attached to a model, skinned on the GPU.
+pub struct GpuSkin {
+    gpu: Arc<Gpu>,
+    n: usize,
+    frames: wgpu::Buffer,
+    out: wgpu::Buffer,
+    pipe: Arc<wgpu::ComputePipeline>,
+    bg: wgpu::BindGroup,
+}
+
+impl GpuSkin {
+    pub fn new(gpu: Arc<Gpu>, m: &FrameModel, sw: &SkinWeights) -> Result<Self> {
+        if m.params.blending != super::Blending::Linear {
+            return Err(Error::Model("GPU skinning supports linear blending only".into()));
+        }
+        let n = sw.rest.len();
+        let k = sw.influences.iter().map(|v| v.len()).max().unwrap_or(1).max(1);
+        let d = m.state.d();
+        let mut slot = vec![u32::MAX; n * k];
+        let mut wt = vec![0f32; n * k];
+        for (v, inf) in sw.influences.iter().enumerate() {
+            for (j, &(f, w)) in inf.iter().enumerate() {
+                slot[v * k + j] = f;
+                wt[v * k + j] = w as f32;
+            }
+        }
+        let rest: Vec<[f32; 4]> = sw.rest.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32, 1.0]).collect();
+        let frest: Vec<[f32; 4]> = m.state.rest.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32, 1.0]).collect();
+        let prm = uniform(&gpu, "skin params", &SkinParams { n: n as u32, k: k as u32, d: d as u32, pad: 0 });
+        let frames = storage_zeroed(&gpu, "skin frames", m.state.a.len() * 4);
+        let fr = storage(&gpu, "skin frame rest", &frest);
+        let rb = storage(&gpu, "skin rest", &rest);
+        let sb = storage(&gpu, "skin slots", &slot);
+        let wb = storage(&gpu, "skin weights", &wt);
+        let out = storage_zeroed(&gpu, "skin out", n * 16);
+        let pipe = gpu.pipeline(&SKIN, "skin")?;
+        let bg = bind(&gpu, &pipe, 0, &[&prm, &frames, &fr, &rb, &sb, &wb, &out]);
+        Ok(GpuSkin { gpu, n, frames, out, pipe, bg })
+    }
+
+    /// Encodes the skinning pass for the model's current frames.
+    pub fn encode(&self, m: &FrameModel, enc: &mut wgpu::CommandEncoder) {
+        let a32: Vec<f32> = m.state.a.iter().map(|v| *v as f32).collect();
+        write(&self.gpu, &self.frames, &a32);
+        dispatch(enc, &self.pipe, &[&self.bg], grid_1d(self.n as u32, 64), None);
+    }
+
+    /// Skins and reads the positions back.
+    pub fn run(&self, m: &FrameModel) -> Result<Vec<[f32; 3]>> {
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+        self.encode(m, &mut enc);
+        self.gpu.queue.submit([enc.finish()]);
+        let v = read::<[f32; 4]>(&self.gpu, &self.out, self.n)?;
+        Ok(v.iter().map(|p| [p[0], p[1], p[2]]).collect())
+    }
+
+    /// Output buffer (vec4 per vertex), for renderers.
+    pub fn output(&self) -> &wgpu::Buffer {
+        &self.out
+    }
+}
+
+/// Skins `sw` with the model's current frames on `exec`.
+pub fn skin(exec: &Exec, m: &FrameModel, sw: &SkinWeights) -> Result<Vec<[f32; 3]>> {
+    match exec {
+        Exec::Cpu => Ok(m.skin_cpu(sw).iter().map(|p| p.map(|v| v as f32)).collect()),
+        Exec::Gpu(g) => GpuSkin::new(g.clone(), m, sw)?.run(m),
+    }
+}
