@@ -70,7 +70,7 @@ impl FrameModel {
         (1.0 + h * a, h * b + h * h, rhs, energy)
     }
 
-    /// One implicit Euler step.
+    /// One implicit Euler step (`newton_steps` nonlinear iterations).
     pub fn step(&mut self) -> Result<StepReport> {
         if self.gpu.is_some() {
             return self.step_gpu();
@@ -80,14 +80,50 @@ impl FrameModel {
         let nd = self.params.frame_type.dofs();
         let inv = self.block_preconditioner(cm, ck);
         let mask = self.free_mask();
-        let (dv, cg) = pcg(
-            |x, y| y.copy_from_slice(&self.system_product(cm, ck, x)),
-            |r, z| Self::apply_block_inverse(&inv, nd, r, z),
-            &rhs,
-            &mask,
-            self.params.cg_tolerance,
-            self.params.cg_max_iterations,
-        );
+        let solve = |m: &Self, inv: &[Vec<f64>], rhs: &[f64]| {
+            pcg(
+                |x, y| y.copy_from_slice(&m.system_product(cm, ck, x)),
+                |r, z| Self::apply_block_inverse(inv, nd, r, z),
+                rhs,
+                &mask,
+                m.params.cg_tolerance,
+                m.params.cg_max_iterations,
+            )
+        };
+        let (dv, mut cg) = solve(self, &inv, &rhs);
+        let (q0, v0, rot0) = (self.state.clone(), self.velocity.clone(), self.rot.clone());
+        let mut v: Vec<f64> = (0..self.ndof()).map(|k| if mask[k] { v0[k] + dv[k] } else { 0.0 }).collect();
+        let h = self.params.dt;
+        let (a, b) = (self.params.rayleigh_mass, self.params.rayleigh_stiffness);
+        for _ in 1..self.params.newton_steps.max(1) {
+            // Residual g(v) = M(v − v0) − h (f(q0 + h v) + f_ext − αMv − βK_s v).
+            self.state = q0.clone();
+            self.state.apply(&v, h);
+            let (f, _) = self.forces();
+            let fext = self.external_forces(1.0);
+            let mv = self.mass_product(&v);
+            let mv0 = self.mass_product(&v0);
+            let kv = self.stiffness_product(&v);
+            let g: Vec<f64> = (0..v.len()).map(|k| -(mv[k] - mv0[k] - h * (f[k] + fext[k] - a * mv[k] + b * kv[k]))).collect();
+            let inv = self.block_preconditioner(cm, ck);
+            let (d, c2) = solve(self, &inv, &g);
+            cg.iterations += c2.iterations;
+            cg.relative_residual = c2.relative_residual;
+            cg.converged &= c2.converged;
+            let dn = super::linalg::dot(&d, &d).sqrt();
+            for k in 0..v.len() {
+                if mask[k] {
+                    v[k] += d[k];
+                }
+            }
+            if dn <= 1e-9 * super::linalg::dot(&v, &v).sqrt() {
+                break;
+            }
+        }
+        self.state = q0;
+        self.rot = rot0;
+        self.velocity = v0;
+        let dv: Vec<f64> = self.velocity.iter().zip(&v).map(|(a, b)| b - a).collect();
         self.finish_step(&dv)?;
         Ok(StepReport {
             cg,

@@ -111,6 +111,12 @@ pub struct FrameParams {
     pub gravity: [f64; 3],
     /// Include the geometric (change of direction) stiffness term.
     pub geometric_stiffness: bool,
+    /// Nonlinear iterations per implicit Euler step: 1 is the linearly
+    /// implicit eq. 5.5 of the thesis; more re-linearise at the new positions
+    /// (Newton on the backward Euler residual), which removes the spurious
+    /// stretch that a linear update of affine frames gives to fast rotations
+    /// (it matters for very stiff parts such as bone).
+    pub newton_steps: usize,
     /// CG relative residual tolerance and iteration cap.
     pub cg_tolerance: f64,
     pub cg_max_iterations: usize,
@@ -136,6 +142,7 @@ impl Default for FrameParams {
             rayleigh_stiffness: 0.01,
             gravity: [0.0, 0.0, -9.81],
             geometric_stiffness: false,
+            newton_steps: 1,
             cg_tolerance: 1e-8,
             cg_max_iterations: 500,
             static_tolerance: 1e-6,
