@@ -539,6 +539,11 @@ impl FrameModel {
             .fold(0.0, f64::max)
     }
 
+    /// A-form matrices of the rest state (for displacement diagnostics).
+    pub fn build_rest_a(&self) -> Vec<f64> {
+        FrameState::new(self.params.frame_type, &self.state.rest).a
+    }
+
     /// Deformation gradient of every sample at the last force evaluation.
     pub fn deformation_gradients(&self) -> Vec<DMat3> {
         self.cache.iter().map(|c| c.strain.f).collect()
