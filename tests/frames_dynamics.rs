@@ -15,11 +15,23 @@ fn steak(ip: IntegrationCount, ty: FrameType) -> (VoxelGrid, FrameModel) {
     for i in 0..grid.len() {
         let c = grid.coords(i);
         let m = if c[0] < 8 {
-            Material { density: 1000.0, young: 5e3 + 1e3 * c[2] as f64, poisson: 0.3 }
+            Material {
+                density: 1000.0,
+                young: 5e3 + 1e3 * c[2] as f64,
+                poisson: 0.3,
+            }
         } else if c[0] < 14 {
-            Material { density: 1900.0, young: 1.5e10, poisson: 0.3 }
+            Material {
+                density: 1900.0,
+                young: 1.5e10,
+                poisson: 0.3,
+            }
         } else {
-            Material { density: 1000.0, young: 2e4 - 1e3 * c[2] as f64, poisson: 0.3 }
+            Material {
+                density: 1000.0,
+                young: 2e4 - 1e3 * c[2] as f64,
+                poisson: 0.3,
+            }
         };
         grid.set(i, m, 1);
     }
@@ -37,7 +49,15 @@ fn steak(ip: IntegrationCount, ty: FrameType) -> (VoxelGrid, FrameModel) {
         cg_max_iterations: 400,
         ..Default::default()
     };
-    let m = FrameModel::build(&Exec::Cpu, &grid, &w, &frames, &[true, false, false], params).unwrap();
+    let m = FrameModel::build(
+        &Exec::Cpu,
+        &grid,
+        &w,
+        &frames,
+        &[true, false, false],
+        params,
+    )
+    .unwrap();
     (grid, m)
 }
 
@@ -65,9 +85,18 @@ fn cg_matches_direct_solve() {
         m.params.cg_tolerance = 1e-12;
         let rep = m.step().unwrap();
         let dv: Vec<f64> = m.velocity.iter().zip(&v0).map(|(a, b)| a - b).collect();
-        let num: f64 = dv.iter().zip(&direct).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+        let num: f64 = dv
+            .iter()
+            .zip(&direct)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
         let den: f64 = direct.iter().map(|a| a * a).sum::<f64>().sqrt();
-        eprintln!("{ty:?}: CG {} iterations, |dv_cg - dv_lu| / |dv_lu| = {:.2e}", rep.cg.iterations, num / den);
+        eprintln!(
+            "{ty:?}: CG {} iterations, |dv_cg - dv_lu| / |dv_lu| = {:.2e}",
+            rep.cg.iterations,
+            num / den
+        );
         assert!(num <= 1e-6 * den, "{ty:?}: CG vs LU {:.3e}", num / den);
         let _ = state0;
     }
@@ -97,7 +126,10 @@ fn steak_is_stable_and_comes_to_rest() {
             m.params.gravity = [0.0; 3];
         }
         let r = m.step().unwrap();
-        assert!(r.kinetic_energy.is_finite() && r.elastic_energy.is_finite(), "NaN at step {step}");
+        assert!(
+            r.kinetic_energy.is_finite() && r.elastic_energy.is_finite(),
+            "NaN at step {step}"
+        );
         peak_ke = peak_ke.max(r.kinetic_energy);
         peak_e = peak_e.max(r.kinetic_energy + r.elastic_energy);
         bone = bone.max(m.max_strain(1e9));
@@ -112,7 +144,13 @@ fn steak_is_stable_and_comes_to_rest() {
     assert!(peak_e < scale, "energy {peak_e} exceeds M g L = {scale}");
     assert!(bone < 1e-3, "bone strain {bone}");
     assert!(peak_ke > 0.0, "nothing moved");
-    assert!(last_ke < 1e-5 * peak_ke, "not at rest: KE {last_ke} vs peak {peak_ke}");
-    assert!((tip[2] - 0.03).abs() < 1e-3, "did not spring back: tip z {}", tip[2]);
+    assert!(
+        last_ke < 1e-5 * peak_ke,
+        "not at rest: KE {last_ke} vs peak {peak_ke}"
+    );
+    assert!(
+        (tip[2] - 0.03).abs() < 1e-3,
+        "did not spring back: tip z {}",
+        tip[2]
+    );
 }
-

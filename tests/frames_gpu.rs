@@ -17,14 +17,53 @@ use voxframe::gpu::Exec;
 use voxframe::material::StrainMeasure;
 use voxframe::voxel::Material;
 
-const FRAMES: [[f64; 3]; 4] = [[0.01, 0.01, 0.01], [0.11, 0.02, 0.03], [0.03, 0.06, 0.02], [0.1, 0.05, 0.04]];
+const FRAMES: [[f64; 3]; 4] = [
+    [0.01, 0.01, 0.01],
+    [0.11, 0.02, 0.03],
+    [0.03, 0.06, 0.02],
+    [0.1, 0.05, 0.04],
+];
 
-fn pair(exec: &Exec, ty: FrameType, st: StrainMeasure, ip: IntegrationCount) -> (FrameModel, FrameModel) {
-    let grid = box_grid([13, 7, 5], 0.01, Material { density: 1000.0, young: 1e5, poisson: 0.3 });
+fn pair(
+    exec: &Exec,
+    ty: FrameType,
+    st: StrainMeasure,
+    ip: IntegrationCount,
+) -> (FrameModel, FrameModel) {
+    let grid = box_grid(
+        [13, 7, 5],
+        0.01,
+        Material {
+            density: 1000.0,
+            young: 1e5,
+            poisson: 0.3,
+        },
+    );
     let w = inverse_distance(&grid, &FRAMES);
-    let params = FrameParams { frame_type: ty, strain: st, integration_points: ip, ..Default::default() };
-    let cpu = FrameModel::build(&Exec::Cpu, &grid, &w, &FRAMES, &[true, false, false, false], params.clone()).unwrap();
-    let gpu = FrameModel::build(exec, &grid, &w, &FRAMES, &[true, false, false, false], params).unwrap();
+    let params = FrameParams {
+        frame_type: ty,
+        strain: st,
+        integration_points: ip,
+        ..Default::default()
+    };
+    let cpu = FrameModel::build(
+        &Exec::Cpu,
+        &grid,
+        &w,
+        &FRAMES,
+        &[true, false, false, false],
+        params.clone(),
+    )
+    .unwrap();
+    let gpu = FrameModel::build(
+        exec,
+        &grid,
+        &w,
+        &FRAMES,
+        &[true, false, false, false],
+        params,
+    )
+    .unwrap();
     (cpu, gpu)
 }
 
@@ -60,7 +99,10 @@ fn forces_and_stiffness_products_match_cpu() {
                 let kg = g.stiffness_product_gpu(&v).unwrap();
                 let kerr = maxdiff(&kc, &kg) / maxabs(&kc);
                 assert!(kerr < 2e-3, "{tag}: K v error {kerr:.2e}");
-                eprintln!("{tag}: {} samples, force err {err:.1e}, Kv err {kerr:.1e}", c.samples.samples.len());
+                eprintln!(
+                    "{tag}: {} samples, force err {err:.1e}, Kv err {kerr:.1e}",
+                    c.samples.samples.len()
+                );
             }
         }
     }
@@ -74,7 +116,8 @@ fn gpu_patch_test() {
         // Force scale: a 1% uniform stretch of affine frames.
         let (_, mut a) = pair(&exec, FrameType::Affine, st, IntegrationCount::Voxels);
         for i in 0..4 {
-            a.state.set_frame_affine(i, DMat3::from_diagonal(DVec3::splat(1.01)), DVec3::ZERO);
+            a.state
+                .set_frame_affine(i, DMat3::from_diagonal(DVec3::splat(1.01)), DVec3::ZERO);
         }
         let scale = maxabs(&a.forces_gpu().unwrap().0);
         for ty in [FrameType::Rigid, FrameType::Affine, FrameType::Quadratic] {
@@ -100,15 +143,30 @@ fn skinning_matches_cpu() {
     let Some(gpu) = common::gpu() else { return };
     let exec = Exec::Gpu(gpu.gpu.clone());
     for ty in [FrameType::Rigid, FrameType::Affine, FrameType::Quadratic] {
-        let (mut c, _) = pair(&exec, ty, StrainMeasure::Corotational, IntegrationCount::Count(5));
+        let (mut c, _) = pair(
+            &exec,
+            ty,
+            StrainMeasure::Corotational,
+            IntegrationCount::Count(5),
+        );
         let mut rng = Rng(5);
-        let pts: Vec<[f32; 3]> = (0..1001).map(|_| [(0.13 * rng.next()) as f32, (0.07 * rng.next()) as f32, (0.05 * rng.next()) as f32]).collect();
+        let pts: Vec<[f32; 3]> = (0..1001)
+            .map(|_| {
+                [
+                    (0.13 * rng.next()) as f32,
+                    (0.07 * rng.next()) as f32,
+                    (0.05 * rng.next()) as f32,
+                ]
+            })
+            .collect();
         let dq: Vec<f64> = (0..c.ndof()).map(|_| 0.05 * rng.sym()).collect();
         c.state.apply(&dq, 1.0);
         let sw = c.skin_weights(&pts).unwrap();
         let a = skin::skin(&Exec::Cpu, &c, &sw).unwrap();
         let b = skin::skin(&exec, &c, &sw).unwrap();
-        let err = a.iter().zip(&b).fold(0f32, |m, (p, q)| m.max((0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f32::max)));
+        let err = a.iter().zip(&b).fold(0f32, |m, (p, q)| {
+            m.max((0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f32::max))
+        });
         assert!(err < 1e-5, "{ty:?}: skin error {err}");
     }
 }
@@ -118,15 +176,29 @@ fn trajectory_20_steps_matches_cpu() {
     let Some(gpu) = common::gpu() else { return };
     let exec = Exec::Gpu(gpu.gpu.clone());
     for ty in [FrameType::Rigid, FrameType::Affine] {
-        let (mut c, mut g) = pair(&exec, ty, StrainMeasure::Corotational, IntegrationCount::Count(9));
+        let (mut c, mut g) = pair(
+            &exec,
+            ty,
+            StrainMeasure::Corotational,
+            IntegrationCount::Count(9),
+        );
         for _ in 0..20 {
             c.step().unwrap();
             g.step().unwrap();
         }
-        let disp: Vec<f64> = c.state.a.iter().zip(&FrameModel::build_rest_a(&c)).map(|(a, b)| a - b).collect();
+        let disp: Vec<f64> = c
+            .state
+            .a
+            .iter()
+            .zip(&FrameModel::build_rest_a(&c))
+            .map(|(a, b)| a - b)
+            .collect();
         let diff = maxdiff(&c.state.a, &g.state.a);
         let err = diff / maxabs(&disp);
         eprintln!("{ty:?}: 20 steps, max frame displacement {:.3e}, CPU-GPU difference {diff:.2e} ({err:.1e})", maxabs(&disp));
-        assert!(err < 1e-2, "{ty:?}: trajectory differs by {err:.2e} of the displacement");
+        assert!(
+            err < 1e-2,
+            "{ty:?}: trajectory differs by {err:.2e} of the displacement"
+        );
     }
 }

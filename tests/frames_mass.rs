@@ -10,7 +10,15 @@ use voxframe::voxel::Material;
 
 #[test]
 fn total_mass_and_translational_inertia() {
-    let mut grid = box_grid([9, 5, 4], 0.02, Material { density: 800.0, young: 1e5, poisson: 0.3 });
+    let mut grid = box_grid(
+        [9, 5, 4],
+        0.02,
+        Material {
+            density: 800.0,
+            young: 1e5,
+            poisson: 0.3,
+        },
+    );
     // Heterogeneous density, one hole.
     for i in 0..grid.len() {
         let c = grid.coords(i);
@@ -23,7 +31,11 @@ fn total_mass_and_translational_inertia() {
     grid.young[hole] = 0.0;
     grid.poisson[hole] = 0.0;
     grid.label[hole] = 0;
-    let expected: f64 = grid.density.iter().map(|&d| d as f64 * 0.02f64.powi(3)).sum();
+    let expected: f64 = grid
+        .density
+        .iter()
+        .map(|&d| d as f64 * 0.02f64.powi(3))
+        .sum();
     let frames = [[0.02, 0.03, 0.04], [0.15, 0.05, 0.03], [0.08, 0.08, 0.06]];
     let w = inverse_distance(&grid, &frames);
     for (ty, bl) in [
@@ -32,11 +44,23 @@ fn total_mass_and_translational_inertia() {
         (FrameType::Affine, Blending::Linear),
         (FrameType::Quadratic, Blending::Linear),
     ] {
-        let params = FrameParams { frame_type: ty, blending: bl, ..Default::default() };
+        let params = FrameParams {
+            frame_type: ty,
+            blending: bl,
+            ..Default::default()
+        };
         let mut m = FrameModel::build(&Exec::Cpu, &grid, &w, &frames, &[false; 3], params).unwrap();
-        assert!((m.mass.total() - expected).abs() < 1e-9 * expected, "{ty:?}: {} vs {expected}", m.mass.total());
+        assert!(
+            (m.mass.total() - expected).abs() < 1e-9 * expected,
+            "{ty:?}: {} vs {expected}",
+            m.mass.total()
+        );
         if ty == FrameType::Rigid {
-            m.state.set_frame_affine(1, glam::DMat3::from_quat(DQuat::from_rotation_z(0.7)), DVec3::ZERO);
+            m.state.set_frame_affine(
+                1,
+                glam::DMat3::from_quat(DQuat::from_rotation_z(0.7)),
+                DVec3::ZERO,
+            );
         }
         // Uniform translation u: momentum = M_total u, kinetic energy ½ M |u|².
         let u = DVec3::new(0.3, -1.2, 0.5);
@@ -51,11 +75,18 @@ fn total_mass_and_translational_inertia() {
         let mut net = DVec3::ZERO;
         for i in 0..3 {
             for r in 0..3 {
-                net[r] += f[if ty == FrameType::Rigid { i * nd + r } else { i * nd + r * d }];
+                net[r] += f[if ty == FrameType::Rigid {
+                    i * nd + r
+                } else {
+                    i * nd + r * d
+                }];
             }
         }
         let g = DVec3::from_array(m.params.gravity) * expected;
-        assert!((net - g).length() < 1e-9 * g.length(), "{ty:?}: gravity {net} vs {g}");
+        assert!(
+            (net - g).length() < 1e-9 * g.length(),
+            "{ty:?}: gravity {net} vs {g}"
+        );
         // Mass blocks are symmetric positive definite.
         for b in m.mass_blocks() {
             for r in 0..nd {

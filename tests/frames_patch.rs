@@ -9,7 +9,12 @@ use voxframe::gpu::Exec;
 use voxframe::material::{Law, StrainMeasure};
 use voxframe::voxel::Material;
 
-const FRAMES: [[f64; 3]; 4] = [[0.01, 0.01, 0.01], [0.06, 0.012, 0.02], [0.02, 0.045, 0.015], [0.05, 0.04, 0.035]];
+const FRAMES: [[f64; 3]; 4] = [
+    [0.01, 0.01, 0.01],
+    [0.06, 0.012, 0.02],
+    [0.02, 0.045, 0.015],
+    [0.05, 0.04, 0.035],
+];
 
 fn combos() -> Vec<(FrameType, Blending, StrainMeasure, Law, IntegrationCount)> {
     let mut v = Vec::new();
@@ -30,10 +35,32 @@ fn combos() -> Vec<(FrameType, Blending, StrainMeasure, Law, IntegrationCount)> 
     v
 }
 
-fn model(ty: FrameType, bl: Blending, st: StrainMeasure, law: Law, ip: IntegrationCount) -> FrameModel {
-    let grid = box_grid([7, 5, 4], 0.01, Material { density: 1000.0, young: 1e5, poisson: 0.3 });
+fn model(
+    ty: FrameType,
+    bl: Blending,
+    st: StrainMeasure,
+    law: Law,
+    ip: IntegrationCount,
+) -> FrameModel {
+    let grid = box_grid(
+        [7, 5, 4],
+        0.01,
+        Material {
+            density: 1000.0,
+            young: 1e5,
+            poisson: 0.3,
+        },
+    );
     let w = inverse_distance(&grid, &FRAMES);
-    let params = FrameParams { frame_type: ty, blending: bl, strain: st, law, integration_points: ip, volume_factor: 0.5, ..Default::default() };
+    let params = FrameParams {
+        frame_type: ty,
+        blending: bl,
+        strain: st,
+        law,
+        integration_points: ip,
+        volume_factor: 0.5,
+        ..Default::default()
+    };
     FrameModel::build(&Exec::Cpu, &grid, &w, &FRAMES, &[false; 4], params).expect("build")
 }
 
@@ -51,7 +78,11 @@ fn patch_uniform_affine() {
         let mat = if ty == FrameType::Rigid {
             rotation()
         } else {
-            DMat3::from_cols(DVec3::new(1.05, 0.03, -0.02), DVec3::new(0.04, 0.96, 0.01), DVec3::new(-0.03, 0.02, 1.02))
+            DMat3::from_cols(
+                DVec3::new(1.05, 0.03, -0.02),
+                DVec3::new(0.04, 0.96, 0.01),
+                DVec3::new(-0.03, 0.02, 1.02),
+            )
         };
         let c = DVec3::new(0.01, -0.02, 0.005);
         for i in 0..4 {
@@ -62,7 +93,14 @@ fn patch_uniform_affine() {
         let mut ferr: f64 = 0.0;
         for (s, ps) in m.samples.samples.iter().zip(debug_cache(&m)) {
             let _ = s;
-            ferr = ferr.max((ps - mat).abs().to_cols_array().iter().cloned().fold(0.0, f64::max));
+            ferr = ferr.max(
+                (ps - mat)
+                    .abs()
+                    .to_cols_array()
+                    .iter()
+                    .cloned()
+                    .fold(0.0, f64::max),
+            );
         }
         assert!(ferr < 1e-10, "{tag}: F error {ferr}");
         // Net force: sum of translational components over frames.
@@ -72,12 +110,19 @@ fn patch_uniform_affine() {
         let mut scale: f64 = 0.0;
         for i in 0..4 {
             for r in 0..3 {
-                let k = if ty == FrameType::Rigid { i * nd + r } else { i * nd + r * d };
+                let k = if ty == FrameType::Rigid {
+                    i * nd + r
+                } else {
+                    i * nd + r * d
+                };
                 net[r] += f[k];
                 scale = scale.max(f[k].abs());
             }
         }
-        assert!(net.length() <= 1e-10 * scale.max(1e-6), "{tag}: net force {net} (scale {scale})");
+        assert!(
+            net.length() <= 1e-10 * scale.max(1e-6),
+            "{tag}: net force {net} (scale {scale})"
+        );
     }
 }
 
@@ -92,7 +137,8 @@ fn rigid_motion_is_stress_free() {
     for (ty, bl, st, law, ip) in combos() {
         let mut m = model(ty, bl, st, law, ip);
         for i in 0..4 {
-            m.state.set_frame_affine(i, rotation(), DVec3::new(0.3, 0.1, -0.2));
+            m.state
+                .set_frame_affine(i, rotation(), DVec3::new(0.3, 0.1, -0.2));
         }
         let (f, e) = m.forces();
         let fmax = f.iter().cloned().fold(0.0, |a: f64, b| a.max(b.abs()));
@@ -131,7 +177,11 @@ fn forces_and_stiffness_match_energy_derivatives() {
         let de = (ep - em) / (2.0 * h);
         let fd: f64 = f0.iter().zip(&dir).map(|(a, b)| a * b).sum();
         let tag = format!("{ty:?} {bl:?} {st:?} {law:?}");
-        assert!((de + fd).abs() <= 1e-5 * fd.abs().max(1e-8), "{tag}: dW {de} vs -f.v {}", -fd);
+        assert!(
+            (de + fd).abs() <= 1e-5 * fd.abs().max(1e-8),
+            "{tag}: dW {de} vs -f.v {}",
+            -fd
+        );
         // Rigid frames: the mapping's second derivative (change of lever arm) is
         // not in K, and the corotational dR is not differentiated: compare only
         // where K is exact (affine/quadratic with Green-Lagrange).

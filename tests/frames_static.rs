@@ -27,14 +27,23 @@ fn timoshenko_tip() -> f64 {
     timoshenko_tip_with(E, NU)
 }
 
-
 fn cantilever_with(nframes: usize, ip: IntegrationCount, ty: FrameType, nu: f64) -> f64 {
     let h = 0.02;
     let mut grid = VoxelGrid::empty([40, 5, 5], h, [0.0, -0.05, -0.05]);
     for i in 0..grid.len() {
-        grid.set(i, Material { density: RHO, young: E, poisson: nu }, 1);
+        grid.set(
+            i,
+            Material {
+                density: RHO,
+                young: E,
+                poisson: nu,
+            },
+            1,
+        );
     }
-    let xs: Vec<f64> = (0..nframes).map(|j| L * j as f64 / (nframes - 1) as f64).collect();
+    let xs: Vec<f64> = (0..nframes)
+        .map(|j| L * j as f64 / (nframes - 1) as f64)
+        .collect();
     let frames: Vec<[f64; 3]> = xs.iter().map(|&x| [x, 0.0, 0.0]).collect();
     let w = hats_along_x(&grid, &xs, |_| 1.0);
     let mut fixed = vec![false; nframes];
@@ -48,7 +57,10 @@ fn cantilever_with(nframes: usize, ip: IntegrationCount, ty: FrameType, nu: f64)
     };
     let mut m = FrameModel::build(&Exec::Cpu, &grid, &w, &frames, &fixed, params).unwrap();
     let rep = m.solve_static().unwrap();
-    assert!(rep.converged, "{nframes} frames: static solve not converged: {rep:?}");
+    assert!(
+        rep.converged,
+        "{nframes} frames: static solve not converged: {rep:?}"
+    );
     let tip = m.probe([L, 0.0, 0.0]).unwrap();
     eprintln!("{nframes} {ty:?} frames {ip:?} nu {nu}: tip dz = {:.6e} (newton {}, cg {}, rel res {:.1e})", tip[2], rep.newton_iterations, rep.cg_iterations, rep.relative_residual);
     -tip[2]
@@ -66,7 +78,10 @@ fn cantilever_with(nframes: usize, ip: IntegrationCount, ty: FrameType, nu: f64)
 fn cantilever_converges_to_timoshenko() {
     for nu in [0.0, NU] {
         let want = timoshenko_tip_with(E, nu);
-        let d: Vec<f64> = [2, 3, 5, 9].iter().map(|&n| cantilever_with(n, IntegrationCount::Voxels, FrameType::Affine, nu)).collect();
+        let d: Vec<f64> = [2, 3, 5, 9]
+            .iter()
+            .map(|&n| cantilever_with(n, IntegrationCount::Voxels, FrameType::Affine, nu))
+            .collect();
         eprintln!("nu {nu}: Timoshenko {want:.6e}; affine frames 2,3,5,9: {d:?}");
         for k in 1..d.len() {
             assert!(d[k] > d[k - 1], "not monotone: {d:?}");
@@ -79,14 +94,30 @@ fn cantilever_converges_to_timoshenko() {
             timoshenko_tip_with(lambda + 2.0 * mu, nu)
         };
         let err = (d[3] - target).abs() / target;
-        eprintln!("nu {nu}: 9 affine frames {:.4e} vs target {target:.4e} ({:.1}%)", d[3], err * 100.0);
-        assert!(err < 0.10, "nu {nu}: 9 frames {:.4e} vs {target:.4e} ({:.1}%)", d[3], err * 100.0);
+        eprintln!(
+            "nu {nu}: 9 affine frames {:.4e} vs target {target:.4e} ({:.1}%)",
+            d[3],
+            err * 100.0
+        );
+        assert!(
+            err < 0.10,
+            "nu {nu}: 9 frames {:.4e} vs {target:.4e} ({:.1}%)",
+            d[3],
+            err * 100.0
+        );
     }
     let want = timoshenko_tip();
     let q = cantilever_with(5, IntegrationCount::Voxels, FrameType::Quadratic, NU);
     let err = (q - want).abs() / want;
-    eprintln!("5 quadratic frames, nu 0.3: {q:.4e} vs Timoshenko {want:.4e} ({:.1}%)", err * 100.0);
-    assert!(err < 0.10, "quadratic: {q:.4e} vs {want:.4e} ({:.1}%)", err * 100.0);
+    eprintln!(
+        "5 quadratic frames, nu 0.3: {q:.4e} vs Timoshenko {want:.4e} ({:.1}%)",
+        err * 100.0
+    );
+    assert!(
+        err < 0.10,
+        "quadratic: {q:.4e} vs {want:.4e} ({:.1}%)",
+        err * 100.0
+    );
 }
 
 /// Integration points (4 per frame interval) against the voxel reference,
@@ -96,7 +127,11 @@ fn cantilever_with_integration_points() {
     let want = timoshenko_tip_with(E, 0.0);
     let d = cantilever_with(9, IntegrationCount::Count(32), FrameType::Affine, 0.0);
     let err = (d - want).abs() / want;
-    assert!(err < 0.10, "9 frames, 32 points: {d:.4e} vs {want:.4e} ({:.1}%)", err * 100.0);
+    assert!(
+        err < 0.10,
+        "9 frames, 32 points: {d:.4e} vs {want:.4e} ({:.1}%)",
+        err * 100.0
+    );
 }
 
 /// Three materials in series, two affine frames with compliance-distance
@@ -106,10 +141,26 @@ fn bar_three_materials_exact_profile() {
     let h = 0.01;
     let nx = 60;
     let mut grid = VoxelGrid::empty([nx, 3, 3], h, [0.0, -0.015, -0.015]);
-    let young = |x: usize| if x < 20 { 1e5 } else if x < 40 { 1e6 } else { 2e5 };
+    let young = |x: usize| {
+        if x < 20 {
+            1e5
+        } else if x < 40 {
+            1e6
+        } else {
+            2e5
+        }
+    };
     for i in 0..grid.len() {
         let e = young(grid.coords(i)[0]);
-        grid.set(i, Material { density: 1000.0, young: e, poisson: 0.0 }, 1);
+        grid.set(
+            i,
+            Material {
+                density: 1000.0,
+                young: e,
+                poisson: 0.0,
+            },
+            1,
+        );
     }
     let len = nx as f64 * h;
     let xs = [0.0, len];
@@ -119,11 +170,22 @@ fn bar_three_materials_exact_profile() {
     let area = 9.0 * h * h;
     let force = 0.09; // 100 Pa
     for ip in [IntegrationCount::Voxels, IntegrationCount::Count(3)] {
-        let params = FrameParams { gravity: [0.0; 3], integration_points: ip, static_tolerance: 1e-9, cg_tolerance: 1e-12, ..Default::default() };
-        let mut m = FrameModel::build(&Exec::Cpu, &grid, &w, &frames, &[true, false], params).unwrap();
+        let params = FrameParams {
+            gravity: [0.0; 3],
+            integration_points: ip,
+            static_tolerance: 1e-9,
+            cg_tolerance: 1e-12,
+            ..Default::default()
+        };
+        let mut m =
+            FrameModel::build(&Exec::Cpu, &grid, &w, &frames, &[true, false], params).unwrap();
         for y in 0..3 {
             for z in 0..3 {
-                m.add_load([len, -0.01 + 0.01 * y as f64, -0.01 + 0.01 * z as f64], [force / 9.0, 0.0, 0.0]).unwrap();
+                m.add_load(
+                    [len, -0.01 + 0.01 * y as f64, -0.01 + 0.01 * z as f64],
+                    [force / 9.0, 0.0, 0.0],
+                )
+                .unwrap();
             }
         }
         let rep = m.solve_static().unwrap();
@@ -145,11 +207,19 @@ fn bar_three_materials_exact_profile() {
             let p = m.probe([x, 0.0, 0.0]).unwrap();
             worst = worst.max((p[0] - x - exact(x)).abs() / uend);
         }
-        eprintln!("bar {ip:?}: u_end exact {uend:.5e}, worst profile error {:.3}% (newton {})", worst * 100.0, rep.newton_iterations);
+        eprintln!(
+            "bar {ip:?}: u_end exact {uend:.5e}, worst profile error {:.3}% (newton {})",
+            worst * 100.0,
+            rep.newton_iterations
+        );
         if ip == IntegrationCount::Voxels {
             assert!(worst < 0.02, "profile error {:.2}%", worst * 100.0);
         } else {
-            assert!(worst < 0.10, "3 points: profile error {:.2}%", worst * 100.0);
+            assert!(
+                worst < 0.10,
+                "3 points: profile error {:.2}%",
+                worst * 100.0
+            );
         }
     }
 }

@@ -17,7 +17,12 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// Minimal scalar for forward-mode differentiation.
 pub trait Scalar:
-    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self>
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
 {
     fn c(v: f64) -> Self;
     fn sqrt(self) -> Self;
@@ -44,41 +49,62 @@ pub struct Dual<T> {
 impl<T: Scalar> Add for Dual<T> {
     type Output = Self;
     fn add(self, o: Self) -> Self {
-        Dual { re: self.re + o.re, du: self.du + o.du }
+        Dual {
+            re: self.re + o.re,
+            du: self.du + o.du,
+        }
     }
 }
 impl<T: Scalar> Sub for Dual<T> {
     type Output = Self;
     fn sub(self, o: Self) -> Self {
-        Dual { re: self.re - o.re, du: self.du - o.du }
+        Dual {
+            re: self.re - o.re,
+            du: self.du - o.du,
+        }
     }
 }
 impl<T: Scalar> Mul for Dual<T> {
     type Output = Self;
     fn mul(self, o: Self) -> Self {
-        Dual { re: self.re * o.re, du: self.du * o.re + self.re * o.du }
+        Dual {
+            re: self.re * o.re,
+            du: self.du * o.re + self.re * o.du,
+        }
     }
 }
 impl<T: Scalar> Div for Dual<T> {
     type Output = Self;
     fn div(self, o: Self) -> Self {
         let re = self.re / o.re;
-        Dual { re, du: (self.du - re * o.du) / o.re }
+        Dual {
+            re,
+            du: (self.du - re * o.du) / o.re,
+        }
     }
 }
 impl<T: Scalar> Neg for Dual<T> {
     type Output = Self;
     fn neg(self) -> Self {
-        Dual { re: -self.re, du: -self.du }
+        Dual {
+            re: -self.re,
+            du: -self.du,
+        }
     }
 }
 impl<T: Scalar> Scalar for Dual<T> {
     fn c(v: f64) -> Self {
-        Dual { re: T::c(v), du: T::c(0.0) }
+        Dual {
+            re: T::c(v),
+            du: T::c(0.0),
+        }
     }
     fn sqrt(self) -> Self {
         let re = self.re.sqrt();
-        Dual { re, du: self.du / (re * T::c(2.0)) }
+        Dual {
+            re,
+            du: self.du / (re * T::c(2.0)),
+        }
     }
     fn val(self) -> f64 {
         self.re.val()
@@ -112,7 +138,12 @@ pub struct DqFrame<S> {
 }
 
 /// Blended position at `x` with weights `w_i + ∇w_i·(x − xs)` (eq. 5.2-5.3).
-pub fn blend<S: Scalar>(x: [S; 3], xs: DVec3, infl: &[(f64, DVec3)], frames: &[DqFrame<S>]) -> [S; 3] {
+pub fn blend<S: Scalar>(
+    x: [S; 3],
+    xs: DVec3,
+    infl: &[(f64, DVec3)],
+    frames: &[DqFrame<S>],
+) -> [S; 3] {
     let z = S::c(0.0);
     let mut b0 = [z; 4];
     let mut be = [z; 4];
@@ -122,7 +153,9 @@ pub fn blend<S: Scalar>(x: [S; 3], xs: DVec3, infl: &[(f64, DVec3)], frames: &[D
             + S::c(g.x) * (x[0] - S::c(xs.x))
             + S::c(g.y) * (x[1] - S::c(xs.y))
             + S::c(g.z) * (x[2] - S::c(xs.z));
-        let dot = (0..4).map(|k| f.rot[k].val() * ref_rot[k].val()).sum::<f64>();
+        let dot = (0..4)
+            .map(|k| f.rot[k].val() * ref_rot[k].val())
+            .sum::<f64>();
         let sgn = S::c(if dot < 0.0 { -1.0 } else { 1.0 });
         let rr = rotate(f.rot, f.rest.map(S::c));
         let tau = [f.t[0] - rr[0], f.t[1] - rr[1], f.t[2] - rr[2], z];
@@ -142,10 +175,18 @@ pub fn blend<S: Scalar>(x: [S; 3], xs: DVec3, infl: &[(f64, DVec3)], frames: &[D
     }
     let tq = qmul(e, conj(r));
     let rx = rotate(r, x);
-    [rx[0] + S::c(2.0) * tq[0], rx[1] + S::c(2.0) * tq[1], rx[2] + S::c(2.0) * tq[2]]
+    [
+        rx[0] + S::c(2.0) * tq[0],
+        rx[1] + S::c(2.0) * tq[1],
+        rx[2] + S::c(2.0) * tq[2],
+    ]
 }
 
-fn frames_of<S: Scalar>(state: &FrameState, ids: &[u32], seed: impl Fn(usize, usize) -> S) -> Vec<DqFrame<S>> {
+fn frames_of<S: Scalar>(
+    state: &FrameState,
+    ids: &[u32],
+    seed: impl Fn(usize, usize) -> S,
+) -> Vec<DqFrame<S>> {
     ids.iter()
         .enumerate()
         .map(|(j, &f)| {
@@ -158,7 +199,11 @@ fn frames_of<S: Scalar>(state: &FrameState, ids: &[u32], seed: impl Fn(usize, us
             let dq = qmul([dth[0], dth[1], dth[2], S::c(0.0)], base);
             let rot = [0, 1, 2, 3].map(|k| base[k] + S::c(0.5) * dq[k]);
             DqFrame {
-                t: [S::c(t.x) + seed(j, 0), S::c(t.y) + seed(j, 1), S::c(t.z) + seed(j, 2)],
+                t: [
+                    S::c(t.x) + seed(j, 0),
+                    S::c(t.y) + seed(j, 1),
+                    S::c(t.z) + seed(j, 2),
+                ],
                 rot,
                 rest: state.rest[f].to_array(),
             }
@@ -196,7 +241,11 @@ pub fn jacobian(state: &FrameState, x: DVec3, infl: &[(u32, f64)]) -> Vec<[DVec3
 }
 
 /// `F` and `∂F/∂q_jk` at sample `xs` with influences `(frame, w, ∇w)`.
-pub fn deformation(state: &FrameState, xs: DVec3, infl: &[(u32, f64, DVec3)]) -> (DMat3, Vec<[DMat3; 6]>) {
+pub fn deformation(
+    state: &FrameState,
+    xs: DVec3,
+    infl: &[(u32, f64, DVec3)],
+) -> (DMat3, Vec<[DMat3; 6]>) {
     type D2 = Dual<Dual<f64>>;
     let ids: Vec<u32> = infl.iter().map(|i| i.0).collect();
     let wl: Vec<(f64, DVec3)> = infl.iter().map(|i| (i.1, i.2)).collect();
@@ -205,12 +254,18 @@ pub fn deformation(state: &FrameState, xs: DVec3, infl: &[(u32, f64, DVec3)]) ->
     for c in 0..3 {
         let x: [D2; 3] = [0, 1, 2].map(|a| Dual {
             re: Dual { re: xs[a], du: 0.0 },
-            du: Dual { re: if a == c { 1.0 } else { 0.0 }, du: 0.0 },
+            du: Dual {
+                re: if a == c { 1.0 } else { 0.0 },
+                du: 0.0,
+            },
         });
         for j in 0..ids.len() {
             for k in 0..6 {
                 let fr = frames_of::<D2>(state, &ids, |jj, kk| Dual {
-                    re: Dual { re: 0.0, du: if jj == j && kk == k { 1.0 } else { 0.0 } },
+                    re: Dual {
+                        re: 0.0,
+                        du: if jj == j && kk == k { 1.0 } else { 0.0 },
+                    },
                     du: Dual { re: 0.0, du: 0.0 },
                 });
                 let p = blend(x, xs, &wl, &fr);

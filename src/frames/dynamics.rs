@@ -23,7 +23,9 @@ impl FrameModel {
         let mb = self.mass_blocks();
         (0..self.state.len())
             .map(|i| {
-                let mut b: Vec<f64> = (0..nd * nd).map(|k| cm * mb[i][k] + ck * kb[i][k]).collect();
+                let mut b: Vec<f64> = (0..nd * nd)
+                    .map(|k| cm * mb[i][k] + ck * kb[i][k])
+                    .collect();
                 let tr: f64 = (0..nd).map(|k| b[k * nd + k].abs()).sum::<f64>() / nd as f64;
                 for k in 0..nd {
                     b[k * nd + k] += 1e-12 * tr.max(1e-300);
@@ -62,7 +64,11 @@ impl FrameModel {
         let (a, b) = (self.params.rayleigh_mass, self.params.rayleigh_stiffness);
         let (fint, energy) = self.forces();
         let fext = self.external_forces(1.0);
-        let ksv: Vec<f64> = self.stiffness_product(&self.velocity).iter().map(|v| -v).collect();
+        let ksv: Vec<f64> = self
+            .stiffness_product(&self.velocity)
+            .iter()
+            .map(|v| -v)
+            .collect();
         let mv = self.mass_product(&self.velocity);
         let rhs: Vec<f64> = (0..self.ndof())
             .map(|k| h * (fint[k] + fext[k] - (h + b) * ksv[k] - a * mv[k]))
@@ -92,7 +98,9 @@ impl FrameModel {
         };
         let (dv, mut cg) = solve(self, &inv, &rhs);
         let (q0, v0, rot0) = (self.state.clone(), self.velocity.clone(), self.rot.clone());
-        let mut v: Vec<f64> = (0..self.ndof()).map(|k| if mask[k] { v0[k] + dv[k] } else { 0.0 }).collect();
+        let mut v: Vec<f64> = (0..self.ndof())
+            .map(|k| if mask[k] { v0[k] + dv[k] } else { 0.0 })
+            .collect();
         let h = self.params.dt;
         let (a, b) = (self.params.rayleigh_mass, self.params.rayleigh_stiffness);
         for _ in 1..self.params.newton_steps.max(1) {
@@ -104,7 +112,9 @@ impl FrameModel {
             let mv = self.mass_product(&v);
             let mv0 = self.mass_product(&v0);
             let kv = self.stiffness_product(&v);
-            let g: Vec<f64> = (0..v.len()).map(|k| -(mv[k] - mv0[k] - h * (f[k] + fext[k] - a * mv[k] + b * kv[k]))).collect();
+            let g: Vec<f64> = (0..v.len())
+                .map(|k| -(mv[k] - mv0[k] - h * (f[k] + fext[k] - a * mv[k] + b * kv[k])))
+                .collect();
             let inv = self.block_preconditioner(cm, ck);
             let (d, c2) = solve(self, &inv, &g);
             cg.iterations += c2.iterations;
@@ -137,7 +147,11 @@ impl FrameModel {
     pub(crate) fn finish_step(&mut self, dv: &[f64]) -> Result<()> {
         let mask = self.free_mask();
         for k in 0..self.ndof() {
-            self.velocity[k] = if mask[k] { self.velocity[k] + dv[k] } else { 0.0 };
+            self.velocity[k] = if mask[k] {
+                self.velocity[k] + dv[k]
+            } else {
+                0.0
+            };
         }
         if self.velocity.iter().any(|v| !v.is_finite()) {
             return Err(Error::Model("frame velocities became non-finite".into()));
@@ -160,7 +174,11 @@ impl FrameModel {
             if !mask[r] || !mask[c] {
                 return if r == c { 1.0 } else { 0.0 };
             }
-            let m = if r / nd == c / nd { mb[r / nd][(r % nd) * nd + c % nd] } else { 0.0 };
+            let m = if r / nd == c / nd {
+                mb[r / nd][(r % nd) * nd + c % nd]
+            } else {
+                0.0
+            };
             cm * m - ck * k[r * n + c]
         });
         let b = faer::Mat::<f64>::from_fn(n, 1, |r, _| if mask[r] { rhs[r] } else { 0.0 });
@@ -173,9 +191,19 @@ impl FrameModel {
     pub fn solve_static(&mut self) -> Result<StaticReport> {
         let nd = self.params.frame_type.dofs();
         let mask = self.free_mask();
-        let norm = |v: &[f64]| v.iter().zip(&mask).filter(|x| *x.1).map(|x| x.0 * x.0).sum::<f64>().sqrt();
+        let norm = |v: &[f64]| {
+            v.iter()
+                .zip(&mask)
+                .filter(|x| *x.1)
+                .map(|x| x.0 * x.0)
+                .sum::<f64>()
+                .sqrt()
+        };
         let steps = self.params.load_steps.max(1);
-        let mut rep = StaticReport { load_steps: steps, ..Default::default() };
+        let mut rep = StaticReport {
+            load_steps: steps,
+            ..Default::default()
+        };
         for ls in 1..=steps {
             let s = ls as f64 / steps as f64;
             let fext = self.external_forces(s);
@@ -227,7 +255,9 @@ impl FrameModel {
             rep.elastic_energy = energy;
             rep.converged = rn <= self.params.static_tolerance * fnorm;
             if !rn.is_finite() {
-                return Err(Error::Model("static solve diverged (non-finite residual)".into()));
+                return Err(Error::Model(
+                    "static solve diverged (non-finite residual)".into(),
+                ));
             }
         }
         self.velocity.fill(0.0);

@@ -100,7 +100,12 @@ impl GpuFrames {
         let mut mat = vec![[0f32; 4]; n];
         let mut lists: Vec<Vec<u32>> = vec![Vec::new(); nf];
         for (s, smp) in m.samples.samples.iter().enumerate() {
-            mat[s] = [smp.volume as f32, smp.law.lambda as f32, smp.law.mu as f32, 0.0];
+            mat[s] = [
+                smp.volume as f32,
+                smp.law.lambda as f32,
+                smp.law.mu as f32,
+                0.0,
+            ];
             for (j, &(fr, _, _)) in smp.influences.iter().enumerate() {
                 slots[s * k + j] = fr;
                 lists[fr as usize].push((s * k + j) as u32);
@@ -128,13 +133,26 @@ impl GpuFrames {
             pad1: 0,
         };
         let params = uniform(&gpu, "frames params", &pp);
-        let gparams = uniform(&gpu, "gather params", &GatherParams { nf: nf as u32, nd: nd as u32, pad0: 0, pad1: 0 });
+        let gparams = uniform(
+            &gpu,
+            "gather params",
+            &GatherParams {
+                nf: nf as u32,
+                nd: nd as u32,
+                pad0: 0,
+                pad1: 0,
+            },
+        );
         let frames = storage_zeroed(&gpu, "frames A", nf * nd * 4);
         let da = storage_zeroed(&gpu, "frames dA", nf * nd * 4);
         let mat_b = storage(&gpu, "sample material", &mat);
         let slots_b = storage(&gpu, "sample slots", &slots);
         let gmat_b = storage(&gpu, "sample G", &gmat);
-        let rot: Vec<[f32; 4]> = m.rot.iter().map(|q| [q.x as f32, q.y as f32, q.z as f32, q.w as f32]).collect();
+        let rot: Vec<[f32; 4]> = m
+            .rot
+            .iter()
+            .map(|q| [q.x as f32, q.y as f32, q.z as f32, q.w as f32])
+            .collect();
         let rot_b = storage(&gpu, "sample rotation", &rot);
         let pstate = storage_zeroed(&gpu, "sample state", n * 27 * 4);
         let contrib = storage_zeroed(&gpu, "slot contributions", n * k * nd * 4);
@@ -145,9 +163,26 @@ impl GpuFrames {
         let force_pipe = gpu.pipeline(&POINT_FORCE, "forces")?;
         let kv_pipe = gpu.pipeline(&POINT_KV, "kv")?;
         let gather_pipe = gpu.pipeline(&GATHER, "gather")?;
-        let force_bg = bind(&gpu, &force_pipe, 0, &[&params, &frames, &mat_b, &slots_b, &gmat_b, &rot_b, &pstate, &contrib, &energy]);
-        let kv_bg = bind(&gpu, &kv_pipe, 0, &[&params, &da, &mat_b, &slots_b, &gmat_b, &pstate, &contrib]);
-        let gather_bg = bind(&gpu, &gather_pipe, 0, &[&gparams, &offsets_b, &list_b, &contrib, &out]);
+        let force_bg = bind(
+            &gpu,
+            &force_pipe,
+            0,
+            &[
+                &params, &frames, &mat_b, &slots_b, &gmat_b, &rot_b, &pstate, &contrib, &energy,
+            ],
+        );
+        let kv_bg = bind(
+            &gpu,
+            &kv_pipe,
+            0,
+            &[&params, &da, &mat_b, &slots_b, &gmat_b, &pstate, &contrib],
+        );
+        let gather_bg = bind(
+            &gpu,
+            &gather_pipe,
+            0,
+            &[&gparams, &offsets_b, &list_b, &contrib, &out],
+        );
         Ok(GpuFrames {
             rest_blocks: m.stiffness_blocks(),
             gpu,
@@ -169,8 +204,20 @@ impl GpuFrames {
 
     fn run(&self, first: (&wgpu::ComputePipeline, &wgpu::BindGroup)) -> Result<Vec<f32>> {
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
-        dispatch(&mut enc, first.0, &[first.1], grid_1d(self.n as u32, 64), None);
-        dispatch(&mut enc, &self.gather_pipe, &[&self.gather_bg], grid_1d((self.nf * self.nd) as u32, 64), None);
+        dispatch(
+            &mut enc,
+            first.0,
+            &[first.1],
+            grid_1d(self.n as u32, 64),
+            None,
+        );
+        dispatch(
+            &mut enc,
+            &self.gather_pipe,
+            &[&self.gather_bg],
+            grid_1d((self.nf * self.nd) as u32, 64),
+            None,
+        );
         self.gpu.queue.submit([enc.finish()]);
         read::<f32>(&self.gpu, &self.out, self.nf * self.nd)
     }
@@ -212,21 +259,28 @@ impl FrameModel {
         let na = 3 * self.state.d();
         let mut out = vec![0.0; self.state.len() * na];
         for i in 0..self.state.len() {
-            self.state.lift(i, &v[i * nd..(i + 1) * nd], &mut out[i * na..(i + 1) * na]);
+            self.state
+                .lift(i, &v[i * nd..(i + 1) * nd], &mut out[i * na..(i + 1) * na]);
         }
         out
     }
 
     /// Elastic forces and energy computed on the GPU (error on `Exec::Cpu`).
     pub fn forces_gpu(&mut self) -> Result<(Vec<f64>, f64)> {
-        let g = self.gpu.as_ref().ok_or_else(|| Error::Model("model was built without a GPU".into()))?;
+        let g = self
+            .gpu
+            .as_ref()
+            .ok_or_else(|| Error::Model("model was built without a GPU".into()))?;
         let (fa, e) = g.forces(&self.state.a)?;
         Ok((self.project_all(&fa), e))
     }
 
     /// `K v` on the GPU at the state of the last [`Self::forces_gpu`].
     pub fn stiffness_product_gpu(&self, v: &[f64]) -> Result<Vec<f64>> {
-        let g = self.gpu.as_ref().ok_or_else(|| Error::Model("model was built without a GPU".into()))?;
+        let g = self
+            .gpu
+            .as_ref()
+            .ok_or_else(|| Error::Model("model was built without a GPU".into()))?;
         let out = g.kv(&self.lift_flat(v))?;
         Ok(self.project_all(&out))
     }
@@ -238,17 +292,29 @@ impl FrameModel {
         let (a, b) = (self.params.rayleigh_mass, self.params.rayleigh_stiffness);
         let (fint, energy) = self.forces_gpu()?;
         let fext = self.external_forces(1.0);
-        let ksv: Vec<f64> = self.stiffness_product_gpu(&self.velocity)?.iter().map(|v| -v).collect();
+        let ksv: Vec<f64> = self
+            .stiffness_product_gpu(&self.velocity)?
+            .iter()
+            .map(|v| -v)
+            .collect();
         let mv = self.mass_product(&self.velocity);
         let n = self.ndof();
-        let rhs: Vec<f64> = (0..n).map(|k| h * (fint[k] + fext[k] - (h + b) * ksv[k] - a * mv[k])).collect();
+        let rhs: Vec<f64> = (0..n)
+            .map(|k| h * (fint[k] + fext[k] - (h + b) * ksv[k] - a * mv[k]))
+            .collect();
         let (cm, ck) = (1.0 + h * a, h * b + h * h);
         let nd = self.params.frame_type.dofs();
         let mb = self.mass_blocks();
-        let kb = &self.gpu.as_ref().map(|g| g.rest_blocks.clone()).unwrap_or_default();
+        let kb = &self
+            .gpu
+            .as_ref()
+            .map(|g| g.rest_blocks.clone())
+            .unwrap_or_default();
         let inv: Vec<Vec<f64>> = (0..self.state.len())
             .map(|i| {
-                let blk: Vec<f64> = (0..nd * nd).map(|k| cm * mb[i][k] + ck * kb[i][k]).collect();
+                let blk: Vec<f64> = (0..nd * nd)
+                    .map(|k| cm * mb[i][k] + ck * kb[i][k])
+                    .collect();
                 super::linalg::invert(&blk, nd).unwrap_or_else(|| {
                     let mut id = vec![0.0; nd * nd];
                     (0..nd).for_each(|k| id[k * nd + k] = 1.0);
@@ -273,7 +339,11 @@ impl FrameModel {
             },
             |r, z| {
                 for (i, bi) in inv.iter().enumerate() {
-                    super::linalg::matvec(bi, &r[i * nd..(i + 1) * nd], &mut z[i * nd..(i + 1) * nd]);
+                    super::linalg::matvec(
+                        bi,
+                        &r[i * nd..(i + 1) * nd],
+                        &mut z[i * nd..(i + 1) * nd],
+                    );
                 }
             },
             &rhs,
@@ -285,6 +355,11 @@ impl FrameModel {
             return Err(e);
         }
         self.finish_step(&dv)?;
-        Ok(StepReport { cg, elastic_energy: energy, kinetic_energy: self.kinetic_energy(), seconds: t0.elapsed().as_secs_f64() })
+        Ok(StepReport {
+            cg,
+            elastic_energy: energy,
+            kinetic_energy: self.kinetic_energy(),
+            seconds: t0.elapsed().as_secs_f64(),
+        })
     }
 }

@@ -89,7 +89,13 @@ pub fn voxel_influences(weights: &Weights, i: usize) -> Vec<(u32, f64, DVec3)> {
     let mut v: Vec<(u32, f64, DVec3)> = weights
         .of(i)
         .filter(|s| s.1 > 0.0 || s.2 != [0.0; 3])
-        .map(|(f, w, g)| (f, w as f64, DVec3::new(g[0] as f64, g[1] as f64, g[2] as f64)))
+        .map(|(f, w, g)| {
+            (
+                f,
+                w as f64,
+                DVec3::new(g[0] as f64, g[1] as f64, g[2] as f64),
+            )
+        })
         .collect();
     renormalise(&mut v);
     v
@@ -110,7 +116,9 @@ fn renormalise(v: &mut [(u32, f64, DVec3)]) {
 
 fn check(grid: &VoxelGrid, weights: &Weights, frames: usize) -> Result<()> {
     let n = grid.len();
-    if weights.k == 0 || weights.frame.len() != n * weights.k || weights.weight.len() != n * weights.k
+    if weights.k == 0
+        || weights.frame.len() != n * weights.k
+        || weights.weight.len() != n * weights.k
         || weights.gradient.len() != n * weights.k
     {
         return Err(Error::Model(format!(
@@ -120,8 +128,14 @@ fn check(grid: &VoxelGrid, weights: &Weights, frames: usize) -> Result<()> {
             n
         )));
     }
-    if let Some(f) = weights.frame.iter().find(|&&f| f != Weights::NONE && f as usize >= frames) {
-        return Err(Error::Model(format!("weights name frame {f} but there are {frames} frames")));
+    if let Some(f) = weights
+        .frame
+        .iter()
+        .find(|&&f| f != Weights::NONE && f as usize >= frames)
+    {
+        return Err(Error::Model(format!(
+            "weights name frame {f} but there are {frames} frames"
+        )));
     }
     Ok(())
 }
@@ -145,9 +159,13 @@ pub fn build(
     }
     let h = grid.spacing;
     let vol = h * h * h;
-    let infl: Vec<Vec<(u32, f64, DVec3)>> = mat.iter().map(|&i| voxel_influences(weights, i)).collect();
+    let infl: Vec<Vec<(u32, f64, DVec3)>> =
+        mat.iter().map(|&i| voxel_influences(weights, i)).collect();
     if let Some(k) = infl.iter().position(|v| v.is_empty()) {
-        return Err(Error::Model(format!("material voxel {} has no frame influence", mat[k])));
+        return Err(Error::Model(format!(
+            "material voxel {} has no frame influence",
+            mat[k]
+        )));
     }
     match mode {
         IntegrationCount::Voxels => {
@@ -163,8 +181,17 @@ pub fn build(
                     owner: i as u32,
                 })
                 .collect();
-            let max_influences = samples.iter().map(|s| s.influences.len()).max().unwrap_or(0);
-            Ok(Samples { samples, points: Vec::new(), max_influences, mean_fit_residual: 0.0 })
+            let max_influences = samples
+                .iter()
+                .map(|s| s.influences.len())
+                .max()
+                .unwrap_or(0);
+            Ok(Samples {
+                samples,
+                points: Vec::new(),
+                max_influences,
+                mean_fit_residual: 0.0,
+            })
         }
         IntegrationCount::Count(n) => {
             if n == 0 {
@@ -189,7 +216,13 @@ struct Fit {
     residual_abs: f64,
 }
 
-fn fit(grid: &VoxelGrid, mat: &[usize], infl: &[Vec<(u32, f64, DVec3)>], members: &[usize], frames: &[u32]) -> Fit {
+fn fit(
+    grid: &VoxelGrid,
+    mat: &[usize],
+    infl: &[Vec<(u32, f64, DVec3)>],
+    members: &[usize],
+    frames: &[u32],
+) -> Fit {
     let h = grid.spacing;
     let e = h * h / 12.0;
     let n = members.len() as f64;
@@ -203,7 +236,11 @@ fn fit(grid: &VoxelGrid, mat: &[usize], infl: &[Vec<(u32, f64, DVec3)>], members
     let sum_cov = cov + DMat3::IDENTITY * (e * n);
     let inv = sum_cov.inverse();
     let wget = |m: usize, f: u32| -> (f64, DVec3) {
-        infl[m].iter().find(|x| x.0 == f).map(|x| (x.1, x.2)).unwrap_or((0.0, DVec3::ZERO))
+        infl[m]
+            .iter()
+            .find(|x| x.0 == f)
+            .map(|x| (x.1, x.2))
+            .unwrap_or((0.0, DVec3::ZERO))
     };
     let mut out = Vec::with_capacity(frames.len());
     for &f in frames {
@@ -240,7 +277,12 @@ fn fit(grid: &VoxelGrid, mat: &[usize], infl: &[Vec<(u32, f64, DVec3)>], members
     }
 }
 
-fn points_mode(grid: &VoxelGrid, mat: &[usize], infl: &[Vec<(u32, f64, DVec3)>], count: usize) -> Result<Samples> {
+fn points_mode(
+    grid: &VoxelGrid,
+    mat: &[usize],
+    infl: &[Vec<(u32, f64, DVec3)>],
+    count: usize,
+) -> Result<Samples> {
     let mut groups: HashMap<Vec<u32>, Vec<usize>> = HashMap::new();
     for (m, inf) in infl.iter().enumerate() {
         let mut key: Vec<u32> = inf.iter().filter(|x| x.1 > 0.0).map(|x| x.0).collect();
@@ -257,11 +299,18 @@ fn points_mode(grid: &VoxelGrid, mat: &[usize], infl: &[Vec<(u32, f64, DVec3)>],
         .map(|k| {
             let members = groups.remove(&k).unwrap_or_default();
             // Fit every frame that touches the region (weights may be 0 on part of it).
-            let mut frames: Vec<u32> = members.iter().flat_map(|&m| infl[m].iter().map(|x| x.0)).collect();
+            let mut frames: Vec<u32> = members
+                .iter()
+                .flat_map(|&m| infl[m].iter().map(|x| x.0))
+                .collect();
             frames.sort_unstable();
             frames.dedup();
             let fit = fit(grid, mat, infl, &members, &frames);
-            Region { members, frames, fit }
+            Region {
+                members,
+                frames,
+                fit,
+            }
         })
         .collect();
     while regions.len() < count {
@@ -276,7 +325,9 @@ fn points_mode(grid: &VoxelGrid, mat: &[usize], infl: &[Vec<(u32, f64, DVec3)>],
         let r = regions.swap_remove(worst);
         let (_, vecs) = sym_eigen(r.fit.cov);
         let (vals, _) = sym_eigen(r.fit.cov);
-        let k = (0..3).max_by(|&a, &b| vals[a].total_cmp(&vals[b])).unwrap_or(0);
+        let k = (0..3)
+            .max_by(|&a, &b| vals[a].total_cmp(&vals[b]))
+            .unwrap_or(0);
         let axis = vecs.col(k);
         let c = r.fit.centroid;
         let (mut left, mut right): (Vec<usize>, Vec<usize>) = r
@@ -296,7 +347,11 @@ fn points_mode(grid: &VoxelGrid, mat: &[usize], infl: &[Vec<(u32, f64, DVec3)>],
         }
         for part in [left, right] {
             let fit = fit(grid, mat, infl, &part, &r.frames);
-            regions.push(Region { members: part, frames: r.frames.clone(), fit });
+            regions.push(Region {
+                members: part,
+                frames: r.frames.clone(),
+                fit,
+            });
         }
     }
     let h = grid.spacing;
@@ -351,7 +406,11 @@ fn points_mode(grid: &VoxelGrid, mat: &[usize], infl: &[Vec<(u32, f64, DVec3)>],
         }
         points.push(p);
     }
-    let max_influences = samples.iter().map(|s| s.influences.len()).max().unwrap_or(0);
+    let max_influences = samples
+        .iter()
+        .map(|s| s.influences.len())
+        .max()
+        .unwrap_or(0);
     Ok(Samples {
         samples,
         points,

@@ -13,7 +13,8 @@ pub fn invert(a: &[f64], n: usize) -> Option<Vec<f64>> {
         inv[i * n + i] = 1.0;
     }
     for col in 0..n {
-        let piv = (col..n).max_by(|&x, &y| m[x * n + col].abs().total_cmp(&m[y * n + col].abs()))?;
+        let piv =
+            (col..n).max_by(|&x, &y| m[x * n + col].abs().total_cmp(&m[y * n + col].abs()))?;
         let pv = m[piv * n + col];
         if !(pv.abs() > 1e-300) || !pv.is_finite() {
             return None;
@@ -96,7 +97,10 @@ pub fn sym_eigen(a: DMat3) -> (DVec3, DMat3) {
             }
         }
     }
-    (DVec3::new(m[0][0], m[1][1], m[2][2]), DMat3::from_cols_array_2d(&v))
+    (
+        DVec3::new(m[0][0], m[1][1], m[2][2]),
+        DMat3::from_cols_array_2d(&v),
+    )
 }
 
 /// Outcome of a CG solve.
@@ -120,10 +124,21 @@ pub fn pcg(
 ) -> (Vec<f64>, CgReport) {
     let n = b.len();
     let mut x = vec![0.0; n];
-    let mut r: Vec<f64> = b.iter().zip(mask).map(|(v, &m)| if m { *v } else { 0.0 }).collect();
+    let mut r: Vec<f64> = b
+        .iter()
+        .zip(mask)
+        .map(|(v, &m)| if m { *v } else { 0.0 })
+        .collect();
     let bn = dot(&r, &r).sqrt();
     if bn == 0.0 {
-        return (x, CgReport { iterations: 0, relative_residual: 0.0, converged: true });
+        return (
+            x,
+            CgReport {
+                iterations: 0,
+                relative_residual: 0.0,
+                converged: true,
+            },
+        );
     }
     let mut z = vec![0.0; n];
     let mask_v = |v: &mut [f64]| {

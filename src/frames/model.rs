@@ -97,19 +97,33 @@ impl FrameModel {
         let t0 = std::time::Instant::now();
         grid.validate()?;
         if frames.is_empty() {
-            return Err(Error::Model("the frame model needs at least one frame".into()));
+            return Err(Error::Model(
+                "the frame model needs at least one frame".into(),
+            ));
         }
         if fixed.len() != frames.len() {
-            return Err(Error::Model(format!("{} fixed flags for {} frames", fixed.len(), frames.len())));
+            return Err(Error::Model(format!(
+                "{} fixed flags for {} frames",
+                fixed.len(),
+                frames.len()
+            )));
         }
         if params.blending == Blending::DualQuaternion && params.frame_type != FrameType::Rigid {
-            return Err(Error::Model("dual-quaternion blending needs rigid frames".into()));
+            return Err(Error::Model(
+                "dual-quaternion blending needs rigid frames".into(),
+            ));
         }
         if !(params.dt > 0.0 && params.dt.is_finite()) {
             return Err(Error::Model(format!("dt must be > 0, got {}", params.dt)));
         }
         let rest: Vec<DVec3> = frames.iter().map(|f| DVec3::from_array(*f)).collect();
-        let mut samples = integration::build(grid, weights, frames.len(), params.frame_type, params.integration_points)?;
+        let mut samples = integration::build(
+            grid,
+            weights,
+            frames.len(),
+            params.frame_type,
+            params.integration_points,
+        )?;
         for s in &mut samples.samples {
             s.law.mr_fraction = params.mr_fraction;
             s.law.extra_kappa = params.volume_factor * s.law.kappa;
@@ -192,7 +206,13 @@ impl FrameModel {
                 }
                 (fm, Vec::new())
             };
-            let ps = point_stress(self.params.strain, self.params.law, &s.law, fm, self.rot[si]);
+            let ps = point_stress(
+                self.params.strain,
+                self.params.law,
+                &s.law,
+                fm,
+                self.rot[si],
+            );
             self.rot[si] = ps.strain.rot;
             energy += s.volume * ps.energy;
             for (j, &(fr, _, _)) in s.influences.iter().enumerate() {
@@ -287,7 +307,13 @@ impl FrameModel {
         for si in 0..self.samples.samples.len() {
             let df = self.delta_f(si, v, &lifted);
             let s = &self.samples.samples[si];
-            let dp = piola_delta(self.params.law, &s.law, &self.cache[si], df, self.params.geometric_stiffness);
+            let dp = piola_delta(
+                self.params.law,
+                &s.law,
+                &self.cache[si],
+                df,
+                self.params.geometric_stiffness,
+            );
             self.scatter(si, dp, &mut out, None);
         }
         out
@@ -308,7 +334,13 @@ impl FrameModel {
                     e[fr * nd + k] = 1.0;
                     let lifted = self.lift_one(fr, &e);
                     let df = self.delta_f_one(si, fr, &e, &lifted);
-                    let dp = piola_delta(self.params.law, &s.law, &self.cache[si], df, self.params.geometric_stiffness);
+                    let dp = piola_delta(
+                        self.params.law,
+                        &s.law,
+                        &self.cache[si],
+                        df,
+                        self.params.geometric_stiffness,
+                    );
                     col[fr * nd..(fr + 1) * nd].fill(0.0);
                     self.scatter(si, dp, &mut col, Some(fr));
                     for r in 0..nd {
@@ -337,7 +369,9 @@ impl FrameModel {
             return DMat3::ZERO;
         };
         if self.params.blending == Blending::DualQuaternion {
-            (0..6).fold(DMat3::ZERO, |acc, k| acc + self.dq_df[si][j][k] * v[fr * nd + k])
+            (0..6).fold(DMat3::ZERO, |acc, k| {
+                acc + self.dq_df[si][j][k] * v[fr * nd + k]
+            })
         } else {
             mapping::a_times_g(lifted, &self.g[si][j], self.state.d())
         }
@@ -362,7 +396,9 @@ impl FrameModel {
 
     /// Lumped mass blocks at the current orientations.
     pub fn mass_blocks(&self) -> Vec<Vec<f64>> {
-        (0..self.state.len()).map(|i| self.mass.block(i, self.state.rotation(i))).collect()
+        (0..self.state.len())
+            .map(|i| self.mass.block(i, self.state.rotation(i)))
+            .collect()
     }
 
     /// `M v`.
@@ -465,7 +501,9 @@ impl FrameModel {
             }
         }
         let Some((_, i)) = best else {
-            return Err(Error::Model(format!("point {x:?} is not near any material voxel")));
+            return Err(Error::Model(format!(
+                "point {x:?} is not near any material voxel"
+            )));
         };
         let cv = DVec3::from_array(g.centre(i));
         let mut v: Vec<(u32, f64)> = integration::voxel_influences(&self.weights, i)
@@ -485,14 +523,24 @@ impl FrameModel {
     pub fn add_load(&mut self, x: [f64; 3], force: [f64; 3]) -> Result<()> {
         let x = DVec3::from_array(x);
         let influences = self.weights_at(x)?;
-        self.loads.push(PointLoad { x, force: DVec3::from_array(force), influences });
+        self.loads.push(PointLoad {
+            x,
+            force: DVec3::from_array(force),
+            influences,
+        });
         Ok(())
     }
 
     /// Per-vertex weights of rest points (e.g. a surface mesh).
     pub fn skin_weights(&self, points: &[[f32; 3]]) -> Result<SkinWeights> {
-        let rest: Vec<DVec3> = points.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect();
-        let influences = rest.iter().map(|&x| self.weights_at(x)).collect::<Result<Vec<_>>>()?;
+        let rest: Vec<DVec3> = points
+            .iter()
+            .map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64))
+            .collect();
+        let influences = rest
+            .iter()
+            .map(|&x| self.weights_at(x))
+            .collect::<Result<Vec<_>>>()?;
         Ok(SkinWeights { rest, influences })
     }
 
@@ -532,7 +580,8 @@ impl FrameModel {
             .iter()
             .zip(&self.cache)
             .filter(|(s, _)| {
-                let e = s.law.mu * (3.0 * s.law.lambda + 2.0 * s.law.mu) / (s.law.lambda + s.law.mu);
+                let e =
+                    s.law.mu * (3.0 * s.law.lambda + 2.0 * s.law.mu) / (s.law.lambda + s.law.mu);
                 e >= young_min
             })
             .map(|(_, c)| c.strain.norm2().sqrt())

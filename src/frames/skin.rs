@@ -35,10 +35,18 @@ pub struct GpuSkin {
 impl GpuSkin {
     pub fn new(gpu: Arc<Gpu>, m: &FrameModel, sw: &SkinWeights) -> Result<Self> {
         if m.params.blending != super::Blending::Linear {
-            return Err(Error::Model("GPU skinning supports linear blending only".into()));
+            return Err(Error::Model(
+                "GPU skinning supports linear blending only".into(),
+            ));
         }
         let n = sw.rest.len();
-        let k = sw.influences.iter().map(|v| v.len()).max().unwrap_or(1).max(1);
+        let k = sw
+            .influences
+            .iter()
+            .map(|v| v.len())
+            .max()
+            .unwrap_or(1)
+            .max(1);
         let d = m.state.d();
         let mut slot = vec![u32::MAX; n * k];
         let mut wt = vec![0f32; n * k];
@@ -48,9 +56,27 @@ impl GpuSkin {
                 wt[v * k + j] = w as f32;
             }
         }
-        let rest: Vec<[f32; 4]> = sw.rest.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32, 1.0]).collect();
-        let frest: Vec<[f32; 4]> = m.state.rest.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32, 1.0]).collect();
-        let prm = uniform(&gpu, "skin params", &SkinParams { n: n as u32, k: k as u32, d: d as u32, pad: 0 });
+        let rest: Vec<[f32; 4]> = sw
+            .rest
+            .iter()
+            .map(|p| [p.x as f32, p.y as f32, p.z as f32, 1.0])
+            .collect();
+        let frest: Vec<[f32; 4]> = m
+            .state
+            .rest
+            .iter()
+            .map(|p| [p.x as f32, p.y as f32, p.z as f32, 1.0])
+            .collect();
+        let prm = uniform(
+            &gpu,
+            "skin params",
+            &SkinParams {
+                n: n as u32,
+                k: k as u32,
+                d: d as u32,
+                pad: 0,
+            },
+        );
         let frames = storage_zeroed(&gpu, "skin frames", m.state.a.len() * 4);
         let fr = storage(&gpu, "skin frame rest", &frest);
         let rb = storage(&gpu, "skin rest", &rest);
@@ -59,14 +85,27 @@ impl GpuSkin {
         let out = storage_zeroed(&gpu, "skin out", n * 16);
         let pipe = gpu.pipeline(&SKIN, "skin")?;
         let bg = bind(&gpu, &pipe, 0, &[&prm, &frames, &fr, &rb, &sb, &wb, &out]);
-        Ok(GpuSkin { gpu, n, frames, out, pipe, bg })
+        Ok(GpuSkin {
+            gpu,
+            n,
+            frames,
+            out,
+            pipe,
+            bg,
+        })
     }
 
     /// Encodes the skinning pass for the model's current frames.
     pub fn encode(&self, m: &FrameModel, enc: &mut wgpu::CommandEncoder) {
         let a32: Vec<f32> = m.state.a.iter().map(|v| *v as f32).collect();
         write(&self.gpu, &self.frames, &a32);
-        dispatch(enc, &self.pipe, &[&self.bg], grid_1d(self.n as u32, 64), None);
+        dispatch(
+            enc,
+            &self.pipe,
+            &[&self.bg],
+            grid_1d(self.n as u32, 64),
+            None,
+        );
     }
 
     /// Skins and reads the positions back.

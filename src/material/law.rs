@@ -67,17 +67,31 @@ struct Inv {
 fn invariants(se: &StrainEval) -> Inv {
     let c = se.cauchy_green();
     let det = c.determinant();
-    let ci = if det.abs() > 1e-30 { c.inverse() } else { DMat3::IDENTITY };
+    let ci = if det.abs() > 1e-30 {
+        c.inverse()
+    } else {
+        DMat3::IDENTITY
+    };
     let i1 = c.x_axis.x + c.y_axis.y + c.z_axis.z;
     let i2 = 0.5 * (i1 * i1 - ddot(c, c));
     let ja = se.j.abs().max(1e-12);
-    Inv { c, ci, i1, i2, j: se.j, s23: ja.powf(-2.0 / 3.0) }
+    Inv {
+        c,
+        ci,
+        i1,
+        i2,
+        j: se.j,
+        s23: ja.powf(-2.0 / 3.0),
+    }
 }
 
 fn c10_c01(law: Law, p: &LawParams) -> (f64, f64) {
     match law {
         Law::NeoHookean => (0.5 * p.mu, 0.0),
-        Law::MooneyRivlin => ((1.0 - p.mr_fraction) * 0.5 * p.mu, p.mr_fraction * 0.5 * p.mu),
+        Law::MooneyRivlin => (
+            (1.0 - p.mr_fraction) * 0.5 * p.mu,
+            p.mr_fraction * 0.5 * p.mu,
+        ),
         _ => (0.0, 0.0),
     }
 }
@@ -189,7 +203,10 @@ mod tests {
     /// (central differences, relative error 1e-6).
     #[test]
     fn piola_and_tangent_match_finite_differences() {
-        let p = LawParams { extra_kappa: 1e5, ..LawParams::from_young(1e6, 0.3) };
+        let p = LawParams {
+            extra_kappa: 1e5,
+            ..LawParams::from_young(1e6, 0.3)
+        };
         for m in [StrainMeasure::GreenLagrange, StrainMeasure::Corotational] {
             for law in [Law::Hooke, Law::Volume, Law::NeoHookean, Law::MooneyRivlin] {
                 let f = f0();
@@ -204,12 +221,25 @@ mod tests {
                 let em = point_stress(m, law, &p, f - df * h, ps.strain.rot);
                 let fd_e = (ep.energy - em.energy) / (2.0 * h);
                 let an_e = ddot(ps.piola, df);
-                assert!((fd_e - an_e).abs() <= 1e-6 * an_e.abs().max(1.0), "{m:?} {law:?} {fd_e} {an_e}");
+                assert!(
+                    (fd_e - an_e).abs() <= 1e-6 * an_e.abs().max(1.0),
+                    "{m:?} {law:?} {fd_e} {an_e}"
+                );
                 let fd_p = (ep.piola - em.piola) * (0.5 / h);
                 let geo = m == StrainMeasure::GreenLagrange;
                 let an_p = piola_delta(law, &p, &ps, df, geo);
-                let err = (fd_p - an_p).abs().to_cols_array().iter().cloned().fold(0.0, f64::max);
-                let scale = an_p.abs().to_cols_array().iter().cloned().fold(1.0, f64::max);
+                let err = (fd_p - an_p)
+                    .abs()
+                    .to_cols_array()
+                    .iter()
+                    .cloned()
+                    .fold(0.0, f64::max);
+                let scale = an_p
+                    .abs()
+                    .to_cols_array()
+                    .iter()
+                    .cloned()
+                    .fold(1.0, f64::max);
                 // Corotational: dR is not differentiated, so only the symmetric
                 // (stretch) response is compared through a rotation-free F.
                 if geo {
@@ -229,12 +259,32 @@ mod tests {
         for law in [Law::Hooke, Law::Volume, Law::NeoHookean, Law::MooneyRivlin] {
             let ps = point_stress(StrainMeasure::Corotational, law, &p, f, DQuat::IDENTITY);
             let h = 1e-6;
-            let ep = point_stress(StrainMeasure::Corotational, law, &p, f + df * h, DQuat::IDENTITY);
-            let em = point_stress(StrainMeasure::Corotational, law, &p, f - df * h, DQuat::IDENTITY);
+            let ep = point_stress(
+                StrainMeasure::Corotational,
+                law,
+                &p,
+                f + df * h,
+                DQuat::IDENTITY,
+            );
+            let em = point_stress(
+                StrainMeasure::Corotational,
+                law,
+                &p,
+                f - df * h,
+                DQuat::IDENTITY,
+            );
             let fd = (ep.piola - em.piola) * (0.5 / h);
             let an = piola_delta(law, &p, &ps, df, false);
-            let err = (fd - an).abs().to_cols_array().iter().cloned().fold(0.0, f64::max);
-            assert!(err < 1e-5 * an.abs().to_cols_array().iter().cloned().fold(1.0, f64::max), "{law:?}");
+            let err = (fd - an)
+                .abs()
+                .to_cols_array()
+                .iter()
+                .cloned()
+                .fold(0.0, f64::max);
+            assert!(
+                err < 1e-5 * an.abs().to_cols_array().iter().cloned().fold(1.0, f64::max),
+                "{law:?}"
+            );
         }
     }
 }

@@ -22,9 +22,12 @@ pub fn rotation(f: DMat3, guess: DQuat) -> DQuat {
         let r = DMat3::from_quat(q);
         let num: DVec3 =
             r.x_axis.cross(f.x_axis) + r.y_axis.cross(f.y_axis) + r.z_axis.cross(f.z_axis);
-        let den = (r.x_axis.dot(f.x_axis) + r.y_axis.dot(f.y_axis) + r.z_axis.dot(f.z_axis))
-            .abs()
-            + 1e-12 * (1.0 + f.x_axis.length_squared() + f.y_axis.length_squared() + f.z_axis.length_squared());
+        let den = (r.x_axis.dot(f.x_axis) + r.y_axis.dot(f.y_axis) + r.z_axis.dot(f.z_axis)).abs()
+            + 1e-12
+                * (1.0
+                    + f.x_axis.length_squared()
+                    + f.y_axis.length_squared()
+                    + f.z_axis.length_squared());
         let omega = num / den;
         let w = omega.length();
         if w < 1e-15 {

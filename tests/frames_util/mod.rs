@@ -18,7 +18,12 @@ pub fn box_grid(dims: [usize; 3], h: f64, m: Material) -> VoxelGrid {
 pub fn inverse_distance(grid: &VoxelGrid, frames: &[[f64; 3]]) -> Weights {
     let k = frames.len();
     let n = grid.len();
-    let mut w = Weights { k, frame: vec![Weights::NONE; n * k], weight: vec![0.0; n * k], gradient: vec![[0.0; 3]; n * k] };
+    let mut w = Weights {
+        k,
+        frame: vec![Weights::NONE; n * k],
+        weight: vec![0.0; n * k],
+        gradient: vec![[0.0; 3]; n * k],
+    };
     for i in 0..n {
         if grid.density[i] <= 0.0 {
             continue;
@@ -39,7 +44,8 @@ pub fn inverse_distance(grid: &VoxelGrid, frames: &[[f64; 3]]) -> Weights {
         for j in 0..k {
             w.frame[i * k + j] = j as u32;
             w.weight[i * k + j] = (phi[j] / s) as f32;
-            w.gradient[i * k + j] = [0, 1, 2].map(|a| ((dphi[j][a] * s - phi[j] * ds[a]) / (s * s)) as f32);
+            w.gradient[i * k + j] =
+                [0, 1, 2].map(|a| ((dphi[j][a] * s - phi[j] * ds[a]) / (s * s)) as f32);
         }
     }
     w
@@ -53,7 +59,12 @@ pub fn hats_along_x(grid: &VoxelGrid, frames_x: &[f64], rate: impl Fn(usize) -> 
     let n = grid.len();
     let [nx, ny, nz] = grid.dims;
     let h = grid.spacing;
-    let mut w = Weights { k, frame: vec![Weights::NONE; n * k], weight: vec![0.0; n * k], gradient: vec![[0.0; 3]; n * k] };
+    let mut w = Weights {
+        k,
+        frame: vec![Weights::NONE; n * k],
+        weight: vec![0.0; n * k],
+        gradient: vec![[0.0; 3]; n * k],
+    };
     for z in 0..nz {
         for y in 0..ny {
             // cumulative s at voxel centres and at faces
@@ -75,7 +86,9 @@ pub fn hats_along_x(grid: &VoxelGrid, frames_x: &[f64], rate: impl Fn(usize) -> 
                 let c = grid.centre(i)[0];
                 let s = s_at(c);
                 let rate_i = rate(i);
-                let j = (0..frames_x.len() - 1).find(|&j| s <= sf[j + 1]).unwrap_or(frames_x.len() - 2);
+                let j = (0..frames_x.len() - 1)
+                    .find(|&j| s <= sf[j + 1])
+                    .unwrap_or(frames_x.len() - 2);
                 let span = sf[j + 1] - sf[j];
                 let (w1, g1) = if s <= sf[j] && j == 0 {
                     (0.0, 0.0)
