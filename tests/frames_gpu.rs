@@ -4,7 +4,7 @@
 //!
 //! Tolerances (why): the GPU works in f32. Strains near rest come from
 //! `FᵀF − I` or `RᵀF − I` with |ε| ~ 1e-2, losing ~2 of f32's 7 digits, and
-//! forces sum a few hundred slots: 2e-3 of the largest force component.
+//! forces sum a few hundred slots: 1e-4 of the largest force component (measured ≤ 1.1e-5 on lavapipe and llvmpipe); the 20-step trajectory to 1e-4 of the displacement (measured 2e-6).
 //! Patch test: forces of a rigid motion vanish to 1e-5 of the forces of a 1%
 //! stretch. Skinning: positions to 1e-5 m (f32 of ~0.1 m coordinates).
 
@@ -92,13 +92,13 @@ fn forces_and_stiffness_products_match_cpu() {
                 let (fg, eg) = g.forces_gpu().unwrap();
                 let tag = format!("{ty:?} {st:?} {ip:?}");
                 let err = maxdiff(&fc, &fg) / maxabs(&fc);
-                assert!(err < 2e-3, "{tag}: force error {err:.2e}");
-                assert!((ec - eg).abs() < 2e-3 * ec, "{tag}: energy {ec} vs {eg}");
+                assert!(err < 1e-4, "{tag}: force error {err:.2e}");
+                assert!((ec - eg).abs() < 1e-4 * ec, "{tag}: energy {ec} vs {eg}");
                 let v: Vec<f64> = (0..n).map(|_| rng.sym()).collect();
                 let kc = c.stiffness_product(&v);
                 let kg = g.stiffness_product_gpu(&v).unwrap();
                 let kerr = maxdiff(&kc, &kg) / maxabs(&kc);
-                assert!(kerr < 2e-3, "{tag}: K v error {kerr:.2e}");
+                assert!(kerr < 1e-4, "{tag}: K v error {kerr:.2e}");
                 eprintln!(
                     "{tag}: {} samples, force err {err:.1e}, Kv err {kerr:.1e}",
                     c.samples.samples.len()

@@ -197,3 +197,49 @@ fn forces_and_stiffness_match_energy_derivatives() {
         }
     }
 }
+
+/// Bad input gives a one-line error, not a panic.
+#[test]
+fn bad_input_is_an_error() {
+    let grid = box_grid(
+        [7, 5, 4],
+        0.01,
+        Material {
+            density: 1000.0,
+            young: 1e5,
+            poisson: 0.3,
+        },
+    );
+    let w = inverse_distance(&grid, &FRAMES);
+    let dq_affine = FrameParams {
+        blending: Blending::DualQuaternion,
+        ..Default::default()
+    };
+    assert!(FrameModel::build(&Exec::Cpu, &grid, &w, &FRAMES, &[false; 4], dq_affine).is_err());
+    assert!(FrameModel::build(
+        &Exec::Cpu,
+        &grid,
+        &w,
+        &FRAMES,
+        &[false; 3],
+        FrameParams::default()
+    )
+    .is_err());
+    assert!(FrameModel::build(
+        &Exec::Cpu,
+        &grid,
+        &w,
+        &FRAMES[..2],
+        &[false; 2],
+        FrameParams::default()
+    )
+    .is_err());
+    let zero = FrameParams {
+        integration_points: IntegrationCount::Count(0),
+        ..Default::default()
+    };
+    let e = FrameModel::build(&Exec::Cpu, &grid, &w, &FRAMES, &[false; 4], zero)
+        .err()
+        .unwrap();
+    assert!(!e.to_string().contains('\n'));
+}
