@@ -17,6 +17,7 @@ pub mod mesh;
 pub mod prim;
 pub mod render;
 pub mod shape;
+pub mod solve;
 pub mod voxel;
 
 pub use error::{Error, Result};

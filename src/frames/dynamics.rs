@@ -12,11 +12,52 @@
 //! `load_steps` load increments `s = 1/L … 1`, until
 //! `‖f + f_ext‖ ≤ static_tolerance · ‖f_ext‖` on free DOFs.
 
-use super::linalg::{dot, invert, matvec, pcg, CgReport};
+use super::linalg::{dot, invert, CgReport};
+use crate::solve::{pcg, BlockJacobi, CgParams, LinearOperator};
 use super::model::{FrameModel, StaticReport, StepReport};
 use crate::error::{Error, Result};
 
+/// `(cm M + ck K_s)` on free DOFs, identity on held ones (keeps it SPD).
+struct SystemOp<'a> {
+    m: &'a FrameModel,
+    cm: f64,
+    ck: f64,
+    mask: &'a [bool],
+}
+
+impl LinearOperator for SystemOp<'_> {
+    fn dim(&self) -> usize {
+        self.mask.len()
+    }
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        let xm: Vec<f64> = x.iter().zip(self.mask).map(|(v, &f)| if f { *v } else { 0.0 }).collect();
+        let r = self.m.system_product(self.cm, self.ck, &xm);
+        for k in 0..y.len() {
+            y[k] = if self.mask[k] { r[k] } else { x[k] };
+        }
+    }
+}
+
 impl FrameModel {
+    /// Solves `(cm M + ck K_s) x = rhs` on free DOFs with the shared PCG
+    /// ([`crate::solve::pcg`]) and the block-Jacobi inverses `inv`.
+    pub(crate) fn cg_solve(&self, cm: f64, ck: f64, inv: &[Vec<f64>], rhs: &[f64]) -> Result<(Vec<f64>, CgReport)> {
+        let mask = self.free_mask();
+        let op = SystemOp { m: self, cm, ck, mask: &mask };
+        let nd = self.params.frame_type.dofs();
+        let pre = BlockJacobi::from_inverses(nd, inv.concat())?;
+        let b: Vec<f64> = rhs.iter().zip(&mask).map(|(v, &f)| if f { *v } else { 0.0 }).collect();
+        let mut x = vec![0.0; b.len()];
+        let params = CgParams {
+            max_iterations: self.params.cg_max_iterations,
+            tolerance: self.params.cg_tolerance,
+            check_every: 16,
+            require_convergence: false,
+        };
+        let r = pcg(&op, &pre, &b, &mut x, &params)?;
+        Ok((x, CgReport { iterations: r.iterations, relative_residual: r.residual, converged: r.converged }))
+    }
+
     fn block_preconditioner(&self, cm: f64, ck: f64) -> Vec<Vec<f64>> {
         let nd = self.params.frame_type.dofs();
         let kb = self.stiffness_blocks();
@@ -42,12 +83,6 @@ impl FrameModel {
                 })
             })
             .collect()
-    }
-
-    fn apply_block_inverse(inv: &[Vec<f64>], nd: usize, r: &[f64], z: &mut [f64]) {
-        for (i, b) in inv.iter().enumerate() {
-            matvec(b, &r[i * nd..(i + 1) * nd], &mut z[i * nd..(i + 1) * nd]);
-        }
     }
 
     /// `(cm M + ck K_s) x`.
@@ -86,17 +121,8 @@ impl FrameModel {
         let nd = self.params.frame_type.dofs();
         let inv = self.block_preconditioner(cm, ck);
         let mask = self.free_mask();
-        let solve = |m: &Self, inv: &[Vec<f64>], rhs: &[f64]| {
-            pcg(
-                |x, y| y.copy_from_slice(&m.system_product(cm, ck, x)),
-                |r, z| Self::apply_block_inverse(inv, nd, r, z),
-                rhs,
-                &mask,
-                m.params.cg_tolerance,
-                m.params.cg_max_iterations,
-            )
-        };
-        let (dv, mut cg) = solve(self, &inv, &rhs);
+        let _ = nd;
+        let (dv, mut cg) = self.cg_solve(cm, ck, &inv, &rhs)?;
         let (q0, v0, rot0) = (self.state.clone(), self.velocity.clone(), self.rot.clone());
         let mut v: Vec<f64> = (0..self.ndof())
             .map(|k| if mask[k] { v0[k] + dv[k] } else { 0.0 })
@@ -116,7 +142,7 @@ impl FrameModel {
                 .map(|k| -(mv[k] - mv0[k] - h * (f[k] + fext[k] - a * mv[k] + b * kv[k])))
                 .collect();
             let inv = self.block_preconditioner(cm, ck);
-            let (d, c2) = solve(self, &inv, &g);
+            let (d, c2) = self.cg_solve(cm, ck, &inv, &g)?;
             cg.iterations += c2.iterations;
             cg.relative_residual = c2.relative_residual;
             cg.converged &= c2.converged;
@@ -189,7 +215,6 @@ impl FrameModel {
 
     /// Newton solve for static equilibrium under gravity and loads.
     pub fn solve_static(&mut self) -> Result<StaticReport> {
-        let nd = self.params.frame_type.dofs();
         let mask = self.free_mask();
         let norm = |v: &[f64]| {
             v.iter()
@@ -217,18 +242,7 @@ impl FrameModel {
                 }
                 rep.newton_iterations += 1;
                 let inv = self.block_preconditioner(0.0, 1.0);
-                let (dq, cg): (Vec<f64>, CgReport) = pcg(
-                    |x, y| {
-                        for (o, v) in y.iter_mut().zip(self.stiffness_product(x)) {
-                            *o = -v;
-                        }
-                    },
-                    |r, z| Self::apply_block_inverse(&inv, nd, r, z),
-                    &r,
-                    &mask,
-                    self.params.cg_tolerance,
-                    self.params.cg_max_iterations,
-                );
+                let (dq, cg): (Vec<f64>, CgReport) = self.cg_solve(0.0, 1.0, &inv, &r)?;
                 rep.cg_iterations += cg.iterations;
                 let saved = (self.state.clone(), self.rot.clone());
                 let mut alpha = 1.0;
