@@ -13,9 +13,9 @@
 //! `‖f + f_ext‖ ≤ static_tolerance · ‖f_ext‖` on free DOFs.
 
 use super::linalg::{dot, invert, CgReport};
-use crate::solve::{pcg, BlockJacobi, CgParams, LinearOperator};
 use super::model::{FrameModel, StaticReport, StepReport};
 use crate::error::{Error, Result};
+use crate::solve::{pcg, BlockJacobi, CgParams, LinearOperator};
 
 /// `(cm M + ck K_s)` on free DOFs, identity on held ones (keeps it SPD).
 struct SystemOp<'a> {
@@ -30,7 +30,11 @@ impl LinearOperator for SystemOp<'_> {
         self.mask.len()
     }
     fn apply(&self, x: &[f64], y: &mut [f64]) {
-        let xm: Vec<f64> = x.iter().zip(self.mask).map(|(v, &f)| if f { *v } else { 0.0 }).collect();
+        let xm: Vec<f64> = x
+            .iter()
+            .zip(self.mask)
+            .map(|(v, &f)| if f { *v } else { 0.0 })
+            .collect();
         let r = self.m.system_product(self.cm, self.ck, &xm);
         for k in 0..y.len() {
             y[k] = if self.mask[k] { r[k] } else { x[k] };
@@ -41,12 +45,27 @@ impl LinearOperator for SystemOp<'_> {
 impl FrameModel {
     /// Solves `(cm M + ck K_s) x = rhs` on free DOFs with the shared PCG
     /// ([`crate::solve::pcg`]) and the block-Jacobi inverses `inv`.
-    pub(crate) fn cg_solve(&self, cm: f64, ck: f64, inv: &[Vec<f64>], rhs: &[f64]) -> Result<(Vec<f64>, CgReport)> {
+    pub(crate) fn cg_solve(
+        &self,
+        cm: f64,
+        ck: f64,
+        inv: &[Vec<f64>],
+        rhs: &[f64],
+    ) -> Result<(Vec<f64>, CgReport)> {
         let mask = self.free_mask();
-        let op = SystemOp { m: self, cm, ck, mask: &mask };
+        let op = SystemOp {
+            m: self,
+            cm,
+            ck,
+            mask: &mask,
+        };
         let nd = self.params.frame_type.dofs();
         let pre = BlockJacobi::from_inverses(nd, inv.concat())?;
-        let b: Vec<f64> = rhs.iter().zip(&mask).map(|(v, &f)| if f { *v } else { 0.0 }).collect();
+        let b: Vec<f64> = rhs
+            .iter()
+            .zip(&mask)
+            .map(|(v, &f)| if f { *v } else { 0.0 })
+            .collect();
         let mut x = vec![0.0; b.len()];
         let params = CgParams {
             max_iterations: self.params.cg_max_iterations,
@@ -55,7 +74,14 @@ impl FrameModel {
             require_convergence: false,
         };
         let r = pcg(&op, &pre, &b, &mut x, &params)?;
-        Ok((x, CgReport { iterations: r.iterations, relative_residual: r.residual, converged: r.converged }))
+        Ok((
+            x,
+            CgReport {
+                iterations: r.iterations,
+                relative_residual: r.residual,
+                converged: r.converged,
+            },
+        ))
     }
 
     fn block_preconditioner(&self, cm: f64, ck: f64) -> Vec<Vec<f64>> {

@@ -9,16 +9,19 @@
 //! Kirchhoff / linear corotational). Other combinations are CPU-only and
 //! `build` refuses them on `Exec::Gpu` with a clear error.
 //!
-//! Limitation: the CG vector updates run on the host (the frame system has
-//! only tens to hundreds of DOFs), so each CG iteration uploads a direction
-//! and reads back one A-form vector; the per-sample work — the hot part —
-//! stays on the GPU, whose per-sample state persists between passes.
+//! The implicit Euler system is solved by the shared GPU PCG
+//! ([`crate::solve::GpuPcg`], scalars on the GPU, no readback inside an
+//! iteration); its operator `(cm M + ck K_s) x` is `frame_ops.wgsl::lift` →
+//! `point_kv` → `gather` → `frame_ops.wgsl::combine`. Per step the host reads
+//! back the elastic forces and `K v` once each (for the right-hand side) and
+//! the solution. The block-Jacobi preconditioner uses the rest-state
+//! stiffness blocks (constant) plus the current mass blocks.
 
 use super::model::{FrameModel, StepReport};
 use super::{Blending, FrameParams};
 use crate::error::{Error, Result};
 use crate::gpu::buffer::{read, storage, storage_zeroed, uniform, write};
-use crate::gpu::kernel::{bind, dispatch, grid_1d, KernelSource};
+use crate::gpu::kernel::{bind, bind_at, dispatch, grid_1d, KernelSource};
 use crate::gpu::Gpu;
 use crate::material::{Law, StrainMeasure};
 use std::sync::Arc;
@@ -29,6 +32,21 @@ pub const POINT_FORCE: KernelSource = crate::kernel_source!("frames", "point_for
 pub const POINT_KV: KernelSource = crate::kernel_source!("frames", "point_kv");
 /// `shaders/frames/gather.wgsl`.
 pub const GATHER: KernelSource = crate::kernel_source!("frames", "gather");
+/// `shaders/frames/frame_ops.wgsl`.
+pub const FRAME_OPS: KernelSource = crate::kernel_source!("frames", "frame_ops");
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct OpsParams {
+    nf: u32,
+    nd: u32,
+    na: u32,
+    rigid: u32,
+    cm: f32,
+    ck: f32,
+    pad0: u32,
+    pad1: u32,
+}
 
 /// Rotation iterations per force pass on the GPU (warm-started).
 pub const POLAR_ITERS: u32 = 8;
@@ -73,6 +91,52 @@ pub struct GpuFrames {
     gather_bg: wgpu::BindGroup,
     /// Rest-state block-Jacobi blocks of `K_s` (GPU preconditioner).
     pub(crate) rest_blocks: Vec<Vec<f64>>,
+    pub(crate) solver: crate::solve::GpuPcg,
+    ops_params: wgpu::Buffer,
+    ops_template: OpsParams,
+    mass: wgpu::Buffer,
+    lift_pipe: Arc<wgpu::ComputePipeline>,
+    combine_pipe: Arc<wgpu::ComputePipeline>,
+    lift_bg: wgpu::BindGroup,
+    combine_bg: wgpu::BindGroup,
+}
+
+impl crate::solve::GpuOperator for GpuFrames {
+    fn dim(&self) -> u32 {
+        self.solver.dim()
+    }
+    /// Always maps the solver's `apply_input` to `apply_output` (bound once).
+    fn encode_apply(&self, enc: &mut wgpu::CommandEncoder, _x: &wgpu::Buffer, _y: &wgpu::Buffer) {
+        let nf = self.nf as u32;
+        dispatch(
+            enc,
+            &self.lift_pipe,
+            &[&self.lift_bg],
+            grid_1d(nf, 64),
+            None,
+        );
+        dispatch(
+            enc,
+            &self.kv_pipe,
+            &[&self.kv_bg],
+            grid_1d(self.n as u32, 64),
+            None,
+        );
+        dispatch(
+            enc,
+            &self.gather_pipe,
+            &[&self.gather_bg],
+            grid_1d((self.nf * self.nd) as u32, 64),
+            None,
+        );
+        dispatch(
+            enc,
+            &self.combine_pipe,
+            &[&self.combine_bg],
+            grid_1d(nf, 64),
+            None,
+        );
+    }
 }
 
 /// Whether the GPU path supports these parameters.
@@ -183,7 +247,59 @@ impl GpuFrames {
             0,
             &[&gparams, &offsets_b, &list_b, &contrib, &out],
         );
+        let ndof = m.params.frame_type.dofs();
+        let solver = crate::solve::GpuPcg::new(&gpu, (nf * ndof) as u32, ndof as u32)?;
+        let ops_template = OpsParams {
+            nf: nf as u32,
+            nd: ndof as u32,
+            na: nd as u32,
+            rigid: (m.params.frame_type == super::FrameType::Rigid) as u32,
+            cm: 1.0,
+            ck: 0.0,
+            pad0: 0,
+            pad1: 0,
+        };
+        let ops_params = uniform(&gpu, "frame ops params", &ops_template);
+        let fixed: Vec<u32> = m.fixed.iter().map(|&f| f as u32).collect();
+        let fixed_b = storage(&gpu, "frame fixed", &fixed);
+        let mass = storage_zeroed(&gpu, "frame mass blocks", nf * ndof * ndof * 4);
+        let lift_pipe = gpu.pipeline(&FRAME_OPS, "lift")?;
+        let combine_pipe = gpu.pipeline(&FRAME_OPS, "combine")?;
+        let lift_bg = bind_at(
+            &gpu,
+            &lift_pipe,
+            0,
+            &[
+                (0, &ops_params),
+                (1, solver.apply_input()),
+                (2, &frames),
+                (3, &fixed_b),
+                (4, &da),
+            ],
+        );
+        let combine_bg = bind_at(
+            &gpu,
+            &combine_pipe,
+            0,
+            &[
+                (0, &ops_params),
+                (1, solver.apply_input()),
+                (2, &frames),
+                (3, &fixed_b),
+                (5, &out),
+                (6, &mass),
+                (7, solver.apply_output()),
+            ],
+        );
         Ok(GpuFrames {
+            solver,
+            ops_params,
+            ops_template,
+            mass,
+            lift_pipe,
+            combine_pipe,
+            lift_bg,
+            combine_bg,
             rest_blocks: m.stiffness_blocks(),
             gpu,
             n,
@@ -285,7 +401,8 @@ impl FrameModel {
         Ok(self.project_all(&out))
     }
 
-    /// One implicit Euler step with GPU forces and stiffness products.
+    /// One implicit Euler step: GPU forces, GPU `K v` for the right-hand side,
+    /// and the shared GPU PCG on the matrix-free system (eq. 5.5).
     pub(crate) fn step_gpu(&mut self) -> Result<StepReport> {
         let t0 = std::time::Instant::now();
         let h = self.params.dt;
@@ -299,62 +416,72 @@ impl FrameModel {
             .collect();
         let mv = self.mass_product(&self.velocity);
         let n = self.ndof();
-        let rhs: Vec<f64> = (0..n)
-            .map(|k| h * (fint[k] + fext[k] - (h + b) * ksv[k] - a * mv[k]))
+        let mask = self.free_mask();
+        let rhs: Vec<f32> = (0..n)
+            .map(|k| {
+                if mask[k] {
+                    (h * (fint[k] + fext[k] - (h + b) * ksv[k] - a * mv[k])) as f32
+                } else {
+                    0.0
+                }
+            })
             .collect();
         let (cm, ck) = (1.0 + h * a, h * b + h * h);
         let nd = self.params.frame_type.dofs();
         let mb = self.mass_blocks();
-        let kb = &self
+        let g = self
             .gpu
             .as_ref()
-            .map(|g| g.rest_blocks.clone())
-            .unwrap_or_default();
-        let inv: Vec<Vec<f64>> = (0..self.state.len())
-            .map(|i| {
-                let blk: Vec<f64> = (0..nd * nd)
-                    .map(|k| cm * mb[i][k] + ck * kb[i][k])
-                    .collect();
-                super::linalg::invert(&blk, nd).unwrap_or_else(|| {
-                    let mut id = vec![0.0; nd * nd];
-                    (0..nd).for_each(|k| id[k * nd + k] = 1.0);
-                    id
-                })
-            })
-            .collect();
-        let mask = self.free_mask();
-        let mut err = None;
-        let (dv, cg) = super::linalg::pcg(
-            |x, y| match self.stiffness_product_gpu(x) {
-                Ok(kx) => {
-                    let mx = self.mass_product(x);
-                    for k in 0..n {
-                        y[k] = cm * mx[k] - ck * kx[k];
-                    }
-                }
-                Err(e) => {
-                    err = Some(e);
-                    y.fill(0.0);
-                }
-            },
-            |r, z| {
-                for (i, bi) in inv.iter().enumerate() {
-                    super::linalg::matvec(
-                        bi,
-                        &r[i * nd..(i + 1) * nd],
-                        &mut z[i * nd..(i + 1) * nd],
-                    );
-                }
-            },
-            &rhs,
-            &mask,
-            self.params.cg_tolerance.max(1e-6),
-            self.params.cg_max_iterations,
-        );
-        if let Some(e) = err {
-            return Err(e);
+            .ok_or_else(|| Error::Model("model was built without a GPU".into()))?;
+        let mut inv = Vec::with_capacity(n * nd);
+        for i in 0..self.state.len() {
+            let blk: Vec<f64> = (0..nd * nd)
+                .map(|k| cm * mb[i][k] + ck * g.rest_blocks[i][k])
+                .collect();
+            let bi = if self.fixed[i] {
+                None
+            } else {
+                super::linalg::invert(&blk, nd)
+            };
+            let bi = bi.unwrap_or_else(|| {
+                let mut id = vec![0.0; nd * nd];
+                (0..nd).for_each(|k| id[k * nd + k] = 1.0);
+                id
+            });
+            inv.extend(bi.iter().map(|v| *v as f32));
         }
+        let mass32: Vec<f32> = mb.iter().flatten().map(|v| *v as f32).collect();
+        write(&g.gpu, &g.mass, &mass32);
+        write(
+            &g.gpu,
+            &g.ops_params,
+            &[OpsParams {
+                cm: cm as f32,
+                ck: ck as f32,
+                ..g.ops_template
+            }],
+        );
+        g.solver.set_preconditioner(&inv)?;
+        write(&g.gpu, g.solver.rhs(), &rhs);
+        let params = crate::solve::CgParams {
+            max_iterations: self.params.cg_max_iterations,
+            tolerance: self.params.cg_tolerance.max(1e-5),
+            check_every: 8,
+            require_convergence: false,
+        };
+        let r = g.solver.solve(g, &params, false)?;
+        let dv: Vec<f64> = g
+            .solver
+            .read_solution()?
+            .iter()
+            .map(|v| *v as f64)
+            .collect();
         self.finish_step(&dv)?;
+        let cg = super::linalg::CgReport {
+            iterations: r.iterations,
+            relative_residual: r.residual,
+            converged: r.converged,
+        };
         Ok(StepReport {
             cg,
             elastic_energy: energy,

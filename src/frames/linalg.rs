@@ -1,5 +1,5 @@
-//! Small dense linear algebra for frame blocks and the CPU preconditioned
-//! conjugate gradient (block-Jacobi). The frame model has few DOFs (tens to
+//! Small dense linear algebra for frame blocks (the CG itself is
+//! [`crate::solve::pcg`] / [`crate::solve::GpuPcg`]). The frame model has few DOFs (tens to
 //! hundreds), so blocks are dense `n×n` row-major `Vec<f64>`.
 
 use glam::{DMat3, DVec3};
@@ -110,79 +110,4 @@ pub struct CgReport {
     /// Final ‖r‖ / ‖b‖ (0 when b = 0).
     pub relative_residual: f64,
     pub converged: bool,
-}
-
-/// Preconditioned conjugate gradient for SPD `A`, DOFs with `mask[i] == false`
-/// held at zero (Dirichlet). Starts from `x = 0`.
-pub fn pcg(
-    mut apply: impl FnMut(&[f64], &mut [f64]),
-    precond: impl Fn(&[f64], &mut [f64]),
-    b: &[f64],
-    mask: &[bool],
-    tol: f64,
-    max_iter: usize,
-) -> (Vec<f64>, CgReport) {
-    let n = b.len();
-    let mut x = vec![0.0; n];
-    let mut r: Vec<f64> = b
-        .iter()
-        .zip(mask)
-        .map(|(v, &m)| if m { *v } else { 0.0 })
-        .collect();
-    let bn = dot(&r, &r).sqrt();
-    if bn == 0.0 {
-        return (
-            x,
-            CgReport {
-                iterations: 0,
-                relative_residual: 0.0,
-                converged: true,
-            },
-        );
-    }
-    let mut z = vec![0.0; n];
-    let mask_v = |v: &mut [f64]| {
-        for (a, &m) in v.iter_mut().zip(mask) {
-            if !m {
-                *a = 0.0;
-            }
-        }
-    };
-    precond(&r, &mut z);
-    mask_v(&mut z);
-    let mut p = z.clone();
-    let mut rz = dot(&r, &z);
-    let mut ap = vec![0.0; n];
-    let mut rep = CgReport::default();
-    for it in 0..max_iter {
-        apply(&p, &mut ap);
-        mask_v(&mut ap);
-        let pap = dot(&p, &ap);
-        if !(pap > 0.0) {
-            rep.iterations = it;
-            break;
-        }
-        let alpha = rz / pap;
-        for i in 0..n {
-            x[i] += alpha * p[i];
-            r[i] -= alpha * ap[i];
-        }
-        rep.iterations = it + 1;
-        let rn = dot(&r, &r).sqrt() / bn;
-        rep.relative_residual = rn;
-        if rn <= tol {
-            rep.converged = true;
-            break;
-        }
-        precond(&r, &mut z);
-        mask_v(&mut z);
-        let rz2 = dot(&r, &z);
-        let beta = rz2 / rz;
-        rz = rz2;
-        for i in 0..n {
-            p[i] = z[i] + beta * p[i];
-        }
-    }
-    rep.relative_residual = dot(&r, &r).sqrt() / bn;
-    (x, rep)
 }
