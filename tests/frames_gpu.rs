@@ -182,10 +182,29 @@ fn trajectory_20_steps_matches_cpu() {
             StrainMeasure::Corotational,
             IntegrationCount::Count(9),
         );
+        let verts: Vec<[f32; 3]> = (0..77)
+            .map(|i| {
+                [
+                    0.13 * (i % 11) as f32 / 11.0,
+                    0.07 * (i / 11) as f32 / 7.0,
+                    0.025,
+                ]
+            })
+            .collect();
+        let mc = c.attach_mesh(&verts).unwrap();
+        let mg = g.attach_mesh(&verts).unwrap();
         for _ in 0..20 {
             c.step().unwrap();
             g.step().unwrap();
         }
+        let (pc, pg) = (c.mesh_positions(mc).unwrap(), g.mesh_positions(mg).unwrap());
+        let merr = pc.iter().zip(&pg).fold(0f32, |m, (p, q)| {
+            m.max((0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f32::max))
+        });
+        assert!(
+            merr < 1e-4,
+            "{ty:?}: skinned mesh after 20 steps differs by {merr} m"
+        );
         let disp: Vec<f64> = c
             .state
             .a

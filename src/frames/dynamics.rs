@@ -210,6 +210,7 @@ impl FrameModel {
         }
         let v = self.velocity.clone();
         self.state.apply(&v, self.params.dt);
+        self.skin_attached();
         Ok(())
     }
 

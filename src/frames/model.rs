@@ -79,6 +79,7 @@ pub struct FrameModel {
     pub(crate) dq_df: Vec<Vec<[DMat3; 6]>>,
     pub(crate) exec: Exec,
     pub(crate) gpu: Option<super::gpu::GpuFrames>,
+    pub(crate) meshes: Vec<(SkinWeights, Option<super::skin::GpuSkin>)>,
     grid: VoxelGrid,
     weights: Weights,
 }
@@ -156,6 +157,7 @@ impl FrameModel {
             dq_df: Vec::new(),
             exec: exec.clone(),
             gpu: None,
+            meshes: Vec::new(),
             grid: grid.clone(),
             weights: weights.clone(),
             params,

@@ -130,3 +130,55 @@ pub fn skin(exec: &Exec, m: &FrameModel, sw: &SkinWeights) -> Result<Vec<[f32; 3
         Exec::Gpu(g) => GpuSkin::new(g.clone(), m, sw)?.run(m),
     }
 }
+
+impl FrameModel {
+    /// Attaches a mesh (its rest vertices): weights are taken now, at rest; on
+    /// the GPU its vertices are re-skinned at the end of every step (one
+    /// fused pass, no readback). Returns the mesh id.
+    pub fn attach_mesh(&mut self, vertices: &[[f32; 3]]) -> Result<usize> {
+        let sw = self.skin_weights(vertices)?;
+        let gs = match self.exec() {
+            Exec::Gpu(g) if self.params.blending == super::Blending::Linear => {
+                Some(GpuSkin::new(g.clone(), self, &sw)?)
+            }
+            _ => None,
+        };
+        if let Some(g) = &gs {
+            let mut enc = g.gpu.device.create_command_encoder(&Default::default());
+            g.encode(self, &mut enc);
+            g.gpu.queue.submit([enc.finish()]);
+        }
+        self.meshes.push((sw, gs));
+        Ok(self.meshes.len() - 1)
+    }
+
+    /// Current vertex positions of attached mesh `id` (reads back on the GPU).
+    pub fn mesh_positions(&self, id: usize) -> Result<Vec<[f32; 3]>> {
+        let (sw, gs) = self
+            .meshes
+            .get(id)
+            .ok_or_else(|| Error::Model(format!("no attached mesh {id}")))?;
+        match gs {
+            Some(g) => {
+                let v = read::<[f32; 4]>(&g.gpu, &g.out, g.n)?;
+                Ok(v.iter().map(|p| [p[0], p[1], p[2]]).collect())
+            }
+            None => Ok(self
+                .skin_cpu(sw)
+                .iter()
+                .map(|p| p.map(|v| v as f32))
+                .collect()),
+        }
+    }
+
+    /// Encodes the skinning of every GPU-attached mesh (end of a step).
+    pub(crate) fn skin_attached(&self) {
+        for (_, gs) in &self.meshes {
+            if let Some(g) = gs {
+                let mut enc = g.gpu.device.create_command_encoder(&Default::default());
+                g.encode(self, &mut enc);
+                g.gpu.queue.submit([enc.finish()]);
+            }
+        }
+    }
+}
