@@ -183,9 +183,8 @@ fn forces_and_stiffness_match_energy_derivatives() {
             -fd
         );
         // Rigid frames: the mapping's second derivative (change of lever arm) is
-        // not in K, and the corotational dR is not differentiated: compare only
-        // where K is exact (affine/quadratic with Green-Lagrange).
-        if ty != FrameType::Rigid && st == StrainMeasure::GreenLagrange {
+        // not in K: compare where K is exact (affine/quadratic, geometric term on).
+        if ty != FrameType::Rigid {
             let mut err: f64 = 0.0;
             let mut sc: f64 = 0.0;
             for k in 0..n {

@@ -226,8 +226,7 @@ mod tests {
                     "{m:?} {law:?} {fd_e} {an_e}"
                 );
                 let fd_p = (ep.piola - em.piola) * (0.5 / h);
-                let geo = m == StrainMeasure::GreenLagrange;
-                let an_p = piola_delta(law, &p, &ps, df, geo);
+                let an_p = piola_delta(law, &p, &ps, df, true);
                 let err = (fd_p - an_p)
                     .abs()
                     .to_cols_array()
@@ -240,11 +239,7 @@ mod tests {
                     .iter()
                     .cloned()
                     .fold(1.0, f64::max);
-                // Corotational: dR is not differentiated, so only the symmetric
-                // (stretch) response is compared through a rotation-free F.
-                if geo {
-                    assert!(err <= 1e-5 * scale, "{m:?} {law:?} err {err} scale {scale}");
-                }
+                assert!(err <= 1e-5 * scale, "{m:?} {law:?} err {err} scale {scale}");
             }
         }
     }

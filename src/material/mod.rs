@@ -54,9 +54,10 @@ pub fn point_stress(
 }
 
 /// Directional derivative `δP` of the first Piola stress for a change `δF`.
-/// `geometric` adds the change of direction `δ(∂ε/∂F)ᵀσ` (eq. 5.19, second term),
-/// which can make the tangent indefinite under compression; off by default in
-/// the solvers.
+/// `geometric` adds the change of direction `δ(∂ε/∂F)ᵀσ` (eq. 5.19, second
+/// term; for corotational strain also the rotation's effect on δε), making the
+/// tangent exact; it can be indefinite under compression, so it is off by
+/// default in the solvers.
 pub fn piola_delta(
     law: Law,
     params: &LawParams,
@@ -64,7 +65,11 @@ pub fn piola_delta(
     df: DMat3,
     geometric: bool,
 ) -> DMat3 {
-    let de = ps.strain.push(df);
+    let de = if geometric {
+        ps.strain.push_exact(df)
+    } else {
+        ps.strain.push(df)
+    };
     let ds = law::stress_delta(law, params, &ps.strain, de);
     let mut dp = ps.strain.pull(ds);
     if geometric {

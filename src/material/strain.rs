@@ -3,16 +3,18 @@
 //! - Green-Lagrange `E = (FᵀF − I)/2`: `δE = sym(FᵀδF)`, `P = Fσ`,
 //!   geometric term `δF σ`.
 //! - Corotational `ε = sym(RᵀF) − I`, `R` from [`super::polar`]: `δε = sym(RᵀδF)`,
-//!   `P = Rσ`. The change of `R` is not differentiated (thesis §6.1.2); for
-//!   isotropic laws `P = Rσ` is nevertheless the exact gradient of the energy,
-//!   because `σU` is symmetric.
+//!   `P = Rσ`. For isotropic laws `P = Rσ` is the exact gradient of the energy
+//!   (`σU` is symmetric). The tangent by default keeps `R` fixed, as the thesis
+//!   does (§6.1.2); with the geometric term it is exact: `δR = R[ω]×` with
+//!   `ω = 2 (tr U·I − U)⁻¹ axial(skew(RᵀδF))`, `δU = sym(RᵀδF) − sym([ω]×U)`,
+//!   `δP = R[ω]×σ + R δσ(δU)`.
 //!
 //! Invariant-based laws need the right Cauchy-Green tensor the strain implies:
 //! `C = I + 2E` (Green-Lagrange) and `C = U² = (I + ε)²` (corotational), with
 //! `J = det F` resp. `det U` (signed, so inversion is penalised).
 
 use super::{ddot, sym};
-use glam::{DMat3, DQuat};
+use glam::{DMat3, DQuat, DVec3};
 
 /// Strain measure.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -76,6 +78,31 @@ impl StrainEval {
             StrainMeasure::Corotational => sym(self.r.transpose() * df),
         }
     }
+    /// Rotation rate `ω` of the polar rotation for a change `δF` (corotational).
+    pub fn rotation_rate(&self, df: DMat3) -> DVec3 {
+        let u = DMat3::IDENTITY + self.eps;
+        let w = self.r.transpose() * df;
+        let sk = (w - w.transpose()) * 0.5;
+        let ax = DVec3::new(sk.y_axis.z, sk.z_axis.x, sk.x_axis.y);
+        let tr = u.x_axis.x + u.y_axis.y + u.z_axis.z;
+        let a = DMat3::IDENTITY * tr - u;
+        if a.determinant().abs() < 1e-12 {
+            return DVec3::ZERO;
+        }
+        a.inverse() * ax * 2.0
+    }
+    /// Exact `δε` including the change of rotation (corotational); equals
+    /// [`Self::push`] for Green-Lagrange.
+    pub fn push_exact(&self, df: DMat3) -> DMat3 {
+        match self.measure {
+            StrainMeasure::GreenLagrange => self.push(df),
+            StrainMeasure::Corotational => {
+                let u = DMat3::IDENTITY + self.eps;
+                let wx = crate::frames::mass::skew(self.rotation_rate(df));
+                sym(self.r.transpose() * df) - sym(wx * u)
+            }
+        }
+    }
     /// `P = (∂ε/∂F)ᵀ σ` for symmetric σ.
     pub fn pull(&self, sigma: DMat3) -> DMat3 {
         match self.measure {
@@ -83,12 +110,14 @@ impl StrainEval {
             StrainMeasure::Corotational => self.r * sigma,
         }
     }
-    /// `δ(∂ε/∂F)ᵀ σ`: the change of direction (Green-Lagrange only; the
-    /// corotational rotation is not differentiated).
+    /// `δ(∂ε/∂F)ᵀ σ`: the change of direction — `δF σ` (Green-Lagrange),
+    /// `R[ω]×σ` (corotational, change of rotation).
     pub fn geometric(&self, df: DMat3, sigma: DMat3) -> DMat3 {
         match self.measure {
             StrainMeasure::GreenLagrange => df * sigma,
-            StrainMeasure::Corotational => DMat3::ZERO,
+            StrainMeasure::Corotational => {
+                self.r * crate::frames::mass::skew(self.rotation_rate(df)) * sigma
+            }
         }
     }
     /// Right Cauchy-Green tensor implied by the strain.
