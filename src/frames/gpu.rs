@@ -141,6 +141,11 @@ impl crate::solve::GpuOperator for GpuFrames {
 
 /// Whether the GPU path supports these parameters.
 pub fn supported(p: &FrameParams) -> Result<()> {
+    if p.geometric_stiffness && p.strain == StrainMeasure::Corotational {
+        return Err(Error::Model(
+            "the GPU frame path has no corotational geometric (rotation-rate) stiffness; use the CPU or turn geometric_stiffness off".into(),
+        ));
+    }
     if p.blending != Blending::Linear || p.law != Law::Hooke || p.volume_factor != 0.0 {
         return Err(Error::Model(format!(
             "the GPU frame path supports linear blending with the Hooke law and no volume term (got {:?}, {:?}, volume_factor {}); use the CPU",
