@@ -12,7 +12,9 @@
 pub mod app;
 pub mod error;
 pub mod fem;
+pub mod frames;
 pub mod gpu;
+pub mod material;
 pub mod mesh;
 pub mod prim;
 pub mod render;
