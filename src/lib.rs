@@ -14,6 +14,8 @@ pub mod gpu;
 pub mod mesh;
 pub mod prim;
 pub mod render;
+pub mod sampling;
+pub mod distance;
 pub mod shape;
 pub mod voxel;
 

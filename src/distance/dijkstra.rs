@@ -1,0 +1,172 @@
+//! Exact multi-source, k-nearest Dijkstra on the 26-neighbour compliance graph,
+//! in f64: the reference every other distance path is held against.
+
+use super::graph::{edge_cost, Lattice};
+use super::{better, DistanceField, Source, NONE};
+use crate::voxel::VoxelGrid;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// Heap entry ordered as a min-heap on (distance, label).
+#[derive(Clone, Copy, PartialEq)]
+pub(crate) struct Entry {
+    pub d: f64,
+    pub label: u32,
+    pub voxel: u32,
+}
+impl Eq for Entry {}
+impl Ord for Entry {
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.d.total_cmp(&self.d)
+            .then(o.label.cmp(&self.label))
+            .then(o.voxel.cmp(&self.voxel))
+    }
+}
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+/// Per-voxel k best (tentative or final) labels, shared by Dijkstra and FMM.
+pub(crate) struct Slots {
+    pub k: usize,
+    pub dist: Vec<f64>,
+    pub label: Vec<u32>,
+    pub done: Vec<bool>,
+}
+
+impl Slots {
+    pub fn new(n: usize, k: usize) -> Self {
+        Slots {
+            k,
+            dist: vec![f64::INFINITY; n * k],
+            label: vec![NONE; n * k],
+            done: vec![false; n * k],
+        }
+    }
+    /// Final distance of `label` at voxel `v`.
+    #[inline]
+    pub fn final_of(&self, v: usize, label: u32) -> Option<f64> {
+        (v * self.k..(v + 1) * self.k)
+            .find(|&s| self.label[s] == label && self.done[s])
+            .map(|s| self.dist[s])
+    }
+    /// Offers a tentative `(d, label)` at `v`; true if it should be pushed.
+    pub fn offer(&mut self, v: usize, d: f64, label: u32) -> bool {
+        let r = v * self.k..(v + 1) * self.k;
+        if let Some(s) = r.clone().find(|&s| self.label[s] == label) {
+            if self.done[s] || !(d < self.dist[s]) {
+                return false;
+            }
+            self.dist[s] = d;
+            return true;
+        }
+        // Worst non-final slot (free slots first).
+        let mut worst: Option<usize> = None;
+        for s in r {
+            if self.done[s] {
+                continue;
+            }
+            match worst {
+                None => worst = Some(s),
+                Some(w) => {
+                    if self.label[s] == NONE
+                        || (self.label[w] != NONE
+                            && better(self.dist[w], self.label[w], self.dist[s], self.label[s]))
+                    {
+                        worst = Some(s)
+                    }
+                }
+            }
+        }
+        let Some(w) = worst else { return false };
+        if self.label[w] != NONE && !better(d, label, self.dist[w], self.label[w]) {
+            return false;
+        }
+        self.dist[w] = d;
+        self.label[w] = label;
+        true
+    }
+    /// Accepts a popped entry if it is still current; true when accepted.
+    pub fn accept(&mut self, e: &Entry) -> bool {
+        let v = e.voxel as usize;
+        for s in v * self.k..(v + 1) * self.k {
+            if self.label[s] == e.label && !self.done[s] && self.dist[s] == e.d {
+                self.done[s] = true;
+                return true;
+            }
+        }
+        false
+    }
+    /// Sorted f32 output.
+    pub fn into_field(self, iterations: u64, seconds: f64) -> DistanceField {
+        let (n, k) = (self.dist.len() / self.k.max(1), self.k);
+        let mut f = DistanceField::unreached(n, k);
+        for v in 0..n {
+            let mut idx: Vec<usize> = (v * k..(v + 1) * k)
+                .filter(|&s| self.label[s] != NONE && self.done[s])
+                .collect();
+            idx.sort_by(|&a, &b| {
+                self.dist[a]
+                    .total_cmp(&self.dist[b])
+                    .then(self.label[a].cmp(&self.label[b]))
+            });
+            for (j, &s) in idx.iter().enumerate() {
+                f.distance[v * k + j] = self.dist[s] as f32;
+                f.cell[v * k + j] = self.label[s];
+            }
+        }
+        f.iterations = iterations;
+        f.seconds = seconds;
+        f
+    }
+}
+
+/// Exact k-nearest multi-source Dijkstra (f64). Sources keep their initial
+/// distance unless another source reaches them sooner.
+pub fn dijkstra_cpu(
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    sources: &[Source],
+    k: usize,
+) -> DistanceField {
+    let t0 = std::time::Instant::now();
+    let lat = Lattice::new(grid.dims);
+    let h = grid.spacing;
+    let mut slots = Slots::new(grid.len(), k);
+    let mut heap = BinaryHeap::new();
+    for s in sources {
+        if slots.offer(s.voxel as usize, s.dist as f64, s.label) {
+            heap.push(Entry {
+                d: s.dist as f64,
+                label: s.label,
+                voxel: s.voxel,
+            });
+        }
+    }
+    let mut pops = 0u64;
+    while let Some(e) = heap.pop() {
+        if !slots.accept(&e) {
+            continue;
+        }
+        pops += 1;
+        let v = e.voxel as usize;
+        let cv = compliance[v] as f64;
+        lat.for_26(v, |u, l2| {
+            let cu = compliance[u] as f64;
+            if cu <= 0.0 {
+                return;
+            }
+            let d = e.d + edge_cost(h, cv, cu, l2);
+            if slots.offer(u, d, e.label) {
+                heap.push(Entry {
+                    d,
+                    label: e.label,
+                    voxel: u as u32,
+                });
+            }
+        });
+    }
+    slots.into_field(pops, t0.elapsed().as_secs_f64())
+}

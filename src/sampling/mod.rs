@@ -1,0 +1,262 @@
+//! Frame placement (thesis §4.3): farthest-point insertion in compliance
+//! distance, then Lloyd relaxation of the compliance-space Voronoi cells.
+//!
+//! Order of placement, every one of them *locked* (never moved by Lloyd):
+//! 1. user frames, where given (an error if one lies outside material);
+//! 2. one frame per fixed region without a user frame in it, at the region's
+//!    material voxel nearest its centroid; these frames are `fixed` (held by a
+//!    Dirichlet condition in the dynamics), like user frames inside a region;
+//! 3. one frame per near-rigid component (26-connected voxels with
+//!    `E > rigid_ratio · E_min`, or a label in `rigid_labels`) that has none yet:
+//!    a rigid part is a point in compliance space and moves rigidly (§4.3).
+//!
+//! The rest (up to `frames` in total) are inserted one at a time at the voxel
+//! farthest from all frames (finite distances only: components no frame reaches
+//! get no frame unless a rule above puts one there; they are reported in
+//! `warnings`). With no frame at all the first goes to the centre of the largest
+//! component.
+//!
+//! **Lloyd** minimises the compliance-space CVT energy
+//! `E = Σ_material d_c(p, frame(p))² · h³`. Each iteration moves every unlocked
+//! frame to the voxel of its cell nearest the cell's *compliance-space
+//! centroid*: the centroid of the voxel centres weighted by `c³` (a voxel's volume
+//! in compliance space, so near-rigid voxels weigh nothing). The move is kept only
+//! if E decreases; otherwise Lloyd stops. `lloyd_energy` lists E before the first
+//! and after each accepted iteration, so it is strictly decreasing.
+
+pub mod rigid;
+
+use crate::distance::{self, DistanceField, DistanceParams, Source};
+use crate::error::{Error, Result};
+use crate::gpu::Exec;
+use crate::voxel::VoxelGrid;
+
+/// Placement parameters.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SamplingParams {
+    /// Total number of frames, counting user frames and the required ones.
+    pub frames: usize,
+    /// Frames the user placed (kept where they are).
+    pub user_frames: Vec<[f64; 3]>,
+    /// Regions (voxel indices) that each get a held frame.
+    pub fixed_regions: Vec<Vec<u32>>,
+    /// A voxel is near-rigid when `E > rigid_ratio · E_min`.
+    pub rigid_ratio: f64,
+    /// Labels treated as rigid regardless of E.
+    pub rigid_labels: Vec<u32>,
+    /// Rigid components smaller than this get no frame of their own.
+    pub min_rigid_voxels: usize,
+    pub lloyd_iterations: u32,
+    pub distance: DistanceParams,
+}
+
+impl Default for SamplingParams {
+    fn default() -> Self {
+        SamplingParams {
+            frames: 8,
+            user_frames: Vec::new(),
+            fixed_regions: Vec::new(),
+            rigid_ratio: 1e3,
+            rigid_labels: Vec::new(),
+            min_rigid_voxels: 8,
+            lloyd_iterations: 10,
+            distance: DistanceParams::default(),
+        }
+    }
+}
+
+/// Why a frame is where it is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum FrameOrigin {
+    User,
+    FixedRegion,
+    Rigid,
+    Sampled,
+}
+
+/// Frame positions and diagnostics.
+#[derive(Clone, Debug, Default)]
+pub struct Placement {
+    pub frames: Vec<[f64; 3]>,
+    /// Voxel holding each frame.
+    pub voxel: Vec<u32>,
+    /// Held (Dirichlet) in the dynamics: frames of fixed regions.
+    pub fixed: Vec<bool>,
+    /// Not moved by Lloyd (user, fixed-region and rigid frames).
+    pub locked: Vec<bool>,
+    pub origin: Vec<FrameOrigin>,
+    /// CVT energy before Lloyd and after each accepted iteration (m⁵).
+    pub lloyd_energy: Vec<f64>,
+    /// Nearest-frame distance and cells of the final frames.
+    pub distance: DistanceField,
+    /// Material voxels no frame reaches.
+    pub unreachable_voxels: usize,
+    pub warnings: Vec<String>,
+    /// Distance propagations run (insertion + Lloyd).
+    pub propagations: u32,
+    pub seconds: f64,
+}
+
+/// CVT energy `Σ d² h³` over reachable material voxels.
+pub fn energy(grid: &VoxelGrid, d: &DistanceField) -> f64 {
+    let h3 = grid.spacing.powi(3);
+    d.nearest()
+        .iter()
+        .filter(|x| x.is_finite())
+        .map(|&x| (x as f64) * (x as f64) * h3)
+        .sum()
+}
+
+/// Places frames on `grid` (compliance from [`crate::voxel::lame`]).
+pub fn place(exec: &Exec, grid: &VoxelGrid, compliance: &[f32], params: &SamplingParams) -> Result<Placement> {
+    let t0 = std::time::Instant::now();
+    grid.validate()?;
+    let n = grid.len();
+    let dp = params.distance.clone();
+    let mut pl = Placement::default();
+    let push = |pl: &mut Placement, p: [f64; 3], v: u32, fixed: bool, locked: bool, o: FrameOrigin| {
+        pl.frames.push(p);
+        pl.voxel.push(v);
+        pl.fixed.push(fixed);
+        pl.locked.push(locked);
+        pl.origin.push(o);
+    };
+    let in_region: Vec<std::collections::HashSet<u32>> =
+        params.fixed_regions.iter().map(|r| r.iter().copied().collect()).collect();
+    let mut region_done = vec![false; params.fixed_regions.len()];
+    for (f, p) in params.user_frames.iter().enumerate() {
+        let v = distance::frame_voxel(grid, f, *p)? as u32;
+        let mut fixed = false;
+        for (r, set) in in_region.iter().enumerate() {
+            if set.contains(&v) {
+                region_done[r] = true;
+                fixed = true;
+            }
+        }
+        push(&mut pl, *p, v, fixed, true, FrameOrigin::User);
+    }
+    for (r, region) in params.fixed_regions.iter().enumerate() {
+        if region_done[r] {
+            continue;
+        }
+        let mat: Vec<u32> = region
+            .iter()
+            .copied()
+            .filter(|&v| (v as usize) < n && grid.is_material(v as usize))
+            .collect();
+        let v = rigid::central_voxel(grid, &mat, |_| 1.0)
+            .ok_or_else(|| Error::Model(format!("fixed region {r} holds no material voxel")))?;
+        push(&mut pl, grid.centre(v as usize), v, true, true, FrameOrigin::FixedRegion);
+    }
+    let emin = grid.min_young().unwrap_or(0.0) as f64;
+    let mask: Vec<bool> = (0..n)
+        .map(|i| {
+            grid.is_material(i)
+                && (grid.young[i] as f64 > params.rigid_ratio * emin || params.rigid_labels.contains(&grid.label[i]))
+        })
+        .collect();
+    for comp in rigid::components(grid.dims, &mask) {
+        if comp.len() < params.min_rigid_voxels.max(1) {
+            continue;
+        }
+        let set: std::collections::HashSet<u32> = comp.iter().copied().collect();
+        if pl.voxel.iter().any(|v| set.contains(v)) {
+            continue;
+        }
+        let v = rigid::central_voxel(grid, &comp, |_| 1.0).unwrap();
+        push(&mut pl, grid.centre(v as usize), v, false, true, FrameOrigin::Rigid);
+    }
+    if pl.frames.len() > params.frames {
+        return Err(Error::Model(format!(
+            "frames = {} but {} are required (user frames, fixed regions, rigid parts)",
+            params.frames,
+            pl.frames.len()
+        )));
+    }
+    let material: Vec<bool> = (0..n).map(|i| grid.is_material(i)).collect();
+    if pl.frames.is_empty() && params.frames > 0 {
+        let comps = rigid::components(grid.dims, &material);
+        let Some(big) = comps.first() else {
+            return Err(Error::Model("the voxel map holds no material".into()));
+        };
+        let v = rigid::central_voxel(grid, big, |_| 1.0).unwrap();
+        push(&mut pl, grid.centre(v as usize), v, false, false, FrameOrigin::Sampled);
+    }
+    let mut field = distance::compute(exec, grid, compliance, &pl.frames, 1, &dp)?;
+    pl.propagations += 1;
+    while pl.frames.len() < params.frames {
+        let d = field.nearest();
+        let best = (0..n)
+            .filter(|&i| material[i] && d[i].is_finite())
+            .max_by(|&a, &b| d[a].total_cmp(&d[b]).then(b.cmp(&a)));
+        let Some(v) = best.filter(|&v| d[v] > 0.0) else {
+            pl.warnings.push(format!(
+                "only {} frames could be placed: every reachable voxel holds one",
+                pl.frames.len()
+            ));
+            break;
+        };
+        let f = pl.frames.len();
+        push(&mut pl, grid.centre(v), v as u32, false, false, FrameOrigin::Sampled);
+        let src = distance::sources(grid, compliance, &pl.frames[f..], &dp)?
+            .into_iter()
+            .map(|s| Source { label: f as u32, ..s })
+            .collect::<Vec<_>>();
+        field = distance::add_sources(exec, grid, compliance, &field, &src, &dp)?;
+        pl.propagations += 1;
+    }
+    // Lloyd relaxation.
+    let mut e = energy(grid, &field);
+    pl.lloyd_energy.push(e);
+    for _ in 0..params.lloyd_iterations {
+        if pl.locked.iter().all(|&l| l) {
+            break;
+        }
+        let cells = field.cells();
+        let mut members: Vec<Vec<u32>> = vec![Vec::new(); pl.frames.len()];
+        for i in 0..n {
+            if material[i] && cells[i] != distance::NONE {
+                members[cells[i] as usize].push(i as u32);
+            }
+        }
+        let mut moved = pl.clone();
+        let mut any = false;
+        for f in 0..pl.frames.len() {
+            if pl.locked[f] || members[f].is_empty() {
+                continue;
+            }
+            let v = rigid::central_voxel(grid, &members[f], |i| (compliance[i] as f64).powi(3)).unwrap();
+            if v != pl.voxel[f] {
+                moved.voxel[f] = v;
+                moved.frames[f] = grid.centre(v as usize);
+                any = true;
+            }
+        }
+        if !any {
+            break;
+        }
+        let nf = distance::compute(exec, grid, compliance, &moved.frames, 1, &dp)?;
+        pl.propagations += 1;
+        let e2 = energy(grid, &nf);
+        if !(e2 < e) {
+            break;
+        }
+        moved.lloyd_energy.push(e2);
+        moved.propagations = pl.propagations;
+        pl = moved;
+        field = nf;
+        e = e2;
+    }
+    pl.unreachable_voxels = (0..n)
+        .filter(|&i| material[i] && !field.distance[i].is_finite())
+        .count();
+    if pl.unreachable_voxels > 0 {
+        pl.warnings.push(format!(
+            "{} material voxels lie in components no frame reaches: they get no weights",
+            pl.unreachable_voxels
+        ));
+    }
+    pl.distance = field;
+    pl.seconds = t0.elapsed().as_secs_f64();
+    Ok(pl)
+}

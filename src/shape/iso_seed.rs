@@ -1,0 +1,94 @@
+//! Seeds of the Voronoi kernels' isosurface levels (`shaders/shape/iso_seed.wgsl`)
+//! and their CPU twin, see [`super::voronoi`].
+
+use super::voronoi::bracket;
+use crate::distance::graph::Lattice;
+use crate::distance::relax::GridParams;
+use crate::distance::{DistanceField, Source, NONE};
+use crate::error::Result;
+use crate::gpu::{buffer, kernel, Gpu};
+
+pub const SOURCE: kernel::KernelSource = crate::kernel_source!("shape", "iso_seed");
+
+/// Seeds of the next level's isosurfaces (CPU twin of `shaders/shape/iso_seed.wgsl`):
+/// a voxel-slot whose bracket difference `d_hi − d_lo` changes sign towards a
+/// 26-neighbour with the same label and bracket gets `|d_hi − d_lo|/2`.
+pub fn seeds_cpu(dims: [usize; 3], compliance: &[f32], f0: &DistanceField, levels: &[DistanceField]) -> Vec<Source> {
+    let lat = Lattice::new(dims);
+    let k = f0.k;
+    let n = compliance.len();
+    // Per slot: (delta, bracket id) or None.
+    let mut delta = vec![(f64::NAN, 0u32); n * k];
+    for i in 0..n {
+        if !(compliance[i] > 0.0) {
+            continue;
+        }
+        for s in 0..k {
+            if f0.cell[i * k + s] == NONE {
+                break;
+            }
+            let b = bracket(f0, levels, i, s);
+            let (dlo, dhi, id) = (b.d_lo, b.d_hi, b.id);
+            if dlo.is_finite() && dhi.is_finite() {
+                delta[i * k + s] = (dhi - dlo, id);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for i in 0..n {
+        for s in 0..k {
+            let (di, id) = delta[i * k + s];
+            if di.is_nan() {
+                continue;
+            }
+            let f = f0.cell[i * k + s];
+            let mut hit = false;
+            lat.for_26(i, |j, _| {
+                if hit {
+                    return;
+                }
+                for t in 0..k {
+                    if f0.cell[j * k + t] == f {
+                        let (dj, jd) = delta[j * k + t];
+                        if jd == id && !dj.is_nan() && ((di < 0.0) != (dj < 0.0)) {
+                            hit = true;
+                        }
+                    }
+                }
+            });
+            if hit {
+                out.push(Source {
+                    voxel: i as u32,
+                    label: f,
+                    dist: (0.5 * di.abs()) as f32,
+                });
+            }
+        }
+    }
+    out
+}
+
+
+/// GPU seeds of level `levels.len() + 1` as a packed k-slot state (frozen
+/// labels when `frozen`, for the eikonal propagation). `levels` ≤ 3 buffers.
+pub fn seeds_gpu(
+    gpu: &Gpu,
+    uni: &GridParams,
+    compliance: &wgpu::Buffer,
+    f0: &wgpu::Buffer,
+    levels: &[&wgpu::Buffer],
+    frozen: bool,
+) -> Result<wgpu::Buffer> {
+    let p = gpu.pipeline(&SOURCE, "main")?;
+    let mut u = *uni;
+    u.order = levels.len() as u32;
+    u.a = frozen as u32;
+    let ub = buffer::uniform(gpu, "seed-params", &u);
+    let out = buffer::storage_zeroed(gpu, "seeds", uni.n as usize * uni.k as usize * 8);
+    let l = |j: usize| levels.get(j).copied().unwrap_or(f0);
+    let bg = kernel::bind(gpu, &p, 0, &[&ub, compliance, f0, l(0), l(1), l(2), &out]);
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    kernel::dispatch(&mut enc, &p, &[&bg], kernel::grid_1d(uni.n, 256), None);
+    gpu.queue.submit([enc.finish()]);
+    Ok(out)
+}

@@ -1,0 +1,165 @@
+//! GPU path of the Voronoi shape functions (`shaders/shape/weights.wgsl`:
+//! entries `kernel`, `normalize`, `gradient`; CPU twins in
+//! [`super::voronoi::kernels_cpu`], [`super::normalize::normalize_cpu`],
+//! [`super::gradient::gradient_cpu`]). All fields stay on the GPU between
+//! stages; the frame field, weights and gradients are read back once at the end.
+
+use super::{iso_seed, ShapeParams, ShapeResult, Weights};
+use crate::distance::relax::{initial_state, iterate_buffers, unpack, GridParams};
+use crate::distance::{self, eikonal, relax, Method, NONE};
+use crate::error::Result;
+use crate::gpu::{buffer, kernel, Gpu};
+use crate::voxel::VoxelGrid;
+
+pub const SOURCE: kernel::KernelSource = crate::kernel_source!("shape", "weights");
+
+/// Frame field, isosurface levels, kernels, normalised weights and gradients on the GPU.
+pub fn voronoi_gpu(
+    gpu: &Gpu,
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    frames: &[[f64; 3]],
+    pins: &[u32],
+    params: &ShapeParams,
+) -> Result<ShapeResult> {
+    let k = params.max_influences;
+    let n = grid.len();
+    let t0 = std::time::Instant::now();
+    let src = distance::sources(grid, compliance, frames, &params.distance)?;
+    let (ksrc, frozen, order) = match params.distance.method {
+        Method::Dijkstra => (relax::SOURCE, false, 1),
+        Method::FastMarching { order } => (eikonal::SOURCE, true, order.clamp(1, 2)),
+    };
+    let mut uni = GridParams::new(grid, k);
+    uni.order = order;
+    let cb = buffer::storage(gpu, "compliance", compliance);
+    let mut state = initial_state(n, k, None, &src);
+    if frozen {
+        for e in state.iter_mut() {
+            if e[1] != NONE {
+                e[1] |= eikonal::FROZEN;
+            }
+        }
+    }
+    let init = buffer::storage(gpu, "f0-init", &state);
+    let (f0, passes, converged) = iterate_buffers(gpu, &ksrc, &uni, &cb, &init, &params.distance)?;
+    drop(init);
+    gpu.wait()?;
+    let t1 = std::time::Instant::now();
+    let mut levels: Vec<wgpu::Buffer> = Vec::new();
+    let mut iters = Vec::new();
+    for _ in 0..params.subdivisions {
+        let refs: Vec<&wgpu::Buffer> = levels.iter().collect();
+        let seeds = iso_seed::seeds_gpu(gpu, &uni, &cb, &f0, &refs, frozen)?;
+        let (f, p, _) = iterate_buffers(gpu, &ksrc, &uni, &cb, &seeds, &params.distance)?;
+        iters.push(p as u64);
+        levels.push(f);
+    }
+    gpu.wait()?;
+    let t2 = std::time::Instant::now();
+    let mut u = uni;
+    u.order = params.subdivisions;
+    let ub = buffer::uniform(gpu, "weights-params", &u);
+    let kern = buffer::storage_zeroed(gpu, "kernel", n * k * 4);
+    let pb = buffer::storage(gpu, "pins", pins);
+    let wb = buffer::storage_zeroed(gpu, "weights", n * k * 8);
+    let gb = buffer::storage_zeroed(gpu, "gradient", n * k * 16);
+    let lv = |j: usize| levels.get(j).unwrap_or(&f0);
+    let pk = gpu.pipeline(&SOURCE, "kernel")?;
+    let pn = gpu.pipeline(&SOURCE, "normalize")?;
+    let pg = gpu.pipeline(&SOURCE, "gradient")?;
+    let bk = kernel::bind_at(gpu, &pk, 0, &[(0, &ub), (1, &f0), (2, lv(0)), (3, lv(1)), (4, lv(2)), (5, lv(3)), (6, &kern)]);
+    let bn = kernel::bind_at(gpu, &pn, 0, &[(0, &ub), (1, &f0), (6, &kern), (7, &pb), (8, &wb)]);
+    let bgr = kernel::bind_at(gpu, &pg, 0, &[(0, &ub), (8, &wb), (9, &gb), (10, &cb)]);
+    let grid1 = kernel::grid_1d(n as u32, 256);
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    kernel::dispatch(&mut enc, &pk, &[&bk], grid1, None);
+    kernel::dispatch(&mut enc, &pn, &[&bn], grid1, None);
+    kernel::dispatch(&mut enc, &pg, &[&bgr], grid1, None);
+    gpu.queue.submit([enc.finish()]);
+    let wv: Vec<[u32; 2]> = buffer::read(gpu, &wb, n * k)?;
+    let gv: Vec<[f32; 4]> = buffer::read(gpu, &gb, n * k)?;
+    let fv: Vec<[u32; 2]> = buffer::read(gpu, &f0, n * k)?;
+    let t3 = std::time::Instant::now();
+    let mut field = unpack(&fv, k);
+    field.passes = passes;
+    field.iterations = passes as u64;
+    field.converged = converged;
+    field.seconds = (t1 - t0).as_secs_f64();
+    let weights = Weights {
+        k,
+        frame: wv.iter().map(|e| e[0]).collect(),
+        weight: wv.iter().map(|e| f32::from_bits(e[1])).collect(),
+        gradient: gv.iter().map(|g| [g[0], g[1], g[2]]).collect(),
+    };
+    Ok(ShapeResult {
+        weights,
+        distance: field,
+        level_iterations: iters,
+        seconds: [
+            (t1 - t0).as_secs_f64(),
+            (t2 - t1).as_secs_f64(),
+            (t3 - t2).as_secs_f64(),
+        ],
+        ..Default::default()
+    })
+}
+
+/// GPU gradients of given weights (the `gradient` entry alone).
+pub fn gradient_gpu(gpu: &Gpu, grid: &VoxelGrid, compliance: &[f32], w: &mut Weights) -> Result<()> {
+    let n = grid.len();
+    let k = w.k;
+    let uni = GridParams::new(grid, k);
+    let ub = buffer::uniform(gpu, "gradient-params", &uni);
+    let packed: Vec<[u32; 2]> = w.frame.iter().zip(&w.weight).map(|(&f, &x)| [f, x.to_bits()]).collect();
+    let wb = buffer::storage(gpu, "weights", &packed);
+    let cb = buffer::storage(gpu, "compliance", compliance);
+    let gb = buffer::storage_zeroed(gpu, "gradient", n * k * 16);
+    let pg = gpu.pipeline(&SOURCE, "gradient")?;
+    let bg = kernel::bind_at(gpu, &pg, 0, &[(0, &ub), (8, &wb), (9, &gb), (10, &cb)]);
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    kernel::dispatch(&mut enc, &pg, &[&bg], kernel::grid_1d(n as u32, 256), None);
+    gpu.queue.submit([enc.finish()]);
+    let gv: Vec<[f32; 4]> = buffer::read(gpu, &gb, n * k)?;
+    w.gradient = gv.iter().map(|g| [g[0], g[1], g[2]]).collect();
+    Ok(())
+}
+
+/// GPU kernel evaluation + normalisation from host fields (for equivalence tests
+/// of the kernels alone): `levels` are the isosurface fields.
+pub fn weights_from_fields_gpu(
+    gpu: &Gpu,
+    grid: &VoxelGrid,
+    f0: &distance::DistanceField,
+    levels: &[distance::DistanceField],
+    pins: &[u32],
+) -> Result<Weights> {
+    let n = grid.len();
+    let k = f0.k;
+    let mut u = GridParams::new(grid, k);
+    u.order = levels.len() as u32;
+    let ub = buffer::uniform(gpu, "weights-params", &u);
+    let pack = |f: &distance::DistanceField| buffer::storage(gpu, "field", &relax::pack(&f.distance, &f.cell));
+    let fb = pack(f0);
+    let lbs: Vec<wgpu::Buffer> = levels.iter().map(pack).collect();
+    let lv = |j: usize| lbs.get(j).unwrap_or(&fb);
+    let kern = buffer::storage_zeroed(gpu, "kernel", n * k * 4);
+    let pb = buffer::storage(gpu, "pins", pins);
+    let wb = buffer::storage_zeroed(gpu, "weights", n * k * 8);
+    let pk = gpu.pipeline(&SOURCE, "kernel")?;
+    let pn = gpu.pipeline(&SOURCE, "normalize")?;
+    let bk = kernel::bind_at(gpu, &pk, 0, &[(0, &ub), (1, &fb), (2, lv(0)), (3, lv(1)), (4, lv(2)), (5, lv(3)), (6, &kern)]);
+    let bn = kernel::bind_at(gpu, &pn, 0, &[(0, &ub), (1, &fb), (6, &kern), (7, &pb), (8, &wb)]);
+    let g1 = kernel::grid_1d(n as u32, 256);
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    kernel::dispatch(&mut enc, &pk, &[&bk], g1, None);
+    kernel::dispatch(&mut enc, &pn, &[&bn], g1, None);
+    gpu.queue.submit([enc.finish()]);
+    let wv: Vec<[u32; 2]> = buffer::read(gpu, &wb, n * k)?;
+    Ok(Weights {
+        k,
+        frame: wv.iter().map(|e| e[0]).collect(),
+        weight: wv.iter().map(|e| f32::from_bits(e[1])).collect(),
+        gradient: vec![[0.0; 3]; n * k],
+    })
+}

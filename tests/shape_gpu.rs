@@ -1,0 +1,320 @@
+//! GPU against CPU for the distance and shape-function kernels, on heterogeneous
+//! maps with non-power-of-two sizes spanning many workgroups: 1e6 stiffness
+//! contrast, holes and a disconnected component.
+
+mod common;
+use common::{gpu, Rng};
+use std::sync::Arc;
+use voxframe::distance::{self, dijkstra, fmm, relax, DistanceParams, Method, NONE};
+use voxframe::gpu::Exec;
+use voxframe::shape::{self, gradient, normalize, voronoi, ShapeParams};
+use voxframe::voxel::{lame, Material, VoxelGrid};
+
+/// Blocks of E between 1e3 and 1e9 Pa (1e6 contrast), a tunnel of empty voxels,
+/// and a slab cut off from the rest (x >= nx - 4 after an empty plane).
+fn map(dims: [usize; 3], seed: u64) -> VoxelGrid {
+    let mut rng = Rng(seed);
+    let mut g = VoxelGrid::empty(dims, 0.002, [0.0; 3]);
+    let blocks: Vec<f64> = (0..512).map(|_| 10f64.powf(3.0 + 6.0 * rng.next_f64())).collect();
+    for i in 0..g.len() {
+        let [x, y, z] = g.coords(i);
+        if x == dims[0] - 5 {
+            continue; // the cut: x > nx-5 is its own component
+        }
+        if (y as i64 - dims[1] as i64 / 2).abs() < 2 && z > 2 && z + 3 < dims[2] {
+            continue; // tunnel
+        }
+        let b = (x / 7 % 8) + 8 * (y / 6 % 8) + 64 * (z / 5 % 8);
+        g.set(i, Material { density: 1000.0, young: blocks[b], poisson: 0.3 }, 1);
+    }
+    g
+}
+
+fn frames_in(g: &VoxelGrid, count: usize, seed: u64) -> Vec<[f64; 3]> {
+    let mut rng = Rng(seed);
+    let mut out = Vec::new();
+    while out.len() < count {
+        let i = (rng.next_f64() * g.len() as f64) as usize;
+        if g.is_material(i) && g.coords(i)[0] + 5 < g.dims[0] {
+            out.push(g.centre(i));
+        }
+    }
+    out
+}
+
+/// f32 summation along paths of up to a few hundred edges: 2e-5 relative.
+const DTOL: f64 = 2e-5;
+
+fn close(a: f32, b: f32, tol: f64) -> bool {
+    if a.is_infinite() || b.is_infinite() {
+        return a == b;
+    }
+    (a as f64 - b as f64).abs() <= tol * (b as f64).abs().max(1e-30)
+}
+
+/// Checks distances to DTOL and cells exactly, except near-ties where the other
+/// cell's distance (from the k-slot reference) is within tolerance.
+fn compare_nearest(g: &VoxelGrid, gpu: &distance::DistanceField, cpu: &distance::DistanceField, tol: f64) -> usize {
+    let (dg, cg) = (gpu.nearest(), gpu.cells());
+    let (dc, cc) = (cpu.nearest(), cpu.cells());
+    let mut ties = 0;
+    for i in 0..g.len() {
+        assert!(close(dg[i], dc[i], tol), "voxel {i}: gpu {} cpu {}", dg[i], dc[i]);
+        if cg[i] != cc[i] {
+            let other = cpu.of(i, cg[i]).unwrap_or(f32::INFINITY);
+            assert!(close(other, dc[i], tol), "voxel {i}: cell {} vs {} not a tie", cg[i], cc[i]);
+            ties += 1;
+        }
+    }
+    ties
+}
+
+#[test]
+fn relax_matches_dijkstra() {
+    let Some(gpu) = gpu() else { return };
+    let exec = Exec::Gpu(Arc::clone(&gpu.gpu));
+    let g = map([53, 47, 31], 1);
+    let c = lame::compute_cpu(&g).compliance;
+    let frames = frames_in(&g, 6, 2);
+    let p = DistanceParams::default();
+    let src = distance::sources(&g, &c, &frames, &p).unwrap();
+    let t = std::time::Instant::now();
+    let cpu4 = dijkstra::dijkstra_cpu(&g, &c, &src, 4);
+    let tc = t.elapsed();
+    for k in [1usize, 4] {
+        let t = std::time::Instant::now();
+        let f = distance::from_sources(&exec, &g, &c, &src, k, &p).unwrap();
+        assert!(f.converged);
+        let ties = compare_nearest(&g, &f, &cpu4, DTOL);
+        if k == 4 {
+            for s in 0..f.distance.len() {
+                assert!(close(f.distance[s], cpu4.distance[s], DTOL) || f.cell[s] != cpu4.cell[s], "slot {s}");
+                if f.cell[s] != cpu4.cell[s] {
+                    // Swapped near-equal slots only.
+                    let i = s / 4;
+                    let o = cpu4.of(i, f.cell[s]);
+                    assert!(o.is_none_or(|o| close(f.distance[s], o, DTOL)) || f.distance[s].is_infinite(), "slot {s}");
+                }
+            }
+        }
+        // The cut-off slab is unreachable.
+        let unreach = (0..g.len()).filter(|&i| g.is_material(i) && f.distance[i * k].is_infinite()).count();
+        assert_eq!(unreach, 4 * g.dims[1] * g.dims[2]);
+        eprintln!("relax k={k}: {} voxels, {} passes, {:.2}s gpu (cpu dijkstra k=4 {:.2}s), {ties} near-ties",
+            g.len(), f.passes, t.elapsed().as_secs_f64(), tc.as_secs_f64());
+    }
+}
+
+#[test]
+fn relax_kernel_matches_cpu_twin_pass_by_pass() {
+    let Some(gpu) = gpu() else { return };
+    let g = map([29, 21, 13], 3);
+    let c = lame::compute_cpu(&g).compliance;
+    let frames = frames_in(&g, 3, 4);
+    let p = DistanceParams { check_every: 1, ..Default::default() };
+    let src = distance::sources(&g, &c, &frames, &p).unwrap();
+    let twin = relax::relax_cpu(&g, &c, &src, 2, 10_000);
+    let f = relax::relax_gpu(&gpu, &g, &c, &src, 2, &p, None).unwrap();
+    // Same f32 operations in the same order: equal up to FMA contraction (1 ulp per edge).
+    assert_eq!(f.passes, twin.passes, "same pass count to convergence");
+    for s in 0..f.distance.len() {
+        assert_eq!(f.cell[s], twin.cell[s], "slot {s}");
+        assert!(close(f.distance[s], twin.distance[s], 1e-6), "slot {s}");
+    }
+}
+
+#[test]
+fn eikonal_matches_fmm() {
+    let Some(gpu) = gpu() else { return };
+    let g = map([37, 31, 23], 5);
+    let c = lame::compute_cpu(&g).compliance;
+    let frames = frames_in(&g, 4, 6);
+    for order in [1u32, 2] {
+        let p = DistanceParams { method: Method::FastMarching { order }, ..Default::default() };
+        let src = distance::sources(&g, &c, &frames, &p).unwrap();
+        for k in [1usize, 2] {
+            let cpu = fmm::fmm_cpu(&g, &c, &src, k, order);
+            let f = distance::from_sources(&Exec::Gpu(Arc::clone(&gpu.gpu)), &g, &c, &src, k, &p).unwrap();
+            // Order 1: the Jacobi fixed point is the fast-marching solution (f32
+            // rounding). Order 2: Jacobi sees both upwind candidates that FMM's
+            // ordering may not have accepted yet: a few percent locally.
+            let tol = if order == 1 { 1e-4 } else { 5e-2 };
+            let (dg, dc) = (f.nearest(), cpu.nearest());
+            let mut worst = 0.0f64;
+            let mut mean = 0.0f64;
+            let mut cnt = 0usize;
+            for i in 0..g.len() {
+                if dc[i].is_infinite() || dg[i].is_infinite() {
+                    assert_eq!(dc[i].is_infinite(), dg[i].is_infinite(), "voxel {i} reachability");
+                    continue;
+                }
+                let e = (dg[i] as f64 - dc[i] as f64).abs() / (dc[i] as f64).max(1e-12);
+                worst = worst.max(e);
+                mean += e;
+                cnt += 1;
+            }
+            mean /= cnt as f64;
+            eprintln!("eikonal order {order} k={k}: {} passes, rel. error vs FMM mean {mean:.2e} max {worst:.2e}", f.passes);
+            assert!(worst <= tol, "order {order}: max rel error {worst}");
+        }
+    }
+}
+
+fn weights_close(a: &shape::Weights, b: &shape::Weights, tol: f32) -> f32 {
+    let n = a.frame.len() / a.k;
+    let mut worst = 0.0f32;
+    for i in 0..n {
+        for (f, w, _) in a.of(i) {
+            let w2 = gradient::weight_of(b, i, f);
+            worst = worst.max((w - w2).abs());
+        }
+        for (f, w, _) in b.of(i) {
+            let w2 = gradient::weight_of(a, i, f);
+            worst = worst.max((w - w2).abs());
+        }
+    }
+    assert!(worst <= tol, "weights differ by {worst}");
+    worst
+}
+
+#[test]
+fn kernels_normalize_gradient_match_cpu_on_same_fields() {
+    let Some(gpu) = gpu() else { return };
+    let g = map([41, 35, 27], 7);
+    let c = lame::compute_cpu(&g).compliance;
+    let frames = frames_in(&g, 7, 8);
+    let p = DistanceParams::default();
+    let src = distance::sources(&g, &c, &frames, &p).unwrap();
+    let f0 = dijkstra::dijkstra_cpu(&g, &c, &src, 4);
+    let mut levels = Vec::new();
+    for _ in 0..3 {
+        let seeds = shape::iso_seed::seeds_cpu(g.dims, &c, &f0, &levels);
+        levels.push(dijkstra::dijkstra_cpu(&g, &c, &seeds, 4));
+    }
+    let mut pins = vec![NONE; g.len()];
+    for i in (0..g.len()).step_by(97) {
+        if g.is_material(i) {
+            pins[i] = 2;
+        }
+    }
+    for sub in 0..=3usize {
+        let kern = voronoi::kernels_cpu(&f0, &levels[..sub]);
+        let cpu = normalize::normalize_cpu(&f0, &kern, &pins);
+        let gw = shape::weights::weights_from_fields_gpu(&gpu, &g, &f0, &levels[..sub], &pins).unwrap();
+        // Same f32 inputs; GPU evaluates in f32, CPU in f64: a few ulps of 1.
+        let e = weights_close(&gw, &cpu, 1e-5);
+        eprintln!("kernel+normalize subdivisions {sub}: max |Δw| = {e:.1e}");
+    }
+    // Gradients of identical weights: same differences in f32 vs f64, /h = 500.
+    let kern = voronoi::kernels_cpu(&f0, &levels[..1]);
+    let mut a = normalize::normalize_cpu(&f0, &kern, &pins);
+    let mut b = a.clone();
+    let material: Vec<bool> = c.iter().map(|&x| x > 0.0).collect();
+    gradient::gradient_cpu(g.dims, g.spacing, &material, &mut a);
+    shape::weights::gradient_gpu(&gpu, &g, &c, &mut b).unwrap();
+    let mut worst = 0.0f32;
+    for s in 0..a.gradient.len() {
+        for ax in 0..3 {
+            worst = worst.max((a.gradient[s][ax] - b.gradient[s][ax]).abs());
+        }
+    }
+    eprintln!("gradient: max |Δ∇w| = {worst:.1e} 1/m");
+    assert!(worst <= 1e-3, "gradient differs by {worst}");
+}
+
+#[test]
+fn seeds_match_cpu() {
+    let Some(gpu) = gpu() else { return };
+    let g = map([33, 29, 19], 9);
+    let c = lame::compute_cpu(&g).compliance;
+    let frames = frames_in(&g, 6, 10);
+    let r = shape::compute(&Exec::Cpu, &g, &c, &frames, &ShapeParams { subdivisions: 2, ..Default::default() }).unwrap();
+    let _ = r;
+    let p = DistanceParams::default();
+    let src = distance::sources(&g, &c, &frames, &p).unwrap();
+    let f0 = dijkstra::dijkstra_cpu(&g, &c, &src, 4);
+    let cpu = shape::iso_seed::seeds_cpu(g.dims, &c, &f0, &[]);
+    let uni = relax::GridParams::new(&g, 4);
+    let cb = voxframe::gpu::buffer::storage(&gpu, "c", &c);
+    let fb = voxframe::gpu::buffer::storage(&gpu, "f0", &relax::initial_state(g.len(), 4, Some(&f0), &[]));
+    let out = shape::iso_seed::seeds_gpu(&gpu, &uni, &cb, &fb, &[], false).unwrap();
+    let st: Vec<[u32; 2]> = voxframe::gpu::buffer::read(&gpu, &out, g.len() * 4).unwrap();
+    let mut count = 0;
+    for s in &cpu {
+        let v = s.voxel as usize;
+        let e = (0..4).map(|t| st[v * 4 + t]).find(|e| e[1] == s.label);
+        let e = e.unwrap_or_else(|| panic!("seed {s:?} missing on the GPU"));
+        assert!(close(f32::from_bits(e[0]), s.dist, 1e-5) || (s.dist - f32::from_bits(e[0])).abs() < 1e-9);
+        count += 1;
+    }
+    let gpu_count = st.iter().filter(|e| e[1] != NONE).count();
+    assert_eq!(gpu_count, count, "same seed set");
+    assert!(count > 100, "the borders are seeded ({count})");
+}
+
+/// The whole pipeline: distances, cells and weights, GPU vs CPU. ~1M voxels for
+/// the nearest-frame distance (the fastest path, k = 1, many frames so the
+/// relaxation needs few passes); the k = 4 weight pipeline on 61×53×59 (190k).
+#[test]
+fn pipeline_matches_cpu() {
+    let Some(gpu) = gpu() else { return };
+    let exec = Exec::Gpu(Arc::clone(&gpu.gpu));
+    let g = map([101, 103, 97], 11);
+    let c = lame::compute_cpu(&g).compliance;
+    let frames = frames_in(&g, 150, 12);
+    let p = DistanceParams::default();
+    let t = std::time::Instant::now();
+    let cpu = distance::compute(&Exec::Cpu, &g, &c, &frames, 2, &p).unwrap();
+    let tc = t.elapsed().as_secs_f64();
+    let t = std::time::Instant::now();
+    let f = distance::compute(&exec, &g, &c, &frames, 1, &p).unwrap();
+    let tg = t.elapsed().as_secs_f64();
+    let ties = compare_nearest(&g, &f, &cpu, DTOL);
+    eprintln!("101x103x97 nearest distance: {} passes, gpu {tg:.2}s, cpu {tc:.2}s, {ties} near-ties", f.passes);
+
+    let g = map([61, 53, 59], 13);
+    let c = lame::compute_cpu(&g).compliance;
+    let frames = frames_in(&g, 12, 14);
+    for (method, sub) in [(Method::Dijkstra, 1u32), (Method::FastMarching { order: 1 }, 1)] {
+        let sp = ShapeParams { subdivisions: sub, distance: DistanceParams { method, ..Default::default() }, ..Default::default() };
+        let t = std::time::Instant::now();
+        let a = shape::compute(&Exec::Cpu, &g, &c, &frames, &sp).unwrap();
+        let tc = t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
+        let b = shape::compute(&exec, &g, &c, &frames, &sp).unwrap();
+        let tg = t.elapsed().as_secs_f64();
+        let tol = if method == Method::Dijkstra { DTOL } else { 1e-4 };
+        let ties = compare_nearest(&g, &b.distance, &a.distance, tol);
+        // Weights are continuous functions of the distances (relative error ≤ tol)
+        // except where a near-tie flips an isosurface side or a 4th/5th-frame slot:
+        // there the change is bounded by the kernel's value at the switch.
+        let mut worst = 0.0f32;
+        let mut over = 0usize;
+        for i in 0..g.len() {
+            for (fr, w, _) in a.weights.of(i) {
+                let d = (w - gradient::weight_of(&b.weights, i, fr)).abs();
+                worst = worst.max(d);
+                if d > 1e-3 {
+                    over += 1;
+                }
+            }
+        }
+        eprintln!("{method:?} weights 61x53x59: max |Δw| {worst:.1e}, {over} slots above 1e-3, gpu {tg:.2}s cpu {tc:.2}s, {ties} ties");
+        assert!(over * 1000 <= g.len(), "{over} slots differ by more than 1e-3");
+    }
+}
+
+#[test]
+fn harmonic_matches_cpu() {
+    let Some(gpu) = gpu() else { return };
+    let g = map([23, 19, 17], 15);
+    let c = lame::compute_cpu(&g).compliance;
+    let frames = frames_in(&g, 5, 16);
+    let sp = ShapeParams { kind: shape::Kind::Harmonic, harmonic_tolerance: 1e-5, ..Default::default() };
+    let a = shape::compute(&Exec::Cpu, &g, &c, &frames, &sp).unwrap();
+    let b = shape::compute(&Exec::Gpu(Arc::clone(&gpu.gpu)), &g, &c, &frames, &sp).unwrap();
+    // Same f32 Jacobi passes; started from the GPU's and CPU's Voronoi weights,
+    // which agree to ~1e-5, and stopped at a 1e-5 change: 1e-3 covers both.
+    let e = weights_close(&a.weights, &b.weights, 1e-3);
+    eprintln!("harmonic: cpu {} passes, gpu {} passes, max |Δw| {e:.1e}", a.harmonic_passes, b.harmonic_passes);
+}
