@@ -128,13 +128,17 @@ fn solve(x: i32, y: i32, z: i32, c: f32, l: u32) -> f32 {
     }
     // Mean slowness of the voxel and its nearest upwind neighbour (trapezoid rule).
     let rhs = 0.5 * (c + tc[0]) * P.h;
+    // Solve for t - tb[0] (shifted) to avoid cancellation when t >> rhs.
+    let b0 = tb[0];
+    if (b0 >= BIG) { return BIG; }
     var t = BIG;
     var sa = 0.0;
     var sb = 0.0;
     var sc = 0.0;
     for (var m = 0; m < 3; m++) {
-        let bm = tb[m];
-        if (bm >= BIG || bm >= t) { break; }
+        if (tb[m] >= BIG) { break; }
+        let bm = tb[m] - b0;
+        if (bm >= t) { break; }
         let w = ta[m] * ta[m];
         let a2 = sa + w;
         let b2 = sb + w * bm;
@@ -146,6 +150,7 @@ fn solve(x: i32, y: i32, z: i32, c: f32, l: u32) -> f32 {
         sb = b2;
         sc = c2;
     }
+    t = b0 + t;
     return t;
 }
 

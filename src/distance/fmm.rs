@@ -22,10 +22,15 @@ pub fn solve_local(terms: &mut [(f64, f64)], rhs: f64) -> f64 {
 }
 
 fn solve_sorted(terms: &[(f64, f64)], rhs: f64) -> f64 {
+    // Solve for τ = T − b₀ (shifted terms) to avoid cancellation when T ≫ rhs.
+    let b0 = terms[0].0;
+    if !b0.is_finite() {
+        return f64::INFINITY;
+    }
     let mut t = f64::INFINITY;
     let (mut a, mut b, mut c) = (0.0, 0.0, 0.0);
-    for m in 0..terms.len() {
-        let (bm, am) = terms[m];
+    for &(bm, am) in terms {
+        let bm = bm - b0;
         if !bm.is_finite() || bm >= t {
             break;
         }
@@ -38,7 +43,7 @@ fn solve_sorted(terms: &[(f64, f64)], rhs: f64) -> f64 {
         t = (b2 + disc.sqrt()) / a2;
         (a, b, c) = (a2, b2, c2);
     }
-    t
+    b0 + t
 }
 
 /// The upwind eikonal update of `label` at voxel `u` from the values `val(j)`
@@ -109,18 +114,14 @@ pub fn fmm_cpu(
     let h = grid.spacing;
     let mut slots = Slots::new(grid.len(), k);
     let mut heap = BinaryHeap::new();
+    // Sources are frozen for their label but still give way to a nearer label.
     for s in sources {
-        slots.offer(s.voxel as usize, s.dist as f64, s.label);
-    }
-    // Freeze the sources: final at once, then march from their neighbours.
-    let mut frontier = Vec::new();
-    for s in sources {
-        let v = s.voxel as usize;
-        for sl in v * k..(v + 1) * k {
-            if slots.label[sl] == s.label && !slots.done[sl] {
-                slots.done[sl] = true;
-                frontier.push((v, s.label));
-            }
+        if slots.offer_frozen(s.voxel as usize, s.dist as f64, s.label) {
+            heap.push(Entry {
+                d: s.dist as f64,
+                label: s.label,
+                voxel: s.voxel,
+            });
         }
     }
     let mut pops = 0u64;
@@ -152,9 +153,6 @@ pub fn fmm_cpu(
             }
         }
     };
-    for (v, l) in frontier {
-        relax_from(v, l, &mut slots, &mut heap);
-    }
     while let Some(e) = heap.pop() {
         if !slots.accept(&e) {
             continue;

@@ -23,15 +23,22 @@
 //! Unreachable voxels (other component, or empty) have distance `+inf` and label
 //! [`NONE`].
 //!
-//! ## Metrication error (homogeneous cube, measured by `tests/shape_fmm.rs`)
-//! 41³ voxels, one frame at the centre, error against the exact Euclidean
-//! distance over voxels farther than 3 voxels from the frame (relative):
+//! ## Metrication error (homogeneous cube, measured by `tests/shape_distance.rs`)
+//! 41³ voxels, one frame at the centre, relative error against the exact
+//! Euclidean distance over the voxels more than 3 voxels from the frame:
 //!
 //! | method | mean | max |
 //! |---|---|---|
-//! | graph (26-neighbour Dijkstra) | see module table below | |
+//! | graph, 26 neighbours (Dijkstra / GPU relax) | 8.11 % | 12.81 % |
+//! | fast marching, first order | 4.85 % | 12.63 % |
+//! | fast marching, second order | 0.42 % | 3.38 % |
 //!
-//! (Numbers are filled in from the test output; see `METRICATION`.)
+//! The graph error does not shrink with refinement (it is a property of the
+//! stencil); fast marching's does. Second order falls back to first order where
+//! the compliance jumps along the stencil (the one-sided extrapolation would
+//! overshoot there), and both orders use the mean compliance of a voxel and its
+//! nearest upwind neighbour, so a 1-D bar gets the exact trapezoid integral like
+//! the graph.
 
 pub mod dijkstra;
 pub mod eikonal;
