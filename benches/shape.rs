@@ -3,7 +3,9 @@
 //! field + border field + kernels + gradients) and frame placement (farthest
 //! point + 5 Lloyd iterations), on a heterogeneous ellipsoid of ~1M voxels, and
 //! at the thesis's dragon size (7M voxels, 20 frames) with `VOXFRAME_BENCH_DRAGON=1`
-//! or the argument `dragon`. `VOXFRAME_BENCH_CPU=0` skips the CPU rows.
+//! or the argument `dragon`. `VOXFRAME_BENCH_CPU=0` skips the CPU rows,
+//! `VOXFRAME_BENCH_GPU=0` the GPU rows, `VOXFRAME_BENCH_DIMS=nx,ny,nz` sets the size.
+//! The ellipsoid fills ~52% of its box (127×113×89 box: 0.67M material voxels).
 //!
 //! `cargo bench --bench shape [-- dragon]`
 
@@ -20,24 +22,51 @@ fn blob(dims: [usize; 3]) -> VoxelGrid {
     let c = dims.map(|d| d as f64 / 2.0);
     for i in 0..g.len() {
         let p = g.coords(i);
-        let r: f64 = (0..3).map(|a| ((p[a] as f64 + 0.5 - c[a]) / c[a]).powi(2)).sum();
+        let r: f64 = (0..3)
+            .map(|a| ((p[a] as f64 + 0.5 - c[a]) / c[a]).powi(2))
+            .sum();
         if r < 1.0 {
             // Soft flesh with a stiff core (contrast 1e4) and a gradient.
-            let e = if r < 0.05 { 1e9 } else { 1e5 * (1.0 + 9.0 * p[0] as f64 / dims[0] as f64) };
-            g.set(i, Material { density: 1000.0, young: e, poisson: 0.3 }, 1);
+            let e = if r < 0.05 {
+                1e9
+            } else {
+                1e5 * (1.0 + 9.0 * p[0] as f64 / dims[0] as f64)
+            };
+            g.set(
+                i,
+                Material {
+                    density: 1000.0,
+                    young: e,
+                    poisson: 0.3,
+                },
+                1,
+            );
         }
     }
     g
 }
 
 fn row(stage: &str, backend: &str, n: usize, secs: f64, extra: &str) {
-    println!("| {stage:<22} | {backend:<28} | {n:>9} | {secs:>8.3} | {:>12.3e} | {extra}", n as f64 / secs);
+    println!(
+        "| {stage:<22} | {backend:<28} | {n:>9} | {secs:>8.3} | {:>12.3e} | {extra}",
+        n as f64 / secs
+    );
 }
 
 fn main() {
-    let dragon = std::env::args().any(|a| a == "dragon") || std::env::var("VOXFRAME_BENCH_DRAGON").as_deref() == Ok("1");
+    let dragon = std::env::args().any(|a| a == "dragon")
+        || std::env::var("VOXFRAME_BENCH_DRAGON").as_deref() == Ok("1");
     let cpu_rows = std::env::var("VOXFRAME_BENCH_CPU").as_deref() != Ok("0");
-    let mut sizes = vec![([127usize, 113, 89], 20usize)];
+    // VOXFRAME_BENCH_DIMS=nx,ny,nz replaces the ~1M-voxel default (quick runs on
+    // software adapters).
+    let base = std::env::var("VOXFRAME_BENCH_DIMS")
+        .ok()
+        .and_then(|v| {
+            let d: Vec<usize> = v.split(',').filter_map(|x| x.trim().parse().ok()).collect();
+            (d.len() == 3).then(|| [d[0], d[1], d[2]])
+        })
+        .unwrap_or([127, 113, 89]);
+    let mut sizes = vec![(base, 20usize)];
     if dragon {
         sizes.push(([241, 197, 149], 20));
     }
@@ -46,8 +75,16 @@ fn main() {
     if cpu_rows {
         execs.push(("cpu".into(), Exec::Cpu));
     }
+    let gpu = if std::env::var("VOXFRAME_BENCH_GPU").as_deref() == Ok("0") {
+        None
+    } else {
+        gpu
+    };
     if let Some(g) = &gpu {
-        execs.push((format!("{} ({:?})", g.info.name, g.info.backend), Exec::Gpu(g.clone())));
+        execs.push((
+            format!("{} ({:?})", g.info.name, g.info.backend),
+            Exec::Gpu(g.clone()),
+        ));
     } else {
         eprintln!("no GPU adapter: GPU rows skipped");
     }
@@ -57,28 +94,78 @@ fn main() {
         let g = blob(dims);
         let c = lame::compute_cpu(&g).compliance;
         let n = g.len();
-        let sp = SamplingParams { frames: nframes, lloyd_iterations: 5, ..Default::default() };
-        // Frames for the distance/weights rows: placed once on the fastest path.
-        let frames = {
-            let e = execs.last().unwrap().1.clone();
-            sampling::place(&e, &g, &c, &SamplingParams { lloyd_iterations: 0, ..sp.clone() }).unwrap().frames
+        let sp = SamplingParams {
+            frames: nframes,
+            lloyd_iterations: 5,
+            ..Default::default()
         };
+        // Frames for the distance/weights rows: placed once on the fastest path.
+        let frames = sampling::place(
+            &Exec::Cpu,
+            &g,
+            &c,
+            &SamplingParams {
+                lloyd_iterations: 0,
+                ..sp.clone()
+            },
+        )
+        .unwrap()
+        .frames;
         for (name, exec) in &execs {
             for m in [Method::Dijkstra, Method::FastMarching { order: 2 }] {
-                let p = DistanceParams { method: m, ..Default::default() };
+                let p = DistanceParams {
+                    method: m,
+                    ..Default::default()
+                };
                 let t = Instant::now();
                 let d = distance::compute(exec, &g, &c, &frames, 1, &p).unwrap();
-                let label = format!("distance {}", if m == Method::Dijkstra { "graph" } else { "fmm2" });
-                row(&label, name, n, t.elapsed().as_secs_f64(), &format!("{} frames, {} passes/pops {}", frames.len(), d.passes, d.iterations));
+                let label = format!(
+                    "distance {}",
+                    if m == Method::Dijkstra {
+                        "graph"
+                    } else {
+                        "fmm2"
+                    }
+                );
+                row(
+                    &label,
+                    name,
+                    n,
+                    t.elapsed().as_secs_f64(),
+                    &format!(
+                        "{} frames, {} passes/pops {}",
+                        frames.len(),
+                        d.passes,
+                        d.iterations
+                    ),
+                );
             }
             let t = Instant::now();
             let s = shape::compute(exec, &g, &c, &frames, &ShapeParams::default()).unwrap();
-            row("weights k=4 sub=1", name, n, t.elapsed().as_secs_f64(),
-                &format!("distance {:.2}s, levels {:.2}s, kernels+grad {:.2}s", s.seconds[0], s.seconds[1], s.seconds[2]));
+            row(
+                "weights k=4 sub=1",
+                name,
+                n,
+                t.elapsed().as_secs_f64(),
+                &format!(
+                    "distance {:.2}s, levels {:.2}s, kernels+grad {:.2}s",
+                    s.seconds[0], s.seconds[1], s.seconds[2]
+                ),
+            );
             let t = Instant::now();
             let pl = sampling::place(exec, &g, &c, &sp).unwrap();
-            row("placement", name, n, t.elapsed().as_secs_f64(),
-                &format!("{} frames, {} propagations, {} Lloyd steps kept", pl.frames.len(), pl.propagations, pl.lloyd_energy.len() - 1));
+            row(
+                "placement",
+                name,
+                n,
+                t.elapsed().as_secs_f64(),
+                &format!(
+                    "{} frames, {} propagations, {} Lloyd steps kept",
+                    pl.frames.len(),
+                    pl.propagations,
+                    pl.lloyd_energy.len() - 1
+                ),
+            );
         }
     }
 }

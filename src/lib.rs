@@ -9,13 +9,13 @@
 //! Rust host ([`gpu`]); every kernel has a plain Rust twin, selected with
 //! [`gpu::Exec::Cpu`].
 
+pub mod distance;
 pub mod error;
 pub mod gpu;
 pub mod mesh;
 pub mod prim;
 pub mod render;
 pub mod sampling;
-pub mod distance;
 pub mod shape;
 pub mod voxel;
 

@@ -8,7 +8,11 @@ use voxframe::gpu::Exec;
 use voxframe::voxel::{lame, Material, VoxelGrid};
 
 fn mat(e: f64) -> Material {
-    Material { density: 1000.0, young: e, poisson: 0.3 }
+    Material {
+        density: 1000.0,
+        young: e,
+        poisson: 0.3,
+    }
 }
 
 /// The k-nearest multi-source run equals k single-source runs (the exactness
@@ -38,7 +42,10 @@ fn k_nearest_equals_single_source_runs() {
         .map(|f| dijkstra::dijkstra_cpu(&g, &c, &src[f..f + 1], 1).nearest())
         .collect();
     for i in 0..g.len() {
-        let mut all: Vec<(f32, u32)> = (0..frames.len()).map(|f| (single[f][i], f as u32)).filter(|x| x.0.is_finite()).collect();
+        let mut all: Vec<(f32, u32)> = (0..frames.len())
+            .map(|f| (single[f][i], f as u32))
+            .filter(|x| x.0.is_finite())
+            .collect();
         all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         for s in 0..k {
             let got = (multi.distance[i * k + s], multi.cell[i * k + s]);
@@ -58,17 +65,41 @@ fn k_nearest_equals_single_source_runs() {
 fn bar_distance_is_integral_of_compliance() {
     let mut g = VoxelGrid::empty([40, 1, 1], 0.5, [0.0; 3]);
     for x in 0..40 {
-        g.set(x, mat(if x < 13 { 1e5 } else if x < 27 { 1e11 } else { 3e5 }), 1);
+        g.set(
+            x,
+            mat(if x < 13 {
+                1e5
+            } else if x < 27 {
+                1e11
+            } else {
+                3e5
+            }),
+            1,
+        );
     }
     let c = lame::compute_cpu(&g).compliance;
-    for m in [Method::Dijkstra, Method::FastMarching { order: 1 }, Method::FastMarching { order: 2 }] {
-        let p = DistanceParams { method: m, init_radius: 0.0, ..Default::default() };
-        let d = distance::compute(&Exec::Cpu, &g, &c, &[g.centre(0)], 1, &p).unwrap().nearest();
+    for m in [
+        Method::Dijkstra,
+        Method::FastMarching { order: 1 },
+        Method::FastMarching { order: 2 },
+    ] {
+        let p = DistanceParams {
+            method: m,
+            init_radius: 0.0,
+            ..Default::default()
+        };
+        let d = distance::compute(&Exec::Cpu, &g, &c, &[g.centre(0)], 1, &p)
+            .unwrap()
+            .nearest();
         let mut want = 0.0f64;
         for x in 1..40 {
             // Trapezoid rule on both (FMM uses the mean slowness with its upwind voxel).
             want += 0.25 * (c[x - 1] as f64 + c[x] as f64);
-            assert!((d[x] as f64 - want).abs() <= 1e-6 * want, "{m:?} x={x}: {} vs {want}", d[x]);
+            assert!(
+                (d[x] as f64 - want).abs() <= 1e-6 * want,
+                "{m:?} x={x}: {} vs {want}",
+                d[x]
+            );
         }
     }
 }
@@ -85,13 +116,25 @@ fn fast_marching_beats_graph_metric() {
     let c = lame::compute_cpu(&g).compliance;
     let centre = g.centre(g.index(n / 2, n / 2, n / 2));
     let mut table = Vec::new();
-    for m in [Method::Dijkstra, Method::FastMarching { order: 1 }, Method::FastMarching { order: 2 }] {
-        let p = DistanceParams { method: m, ..Default::default() };
-        let d = distance::compute(&Exec::Cpu, &g, &c, &[centre], 1, &p).unwrap().nearest();
+    for m in [
+        Method::Dijkstra,
+        Method::FastMarching { order: 1 },
+        Method::FastMarching { order: 2 },
+    ] {
+        let p = DistanceParams {
+            method: m,
+            ..Default::default()
+        };
+        let d = distance::compute(&Exec::Cpu, &g, &c, &[centre], 1, &p)
+            .unwrap()
+            .nearest();
         let (mut mean, mut max, mut cnt) = (0.0f64, 0.0f64, 0usize);
         for i in 0..g.len() {
             let q = g.centre(i);
-            let e = ((q[0] - centre[0]).powi(2) + (q[1] - centre[1]).powi(2) + (q[2] - centre[2]).powi(2)).sqrt();
+            let e = ((q[0] - centre[0]).powi(2)
+                + (q[1] - centre[1]).powi(2)
+                + (q[2] - centre[2]).powi(2))
+            .sqrt();
             if e <= 3.0 {
                 continue;
             }
@@ -101,12 +144,23 @@ fn fast_marching_beats_graph_metric() {
             cnt += 1;
         }
         mean /= cnt as f64;
-        eprintln!("metrication {m:?}: mean {:.2}% max {:.2}%", 100.0 * mean, 100.0 * max);
+        eprintln!(
+            "metrication {m:?}: mean {:.2}% max {:.2}%",
+            100.0 * mean,
+            100.0 * max
+        );
         table.push((mean, max));
     }
     let (graph, fmm2) = (table[0], table[2]);
-    assert!(fmm2.0 < graph.0 && fmm2.1 < graph.1, "second-order FMM {fmm2:?} vs graph {graph:?}");
-    assert!(table[1].0 < graph.0, "first-order FMM mean {:?} vs graph {graph:?}", table[1]);
+    assert!(
+        fmm2.0 < graph.0 && fmm2.1 < graph.1,
+        "second-order FMM {fmm2:?} vs graph {graph:?}"
+    );
+    assert!(
+        table[1].0 < graph.0,
+        "first-order FMM mean {:?} vs graph {graph:?}",
+        table[1]
+    );
 }
 
 #[test]

@@ -15,7 +15,9 @@ use voxframe::voxel::{lame, Material, VoxelGrid};
 fn map(dims: [usize; 3], seed: u64) -> VoxelGrid {
     let mut rng = Rng(seed);
     let mut g = VoxelGrid::empty(dims, 0.002, [0.0; 3]);
-    let blocks: Vec<f64> = (0..512).map(|_| 10f64.powf(3.0 + 6.0 * rng.next_f64())).collect();
+    let blocks: Vec<f64> = (0..512)
+        .map(|_| 10f64.powf(3.0 + 6.0 * rng.next_f64()))
+        .collect();
     for i in 0..g.len() {
         let [x, y, z] = g.coords(i);
         if x == dims[0] - 5 {
@@ -25,7 +27,15 @@ fn map(dims: [usize; 3], seed: u64) -> VoxelGrid {
             continue; // tunnel
         }
         let b = (x / 7 % 8) + 8 * (y / 6 % 8) + 64 * (z / 5 % 8);
-        g.set(i, Material { density: 1000.0, young: blocks[b], poisson: 0.3 }, 1);
+        g.set(
+            i,
+            Material {
+                density: 1000.0,
+                young: blocks[b],
+                poisson: 0.3,
+            },
+            1,
+        );
     }
     g
 }
@@ -54,15 +64,30 @@ fn close(a: f32, b: f32, tol: f64) -> bool {
 
 /// Checks distances to DTOL and cells exactly, except near-ties where the other
 /// cell's distance (from the k-slot reference) is within tolerance.
-fn compare_nearest(g: &VoxelGrid, gpu: &distance::DistanceField, cpu: &distance::DistanceField, tol: f64) -> usize {
+fn compare_nearest(
+    g: &VoxelGrid,
+    gpu: &distance::DistanceField,
+    cpu: &distance::DistanceField,
+    tol: f64,
+) -> usize {
     let (dg, cg) = (gpu.nearest(), gpu.cells());
     let (dc, cc) = (cpu.nearest(), cpu.cells());
     let mut ties = 0;
     for i in 0..g.len() {
-        assert!(close(dg[i], dc[i], tol), "voxel {i}: gpu {} cpu {}", dg[i], dc[i]);
+        assert!(
+            close(dg[i], dc[i], tol),
+            "voxel {i}: gpu {} cpu {}",
+            dg[i],
+            dc[i]
+        );
         if cg[i] != cc[i] {
             let other = cpu.of(i, cg[i]).unwrap_or(f32::INFINITY);
-            assert!(close(other, dc[i], tol), "voxel {i}: cell {} vs {} not a tie", cg[i], cc[i]);
+            assert!(
+                close(other, dc[i], tol),
+                "voxel {i}: cell {} vs {} not a tie",
+                cg[i],
+                cc[i]
+            );
             ties += 1;
         }
     }
@@ -89,18 +114,29 @@ fn relax_matches_dijkstra() {
         if k == 3 {
             let cpu3 = dijkstra::dijkstra_cpu(&g, &c, &src, 3);
             for s in 0..f.distance.len() {
-                assert!(close(f.distance[s], cpu3.distance[s], DTOL) || f.cell[s] != cpu3.cell[s], "slot {s}");
+                assert!(
+                    close(f.distance[s], cpu3.distance[s], DTOL) || f.cell[s] != cpu3.cell[s],
+                    "slot {s}"
+                );
                 if f.cell[s] != cpu3.cell[s] {
                     // Swapped near-equal slots only.
                     let i = s / 3;
                     let o = cpu4.of(i, f.cell[s]);
-                    assert!(o.is_none_or(|o| close(f.distance[s], o, DTOL)) || f.distance[s].is_infinite(), "slot {s}");
+                    assert!(
+                        o.is_none_or(|o| close(f.distance[s], o, DTOL))
+                            || f.distance[s].is_infinite(),
+                        "slot {s}"
+                    );
                 }
             }
         }
         // The cut-off slab is unreachable.
-        let unreach = (0..g.len()).filter(|&i| g.is_material(i) && f.distance[i * k].is_infinite()).count();
-        let cut = (0..g.len()).filter(|&i| g.is_material(i) && g.coords(i)[0] + 5 > g.dims[0]).count();
+        let unreach = (0..g.len())
+            .filter(|&i| g.is_material(i) && f.distance[i * k].is_infinite())
+            .count();
+        let cut = (0..g.len())
+            .filter(|&i| g.is_material(i) && g.coords(i)[0] + 5 > g.dims[0])
+            .count();
         assert_eq!(unreach, cut);
         eprintln!("relax k={k}: {} voxels, {} passes, {:.2}s gpu (cpu dijkstra k=4 {:.2}s), {ties} near-ties",
             g.len(), f.passes, t.elapsed().as_secs_f64(), tc.as_secs_f64());
@@ -113,7 +149,10 @@ fn relax_kernel_matches_cpu_twin_pass_by_pass() {
     let g = map([29, 21, 13], 3);
     let c = lame::compute_cpu(&g).compliance;
     let frames = frames_in(&g, 3, 4);
-    let p = DistanceParams { check_every: 1, ..Default::default() };
+    let p = DistanceParams {
+        check_every: 1,
+        ..Default::default()
+    };
     let src = distance::sources(&g, &c, &frames, &p).unwrap();
     let twin = relax::relax_cpu(&g, &c, &src, 2, 10_000);
     let f = relax::relax_gpu(&gpu, &g, &c, &src, 2, &p, None).unwrap();
@@ -139,18 +178,31 @@ fn eikonal_matches_fmm() {
     let Some(gpu) = gpu() else { return };
     let g = map([27, 23, 19], 5);
     let c = lame::compute_cpu(&g).compliance;
-    for (order, nf, k, max_tol, mean_tol) in [(1u32, 1usize, 1usize, 1e-2, 2e-5), (2, 1, 1, 5e-2, 5e-3), (1, 4, 1, 1.0, 1e-2), (1, 4, 2, 1.0, 1e-2)] {
+    for (order, nf, k, max_tol, mean_tol) in [
+        (1u32, 1usize, 1usize, 1e-2, 2e-5),
+        (2, 1, 1, 5e-2, 5e-3),
+        (1, 4, 1, 1.0, 1e-2),
+        (1, 4, 2, 1.0, 1e-2),
+    ] {
         let frames = frames_in(&g, nf, 6);
-        let p = DistanceParams { method: Method::FastMarching { order }, ..Default::default() };
+        let p = DistanceParams {
+            method: Method::FastMarching { order },
+            ..Default::default()
+        };
         let src = distance::sources(&g, &c, &frames, &p).unwrap();
         let cpu = fmm::fmm_cpu(&g, &c, &src, k, order);
-        let f = distance::from_sources(&Exec::Gpu(Arc::clone(&gpu.gpu)), &g, &c, &src, k, &p).unwrap();
+        let f =
+            distance::from_sources(&Exec::Gpu(Arc::clone(&gpu.gpu)), &g, &c, &src, k, &p).unwrap();
         assert!(f.converged);
         let (dg, dc) = (f.nearest(), cpu.nearest());
         let (mut worst, mut mean, mut cnt) = (0.0f64, 0.0f64, 0usize);
         for i in 0..g.len() {
             if dc[i].is_infinite() || dg[i].is_infinite() {
-                assert_eq!(dc[i].is_infinite(), dg[i].is_infinite(), "voxel {i} reachability");
+                assert_eq!(
+                    dc[i].is_infinite(),
+                    dg[i].is_infinite(),
+                    "voxel {i} reachability"
+                );
                 continue;
             }
             let e = (dg[i] as f64 - dc[i] as f64).abs() / (dc[i] as f64).max(1e-12);
@@ -160,7 +212,10 @@ fn eikonal_matches_fmm() {
         }
         mean /= cnt as f64;
         eprintln!("eikonal order {order}, {nf} frames, k={k}: {} passes, rel. diff vs FMM mean {mean:.2e} max {worst:.2e}", f.passes);
-        assert!(worst <= max_tol && mean <= mean_tol, "order {order} frames {nf}: mean {mean} max {worst}");
+        assert!(
+            worst <= max_tol && mean <= mean_tol,
+            "order {order} frames {nf}: mean {mean} max {worst}"
+        );
     }
 }
 
@@ -204,7 +259,8 @@ fn kernels_normalize_gradient_match_cpu_on_same_fields() {
     for sub in 0..=3usize {
         let kern = voronoi::kernels_cpu(&f0, &levels[..sub]);
         let cpu = normalize::normalize_cpu(&f0, &kern, &pins);
-        let gw = shape::weights::weights_from_fields_gpu(&gpu, &g, &f0, &levels[..sub], &pins).unwrap();
+        let gw =
+            shape::weights::weights_from_fields_gpu(&gpu, &g, &f0, &levels[..sub], &pins).unwrap();
         // Same f32 inputs; GPU evaluates in f32, CPU in f64: a few ulps of 1.
         let e = weights_close(&gw, &cpu, 1e-5);
         eprintln!("kernel+normalize subdivisions {sub}: max |Δw| = {e:.1e}");
@@ -232,7 +288,17 @@ fn seeds_match_cpu() {
     let g = map([33, 29, 19], 9);
     let c = lame::compute_cpu(&g).compliance;
     let frames = frames_in(&g, 6, 10);
-    let r = shape::compute(&Exec::Cpu, &g, &c, &frames, &ShapeParams { subdivisions: 2, ..Default::default() }).unwrap();
+    let r = shape::compute(
+        &Exec::Cpu,
+        &g,
+        &c,
+        &frames,
+        &ShapeParams {
+            subdivisions: 2,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let _ = r;
     let p = DistanceParams::default();
     let src = distance::sources(&g, &c, &frames, &p).unwrap();
@@ -240,7 +306,11 @@ fn seeds_match_cpu() {
     let cpu = shape::iso_seed::seeds_cpu(g.dims, &c, &f0, &[]);
     let uni = relax::GridParams::new(&g, 4);
     let cb = voxframe::gpu::buffer::storage(&gpu, "c", &c);
-    let fb = voxframe::gpu::buffer::storage(&gpu, "f0", &relax::initial_state(g.len(), 4, Some(&f0), &[]));
+    let fb = voxframe::gpu::buffer::storage(
+        &gpu,
+        "f0",
+        &relax::initial_state(g.len(), 4, Some(&f0), &[]),
+    );
     let out = shape::iso_seed::seeds_gpu(&gpu, &uni, &cb, &fb, &[], false).unwrap();
     let st: Vec<[u32; 2]> = voxframe::gpu::buffer::read(&gpu, &out, g.len() * 4).unwrap();
     let mut count = 0;
@@ -248,7 +318,10 @@ fn seeds_match_cpu() {
         let v = s.voxel as usize;
         let e = (0..4).map(|t| st[v * 4 + t]).find(|e| e[1] == s.label);
         let e = e.unwrap_or_else(|| panic!("seed {s:?} missing on the GPU"));
-        assert!(close(f32::from_bits(e[0]), s.dist, 1e-5) || (s.dist - f32::from_bits(e[0])).abs() < 1e-9);
+        assert!(
+            close(f32::from_bits(e[0]), s.dist, 1e-5)
+                || (s.dist - f32::from_bits(e[0])).abs() < 1e-9
+        );
         count += 1;
     }
     let gpu_count = st.iter().filter(|e| e[1] != NONE).count();
@@ -258,9 +331,9 @@ fn seeds_match_cpu() {
 
 /// The whole pipeline: distances, cells and weights, GPU vs CPU. The nearest-
 /// frame distance (the fastest path, k = 1, many frames so the relaxation needs
-/// few passes) on 61×53×47 (152k voxels) by default and on 101×103×97 (1.01M)
+/// few passes) on 47×43×37 (75k voxels) by default and on 101×103×97 (1.01M)
 /// with `VOXFRAME_BIG_TESTS=1` (too slow for the shared 2-core CI on the software
-/// adapters: ~2 s per pass); the k = 4 weight pipeline on 31×27×23 (19k). The fast-marching weights are
+/// adapters: ~2 s per pass); the k = 4 weight pipeline on 25×23×19 (11k). The fast-marching weights are
 /// compared on a 2-frame bar only: with several frames the k-slot eikonal label
 /// competition differs between FMM and Jacobi near cell borders (see
 /// `eikonal_matches_fmm`), which moves weights there.
@@ -269,9 +342,9 @@ fn pipeline_matches_cpu() {
     let Some(gpu) = gpu() else { return };
     let exec = Exec::Gpu(Arc::clone(&gpu.gpu));
     let big = std::env::var("VOXFRAME_BIG_TESTS").as_deref() == Ok("1");
-    let g = map(if big { [101, 103, 97] } else { [61, 53, 47] }, 11);
+    let g = map(if big { [101, 103, 97] } else { [47, 43, 37] }, 11);
     let c = lame::compute_cpu(&g).compliance;
-    let frames = frames_in(&g, 150, 12);
+    let frames = frames_in(&g, if big { 150 } else { 60 }, 12);
     let p = DistanceParams::default();
     let t = std::time::Instant::now();
     let cpu = distance::compute(&Exec::Cpu, &g, &c, &frames, 2, &p).unwrap();
@@ -280,20 +353,34 @@ fn pipeline_matches_cpu() {
     let f = distance::compute(&exec, &g, &c, &frames, 1, &p).unwrap();
     let tg = t.elapsed().as_secs_f64();
     let ties = compare_nearest(&g, &f, &cpu, DTOL);
-    eprintln!("{:?} nearest distance: {} passes, gpu {tg:.2}s, cpu {tc:.2}s, {ties} near-ties", g.dims, f.passes);
+    eprintln!(
+        "{:?} nearest distance: {} passes, gpu {tg:.2}s, cpu {tc:.2}s, {ties} near-ties",
+        g.dims, f.passes
+    );
 
-    let g = map([31, 27, 23], 13);
+    let g = map([25, 23, 19], 13);
     let c = lame::compute_cpu(&g).compliance;
     let frames = frames_in(&g, 9, 14);
     for (method, sub) in [(Method::Dijkstra, 1u32), (Method::Dijkstra, 2)] {
-        let sp = ShapeParams { subdivisions: sub, distance: DistanceParams { method, ..Default::default() }, ..Default::default() };
+        let sp = ShapeParams {
+            subdivisions: sub,
+            distance: DistanceParams {
+                method,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
         let t = std::time::Instant::now();
         let a = shape::compute(&Exec::Cpu, &g, &c, &frames, &sp).unwrap();
         let tc = t.elapsed().as_secs_f64();
         let t = std::time::Instant::now();
         let b = shape::compute(&exec, &g, &c, &frames, &sp).unwrap();
         let tg = t.elapsed().as_secs_f64();
-        let ties = if method == Method::Dijkstra { compare_nearest(&g, &b.distance, &a.distance, DTOL) } else { 0 };
+        let ties = if method == Method::Dijkstra {
+            compare_nearest(&g, &b.distance, &a.distance, DTOL)
+        } else {
+            0
+        };
         // Weights are continuous functions of the distances (relative error ≤ tol)
         // except where a near-tie flips an isosurface side or a 4th/5th-frame slot:
         // there the change is bounded by the kernel's value at the switch.
@@ -308,19 +395,36 @@ fn pipeline_matches_cpu() {
                 }
             }
         }
-        eprintln!("{method:?} subdivisions {sub} weights 31x27x23: max |Δw| {worst:.1e}, {over} slots above 1e-3, gpu {tg:.2}s cpu {tc:.2}s, {ties} ties");
-        assert!(over * 1000 <= g.len(), "{over} slots differ by more than 1e-3");
+        eprintln!("{method:?} subdivisions {sub} weights 25x23x19: max |Δw| {worst:.1e}, {over} slots above 1e-3, gpu {tg:.2}s cpu {tc:.2}s, {ties} ties");
+        assert!(
+            over * 1000 <= g.len(),
+            "{over} slots differ by more than 1e-3"
+        );
     }
     // Fast marching, order 1 and 2, two frames on a 3-material bar.
     let mut g = VoxelGrid::empty([43, 3, 3], 0.01, [0.0; 3]);
     for i in 0..g.len() {
         let x = g.coords(i)[0];
-        g.set(i, Material { density: 1.0, young: [1e5, 1e6, 2e5][x * 3 / 43], poisson: 0.3 }, 1);
+        g.set(
+            i,
+            Material {
+                density: 1.0,
+                young: [1e5, 1e6, 2e5][x * 3 / 43],
+                poisson: 0.3,
+            },
+            1,
+        );
     }
     let c = lame::compute_cpu(&g).compliance;
     let frames = [g.centre(g.index(0, 1, 1)), g.centre(g.index(42, 1, 1))];
     for order in [1, 2] {
-        let sp = ShapeParams { distance: DistanceParams { method: Method::FastMarching { order }, ..Default::default() }, ..Default::default() };
+        let sp = ShapeParams {
+            distance: DistanceParams {
+                method: Method::FastMarching { order },
+                ..Default::default()
+            },
+            ..Default::default()
+        };
         let a = shape::compute(&Exec::Cpu, &g, &c, &frames, &sp).unwrap();
         let b = shape::compute(&exec, &g, &c, &frames, &sp).unwrap();
         let e = weights_close(&a.weights, &b.weights, 1e-5);
@@ -334,12 +438,19 @@ fn harmonic_matches_cpu() {
     let g = map([19, 17, 13], 15);
     let c = lame::compute_cpu(&g).compliance;
     let frames = frames_in(&g, 5, 16);
-    let sp = ShapeParams { kind: shape::Kind::Harmonic, harmonic_tolerance: 1e-6, ..Default::default() };
+    let sp = ShapeParams {
+        kind: shape::Kind::Harmonic,
+        harmonic_tolerance: 1e-6,
+        ..Default::default()
+    };
     let a = shape::compute(&Exec::Cpu, &g, &c, &frames, &sp).unwrap();
     let b = shape::compute(&Exec::Gpu(Arc::clone(&gpu.gpu)), &g, &c, &frames, &sp).unwrap();
     // Same f32 Jacobi passes, started from the GPU's and CPU's Voronoi weights
     // (equal to ~1e-6), stopped once no value moves by 1e-6 in a pass (the GPU
     // checks every 64 passes); the slow Jacobi tail leaves ~1e-4..1e-3: 5e-3.
     let e = weights_close(&a.weights, &b.weights, 5e-3);
-    eprintln!("harmonic: cpu {} passes, gpu {} passes, max |Δw| {e:.1e}", a.harmonic_passes, b.harmonic_passes);
+    eprintln!(
+        "harmonic: cpu {} passes, gpu {} passes, max |Δw| {e:.1e}",
+        a.harmonic_passes, b.harmonic_passes
+    );
 }

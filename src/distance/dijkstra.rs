@@ -190,3 +190,55 @@ pub fn dijkstra_cpu(
     }
     slots.into_field(pops, t0.elapsed().as_secs_f64())
 }
+
+/// Nearest-source field `field` (k = 1) updated in place with `new` sources:
+/// Dijkstra from the new sources only, pruned wherever it does not beat the
+/// existing distance (frame insertion touches only the new cell). Returns pops.
+pub fn insert_sources_cpu(
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    field: &mut DistanceField,
+    new: &[Source],
+) -> u64 {
+    let lat = Lattice::new(grid.dims);
+    let h = grid.spacing;
+    let mut heap = BinaryHeap::new();
+    let beats = |d: f64, l: u32, v: usize, field: &DistanceField| {
+        better(d, l, field.distance[v] as f64, field.cell[v]) || field.cell[v] == NONE
+    };
+    for s in new {
+        if beats(s.dist as f64, s.label, s.voxel as usize, field) {
+            heap.push(Entry {
+                d: s.dist as f64,
+                label: s.label,
+                voxel: s.voxel,
+            });
+        }
+    }
+    let mut pops = 0;
+    while let Some(e) = heap.pop() {
+        let v = e.voxel as usize;
+        if !beats(e.d, e.label, v, field) {
+            continue;
+        }
+        field.distance[v] = e.d as f32;
+        field.cell[v] = e.label;
+        pops += 1;
+        let cv = compliance[v] as f64;
+        lat.for_26(v, |u, l2| {
+            let cu = compliance[u] as f64;
+            if cu <= 0.0 {
+                return;
+            }
+            let d = e.d + edge_cost(h, cv, cu, l2);
+            if beats(d, e.label, u, field) {
+                heap.push(Entry {
+                    d,
+                    label: e.label,
+                    voxel: u as u32,
+                });
+            }
+        });
+    }
+    pops
+}

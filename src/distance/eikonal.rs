@@ -32,7 +32,12 @@ pub fn eikonal_gpu(
     let mut l = vec![NONE; n * k];
     for s in sources {
         let v = s.voxel as usize;
-        insert(&mut d[v * k..(v + 1) * k], &mut l[v * k..(v + 1) * k], s.dist, s.label);
+        insert(
+            &mut d[v * k..(v + 1) * k],
+            &mut l[v * k..(v + 1) * k],
+            s.dist,
+            s.label,
+        );
     }
     for x in l.iter_mut() {
         if *x != NONE {

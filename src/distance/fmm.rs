@@ -70,7 +70,10 @@ pub fn update(
             if order >= 2 {
                 o[a] = 2 * sgn;
                 let j2 = lat.offset(cu, o);
-                if let Some(a2) = j2.filter(|&j2| smooth3(comp[u], comp[j], comp[j2])).and_then(&mut val) {
+                if let Some(a2) = j2
+                    .filter(|&j2| smooth3(comp[u], comp[j], comp[j2]))
+                    .and_then(&mut val)
+                {
                     if a2 <= a1 {
                         cand = ((4.0 * a1 - a2) / 3.0, 1.5);
                     }
@@ -85,7 +88,9 @@ pub fn update(
     }
     // Slowness: mean of the voxel's and its nearest upwind neighbour's (the
     // trapezoid rule of the graph metric, exact in 1-D for voxel-wise c).
-    let first = (0..3).min_by(|&x, &y| terms[x].0.total_cmp(&terms[y].0)).unwrap();
+    let first = (0..3)
+        .min_by(|&x, &y| terms[x].0.total_cmp(&terms[y].0))
+        .unwrap();
     let rhs = 0.5 * (c_u + cnb[first]) * h;
     terms.sort_by(|x, y| x.0.total_cmp(&y.0));
     solve_sorted(&terms, rhs)

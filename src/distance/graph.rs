@@ -35,7 +35,11 @@ impl Lattice {
     #[inline]
     pub fn coords(&self, i: usize) -> [i64; 3] {
         let [nx, ny, _] = self.dims;
-        [(i % nx) as i64, ((i / nx) % ny) as i64, (i / (nx * ny)) as i64]
+        [
+            (i % nx) as i64,
+            ((i / nx) % ny) as i64,
+            (i / (nx * ny)) as i64,
+        ]
     }
     /// Index of `c + o`, or None outside the grid.
     #[inline]

@@ -116,7 +116,11 @@ pub struct DistanceField {
 impl DistanceField {
     /// Distance to the nearest source per voxel.
     pub fn nearest(&self) -> Vec<f32> {
-        self.distance.iter().step_by(self.k.max(1)).copied().collect()
+        self.distance
+            .iter()
+            .step_by(self.k.max(1))
+            .copied()
+            .collect()
     }
     /// Voronoi cell (nearest source label) per voxel.
     pub fn cells(&self) -> Vec<u32> {
@@ -321,7 +325,9 @@ pub(crate) fn insert<T: Copy + PartialOrd + Into<f64>>(
     };
     dist[pos] = d;
     lab[pos] = l;
-    while pos > 0 && (lab[pos - 1] == NONE || better(d.into(), l, dist[pos - 1].into(), lab[pos - 1])) {
+    while pos > 0
+        && (lab[pos - 1] == NONE || better(d.into(), l, dist[pos - 1].into(), lab[pos - 1]))
+    {
         dist.swap(pos, pos - 1);
         lab.swap(pos, pos - 1);
         pos -= 1;
@@ -332,7 +338,8 @@ pub(crate) fn insert<T: Copy + PartialOrd + Into<f64>>(
 /// Adds `new` sources to a nearest-source field (`k = 1`) in place of a full
 /// recomputation (frame insertion). GPU graph metric: warm-started relaxation,
 /// which only runs while the new cell grows. Otherwise: the field of the new
-/// sources alone, merged by minimum (exact for nearest-source fields).
+/// sources alone, merged by minimum (exact for nearest-source fields). CPU graph
+/// metric: Dijkstra from the new sources pruned where it does not improve.
 pub fn add_sources(
     exec: &Exec,
     grid: &VoxelGrid,
@@ -342,17 +349,33 @@ pub fn add_sources(
     params: &DistanceParams,
 ) -> Result<DistanceField> {
     if field.k != 1 {
-        return Err(Error::Model("add_sources needs a nearest-source field (k = 1)".into()));
+        return Err(Error::Model(
+            "add_sources needs a nearest-source field (k = 1)".into(),
+        ));
     }
     check(grid, compliance, new, 1)?;
-    if let (Exec::Gpu(g), Method::Dijkstra) = (exec, params.method) {
-        return relax::relax_gpu(g, grid, compliance, new, 1, params, Some(field));
+    match (exec, params.method) {
+        (Exec::Gpu(g), Method::Dijkstra) => {
+            return relax::relax_gpu(g, grid, compliance, new, 1, params, Some(field));
+        }
+        (Exec::Cpu, Method::Dijkstra) => {
+            let t0 = std::time::Instant::now();
+            let mut out = field.clone();
+            out.iterations = dijkstra::insert_sources_cpu(grid, compliance, &mut out, new);
+            out.seconds = t0.elapsed().as_secs_f64();
+            return Ok(out);
+        }
+        _ => {}
     }
     let add = from_sources(exec, grid, compliance, new, 1, params)?;
     let mut out = field.clone();
     for i in 0..out.distance.len() {
-        if better(add.distance[i] as f64, add.cell[i], out.distance[i] as f64, out.cell[i])
-            && add.cell[i] != NONE
+        if better(
+            add.distance[i] as f64,
+            add.cell[i],
+            out.distance[i] as f64,
+            out.cell[i],
+        ) && add.cell[i] != NONE
         {
             out.distance[i] = add.distance[i];
             out.cell[i] = add.cell[i];

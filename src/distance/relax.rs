@@ -9,11 +9,21 @@
 //! the last pass of each batch of `check_every` passes and reads it once per
 //! batch, so convergence costs one 4-byte readback per batch, not per pass.
 //!
-//! Why this and not an active list: the gather pass has no atomics on the data,
-//! reads are coalesced along x, and the pass count is the hop diameter of the
-//! shortest-path forest (≈ grid diameter for a few frames, measured in
-//! `benches/shape.rs`), so a frontier list would save work only while the front is
-//! thin, at the price of a compaction (scan) per pass.
+//! Why this and not an active list: the gather pass has no atomics on the data
+//! and no torn pairs, reads are coalesced along x, and the pass count is the hop
+//! diameter of the shortest-path forest, not the number of distinct distances.
+//! Measured (`tests/shape_gpu.rs`, llvmpipe/lavapipe on the shared 2-core CI box):
+//! 37×31×23 heterogeneous map (1e6 contrast), 6 frames: 81–96 passes (the
+//! counter is read every 16), 2.4 s (k = 1) and 3.4 s (k = 3) on Vulkan against
+//! 0.10 s for the CPU Dijkstra; 47×43×37 with 60 frames: 64 passes. The pass count
+//! scales with the cell radius in hops, so more frames make it cheaper, and frame
+//! insertion warm-starts from the previous field (only the new cell's region
+//! changes). On a software adapter a pass costs what a CPU sweep costs, so the
+//! heap wins there; the GPU path is for hardware adapters (not measured here: no
+//! device was available to this task). An active list would save work only while
+//! the front is thin, at the price of a compaction (scan) per pass; a Gauss-Seidel
+//! in-place variant converges in fewer passes but reads torn (distance, label)
+//! pairs without 64-bit atomics.
 //! [`relax_cpu`] is the kernel's CPU twin (f32, pass by pass, same merge rule).
 
 use super::{insert, DistanceField, DistanceParams, Source, NONE};
@@ -59,7 +69,12 @@ impl GridParams {
 }
 
 /// Initial packed state: `init` (warm start) or empty, with `sources` merged in.
-pub fn initial_state(n: usize, k: usize, init: Option<&DistanceField>, sources: &[Source]) -> Vec<[u32; 2]> {
+pub fn initial_state(
+    n: usize,
+    k: usize,
+    init: Option<&DistanceField>,
+    sources: &[Source],
+) -> Vec<[u32; 2]> {
     let mut d = vec![f32::INFINITY; n * k];
     let mut l = vec![NONE; n * k];
     if let Some(f) = init {
@@ -68,7 +83,12 @@ pub fn initial_state(n: usize, k: usize, init: Option<&DistanceField>, sources: 
     }
     for s in sources {
         let v = s.voxel as usize;
-        insert(&mut d[v * k..(v + 1) * k], &mut l[v * k..(v + 1) * k], s.dist, s.label);
+        insert(
+            &mut d[v * k..(v + 1) * k],
+            &mut l[v * k..(v + 1) * k],
+            s.dist,
+            s.label,
+        );
     }
     pack(&d, &l)
 }
@@ -76,7 +96,16 @@ pub fn initial_state(n: usize, k: usize, init: Option<&DistanceField>, sources: 
 pub(crate) fn pack(d: &[f32], l: &[u32]) -> Vec<[u32; 2]> {
     d.iter()
         .zip(l)
-        .map(|(&d, &l)| [if l == NONE { f32::MAX.to_bits() } else { d.to_bits() }, l])
+        .map(|(&d, &l)| {
+            [
+                if l == NONE {
+                    f32::MAX.to_bits()
+                } else {
+                    d.to_bits()
+                },
+                l,
+            ]
+        })
         .collect()
 }
 
@@ -177,13 +206,22 @@ pub fn relax_gpu(
 }
 
 /// CPU twin of one kernel pass (f32, same merge rule); returns whether it changed.
-pub fn relax_pass_cpu(grid: &VoxelGrid, compliance: &[f32], k: usize, src: &DistanceField, dst: &mut DistanceField) -> bool {
+pub fn relax_pass_cpu(
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    k: usize,
+    src: &DistanceField,
+    dst: &mut DistanceField,
+) -> bool {
     let lat = super::graph::Lattice::new(grid.dims);
     let h = grid.spacing as f32;
     let mut changed = false;
     for i in 0..grid.len() {
         let r = i * k..(i + 1) * k;
-        let (mut d, mut l) = (src.distance[r.clone()].to_vec(), src.cell[r.clone()].to_vec());
+        let (mut d, mut l) = (
+            src.distance[r.clone()].to_vec(),
+            src.cell[r.clone()].to_vec(),
+        );
         let ci = compliance[i];
         if ci > 0.0 {
             lat.for_26(i, |j, l2| {
@@ -208,7 +246,13 @@ pub fn relax_pass_cpu(grid: &VoxelGrid, compliance: &[f32], k: usize, src: &Dist
 }
 
 /// CPU twin of [`relax_gpu`]: Jacobi passes in f32 until nothing changes.
-pub fn relax_cpu(grid: &VoxelGrid, compliance: &[f32], sources: &[Source], k: usize, max_passes: u32) -> DistanceField {
+pub fn relax_cpu(
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    sources: &[Source],
+    k: usize,
+    max_passes: u32,
+) -> DistanceField {
     let t0 = std::time::Instant::now();
     let mut a = unpack(&initial_state(grid.len(), k, None, sources), k);
     let mut b = a.clone();

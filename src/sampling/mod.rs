@@ -108,21 +108,30 @@ pub fn energy(grid: &VoxelGrid, d: &DistanceField) -> f64 {
 }
 
 /// Places frames on `grid` (compliance from [`crate::voxel::lame`]).
-pub fn place(exec: &Exec, grid: &VoxelGrid, compliance: &[f32], params: &SamplingParams) -> Result<Placement> {
+pub fn place(
+    exec: &Exec,
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    params: &SamplingParams,
+) -> Result<Placement> {
     let t0 = std::time::Instant::now();
     grid.validate()?;
     let n = grid.len();
     let dp = params.distance.clone();
     let mut pl = Placement::default();
-    let push = |pl: &mut Placement, p: [f64; 3], v: u32, fixed: bool, locked: bool, o: FrameOrigin| {
-        pl.frames.push(p);
-        pl.voxel.push(v);
-        pl.fixed.push(fixed);
-        pl.locked.push(locked);
-        pl.origin.push(o);
-    };
-    let in_region: Vec<std::collections::HashSet<u32>> =
-        params.fixed_regions.iter().map(|r| r.iter().copied().collect()).collect();
+    let push =
+        |pl: &mut Placement, p: [f64; 3], v: u32, fixed: bool, locked: bool, o: FrameOrigin| {
+            pl.frames.push(p);
+            pl.voxel.push(v);
+            pl.fixed.push(fixed);
+            pl.locked.push(locked);
+            pl.origin.push(o);
+        };
+    let in_region: Vec<std::collections::HashSet<u32>> = params
+        .fixed_regions
+        .iter()
+        .map(|r| r.iter().copied().collect())
+        .collect();
     let mut region_done = vec![false; params.fixed_regions.len()];
     for (f, p) in params.user_frames.iter().enumerate() {
         let v = distance::frame_voxel(grid, f, *p)? as u32;
@@ -146,13 +155,21 @@ pub fn place(exec: &Exec, grid: &VoxelGrid, compliance: &[f32], params: &Samplin
             .collect();
         let v = rigid::central_voxel(grid, &mat, |_| 1.0)
             .ok_or_else(|| Error::Model(format!("fixed region {r} holds no material voxel")))?;
-        push(&mut pl, grid.centre(v as usize), v, true, true, FrameOrigin::FixedRegion);
+        push(
+            &mut pl,
+            grid.centre(v as usize),
+            v,
+            true,
+            true,
+            FrameOrigin::FixedRegion,
+        );
     }
     let emin = grid.min_young().unwrap_or(0.0) as f64;
     let mask: Vec<bool> = (0..n)
         .map(|i| {
             grid.is_material(i)
-                && (grid.young[i] as f64 > params.rigid_ratio * emin || params.rigid_labels.contains(&grid.label[i]))
+                && (grid.young[i] as f64 > params.rigid_ratio * emin
+                    || params.rigid_labels.contains(&grid.label[i]))
         })
         .collect();
     for comp in rigid::components(grid.dims, &mask) {
@@ -164,7 +181,14 @@ pub fn place(exec: &Exec, grid: &VoxelGrid, compliance: &[f32], params: &Samplin
             continue;
         }
         let v = rigid::central_voxel(grid, &comp, |_| 1.0).unwrap();
-        push(&mut pl, grid.centre(v as usize), v, false, true, FrameOrigin::Rigid);
+        push(
+            &mut pl,
+            grid.centre(v as usize),
+            v,
+            false,
+            true,
+            FrameOrigin::Rigid,
+        );
     }
     if pl.frames.len() > params.frames {
         return Err(Error::Model(format!(
@@ -180,7 +204,14 @@ pub fn place(exec: &Exec, grid: &VoxelGrid, compliance: &[f32], params: &Samplin
             return Err(Error::Model("the voxel map holds no material".into()));
         };
         let v = rigid::central_voxel(grid, big, |_| 1.0).unwrap();
-        push(&mut pl, grid.centre(v as usize), v, false, false, FrameOrigin::Sampled);
+        push(
+            &mut pl,
+            grid.centre(v as usize),
+            v,
+            false,
+            false,
+            FrameOrigin::Sampled,
+        );
     }
     let mut field = distance::compute(exec, grid, compliance, &pl.frames, 1, &dp)?;
     pl.propagations += 1;
@@ -197,10 +228,20 @@ pub fn place(exec: &Exec, grid: &VoxelGrid, compliance: &[f32], params: &Samplin
             break;
         };
         let f = pl.frames.len();
-        push(&mut pl, grid.centre(v), v as u32, false, false, FrameOrigin::Sampled);
+        push(
+            &mut pl,
+            grid.centre(v),
+            v as u32,
+            false,
+            false,
+            FrameOrigin::Sampled,
+        );
         let src = distance::sources(grid, compliance, &pl.frames[f..], &dp)?
             .into_iter()
-            .map(|s| Source { label: f as u32, ..s })
+            .map(|s| Source {
+                label: f as u32,
+                ..s
+            })
             .collect::<Vec<_>>();
         field = distance::add_sources(exec, grid, compliance, &field, &src, &dp)?;
         pl.propagations += 1;
@@ -225,7 +266,8 @@ pub fn place(exec: &Exec, grid: &VoxelGrid, compliance: &[f32], params: &Samplin
             if pl.locked[f] || members[f].is_empty() {
                 continue;
             }
-            let v = rigid::central_voxel(grid, &members[f], |i| (compliance[i] as f64).powi(3)).unwrap();
+            let v = rigid::central_voxel(grid, &members[f], |i| (compliance[i] as f64).powi(3))
+                .unwrap();
             if v != pl.voxel[f] {
                 moved.voxel[f] = v;
                 moved.frames[f] = grid.centre(v as usize);

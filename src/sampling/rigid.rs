@@ -34,7 +34,11 @@ pub fn components(dims: [usize; 3], mask: &[bool]) -> Vec<Vec<u32>> {
 
 /// The voxel of `region` nearest (Euclidean) to the `weight`-weighted centroid of
 /// its voxel centres (ties: smallest index). None for an empty region.
-pub fn central_voxel(grid: &VoxelGrid, region: &[u32], weight: impl Fn(usize) -> f64) -> Option<u32> {
+pub fn central_voxel(
+    grid: &VoxelGrid,
+    region: &[u32],
+    weight: impl Fn(usize) -> f64,
+) -> Option<u32> {
     let mut c = [0.0f64; 3];
     let mut wsum = 0.0;
     for &v in region {
@@ -72,7 +76,10 @@ fn nearest_to(grid: &VoxelGrid, region: &[u32], c: [f64; 3]) -> Option<u32> {
         .iter()
         .map(|&v| {
             let p = grid.centre(v as usize);
-            ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2), v)
+            (
+                (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2),
+                v,
+            )
         })
         .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
         .map(|x| x.1)

@@ -39,7 +39,9 @@ pub fn gradient_cpu(dims: [usize; 3], h: f64, material: &[bool], w: &mut Weights
                 o[a] = -1;
                 let m = lat.offset(c, o).filter(|&j| material[j]);
                 let d = match (p, m) {
-                    (Some(p), Some(m)) => (weight_of(w, p, f) as f64 - weight_of(w, m, f) as f64) / (2.0 * h),
+                    (Some(p), Some(m)) => {
+                        (weight_of(w, p, f) as f64 - weight_of(w, m, f) as f64) / (2.0 * h)
+                    }
                     (Some(p), None) => (weight_of(w, p, f) as f64 - wi) / h,
                     (None, Some(m)) => (wi - weight_of(w, m, f) as f64) / h,
                     (None, None) => 0.0,

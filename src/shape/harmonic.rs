@@ -38,12 +38,20 @@ fn dense(init: &Weights, n: usize, frames: usize) -> Vec<f32> {
 
 /// Keeps the k largest weights per voxel, renormalised (CPU twin of `select_top`).
 pub fn select_cpu(x: &[f32], n: usize, frames: usize, k: usize, material: &[bool]) -> Weights {
-    let mut w = Weights { k, frame: vec![NONE; n * k], weight: vec![0.0; n * k], gradient: vec![[0.0; 3]; n * k] };
+    let mut w = Weights {
+        k,
+        frame: vec![NONE; n * k],
+        weight: vec![0.0; n * k],
+        gradient: vec![[0.0; 3]; n * k],
+    };
     for i in 0..n {
         if !material[i] {
             continue;
         }
-        let mut v: Vec<(f32, u32)> = (0..frames).map(|f| (x[i * frames + f], f as u32)).filter(|e| e.0 > 0.0).collect();
+        let mut v: Vec<(f32, u32)> = (0..frames)
+            .map(|f| (x[i * frames + f], f as u32))
+            .filter(|e| e.0 > 0.0)
+            .collect();
         v.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
         v.truncate(k);
         let s: f32 = v.iter().map(|e| e.0).sum();
@@ -56,7 +64,15 @@ pub fn select_cpu(x: &[f32], n: usize, frames: usize, k: usize, material: &[bool
 }
 
 /// One Jacobi pass (CPU twin of `jacobi`); returns whether a value moved by > tol.
-pub fn smooth_pass_cpu(grid: &VoxelGrid, compliance: &[f32], dir: &[u32], frames: usize, tol: f32, src: &[f32], dst: &mut [f32]) -> bool {
+pub fn smooth_pass_cpu(
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    dir: &[u32],
+    frames: usize,
+    tol: f32,
+    src: &[f32],
+    dst: &mut [f32],
+) -> bool {
     let lat = Lattice::new(grid.dims);
     let mut changed = false;
     for i in 0..grid.len() {
@@ -123,7 +139,15 @@ pub fn harmonic(
             let mut passes = 0;
             while passes < params.harmonic_max_passes {
                 passes += 1;
-                let ch = smooth_pass_cpu(grid, compliance, &dir, nf, params.harmonic_tolerance, &a, &mut b);
+                let ch = smooth_pass_cpu(
+                    grid,
+                    compliance,
+                    &dir,
+                    nf,
+                    params.harmonic_tolerance,
+                    &a,
+                    &mut b,
+                );
                 std::mem::swap(&mut a, &mut b);
                 if !ch {
                     break;
@@ -162,8 +186,32 @@ fn harmonic_gpu(
     let out = buffer::storage_zeroed(gpu, "harm-weights", n * k * 8);
     let ps = gpu.pipeline(&SOURCE, "jacobi")?;
     let bg = [
-        kernel::bind_at(gpu, &ps, 0, &[(0, &ub), (1, &cb), (2, &db), (3, &a), (4, &b), (5, &counter)]),
-        kernel::bind_at(gpu, &ps, 0, &[(0, &ub), (1, &cb), (2, &db), (3, &b), (4, &a), (5, &counter)]),
+        kernel::bind_at(
+            gpu,
+            &ps,
+            0,
+            &[
+                (0, &ub),
+                (1, &cb),
+                (2, &db),
+                (3, &a),
+                (4, &b),
+                (5, &counter),
+            ],
+        ),
+        kernel::bind_at(
+            gpu,
+            &ps,
+            0,
+            &[
+                (0, &ub),
+                (1, &cb),
+                (2, &db),
+                (3, &b),
+                (4, &a),
+                (5, &counter),
+            ],
+        ),
     ];
     let grid1 = kernel::grid_1d(n as u32, 256);
     let batch = params.distance.check_every.max(1) * 4;

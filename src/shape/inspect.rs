@@ -22,7 +22,9 @@ pub fn write_inspection(
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let n = grid.len();
     if distance.distance.len() != n * distance.k || weights.frame.len() != n * weights.k {
-        return Err(Error::Model(format!("inspection fields do not match the {n}-voxel grid")));
+        return Err(Error::Model(format!(
+            "inspection fields do not match the {n}-voxel grid"
+        )));
     }
     let sp = [grid.spacing; 3];
     let org = grid.centre(0);
@@ -31,14 +33,26 @@ pub fn write_inspection(
         write_mid_slices(dir, stem, grid.dims, data)
     };
     let d: Vec<f32> = (0..n)
-        .map(|i| if grid.is_material(i) { distance.distance[i * distance.k] } else { f32::INFINITY })
+        .map(|i| {
+            if grid.is_material(i) {
+                distance.distance[i * distance.k]
+            } else {
+                f32::INFINITY
+            }
+        })
         .collect();
     put("distance", &d)?;
     let c: Vec<f32> = distance
         .cells()
         .iter()
         .enumerate()
-        .map(|(i, &l)| if l == NONE || !grid.is_material(i) { -1.0 } else { l as f32 })
+        .map(|(i, &l)| {
+            if l == NONE || !grid.is_material(i) {
+                -1.0
+            } else {
+                l as f32
+            }
+        })
         .collect();
     put("cells", &c)?;
     for f in 0..frames.len() {

@@ -13,7 +13,12 @@ pub const SOURCE: kernel::KernelSource = crate::kernel_source!("shape", "iso_see
 /// Seeds of the next level's isosurfaces (CPU twin of `shaders/shape/iso_seed.wgsl`):
 /// a voxel-slot whose bracket difference `d_hi − d_lo` changes sign towards a
 /// 26-neighbour with the same label and bracket gets `|d_hi − d_lo|/2`.
-pub fn seeds_cpu(dims: [usize; 3], compliance: &[f32], f0: &DistanceField, levels: &[DistanceField]) -> Vec<Source> {
+pub fn seeds_cpu(
+    dims: [usize; 3],
+    compliance: &[f32],
+    f0: &DistanceField,
+    levels: &[DistanceField],
+) -> Vec<Source> {
     let lat = Lattice::new(dims);
     let k = f0.k;
     let n = compliance.len();
@@ -67,7 +72,6 @@ pub fn seeds_cpu(dims: [usize; 3], compliance: &[f32], f0: &DistanceField, level
     }
     out
 }
-
 
 /// GPU seeds of level `levels.len() + 1` as a packed k-slot state (frozen
 /// labels when `frozen`, for the eikonal propagation). `levels` ≤ 3 buffers.

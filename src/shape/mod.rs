@@ -69,7 +69,9 @@ impl Weights {
     /// Dense weight of `frame` per voxel (0 where it has no slot).
     pub fn dense(&self, frame: u32) -> Vec<f32> {
         let n = self.frame.len() / self.k.max(1);
-        (0..n).map(|i| gradient::weight_of(self, i, frame)).collect()
+        (0..n)
+            .map(|i| gradient::weight_of(self, i, frame))
+            .collect()
     }
 }
 
@@ -144,7 +146,9 @@ pub fn pin_map(grid: &VoxelGrid, pins: &[(PinRegion, u32)], frames: usize) -> Re
     let mut m = vec![NONE; grid.len()];
     for (r, f) in pins {
         if *f as usize >= frames {
-            return Err(Error::Model(format!("pin to frame {f}, but there are {frames} frames")));
+            return Err(Error::Model(format!(
+                "pin to frame {f}, but there are {frames} frames"
+            )));
         }
         match r {
             PinRegion::Label(l) => {
@@ -171,7 +175,9 @@ pub fn pin_map(grid: &VoxelGrid, pins: &[(PinRegion, u32)], frames: usize) -> Re
 
 fn check(params: &ShapeParams, frames: &[[f64; 3]]) -> Result<()> {
     if frames.is_empty() {
-        return Err(Error::Model("shape functions need at least one frame".into()));
+        return Err(Error::Model(
+            "shape functions need at least one frame".into(),
+        ));
     }
     if !(1..=distance::relax::MAX_K).contains(&params.max_influences) {
         return Err(Error::Model(format!(
@@ -206,7 +212,8 @@ pub fn compute(
     };
     if params.kind == Kind::Harmonic {
         let t0 = std::time::Instant::now();
-        let (w, passes) = harmonic::harmonic(exec, grid, compliance, frames, &pins, &r.weights, params)?;
+        let (w, passes) =
+            harmonic::harmonic(exec, grid, compliance, frames, &pins, &r.weights, params)?;
         r.weights = w;
         r.harmonic_passes = passes;
         r.seconds[2] += t0.elapsed().as_secs_f64();

@@ -52,7 +52,15 @@ pub fn bracket(f0: &DistanceField, levels: &[DistanceField], i: usize, s: usize)
         .find(|&t| f0.cell[t] != NONE && f0.cell[t] != f)
         .map(|t| f0.distance[t] as f64)
         .unwrap_or(f64::INFINITY);
-    let mut b = Bracket { lo: 0.0, d_lo: d_g, hi: 1.0, d_hi: d_f, above: 1.0, d_above: d_f, id: 1 };
+    let mut b = Bracket {
+        lo: 0.0,
+        d_lo: d_g,
+        hi: 1.0,
+        d_hi: d_f,
+        above: 1.0,
+        d_above: d_f,
+        id: 1,
+    };
     for lv in levels {
         let mid = 0.5 * (b.lo + b.hi);
         let dm = lv.of(i, f).map(|x| x as f64).unwrap_or(f64::INFINITY);
@@ -81,7 +89,11 @@ pub fn evaluate(b: &Bracket, levels: usize) -> f64 {
         if !b.d_hi.is_finite() {
             0.0
         } else if !(gap > 0.0) || !gap.is_finite() {
-            if b.d_hi == 0.0 { b.hi } else { 0.0 }
+            if b.d_hi == 0.0 {
+                b.hi
+            } else {
+                0.0
+            }
         } else {
             b.hi - (b.above - b.hi) * b.d_hi / gap
         }

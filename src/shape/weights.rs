@@ -68,8 +68,26 @@ pub fn voronoi_gpu(
     let pk = gpu.pipeline(&SOURCE, "kernel")?;
     let pn = gpu.pipeline(&SOURCE, "normalize")?;
     let pg = gpu.pipeline(&SOURCE, "gradient")?;
-    let bk = kernel::bind_at(gpu, &pk, 0, &[(0, &ub), (1, &f0), (2, lv(0)), (3, lv(1)), (4, lv(2)), (5, lv(3)), (6, &kern)]);
-    let bn = kernel::bind_at(gpu, &pn, 0, &[(0, &ub), (1, &f0), (6, &kern), (7, &pb), (8, &wb)]);
+    let bk = kernel::bind_at(
+        gpu,
+        &pk,
+        0,
+        &[
+            (0, &ub),
+            (1, &f0),
+            (2, lv(0)),
+            (3, lv(1)),
+            (4, lv(2)),
+            (5, lv(3)),
+            (6, &kern),
+        ],
+    );
+    let bn = kernel::bind_at(
+        gpu,
+        &pn,
+        0,
+        &[(0, &ub), (1, &f0), (6, &kern), (7, &pb), (8, &wb)],
+    );
     let bgr = kernel::bind_at(gpu, &pg, 0, &[(0, &ub), (8, &wb), (9, &gb), (10, &cb)]);
     let grid1 = kernel::grid_1d(n as u32, 256);
     let mut enc = gpu.device.create_command_encoder(&Default::default());
@@ -106,12 +124,22 @@ pub fn voronoi_gpu(
 }
 
 /// GPU gradients of given weights (the `gradient` entry alone).
-pub fn gradient_gpu(gpu: &Gpu, grid: &VoxelGrid, compliance: &[f32], w: &mut Weights) -> Result<()> {
+pub fn gradient_gpu(
+    gpu: &Gpu,
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    w: &mut Weights,
+) -> Result<()> {
     let n = grid.len();
     let k = w.k;
     let uni = GridParams::new(grid, k);
     let ub = buffer::uniform(gpu, "gradient-params", &uni);
-    let packed: Vec<[u32; 2]> = w.frame.iter().zip(&w.weight).map(|(&f, &x)| [f, x.to_bits()]).collect();
+    let packed: Vec<[u32; 2]> = w
+        .frame
+        .iter()
+        .zip(&w.weight)
+        .map(|(&f, &x)| [f, x.to_bits()])
+        .collect();
     let wb = buffer::storage(gpu, "weights", &packed);
     let cb = buffer::storage(gpu, "compliance", compliance);
     let gb = buffer::storage_zeroed(gpu, "gradient", n * k * 16);
@@ -139,7 +167,9 @@ pub fn weights_from_fields_gpu(
     let mut u = GridParams::new(grid, k);
     u.order = levels.len() as u32;
     let ub = buffer::uniform(gpu, "weights-params", &u);
-    let pack = |f: &distance::DistanceField| buffer::storage(gpu, "field", &relax::pack(&f.distance, &f.cell));
+    let pack = |f: &distance::DistanceField| {
+        buffer::storage(gpu, "field", &relax::pack(&f.distance, &f.cell))
+    };
     let fb = pack(f0);
     let lbs: Vec<wgpu::Buffer> = levels.iter().map(pack).collect();
     let lv = |j: usize| lbs.get(j).unwrap_or(&fb);
@@ -148,8 +178,26 @@ pub fn weights_from_fields_gpu(
     let wb = buffer::storage_zeroed(gpu, "weights", n * k * 8);
     let pk = gpu.pipeline(&SOURCE, "kernel")?;
     let pn = gpu.pipeline(&SOURCE, "normalize")?;
-    let bk = kernel::bind_at(gpu, &pk, 0, &[(0, &ub), (1, &fb), (2, lv(0)), (3, lv(1)), (4, lv(2)), (5, lv(3)), (6, &kern)]);
-    let bn = kernel::bind_at(gpu, &pn, 0, &[(0, &ub), (1, &fb), (6, &kern), (7, &pb), (8, &wb)]);
+    let bk = kernel::bind_at(
+        gpu,
+        &pk,
+        0,
+        &[
+            (0, &ub),
+            (1, &fb),
+            (2, lv(0)),
+            (3, lv(1)),
+            (4, lv(2)),
+            (5, lv(3)),
+            (6, &kern),
+        ],
+    );
+    let bn = kernel::bind_at(
+        gpu,
+        &pn,
+        0,
+        &[(0, &ub), (1, &fb), (6, &kern), (7, &pb), (8, &wb)],
+    );
     let g1 = kernel::grid_1d(n as u32, 256);
     let mut enc = gpu.device.create_command_encoder(&Default::default());
     kernel::dispatch(&mut enc, &pk, &[&bk], g1, None);
