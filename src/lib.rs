@@ -10,6 +10,7 @@
 //! [`gpu::Exec::Cpu`].
 
 pub mod app;
+pub mod distance;
 pub mod error;
 pub mod fem;
 pub mod frames;
@@ -20,6 +21,7 @@ pub mod prim;
 pub mod render;
 pub mod report;
 pub mod scene;
+pub mod sampling;
 pub mod shape;
 pub mod solve;
 pub mod stages;
