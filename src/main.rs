@@ -88,7 +88,12 @@ fn main() -> ExitCode {
             &scene,
             &out,
             backend,
-            voxframe::app::RunOptions { steps, every, png },
+            voxframe::app::RunOptions {
+                steps,
+                every,
+                png,
+                maps: None,
+            },
         ),
         Cmd::Prepare {
             scene,

@@ -20,7 +20,11 @@ fn tmp(name: &str) -> PathBuf {
 /// Runs and returns (success, stderr without the GL loader's XDG chatter).
 fn run(args: &[&str]) -> (bool, String) {
     let o = bin().args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr).lines().filter(|l| !l.contains("XDG_RUNTIME_DIR")).collect::<Vec<_>>().join("\n");
+    let err = String::from_utf8_lossy(&o.stderr)
+        .lines()
+        .filter(|l| !l.contains("XDG_RUNTIME_DIR"))
+        .collect::<Vec<_>>()
+        .join("\n");
     (o.status.success(), err)
 }
 
@@ -36,15 +40,36 @@ fn malformed_scenes_fail_with_one_line() {
     for (f, text, want) in cases {
         std::fs::write(d.join(f), text).unwrap();
         let out = d.join("out");
-        let (ok, err) = run(&["run", d.join(f).to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", "cpu"]);
+        let (ok, err) = run(&[
+            "run",
+            d.join(f).to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--backend",
+            "cpu",
+        ]);
         assert!(!ok, "{f} should fail");
         assert_eq!(err.lines().count(), 1, "{f}: not one line: {err}");
-        assert!(err.starts_with("voxframe: error: ") && err.contains(want), "{f}: {err}");
-        assert!(!err.contains("panicked") && !err.contains("backtrace"), "{f}: {err}");
+        assert!(
+            err.starts_with("voxframe: error: ") && err.contains(want),
+            "{f}: {err}"
+        );
+        assert!(
+            !err.contains("panicked") && !err.contains("backtrace"),
+            "{f}: {err}"
+        );
         assert!(!out.exists(), "{f}: output written for a bad scene");
     }
-    let (ok, err) = run(&["run", d.join("missing.toml").to_str().unwrap(), "--backend", "cpu"]);
-    assert!(!ok && err.lines().count() == 1 && err.contains("missing.toml"), "{err}");
+    let (ok, err) = run(&[
+        "run",
+        d.join("missing.toml").to_str().unwrap(),
+        "--backend",
+        "cpu",
+    ]);
+    assert!(
+        !ok && err.lines().count() == 1 && err.contains("missing.toml"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -53,8 +78,18 @@ fn probe_outside_material_is_refused() {
     let text = "name = \"x\"\n[volume]\nshape = \"box\"\nsize = [0.1, 0.05, 0.05]\nvoxel = 0.01\n[model]\nkind = \"hexfem\"\n\
                 [[fixed]]\nbox = [[0, 0, 0], [0.01, 0.05, 0.05]]\n[[probe]]\nname = \"far\"\npoint = [0.5, 0.0, 0.0]\n";
     std::fs::write(d.join("s.toml"), text).unwrap();
-    let (ok, err) = run(&["run", d.join("s.toml").to_str().unwrap(), "--out", d.join("o").to_str().unwrap(), "--backend", "cpu"]);
-    assert!(!ok && err.contains(":12: probe[0].point") && err.contains("outside"), "{err}");
+    let (ok, err) = run(&[
+        "run",
+        d.join("s.toml").to_str().unwrap(),
+        "--out",
+        d.join("o").to_str().unwrap(),
+        "--backend",
+        "cpu",
+    ]);
+    assert!(
+        !ok && err.contains(":12: probe[0].point") && err.contains("outside"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -85,9 +120,17 @@ point = [0.115, 0.015, 0.015]
 "#;
     std::fs::write(d.join("s.toml"), text).unwrap();
     let out = d.join("out");
-    let (ok, err) = run(&["run", d.join("s.toml").to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", "cpu"]);
+    let (ok, err) = run(&[
+        "run",
+        d.join("s.toml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--backend",
+        "cpu",
+    ]);
     assert!(ok, "{err}");
-    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(r["scene"], "small-beam");
     assert_eq!(r["backend"]["kind"], "cpu");
     assert_eq!(r["counts"]["voxels"], 12 * 3 * 3);
@@ -103,7 +146,13 @@ point = [0.115, 0.015, 0.015]
     assert!(tip["displacement"][1].as_f64().unwrap() < 0.0, "{tip}");
     let pos = tip["position"][1].as_f64().unwrap();
     assert!((pos - (0.015 + tip["displacement"][1].as_f64().unwrap())).abs() < 1e-12);
-    for f in ["surface_rest.obj", "surface_rest.ply", "surface_final.obj", "surface_00002.obj", "surface_00004.obj"] {
+    for f in [
+        "surface_rest.obj",
+        "surface_rest.ply",
+        "surface_final.obj",
+        "surface_00002.obj",
+        "surface_00004.obj",
+    ] {
         assert!(out.join(f).exists(), "{f}");
     }
     assert_eq!(r["solver"]["cg_iterations"].as_array().unwrap().len(), 6);

@@ -19,6 +19,7 @@ use sim::Simulation;
 use std::path::Path;
 use std::time::Instant;
 
+pub mod frames;
 pub mod hexfem;
 pub mod sim;
 
@@ -31,6 +32,8 @@ pub struct RunOptions {
     pub steps: Option<usize>,
     pub every: Option<usize>,
     pub png: bool,
+    /// Also write what `prepare` writes, into this subfolder of the output.
+    pub maps: Option<String>,
 }
 
 /// `voxframe info`: every adapter, then the one `Gpu::new` picks.
@@ -232,28 +235,57 @@ pub fn write_pictures(dir: &Path, stem: &str, exec: &Exec, mesh: &TriMesh) -> Re
 /// `voxframe prepare`: init stages, maps and fields written to `dir`.
 pub fn prepare(scene: &Scene, dir: &Path, exec: &Exec) -> Result<Report> {
     let mut p = init(scene, exec)?;
+    let shapes = match scene.model.kind {
+        ModelKind::Frames => Some(frames::shapes(
+            scene,
+            exec,
+            &p.grid,
+            &p.lame.compliance,
+            &mut p.stages,
+        )?),
+        ModelKind::Hexfem => None,
+    };
     ensure_dir(dir)?;
     p.stages
         .run("write_maps", || write_maps(dir, &p.grid, &p.lame))?;
+    p.stages.run("write_surface", || {
+        write_surface(dir, "surface_rest", &p.surface.visual)
+    })?;
+    if let Some(sh) = &shapes {
+        p.stages.run("write_shape", || sh.write(dir, &p.grid))?;
+        p.report.counts.frames = sh.placement.frames.len();
+        p.report.put("frames", sh.frames_json());
+        p.report.put("lloyd_energy", &sh.placement.lloyd_energy);
+    }
     p.stages.finish();
     p.report.timings_ms.init = p.stages.times.clone();
     p.report.write(dir)?;
     Ok(p.report)
 }
 
-/// Builds the scene's physics model.
+/// Builds the scene's physics model (frames: placement and shape functions first).
 fn build_model(
     scene: &Scene,
     exec: &Exec,
-    grid: &VoxelGrid,
+    p: &mut Prepared,
     rest: &[[f32; 3]],
 ) -> Result<Box<dyn Simulation>> {
     match scene.model.kind {
-        ModelKind::Hexfem => Ok(Box::new(hexfem::HexSim::build(scene, exec, grid, rest)?)),
-        ModelKind::Frames => Err(scene.err_at(
-            "model.kind",
-            "the frame model is not available in this build; use kind = \"hexfem\"",
-        )),
+        ModelKind::Hexfem => {
+            let grid = &p.grid;
+            Ok(p.stages.run("model", || {
+                hexfem::HexSim::build(scene, exec, grid, rest)
+                    .map(|m| Box::new(m) as Box<dyn Simulation>)
+            })?)
+        }
+        ModelKind::Frames => {
+            let sh = frames::shapes(scene, exec, &p.grid, &p.lame.compliance, &mut p.stages)?;
+            let grid = &p.grid;
+            Ok(p.stages.run("model", || {
+                frames::FrameSim::build(scene, exec, grid, sh, rest)
+                    .map(|m| Box::new(m) as Box<dyn Simulation>)
+            })?)
+        }
     }
 }
 
@@ -281,11 +313,14 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     let mut p = init(scene, exec)?;
     check_probes(scene, &p.grid)?;
     let rest = p.surface.visual.positions.clone();
-    let mut sim = p
-        .stages
-        .run("model", || build_model(scene, exec, &p.grid, &rest))?;
+    let mut sim = build_model(scene, exec, &mut p, &rest)?;
     ensure_dir(dir)?;
     write_surface(dir, "surface_rest", &p.surface.visual)?;
+    if let Some(maps) = &opts.maps {
+        ensure_dir(&dir.join(maps))?;
+        write_maps(&dir.join(maps), &p.grid, &p.lame)?;
+        sim.inspect(&dir.join(maps), &p.grid)?;
+    }
     let mode = scene.solver.mode;
     let steps = match mode {
         SolverMode::Dynamic => opts.steps.unwrap_or(scene.solver.steps as usize),
@@ -385,26 +420,27 @@ pub fn run_file(scene: &Path, dir: &Path, backend: BackendChoice, opts: RunOptio
     Ok(())
 }
 
-/// `voxframe demo`: the embedded steak scene, prepared and run.
+/// `voxframe demo`: the embedded steak scene run end to end, with its maps and
+/// fields in `DIR/maps` and pictures of the rest and final states.
 pub fn demo(dir: &Path, backend: BackendChoice, steps: Option<usize>) -> Result<()> {
     let scene = Scene::from_str(DEMO_SCENE, "<embedded steak.toml>")?;
     let exec = Exec::from_choice(backend)?;
-    prepare(&scene, &dir.join("prepare"), &exec)?;
-    let r = run(
-        &scene,
-        dir,
-        &exec,
-        &RunOptions {
-            steps,
-            every: None,
-            png: true,
-        },
-    )?;
+    let opts = RunOptions {
+        steps,
+        every: None,
+        png: true,
+        maps: Some("maps".into()),
+    };
+    let r = run(&scene, dir, &exec, &opts)?;
     println!(
-        "demo '{}' on {}: {} material voxels -> {}",
+        "demo '{}' on {}: {} voxels, {} frames, {} integration points, {} steps at {:.2} ms/step -> {}",
         r.scene,
         r.backend.adapter,
         r.counts.voxels,
+        r.counts.frames,
+        r.counts.integration_points,
+        r.energy.len(),
+        r.timings_ms.step.median,
         dir.display()
     );
     Ok(())

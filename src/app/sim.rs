@@ -26,6 +26,10 @@ pub trait Simulation {
     fn displacement(&self, p: [f64; 3]) -> Option<[f64; 3]>;
     /// Deformed positions of surface vertices given at rest (after `sync`).
     fn deform(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]>;
+    /// Writes the model's own fields for inspection (frames: distance, cells, weights).
+    fn inspect(&self, _dir: &std::path::Path, _grid: &crate::voxel::VoxelGrid) -> Result<()> {
+        Ok(())
+    }
     /// Total energy: kinetic + elastic + potential of gravity and loads (after `sync`).
     fn energy(&mut self) -> Result<f64>;
 }

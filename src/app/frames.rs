@@ -1,0 +1,311 @@
+//! `[model] kind = "frames"`: frame placement (§4.3), shape functions (§4.2)
+//! and the frame model (§5), from the scene's keys, seen through [`Simulation`].
+
+use super::sim::{Simulation, StepInfo};
+use crate::distance::{DistanceParams, Method};
+use crate::error::Result;
+use crate::frames::{self, FrameModel, FrameParams, IntegrationCount};
+use crate::gpu::Exec;
+use crate::sampling::{self, Placement, SamplingParams};
+use crate::scene::{self, Region, Scene, SolverMode};
+use crate::shape::{self, PinRegion, ShapeParams, ShapeResult};
+use crate::stages::Stages;
+use crate::voxel::VoxelGrid;
+
+/// Frame placement and shape functions: what `prepare` inspects and the model uses.
+pub struct Shapes {
+    pub placement: Placement,
+    pub shape: ShapeResult,
+}
+
+impl Shapes {
+    /// `distance.mhd`, `cells.mhd`, `weight_<k>.mhd`, `weight_gradient_norm.mhd` and slices.
+    pub fn write(&self, dir: &std::path::Path, grid: &VoxelGrid) -> Result<()> {
+        shape::write_inspection(
+            dir,
+            grid,
+            &self.shape.distance,
+            &self.shape.weights,
+            &self.placement.frames,
+        )
+    }
+    /// `[{"position": [..], "fixed": bool}]` in report order.
+    pub fn frames_json(&self) -> serde_json::Value {
+        let p = &self.placement;
+        p.frames
+            .iter()
+            .zip(&p.fixed)
+            .zip(&p.origin)
+            .map(|((x, f), o)| serde_json::json!({"position": x, "fixed": f, "origin": format!("{o:?}")}))
+            .collect()
+    }
+}
+
+fn distance_params(scene: &Scene) -> DistanceParams {
+    let method = match scene.shape.distance {
+        scene::DistanceMethod::Dijkstra => Method::Dijkstra,
+        scene::DistanceMethod::FastMarching => Method::FastMarching { order: 2 },
+    };
+    DistanceParams {
+        method,
+        ..Default::default()
+    }
+}
+
+/// Places frames and computes the weights (stages "placement" and "shape").
+pub fn shapes(
+    scene: &Scene,
+    exec: &Exec,
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    stages: &mut Stages,
+) -> Result<Shapes> {
+    let user: Vec<[f64; 3]> = scene.frames.iter().map(|f| f.point).collect();
+    for (k, p) in user.iter().enumerate() {
+        if !grid.voxel_at(*p).is_some_and(|v| grid.is_material(v)) {
+            return Err(scene.err_at(
+                &format!("frame[{k}].point"),
+                format!("frame at {p:?} is outside the material"),
+            ));
+        }
+    }
+    let mut fixed_regions = Vec::new();
+    for (k, r) in scene.fixed.iter().enumerate() {
+        let v: Vec<u32> = r.voxels(grid).into_iter().map(|i| i as u32).collect();
+        if v.is_empty() {
+            return Err(scene.err_at(&format!("fixed[{k}]"), "the region holds no material"));
+        }
+        fixed_regions.push(v);
+    }
+    let sp = SamplingParams {
+        frames: scene.model.frames as usize,
+        user_frames: user.clone(),
+        fixed_regions,
+        rigid_ratio: scene.shape.rigid_ratio,
+        rigid_labels: scene.material.rigid_labels(),
+        lloyd_iterations: scene.shape.lloyd_iterations,
+        distance: distance_params(scene),
+        ..Default::default()
+    };
+    let placement = stages.run("placement", || sampling::place(exec, grid, compliance, &sp))?;
+    for w in &placement.warnings {
+        eprintln!("voxframe: warning: {w}");
+    }
+    let pins = scene
+        .pins
+        .iter()
+        .map(|p| {
+            let region = match &p.region {
+                Region::Label(l) => PinRegion::Label(*l),
+                r => PinRegion::Voxels(r.voxels(grid).into_iter().map(|i| i as u32).collect()),
+            };
+            (region, p.frame as u32)
+        })
+        .collect();
+    let params = ShapeParams {
+        kind: match scene.shape.kind {
+            scene::ShapeKind::Voronoi => shape::Kind::Voronoi,
+            scene::ShapeKind::Harmonic => shape::Kind::Harmonic,
+        },
+        subdivisions: scene.shape.subdivisions,
+        max_influences: scene.shape.max_influences as usize,
+        distance: distance_params(scene),
+        pins,
+        ..Default::default()
+    };
+    let shape = stages.run("shape", || {
+        shape::compute(exec, grid, compliance, &placement.frames, &params)
+    })?;
+    if shape.unreached > 0 {
+        eprintln!(
+            "voxframe: warning: {} material voxels are reached by no frame and stay still",
+            shape.unreached
+        );
+    }
+    Ok(Shapes { placement, shape })
+}
+
+/// Maps the scene's model and solver keys onto [`FrameParams`].
+pub fn params(scene: &Scene) -> FrameParams {
+    let m = &scene.model;
+    let s = &scene.solver;
+    FrameParams {
+        frame_type: match m.frame_type {
+            scene::FrameType::Rigid => frames::FrameType::Rigid,
+            scene::FrameType::Affine => frames::FrameType::Affine,
+            scene::FrameType::Quadratic => frames::FrameType::Quadratic,
+        },
+        blending: match m.blending {
+            scene::Blending::Linear => frames::Blending::Linear,
+            scene::Blending::DualQuaternion => frames::Blending::DualQuaternion,
+        },
+        strain: match m.strain {
+            scene::StrainMeasure::GreenLagrange => crate::material::StrainMeasure::GreenLagrange,
+            scene::StrainMeasure::Corotational => crate::material::StrainMeasure::Corotational,
+        },
+        law: match m.law {
+            scene::MaterialLaw::Hooke | scene::MaterialLaw::Svk => crate::material::Law::Hooke,
+            scene::MaterialLaw::NeoHookean => crate::material::Law::NeoHookean,
+            scene::MaterialLaw::MooneyRivlin => crate::material::Law::MooneyRivlin,
+        },
+        integration_points: match m.integration_points {
+            scene::IntegrationPoints::Count(n) => IntegrationCount::Count(n as usize),
+            scene::IntegrationPoints::Voxels => IntegrationCount::Voxels,
+        },
+        volume_factor: m.volume_stiffness.unwrap_or(0.0),
+        dt: s.dt,
+        rayleigh_mass: s.rayleigh_mass,
+        rayleigh_stiffness: s.rayleigh_stiffness,
+        gravity: s.gravity,
+        cg_tolerance: s.cg_tolerance,
+        cg_max_iterations: s.cg_iterations as usize,
+        static_tolerance: s.residual_tolerance,
+        newton_iterations: s.newton_iterations as usize,
+        load_steps: s.load_steps as usize,
+        ..Default::default()
+    }
+}
+
+/// The frame model, its attached surface, and a voxel sample for the centre of mass.
+pub struct FrameSim {
+    pub model: FrameModel,
+    pub shapes: Shapes,
+    mesh: usize,
+    com: frames::model::SkinWeights,
+    mass: f64,
+    gravity: [f64; 3],
+    loads: Vec<([f64; 3], [f64; 3])>,
+    elastic: f64,
+}
+
+impl FrameSim {
+    pub fn build(
+        scene: &Scene,
+        exec: &Exec,
+        grid: &VoxelGrid,
+        shapes: Shapes,
+        surface_rest: &[[f32; 3]],
+    ) -> Result<FrameSim> {
+        let p = &shapes.placement;
+        let mut model = FrameModel::build(
+            exec,
+            grid,
+            &shapes.shape.weights,
+            &p.frames,
+            &p.fixed,
+            params(scene),
+        )?;
+        let mut loads = Vec::new();
+        for (k, l) in scene.loads.iter().enumerate() {
+            for (v, f) in l
+                .voxel_forces(grid)
+                .map_err(|e| scene.err_at(&format!("load[{k}]"), e))?
+            {
+                let x = grid.centre(v);
+                model.add_load(x, f)?;
+                loads.push((x, f));
+            }
+        }
+        let mesh = model.attach_mesh(surface_rest)?;
+        // Gravity's potential needs the centre of mass: ≤ 512 voxels, mass-weighted.
+        let mat: Vec<usize> = (0..grid.len())
+            .filter(|&i| {
+                grid.is_material(i)
+                    && shapes.shape.weights.frame[i * shapes.shape.weights.k]
+                        != shape::Weights::NONE
+            })
+            .collect();
+        let stride = mat.len().div_ceil(512).max(1);
+        let sample: Vec<[f32; 3]> = mat
+            .iter()
+            .step_by(stride)
+            .map(|&i| grid.centre(i).map(|x| x as f32))
+            .collect();
+        let com = model.skin_weights(&sample)?;
+        let vol = grid.spacing.powi(3);
+        let mass = mat.iter().map(|&i| grid.density[i] as f64 * vol).sum();
+        Ok(FrameSim {
+            model,
+            shapes,
+            mesh,
+            com,
+            mass,
+            gravity: scene.solver.gravity,
+            loads,
+            elastic: 0.0,
+        })
+    }
+}
+
+impl Simulation for FrameSim {
+    fn frames(&self) -> usize {
+        self.shapes.placement.frames.len()
+    }
+    fn integration_points(&self) -> usize {
+        self.model.samples.points.len()
+    }
+    fn extra(&self) -> serde_json::Value {
+        serde_json::json!({
+            "frames": self.shapes.frames_json(),
+            "lloyd_energy": self.shapes.placement.lloyd_energy,
+            "unreached_voxels": self.shapes.shape.unreached,
+            "integration_fit_residual": self.model.samples.mean_fit_residual,
+        })
+    }
+    fn inspect(&self, dir: &std::path::Path, grid: &VoxelGrid) -> Result<()> {
+        self.shapes.write(dir, grid)
+    }
+    fn step(&mut self, mode: SolverMode) -> Result<StepInfo> {
+        Ok(match mode {
+            SolverMode::Dynamic => {
+                let r = self.model.step()?;
+                self.elastic = r.elastic_energy;
+                StepInfo {
+                    cg_iterations: r.cg.iterations,
+                    residual: r.cg.relative_residual,
+                    converged: r.cg.converged,
+                    newton_iterations: 0,
+                }
+            }
+            SolverMode::Static => {
+                let r = self.model.solve_static()?;
+                self.elastic = r.elastic_energy;
+                StepInfo {
+                    cg_iterations: r.cg_iterations,
+                    residual: r.relative_residual,
+                    converged: r.converged,
+                    newton_iterations: r.newton_iterations,
+                }
+            }
+        })
+    }
+    fn sync(&mut self) -> Result<()> {
+        Ok(())
+    }
+    fn displacement(&self, p: [f64; 3]) -> Option<[f64; 3]> {
+        let x = self.model.probe(p).ok()?;
+        Some([0, 1, 2].map(|a| x[a] - p[a]))
+    }
+    fn deform(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]> {
+        self.model
+            .mesh_positions(self.mesh)
+            .unwrap_or_else(|_| rest.to_vec())
+    }
+    fn energy(&mut self) -> Result<f64> {
+        let x = self.model.skin_cpu(&self.com);
+        let n = x.len().max(1) as f64;
+        let mut du = [0.0; 3];
+        for (xi, r) in x.iter().zip(&self.com.rest) {
+            for a in 0..3 {
+                du[a] += (xi[a] - r.to_array()[a]) / n;
+            }
+        }
+        let mut pot = -self.mass * (0..3).map(|a| self.gravity[a] * du[a]).sum::<f64>();
+        for (p, f) in &self.loads {
+            if let Some(d) = self.displacement(*p) {
+                pot -= (0..3).map(|a| f[a] * d[a]).sum::<f64>();
+            }
+        }
+        Ok(self.model.kinetic_energy() + self.elastic + pot)
+    }
+}
