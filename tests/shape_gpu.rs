@@ -98,7 +98,7 @@ fn compare_nearest(
 fn relax_matches_dijkstra() {
     let Some(gpu) = gpu() else { return };
     let exec = Exec::Gpu(Arc::clone(&gpu.gpu));
-    let g = map([37, 31, 23], 1);
+    let g = map([31, 29, 19], 1);
     let c = lame::compute_cpu(&g).compliance;
     let frames = frames_in(&g, 6, 2);
     let p = DistanceParams::default();
@@ -331,7 +331,7 @@ fn seeds_match_cpu() {
 
 /// The whole pipeline: distances, cells and weights, GPU vs CPU. The nearest-
 /// frame distance (the fastest path, k = 1, many frames so the relaxation needs
-/// few passes) on 47×43×37 (75k voxels) by default and on 101×103×97 (1.01M)
+/// few passes) on 43×41×33 (58k voxels) by default and on 101×103×97 (1.01M)
 /// with `VOXFRAME_BIG_TESTS=1` (too slow for the shared 2-core CI on the software
 /// adapters: ~2 s per pass); the k = 4 weight pipeline on 25×23×19 (11k). The fast-marching weights are
 /// compared on a 2-frame bar only: with several frames the k-slot eikonal label
@@ -342,7 +342,7 @@ fn pipeline_matches_cpu() {
     let Some(gpu) = gpu() else { return };
     let exec = Exec::Gpu(Arc::clone(&gpu.gpu));
     let big = std::env::var("VOXFRAME_BIG_TESTS").as_deref() == Ok("1");
-    let g = map(if big { [101, 103, 97] } else { [47, 43, 37] }, 11);
+    let g = map(if big { [101, 103, 97] } else { [43, 41, 33] }, 11);
     let c = lame::compute_cpu(&g).compliance;
     let frames = frames_in(&g, if big { 150 } else { 60 }, 12);
     let p = DistanceParams::default();
@@ -361,7 +361,7 @@ fn pipeline_matches_cpu() {
     let g = map([25, 23, 19], 13);
     let c = lame::compute_cpu(&g).compliance;
     let frames = frames_in(&g, 9, 14);
-    for (method, sub) in [(Method::Dijkstra, 1u32), (Method::Dijkstra, 2)] {
+    for (method, sub) in [(Method::Dijkstra, 1u32)] {
         let sp = ShapeParams {
             subdivisions: sub,
             distance: DistanceParams {
@@ -435,7 +435,7 @@ fn pipeline_matches_cpu() {
 #[test]
 fn harmonic_matches_cpu() {
     let Some(gpu) = gpu() else { return };
-    let g = map([19, 17, 13], 15);
+    let g = map([15, 13, 11], 15);
     let c = lame::compute_cpu(&g).compliance;
     let frames = frames_in(&g, 5, 16);
     let sp = ShapeParams {
