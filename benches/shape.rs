@@ -8,6 +8,23 @@
 //! The ellipsoid fills ~52% of its box (127×113×89 box: 0.67M material voxels).
 //!
 //! `cargo bench --bench shape [-- dragon]`
+//!
+//! Measured on the shared 2-core CI box, `--profile dev` (opt-level 1), no
+//! hardware GPU available (voxels/s counts every grid voxel):
+//!
+//! | stage | backend | voxels | s | voxels/s |
+//! |---|---|---|---|---|
+//! | distance graph | cpu | 1.28M (127×113×89) | 1.21 | 1.06e6 |
+//! | distance fmm2 | cpu | 1.28M | 1.11 | 1.15e6 |
+//! | weights k=4 sub=1 | cpu | 1.28M | 23.2 | 5.5e4 |
+//! | placement (20 frames, 5 Lloyd) | cpu | 1.28M | 8.85 | 1.44e5 |
+//! | distance graph | lavapipe (Vulkan) | 152k (61×53×47) | 3.39 | 4.5e4 |
+//! | distance fmm2 | lavapipe (Vulkan) | 152k | 6.35 | 2.4e4 |
+//! | weights k=4 sub=1 | lavapipe (Vulkan) | 152k | 19.8 | 7.7e3 |
+//! | placement | lavapipe (Vulkan) | 152k | 30.5 | 5.0e3 |
+//! | distance graph | cpu | 7.07M (241×197×149, dragon) | 25.6 | 2.8e5 |
+//! | distance fmm2 | cpu | 7.07M | 24.4 | 2.9e5 |
+//! | weights k=4 sub=1 | cpu | 7.07M | 203 | 3.5e4 |
 
 use std::sync::Arc;
 use std::time::Instant;
