@@ -10,6 +10,7 @@
 //! [`gpu::Exec::Cpu`].
 
 pub mod app;
+pub mod bench;
 pub mod error;
 pub mod fem;
 pub mod gpu;

@@ -54,6 +54,19 @@ enum Cmd {
     },
     /// List the GPU adapters wgpu finds (honours WGPU_BACKEND).
     Info,
+    /// Speed against error on the validation scenes: bench.json, bench.md, speed_vs_error.png.
+    Bench {
+        #[arg(long)]
+        quick: bool,
+        #[arg(long, default_value = "bench-out")]
+        out: PathBuf,
+        /// cpu, gpu, or auto (CPU and, when an adapter exists, GPU).
+        #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+        backend: BackendChoice,
+        /// Also run the stability cases at full size.
+        #[arg(long)]
+        stability: bool,
+    },
 }
 
 fn main() -> ExitCode {
@@ -95,6 +108,22 @@ fn main() -> ExitCode {
             out,
             backend,
         } => voxframe::app::prepare_file(&scene, &out, backend),
+        Cmd::Bench {
+            quick,
+            out,
+            backend,
+            stability,
+        } => voxframe::bench::run(&voxframe::bench::BenchOptions {
+            quick,
+            out,
+            backends: match backend {
+                BackendChoice::Auto => vec![BackendChoice::Cpu, BackendChoice::Auto],
+                b => vec![b],
+            },
+            stability,
+            ..Default::default()
+        })
+        .map(|r| println!("bench: {} entries in {:.1} s ({})", r.entries.len(), r.seconds, r.adapter)),
         Cmd::Demo {
             out,
             backend,

@@ -242,7 +242,7 @@ pub fn prepare(scene: &Scene, dir: &Path, exec: &Exec) -> Result<Report> {
 }
 
 /// Builds the scene's physics model.
-fn build_model(
+pub fn build_model(
     scene: &Scene,
     exec: &Exec,
     grid: &VoxelGrid,
@@ -278,7 +278,17 @@ fn check_probes(scene: &Scene, grid: &VoxelGrid) -> Result<()> {
 /// `png`) pictures. Dynamic mode runs `steps` implicit Euler steps; static mode
 /// solves once for equilibrium (load-stepped Newton).
 pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<Report> {
+    // `[model] budget_ms` / `target_error`: a short study picks the model keys.
+    let auto = if scene.model.budget_ms.is_some() || scene.model.target_error.is_some() {
+        Some(crate::bench::auto::choose(scene, exec)?)
+    } else {
+        None
+    };
+    let scene = auto.as_ref().map(|a| &a.0).unwrap_or(scene);
     let mut p = init(scene, exec)?;
+    if let Some((_, r)) = &auto {
+        p.report.put("auto_model", r);
+    }
     check_probes(scene, &p.grid)?;
     let rest = p.surface.visual.positions.clone();
     let mut sim = p
