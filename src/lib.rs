@@ -11,13 +11,17 @@
 
 pub mod app;
 pub mod bench;
+pub mod distance;
 pub mod error;
 pub mod fem;
+pub mod frames;
 pub mod gpu;
+pub mod material;
 pub mod mesh;
 pub mod prim;
 pub mod render;
 pub mod report;
+pub mod sampling;
 pub mod scene;
 pub mod shape;
 pub mod solve;

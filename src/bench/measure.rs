@@ -5,7 +5,6 @@ use crate::app::sim::Simulation;
 use crate::error::{Error, Result};
 use crate::gpu::Exec;
 use crate::scene::{Scene, SolverMode};
-use crate::stages::Stages;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -75,17 +74,11 @@ fn wait(exec: &Exec) -> Result<()> {
 /// Builds `scene`'s model through the run pipeline's `build_model`, timing
 /// each init stage.
 pub fn build(scene: &Scene, exec: &Exec) -> Result<(Box<dyn Simulation>, BTreeMap<String, f64>)> {
-    let mut st = Stages::new();
-    let grid = st.run("voxelize", || scene.build_grid())?;
-    grid.validate()?;
-    st.run("materials", || crate::voxel::lame::compute(exec, &grid))?;
-    let sim = st.run("model", || {
-        let s = crate::app::build_model(scene, exec, &grid, &[]);
-        wait(exec)?;
-        s
-    })?;
-    st.finish();
-    let mut stages = st.times.clone();
+    let mut p = crate::app::init(scene, exec)?;
+    let sim = crate::app::build_model(scene, exec, &mut p, &[])?;
+    wait(exec)?;
+    p.stages.finish();
+    let mut stages = p.stages.times.clone();
     if let Some(t) = sim.extra().get("timings_ms").and_then(|t| t.as_object()) {
         for (k, v) in t {
             if let Some(x) = v.as_f64() {

@@ -207,8 +207,8 @@ pub fn frames_available() -> bool {
     s.model.kind = crate::scene::ModelKind::Frames;
     s.model.frames = 3;
     s.model.integration_points = crate::scene::IntegrationPoints::Count(6);
-    match s.build_grid() {
-        Ok(g) => crate::app::build_model(&s, &Exec::Cpu, &g, &[]).is_ok(),
+    match crate::app::init(&s, &Exec::Cpu) {
+        Ok(mut p) => crate::app::build_model(&s, &Exec::Cpu, &mut p, &[]).is_ok(),
         Err(_) => false,
     }
 }
