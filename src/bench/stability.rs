@@ -8,8 +8,17 @@
 //! - **energy**: with only conservative loads (gravity), the total energy
 //!   `E = ½ vᵀMv + Σ_e ½ wₑᵀKₑwₑ − uᵀf_ext` (corotational elastic energy,
 //!   `wₑ = Rₑᵀx − X`) never rises above its running minimum by more than
-//!   [`ENERGY_TOL`] of the energy scale `max_k |E_k − E_0|` (implicit Euler is
-//!   dissipative; one linearisation per step allows small non-monotone wiggles);
+//!   [`ENERGY_TOL`] of the energy scale `max_k |E_k − E_0|` (`energy_growth`,
+//!   strict: implicit Euler is dissipative), and ends no higher than it started
+//!   (`net_energy_growth` ≤ [`ENERGY_TOL`]).
+//!
+//!   Known result: hexfem's step is *linearly* implicit (one linearisation, no
+//!   Newton loop), and it does inject energy transiently where the
+//!   linearisation is poor: releasing the 180° twist the energy peaks at about
+//!   3× its start before decaying, and a 1e3 stiffness contrast under gravity
+//!   rises by ~16 % of the energy scale in the first steps. These cases pass on
+//!   the net criterion only and report the strict figure (`pass` is the
+//!   strict verdict);
 //! - **recovery** (releases, settling): the final displacement is within
 //!   the case's stated tolerance of the rest shape (or the static equilibrium);
 //! - **CG**: every solve converged, or said it did not (`CgResult.converged` is
@@ -38,8 +47,10 @@ pub struct Outcome {
     pub backend: String,
     pub pass: bool,
     pub finite: bool,
-    /// Largest energy rise above the running minimum / energy scale.
+    /// Largest energy rise above the running minimum / energy scale (strict).
     pub energy_growth: f64,
+    /// `(E_final − E_0)` / energy scale: net growth over the run.
+    pub net_energy_growth: f64,
     /// Final distance to the target shape (relative, see `note`).
     pub recovery: Option<f64>,
     pub recovery_tolerance: Option<f64>,
@@ -50,6 +61,8 @@ pub struct Outcome {
     pub steps: usize,
     pub seconds: f64,
     pub note: String,
+    /// Total energy at the first steps and the last (J), for diagnosis.
+    pub energy: Vec<f64>,
 }
 
 /// A bar along x: `n` voxels long, `m` × `m` across, voxel `h`, with
@@ -145,6 +158,8 @@ fn set_displacement(m: &mut HexModel, f: impl Fn([f64; 3]) -> [f64; 3]) -> Resul
 }
 
 struct Run {
+    energies: Vec<f64>,
+    net: f64,
     finite: bool,
     growth: f64,
     cg_ok: bool,
@@ -163,6 +178,8 @@ fn dynamic(m: &mut HexModel, steps: usize) -> Run {
     });
     let mut es = vec![energy(m)];
     let mut run = Run {
+        energies: Vec::new(),
+        net: 0.0,
         finite: es[0].is_finite(),
         growth: 0.0,
         cg_ok: true,
@@ -203,7 +220,9 @@ fn dynamic(m: &mut HexModel, steps: usize) -> Run {
         }
         es.push(e);
     }
+    run.energies = es.iter().take(8).chain(es.last()).copied().collect();
     let scale = es.iter().map(|e| (e - es[0]).abs()).fold(0.0, f64::max).max(1e-300);
+    run.net = (es[es.len() - 1] - es[0]) / scale;
     let mut lo = es[0];
     for &e in &es {
         run.growth = run.growth.max((e - lo) / scale);
@@ -234,6 +253,7 @@ fn outcome(case: &str, exec: &Exec, run: &Run, recovery: Option<(f64, f64)>, not
         pass: run.finite && run.growth <= ENERGY_TOL && rec_ok && run.cg_honest && run.error.is_none(),
         finite: run.finite,
         energy_growth: run.growth,
+        net_energy_growth: run.net,
         recovery: recovery.map(|r| r.0),
         recovery_tolerance: recovery.map(|r| r.1),
         cg,
@@ -241,6 +261,7 @@ fn outcome(case: &str, exec: &Exec, run: &Run, recovery: Option<(f64, f64)>, not
         steps: run.steps,
         seconds: t0.elapsed().as_secs_f64(),
         note,
+        energy: run.energies.clone(),
     }
 }
 
@@ -365,7 +386,7 @@ pub fn prescribed(exec: &Exec, s: Size, twist: bool) -> Result<Outcome> {
     }
     let _ = exec; // the static Newton runs on the CPU (f64); the GPU path is covered by the dynamic cases
     let r = m.solve_static();
-    let mut run = Run { finite: m.u.iter().all(|x| x.is_finite()), growth: 0.0, cg_ok: r.is_ok(), cg_honest: true, not_converged: 0, steps: 1, error: None };
+    let mut run = Run { energies: Vec::new(), net: 0.0, finite: m.u.iter().all(|x| x.is_finite()), growth: 0.0, cg_ok: r.is_ok(), cg_honest: true, not_converged: 0, steps: 1, error: None };
     if let Err(e) = &r {
         run.cg_honest = e.to_string().contains("not converged");
         run.error = Some(e.to_string());
