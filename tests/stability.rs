@@ -101,3 +101,15 @@ fn gpu_large_time_step() {
     let exec = Exec::Gpu(gpu.gpu.clone());
     check(&stability::large_dt(&exec, small()).unwrap());
 }
+
+#[test]
+fn twist_linear_blending_vs_dual_quaternions() {
+    use voxframe::scene::Blending;
+    let (lmin, lmean) = stability::blend_twist(Blending::Linear, 4).unwrap();
+    let (dmin, dmean) = stability::blend_twist(Blending::DualQuaternion, 4).unwrap();
+    eprintln!("180° twist, 4 rigid frames: det F linear min {lmin:.3} mean {lmean:.3}; dual quaternion min {dmin:.3} mean {dmean:.3}");
+    // Candy wrapper: linear blending loses volume between frames 60° apart.
+    assert!(lmin < 0.9, "linear blending kept volume (min det F {lmin})");
+    assert!(dmin > lmin + 0.05, "dual quaternions no better: {dmin} vs {lmin}");
+    assert!((dmean - 1.0).abs() < 0.1, "dual-quaternion mean det F {dmean}");
+}

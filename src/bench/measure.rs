@@ -49,6 +49,8 @@ pub struct Measured {
     pub frames: usize,
     pub integration_points: usize,
     pub model: serde_json::Value,
+    /// The static solve's error (timing is still valid).
+    pub solve_error: Option<String>,
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -89,9 +91,11 @@ pub fn build(scene: &Scene, exec: &Exec) -> Result<(Box<dyn Simulation>, BTreeMa
     Ok((sim, stages))
 }
 
-/// Runs `scene` as configured: dynamic steps (settle, then timed), then for a
-/// static scene the static solve, or for a dynamic scene the remaining steps up
-/// to `dyn_steps`; then reads the probes.
+/// Runs `scene` as configured. Timing: a fresh model from rest takes
+/// `settle + measure` dynamic steps (at least `dyn_steps`). Static scenes then
+/// solve for equilibrium on a second fresh model (from rest, so the timed steps
+/// cannot spoil Newton's start); dynamic scenes read the probes after the steps.
+/// A failed static solve keeps the timing and is returned in `solve_error`.
 pub fn measure(scene: &Scene, exec: &Exec, timing: Timing, dyn_steps: usize) -> Result<Measured> {
     let (mut sim, init_stages) = build(scene, exec)?;
     let init_ms = init_stages
@@ -126,20 +130,32 @@ pub fn measure(scene: &Scene, exec: &Exec, timing: Timing, dyn_steps: usize) -> 
     out.ms_per_step = median(&mut times);
     sim.sync()?;
     if scene.solver.mode == SolverMode::Static {
+        let (s2, _) = build(scene, exec)?;
+        sim = s2;
         let t = Instant::now();
-        let info = sim.step(SolverMode::Static)?;
-        wait(exec)?;
-        out.solve_ms = t.elapsed().as_secs_f64() * 1e3;
-        out.solve_cg_iterations = info.cg_iterations;
-        out.converged &= info.converged;
-        sim.sync()?;
+        match sim.step(SolverMode::Static) {
+            Ok(info) => {
+                wait(exec)?;
+                out.solve_ms = t.elapsed().as_secs_f64() * 1e3;
+                out.solve_cg_iterations = info.cg_iterations;
+                out.converged &= info.converged;
+                sim.sync()?;
+            }
+            Err(e) => {
+                out.solve_error = Some(e.to_string());
+                out.converged = false;
+                return Ok(out);
+            }
+        }
     }
     for p in &scene.probes {
         let d = sim
             .displacement(p.point)
             .ok_or_else(|| Error::Model(format!("probe {:?} outside the model", p.point)))?;
         if d.iter().any(|x| !x.is_finite()) {
-            return Err(Error::Model(format!("probe '{}' is not finite", p.name)));
+            out.solve_error = Some(format!("probe '{}' is not finite", p.name));
+            out.probes.clear();
+            return Ok(out);
         }
         out.probes.push(d);
     }

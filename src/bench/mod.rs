@@ -252,7 +252,9 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     let mut matrix = config::hexfem_matrix(&backends);
     let mut unavailable = Vec::new();
     if frames_available() {
-        matrix.extend(config::frames_matrix(opts.quick, &backends));
+        // Quick: frames on the CPU only (software adapters time nothing useful).
+        let fb: Vec<Backend> = if opts.quick { vec![Backend::Cpu] } else { backends.clone() };
+        matrix.extend(config::frames_matrix(opts.quick, &fb));
     } else {
         unavailable.push("frames (app::build_model refuses kind = \"frames\" in this build)".into());
     }
@@ -300,11 +302,13 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
             let e = match r {
                 Err(err) => nan_entry(&v.name, cfg, err.to_string()),
                 Ok(m) => {
+                    let have = m.probes.len() == v.scene.probes.len() && m.solve_error.is_none();
                     let (l2, mx) = primary
                         .as_ref()
+                        .filter(|_| have)
                         .map(|(_, r)| measure::errors(&m.probes, r))
                         .unwrap_or((f64::NAN, f64::NAN));
-                    let an = v.analytic.as_ref().map(|a| measure::errors(&m.probes, a));
+                    let an = v.analytic.as_ref().filter(|_| have).map(|a| measure::errors(&m.probes, a));
                     Entry {
                         scene: v.name.clone(),
                         label: cfg.label(),
@@ -323,7 +327,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
                         converged: m.converged,
                         frames: m.frames,
                         integration_points: m.integration_points,
-                        failed: None,
+                        failed: m.solve_error.clone(),
                     }
                 }
             };

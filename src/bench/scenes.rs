@@ -65,7 +65,7 @@ fn probes(points: &[[f64; 3]]) -> String {
 /// Static solver keys shared by the static scenes: tight residual, a CG budget
 /// large enough for the finest reference.
 const STATIC_SOLVER: &str = "mode = \"static\"\ndt = 0.01\nload_steps = 1\nnewton_iterations = 30\n\
-     residual_tolerance = 1e-7\ncg_iterations = 4000\ncg_tolerance = 1e-8\nrayleigh_mass = 1.0";
+     residual_tolerance = 1e-7\ncg_iterations = 4000\ncg_tolerance = 1e-6\nrayleigh_mass = 1.0";
 
 /// Cantilever 0.8 × 0.1 × 0.1 m, E = 5e7 Pa, ν = 0.3, ρ = 1000, clamped over
 /// `x ≤ clamp` (the first voxel layer of the coarse size), under gravity −y.

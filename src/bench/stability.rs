@@ -478,3 +478,46 @@ pub fn run_all(execs: &[Exec], small: bool) -> Vec<Outcome> {
     }
     out
 }
+
+/// Candy-wrapper check: rigid frames along a bar turned progressively to a
+/// 180° twist (frame i rotated by θ(x_i) about the bar axis), with linear or
+/// dual-quaternion blending. Returns `(min det F, mean det F)` over the
+/// integration points: linear blending of rotations shrinks the volume between
+/// frames turned far apart (det F < 1), dual quaternions keep it near 1.
+pub fn blend_twist(blending: crate::scene::Blending, frames: u32) -> Result<(f64, f64)> {
+    use glam::{DMat3, DVec3};
+    let (l, b) = (0.12, 0.03);
+    let bl = match blending {
+        crate::scene::Blending::Linear => "linear",
+        crate::scene::Blending::DualQuaternion => "dual_quaternion",
+    };
+    let s = Scene::from_str(
+        &format!(
+            "[volume]\nshape = \"box\"\nsize = [{l}, {b}, {b}]\nvoxel = 0.01\n[material]\nyoung = 1e5\n\
+             [model]\nkind = \"frames\"\nframe_type = \"rigid\"\nblending = \"{bl}\"\nframes = {frames}\n\
+             integration_points = \"voxels\"\nstrain = \"corotational\"\n[solver]\ngravity = [0.0, 0.0, 0.0]\n"
+        ),
+        "<blend twist>",
+    )?;
+    let exec = Exec::Cpu;
+    let mut p = crate::app::init(&s, &exec)?;
+    let sh = crate::app::frames::shapes(&s, &exec, &p.grid, &p.lame.compliance, &mut p.stages)?;
+    let mut fs = crate::app::frames::FrameSim::build(&s, &exec, &p.grid, sh, &[])?;
+    let m = &mut fs.model;
+    let xs: Vec<f64> = m.state.rest.iter().map(|r| r.x).collect();
+    let (x0, x1) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, c), &x| (a.min(x), c.max(x)));
+    let axis = DVec3::new(0.0, 0.5 * b, 0.5 * b);
+    for (i, &x) in xs.iter().enumerate() {
+        let t = PI * ((x - x0) / (x1 - x0).max(1e-12));
+        let r = DMat3::from_axis_angle(DVec3::X, t);
+        m.state.set_frame_affine(i, r, axis - r * axis);
+    }
+    m.forces();
+    let dets: Vec<f64> = m.deformation_gradients().iter().map(|f| f.determinant()).collect();
+    if dets.is_empty() {
+        return Err(crate::Error::Model("blend twist: no integration points".into()));
+    }
+    let min = dets.iter().cloned().fold(f64::INFINITY, f64::min);
+    let mean = dets.iter().sum::<f64>() / dets.len() as f64;
+    Ok((min, mean))
+}
