@@ -128,7 +128,14 @@ fn main() -> ExitCode {
             stability,
             ..Default::default()
         })
-        .map(|r| println!("bench: {} entries in {:.1} s ({})", r.entries.len(), r.seconds, r.adapter)),
+        .map(|r| {
+            println!(
+                "bench: {} entries in {:.1} s ({})",
+                r.entries.len(),
+                r.seconds,
+                r.adapter
+            )
+        }),
         Cmd::Demo {
             out,
             backend,

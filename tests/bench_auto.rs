@@ -27,13 +27,23 @@ fn target_error_picks_fastest_meeting_it() {
     assert!(c.error <= 0.5, "chosen error {} > target", c.error);
     for o in &ran {
         if o.error <= 0.5 {
-            assert!(c.ms_per_step <= o.ms_per_step, "{} slower than {}", c.ms_per_step, o.ms_per_step);
+            assert!(
+                c.ms_per_step <= o.ms_per_step,
+                "{} slower than {}",
+                c.ms_per_step,
+                o.ms_per_step
+            );
         }
     }
     assert_eq!(Some(s.model.levels), c.levels);
     assert!(s.model.target_error.is_none());
     // The richest (level 0) is the error reference: its own error is 0.
-    let rich = r.candidates.iter().rev().find(|c| c.failed.is_none()).unwrap();
+    let rich = r
+        .candidates
+        .iter()
+        .rev()
+        .find(|c| c.failed.is_none())
+        .unwrap();
     assert_eq!(rich.error, 0.0);
 }
 
@@ -50,7 +60,13 @@ fn tiny_budget_falls_back_to_fastest() {
 #[test]
 fn run_records_auto_model() {
     let dir = std::env::temp_dir().join(format!("vf-auto-{}", std::process::id()));
-    let rep = voxframe::app::run(&bar("budget_ms = 1e6"), &dir, &Exec::Cpu, &Default::default()).unwrap();
+    let rep = voxframe::app::run(
+        &bar("budget_ms = 1e6"),
+        &dir,
+        &Exec::Cpu,
+        &Default::default(),
+    )
+    .unwrap();
     let a = rep.extra.get("auto_model").expect("auto_model in report");
     assert!(a["candidates"].as_array().unwrap().len() >= 2);
     assert!(a["reason"].as_str().unwrap().contains("budget"));

@@ -19,12 +19,31 @@ fn check_with(o: &Outcome, strict: bool) {
     );
     assert!(o.finite, "{}: non-finite state", o.case);
     if strict {
-        assert!(o.energy_growth <= ENERGY_TOL, "{}: energy grew by {:.3e} of its scale", o.case, o.energy_growth);
+        assert!(
+            o.energy_growth <= ENERGY_TOL,
+            "{}: energy grew by {:.3e} of its scale",
+            o.case,
+            o.energy_growth
+        );
     }
-    assert!(o.net_energy_growth <= ENERGY_TOL, "{}: net energy growth {:.3e}", o.case, o.net_energy_growth);
-    assert!(o.cg_honest, "{}: CG convergence flag disagrees with its residual: {}", o.case, o.cg);
+    assert!(
+        o.net_energy_growth <= ENERGY_TOL,
+        "{}: net energy growth {:.3e}",
+        o.case,
+        o.net_energy_growth
+    );
+    assert!(
+        o.cg_honest,
+        "{}: CG convergence flag disagrees with its residual: {}",
+        o.case, o.cg
+    );
     if let (Some(r), Some(t)) = (o.recovery, o.recovery_tolerance) {
-        assert!(r <= t, "{}: recovery {r:.3e} > tolerance {t:.1e} ({})", o.case, o.note);
+        assert!(
+            r <= t,
+            "{}: recovery {r:.3e} > tolerance {t:.1e} ({})",
+            o.case,
+            o.note
+        );
     }
     if strict {
         assert!(o.pass, "{}: {}", o.case, o.cg);
@@ -46,12 +65,22 @@ fn stiffness_contrast_up_to_1e9() {
     // (1e6: 0 -> 0.32 J, back down later; 1e9: 0 -> 31.7 J and stays, and the
     // static Newton reference does not converge) — spurious strain energy in
     // the stiff third. Finite state and honest CG reports are asserted.
-    check_with(&stability::contrast(&Exec::Cpu, small(), 1e3).unwrap(), false);
+    check_with(
+        &stability::contrast(&Exec::Cpu, small(), 1e3).unwrap(),
+        false,
+    );
     for c in [1e6, 1e9] {
         let o = stability::contrast(&Exec::Cpu, small(), c).unwrap();
-        eprintln!("{} energy growth {:.3e} (net {:.3e}), reported: {:?}", o.case, o.energy_growth, o.net_energy_growth, o.energy);
+        eprintln!(
+            "{} energy growth {:.3e} (net {:.3e}), reported: {:?}",
+            o.case, o.energy_growth, o.net_energy_growth, o.energy
+        );
         assert!(o.finite, "{}: non-finite state", o.case);
-        assert!(o.cg_honest, "{}: CG flag disagrees with its residual", o.case);
+        assert!(
+            o.cg_honest,
+            "{}: CG flag disagrees with its residual",
+            o.case
+        );
         if let (Some(r), Some(t)) = (o.recovery, o.recovery_tolerance) {
             assert!(r <= t, "{}: recovery {r:.3e} > {t:.1e}", o.case);
         }
@@ -81,8 +110,14 @@ fn twist_and_bend_static() {
 
 #[test]
 fn release_twist_and_bend() {
-    check_with(&stability::release(&Exec::Cpu, small(), "twist").unwrap(), false);
-    check_with(&stability::release(&Exec::Cpu, small(), "bend").unwrap(), false);
+    check_with(
+        &stability::release(&Exec::Cpu, small(), "twist").unwrap(),
+        false,
+    );
+    check_with(
+        &stability::release(&Exec::Cpu, small(), "bend").unwrap(),
+        false,
+    );
 }
 
 #[test]
@@ -110,6 +145,12 @@ fn twist_linear_blending_vs_dual_quaternions() {
     eprintln!("180° twist, 4 rigid frames: det F linear min {lmin:.3} mean {lmean:.3}; dual quaternion min {dmin:.3} mean {dmean:.3}");
     // Candy wrapper: linear blending loses volume between frames 60° apart.
     assert!(lmin < 0.9, "linear blending kept volume (min det F {lmin})");
-    assert!(dmin > lmin + 0.05, "dual quaternions no better: {dmin} vs {lmin}");
-    assert!((dmean - 1.0).abs() < 0.1, "dual-quaternion mean det F {dmean}");
+    assert!(
+        dmin > lmin + 0.05,
+        "dual quaternions no better: {dmin} vs {lmin}"
+    );
+    assert!(
+        (dmean - 1.0).abs() < 0.1,
+        "dual-quaternion mean det F {dmean}"
+    );
 }

@@ -222,30 +222,66 @@ pub fn choose(scene: &Scene, exec: &Exec) -> Result<(Scene, AutoReport)> {
             .min_by(|&a, &b| cands[a].ms_per_step.total_cmp(&cands[b].ms_per_step))
     };
     let in_budget: Vec<usize> = match budget {
-        Some(b) => ok.iter().copied().filter(|&i| cands[i].ms_per_step <= b).collect(),
+        Some(b) => ok
+            .iter()
+            .copied()
+            .filter(|&i| cands[i].ms_per_step <= b)
+            .collect(),
         None => ok.clone(),
     };
     let (chosen, reason) = match (budget, target) {
         (_, Some(t)) => {
-            let meet: Vec<usize> = in_budget.iter().copied().filter(|&i| cands[i].error <= t).collect();
+            let meet: Vec<usize> = in_budget
+                .iter()
+                .copied()
+                .filter(|&i| cands[i].error <= t)
+                .collect();
             match fastest(&meet) {
-                Some(i) => (i, format!("fastest candidate with estimated error {:.2e} <= target {t:e}{}", cands[i].error, if budget.is_some() { " within the budget" } else { "" })),
+                Some(i) => (
+                    i,
+                    format!(
+                        "fastest candidate with estimated error {:.2e} <= target {t:e}{}",
+                        cands[i].error,
+                        if budget.is_some() {
+                            " within the budget"
+                        } else {
+                            ""
+                        }
+                    ),
+                ),
                 None if budget.is_some() && !in_budget.is_empty() => {
-                    let i = in_budget.iter().copied().min_by(|&a, &b| cands[a].error.total_cmp(&cands[b].error)).unwrap();
+                    let i = in_budget
+                        .iter()
+                        .copied()
+                        .min_by(|&a, &b| cands[a].error.total_cmp(&cands[b].error))
+                        .unwrap();
                     (i, "no candidate within the budget meets the target: most accurate within the budget".into())
                 }
                 None => (rich, "no candidate meets the target: the richest".into()),
             }
         }
-        (Some(b), None) => match in_budget
-            .iter()
-            .copied()
-            .min_by(|&x, &y| cands[x].error.total_cmp(&cands[y].error).then(cands[x].ms_per_step.total_cmp(&cands[y].ms_per_step)))
-        {
-            Some(i) => (i, format!("most accurate candidate within the budget ({:.3} ms <= {b} ms)", cands[i].ms_per_step)),
+        (Some(b), None) => match in_budget.iter().copied().min_by(|&x, &y| {
+            cands[x]
+                .error
+                .total_cmp(&cands[y].error)
+                .then(cands[x].ms_per_step.total_cmp(&cands[y].ms_per_step))
+        }) {
+            Some(i) => (
+                i,
+                format!(
+                    "most accurate candidate within the budget ({:.3} ms <= {b} ms)",
+                    cands[i].ms_per_step
+                ),
+            ),
             None => {
                 let i = fastest(&ok).unwrap_or(rich);
-                (i, format!("no candidate fits {b} ms: the fastest ({:.3} ms)", cands[i].ms_per_step))
+                (
+                    i,
+                    format!(
+                        "no candidate fits {b} ms: the fastest ({:.3} ms)",
+                        cands[i].ms_per_step
+                    ),
+                )
             }
         },
         (None, None) => (rich, "no budget or target: the richest".into()),
@@ -256,7 +292,9 @@ pub fn choose(scene: &Scene, exec: &Exec) -> Result<(Scene, AutoReport)> {
         target_error: target,
         chosen,
         reason,
-        error_reference: format!("candidate {rich} (the richest that ran), relative L2 over the sample points"),
+        error_reference: format!(
+            "candidate {rich} (the richest that ran), relative L2 over the sample points"
+        ),
         sample_points: pts,
         study_ms: t0.elapsed().as_secs_f64() * 1e3,
         candidates: cands,

@@ -1,7 +1,9 @@
 //! Configurations of the bench matrix: a model family plus the model keys it
 //! sets on a scene, and the backend it runs on.
 
-use crate::scene::{Blending, FrameType, IntegrationPoints, MaterialLaw, ModelKind, Scene, StrainMeasure};
+use crate::scene::{
+    Blending, FrameType, IntegrationPoints, MaterialLaw, ModelKind, Scene, StrainMeasure,
+};
 use serde::Serialize;
 
 /// A model family: one curve in the speed-vs-error picture.
@@ -113,7 +115,10 @@ impl Config {
         if let Some(ip) = &self.integration_points {
             s += &format!(" ip:{ip}");
         }
-        for x in [&self.blending, &self.strain, &self.law].into_iter().flatten() {
+        for x in [&self.blending, &self.strain, &self.law]
+            .into_iter()
+            .flatten()
+        {
             s += &format!(" {x}");
         }
         s += match self.backend {
@@ -257,7 +262,15 @@ pub fn frames_matrix(quick: bool, backends: &[Backend]) -> Vec<Config> {
                 (StrainMeasure::GreenLagrange, MaterialLaw::NeoHookean),
                 (StrainMeasure::GreenLagrange, MaterialLaw::MooneyRivlin),
             ] {
-                out.push(Config::frames(FrameType::Affine, 8, Count(48), Blending::Linear, st, law, b));
+                out.push(Config::frames(
+                    FrameType::Affine,
+                    8,
+                    Count(48),
+                    Blending::Linear,
+                    st,
+                    law,
+                    b,
+                ));
             }
         }
     }

@@ -173,8 +173,17 @@ pub fn errors(u: &[[f64; 3]], reference: &[[f64; 3]]) -> (f64, f64) {
         .map(|(a, b)| norm(&[a[0] - b[0], a[1] - b[1], a[2] - b[2]]))
         .collect();
     let l2 = diff.iter().map(|d| d * d).sum::<f64>().sqrt()
-        / reference.iter().map(|r| norm(r).powi(2)).sum::<f64>().sqrt().max(f64::MIN_POSITIVE);
+        / reference
+            .iter()
+            .map(|r| norm(r).powi(2))
+            .sum::<f64>()
+            .sqrt()
+            .max(f64::MIN_POSITIVE);
     let max = diff.iter().cloned().fold(0.0, f64::max)
-        / reference.iter().map(norm).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
+        / reference
+            .iter()
+            .map(norm)
+            .fold(0.0, f64::max)
+            .max(f64::MIN_POSITIVE);
     (l2, max)
 }

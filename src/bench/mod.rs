@@ -185,12 +185,22 @@ fn adapter_line(execs: &[(Backend, Exec)]) -> String {
     execs
         .iter()
         .map(|(_, e)| match e {
-            Exec::Cpu => format!("cpu: {} ({} threads)", cpu_name(), std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
+            Exec::Cpu => format!(
+                "cpu: {} ({} threads)",
+                cpu_name(),
+                std::thread::available_parallelism()
+                    .map(|n| n.get())
+                    .unwrap_or(1)
+            ),
             Exec::Gpu(g) => format!(
                 "gpu: {} ({}{})",
                 g.info.name,
                 g.backend_name(),
-                if g.is_software() { ", software: not GPU performance" } else { "" }
+                if g.is_software() {
+                    ", software: not GPU performance"
+                } else {
+                    ""
+                }
             ),
         })
         .collect::<Vec<_>>()
@@ -244,19 +254,30 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     let execs = executors(&opts.backends)?;
     let adapter = adapter_line(&execs);
     let timing = if opts.quick {
-        measure::Timing { settle: 2, measure: 5 }
+        measure::Timing {
+            settle: 2,
+            measure: 5,
+        }
     } else {
-        measure::Timing { settle: 3, measure: 15 }
+        measure::Timing {
+            settle: 3,
+            measure: 15,
+        }
     };
     let backends: Vec<Backend> = execs.iter().map(|(b, _)| *b).collect();
     let mut matrix = config::hexfem_matrix(&backends);
     let mut unavailable = Vec::new();
     if frames_available() {
         // Quick: frames on the CPU only (software adapters time nothing useful).
-        let fb: Vec<Backend> = if opts.quick { vec![Backend::Cpu] } else { backends.clone() };
+        let fb: Vec<Backend> = if opts.quick {
+            vec![Backend::Cpu]
+        } else {
+            backends.clone()
+        };
         matrix.extend(config::frames_matrix(opts.quick, &fb));
     } else {
-        unavailable.push("frames (app::build_model refuses kind = \"frames\" in this build)".into());
+        unavailable
+            .push("frames (app::build_model refuses kind = \"frames\" in this build)".into());
     }
     let mut entries = Vec::new();
     let mut refs = serde_json::Map::new();
@@ -270,7 +291,15 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
             continue;
         }
         log(format!("{}: reference (finest hexfem, cpu)", v.name));
-        let fem_ref = measure::measure(&v.reference, &Exec::Cpu, measure::Timing { settle: 0, measure: 1 }, v.steps);
+        let fem_ref = measure::measure(
+            &v.reference,
+            &Exec::Cpu,
+            measure::Timing {
+                settle: 0,
+                measure: 1,
+            },
+            v.steps,
+        );
         let fem_ref = match fem_ref {
             Ok(m) => Some(m.probes),
             Err(e) => {
@@ -308,7 +337,11 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
                         .filter(|_| have)
                         .map(|(_, r)| measure::errors(&m.probes, r))
                         .unwrap_or((f64::NAN, f64::NAN));
-                    let an = v.analytic.as_ref().filter(|_| have).map(|a| measure::errors(&m.probes, a));
+                    let an = v
+                        .analytic
+                        .as_ref()
+                        .filter(|_| have)
+                        .map(|a| measure::errors(&m.probes, a));
                     Entry {
                         scene: v.name.clone(),
                         label: cfg.label(),
@@ -337,14 +370,20 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
                 e.label,
                 e.ms_per_step,
                 e.error_l2,
-                e.failed.as_ref().map(|f| format!(" FAILED: {f}")).unwrap_or_default()
+                e.failed
+                    .as_ref()
+                    .map(|f| format!(" FAILED: {f}"))
+                    .unwrap_or_default()
             ));
             entries.push(e);
         }
     }
     let stab = if opts.stability {
         log("stability cases (full size)".into());
-        Some(stability::run_all(&execs.iter().map(|(_, e)| e.clone()).collect::<Vec<_>>(), false))
+        Some(stability::run_all(
+            &execs.iter().map(|(_, e)| e.clone()).collect::<Vec<_>>(),
+            false,
+        ))
     } else {
         None
     };
@@ -382,14 +421,21 @@ fn fmt_e(x: f64) -> String {
 /// The bench table as markdown.
 pub fn markdown(r: &BenchReport) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "# voxframe bench{}\n", if r.quick { " (quick)" } else { "" });
+    let _ = writeln!(
+        s,
+        "# voxframe bench{}\n",
+        if r.quick { " (quick)" } else { "" }
+    );
     let _ = writeln!(s, "Adapter: {}\n", r.adapter);
     let _ = writeln!(
         s,
         "Error: relative L2 / max over probe displacements against the scene's primary reference \
          (three-material bar: analytic; others: finest hexfem). `an.` = against the analytic solution.\n"
     );
-    let _ = writeln!(s, "| scene | config | init ms | ms/step | CG it | err L2 | err max | err L2 an. | note |");
+    let _ = writeln!(
+        s,
+        "| scene | config | init ms | ms/step | CG it | err L2 | err max | err L2 an. | note |"
+    );
     let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|---:|---|");
     for e in &r.entries {
         let note = match &e.failed {
@@ -416,7 +462,10 @@ pub fn markdown(r: &BenchReport) -> String {
     }
     if let Some(st) = &r.stability {
         let _ = writeln!(s, "\n## Stability (full size)\n");
-        let _ = writeln!(s, "| case | backend | pass | finite | energy growth | recovery | CG | note |");
+        let _ = writeln!(
+            s,
+            "| case | backend | pass | finite | energy growth | recovery | CG | note |"
+        );
         let _ = writeln!(s, "|---|---|---|---|---:|---:|---|---|");
         for o in st {
             let _ = writeln!(

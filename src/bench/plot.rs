@@ -9,6 +9,10 @@ use super::Entry;
 use crate::error::Result;
 use std::path::Path;
 
+/// Errors at or above this (a diverged solve that did not say so) are counted
+/// in the panel's corner instead of squashing the axis.
+pub const OFF_SCALE: f64 = 10.0;
+
 /// An RGB canvas.
 pub struct Canvas {
     pub w: usize,
@@ -76,7 +80,11 @@ impl Canvas {
         let n = (8.0 * r) as usize;
         for k in 0..n {
             let a = k as f64 / n as f64 * std::f64::consts::TAU;
-            self.set(cx + (r * a.cos()).round() as i64, cy + (r * a.sin()).round() as i64, c);
+            self.set(
+                cx + (r * a.cos()).round() as i64,
+                cy + (r * a.sin()).round() as i64,
+                c,
+            );
         }
     }
     pub fn text(&mut self, x: i64, y: i64, s: &str, scale: usize, c: [u8; 3]) {
@@ -124,7 +132,16 @@ fn decades(lo: f64, hi: f64) -> (i32, i32) {
 }
 
 /// Draws one scene's panel at (`ox`, `oy`) of size `pw` × `ph`.
-fn panel(c: &mut Canvas, ox: i64, oy: i64, pw: i64, ph: i64, title: &str, entries: &[&Entry], curves: &[String]) {
+fn panel(
+    c: &mut Canvas,
+    ox: i64,
+    oy: i64,
+    pw: i64,
+    ph: i64,
+    title: &str,
+    entries: &[&Entry],
+    curves: &[String],
+) {
     let (l, r, t, b) = (62, 12, 22, 34);
     let (x0, y0, x1, y1) = (ox + l, oy + t, ox + pw - r, oy + ph - b);
     let black = [0, 0, 0];
@@ -133,8 +150,21 @@ fn panel(c: &mut Canvas, ox: i64, oy: i64, pw: i64, ph: i64, title: &str, entrie
     let pts: Vec<&Entry> = entries
         .iter()
         .copied()
-        .filter(|e| e.ms_per_step > 0.0 && e.error_l2 > 0.0 && e.error_l2.is_finite())
+        .filter(|e| e.ms_per_step > 0.0 && e.error_l2 > 0.0 && e.error_l2 < OFF_SCALE)
         .collect();
+    let off = entries
+        .iter()
+        .filter(|e| e.error_l2 >= OFF_SCALE || (e.ms_per_step > 0.0 && e.error_l2.is_nan()))
+        .count();
+    if off > 0 {
+        c.text(
+            x1 - 200,
+            oy + 8,
+            &format!("{off} failed or off scale"),
+            1,
+            [200, 0, 0],
+        );
+    }
     c.line((x0, y1), (x1, y1), black, 0);
     c.line((x0, y0), (x0, y1), black, 0);
     if pts.is_empty() {
@@ -148,8 +178,12 @@ fn panel(c: &mut Canvas, ox: i64, oy: i64, pw: i64, ph: i64, title: &str, entrie
     };
     let (xa, xb) = decades(fold(|e| e.ms_per_step).0, fold(|e| e.ms_per_step).1);
     let (ya, yb) = decades(fold(|e| e.error_l2).0, fold(|e| e.error_l2).1);
-    let px = |ms: f64| x0 + ((ms.log10() - xa as f64) / (xb - xa) as f64 * (x1 - x0) as f64).round() as i64;
-    let py = |er: f64| y1 - ((er.log10() - ya as f64) / (yb - ya) as f64 * (y1 - y0) as f64).round() as i64;
+    let px = |ms: f64| {
+        x0 + ((ms.log10() - xa as f64) / (xb - xa) as f64 * (x1 - x0) as f64).round() as i64
+    };
+    let py = |er: f64| {
+        y1 - ((er.log10() - ya as f64) / (yb - ya) as f64 * (y1 - y0) as f64).round() as i64
+    };
     for d in xa..=xb {
         let x = px(10f64.powi(d));
         c.line((x, y0), (x, y1 - 1), grey, 0);
@@ -165,7 +199,7 @@ fn panel(c: &mut Canvas, ox: i64, oy: i64, pw: i64, ph: i64, title: &str, entrie
         c.text(x0 - 8 - 6 * s.len() as i64, y - 3, &s, 1, black);
     }
     c.text(x1 - 66, y1 + 20, "ms / step", 1, black);
-    c.text(ox + 4, y0 - 12, "rel. L2 error", 1, black);
+    c.text(ox + 4, y1 + 20, "y: rel. L2 error", 1, black);
     for (k, name) in curves.iter().enumerate() {
         let col = PALETTE[k % PALETTE.len()];
         let mut mine: Vec<&Entry> = pts.iter().copied().filter(|e| &e.curve == name).collect();
@@ -213,7 +247,16 @@ pub fn write(path: &Path, entries: &[Entry], adapter: &str) -> Result<()> {
     let mut c = Canvas::new(2 * pw as usize, rows * ph as usize);
     for (k, s) in scenes.iter().enumerate() {
         let mine: Vec<&Entry> = entries.iter().filter(|e| &e.scene == s).collect();
-        panel(&mut c, (k % 2) as i64 * pw, (k / 2) as i64 * ph, pw, ph, s, &mine, &curves);
+        panel(
+            &mut c,
+            (k % 2) as i64 * pw,
+            (k / 2) as i64 * ph,
+            pw,
+            ph,
+            s,
+            &mine,
+            &curves,
+        );
     }
     let k = scenes.len();
     let (lx, ly) = ((k % 2) as i64 * pw + 30, (k / 2) as i64 * ph + 30);
@@ -229,6 +272,12 @@ pub fn write(path: &Path, entries: &[Entry], adapter: &str) -> Result<()> {
     let mut ad = adapter.to_string();
     ad.truncate(70);
     c.text(lx, y + 26, &ad, 1, [60, 60, 60]);
-    c.text(lx, y + 40, "error vs finest hexfem or analytic", 1, [60, 60, 60]);
+    c.text(
+        lx,
+        y + 40,
+        "error vs finest hexfem or analytic",
+        1,
+        [60, 60, 60],
+    );
     crate::render::slices::write_rgb(path, c.w, c.h, &c.rgb)
 }

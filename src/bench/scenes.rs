@@ -64,7 +64,8 @@ fn probes(points: &[[f64; 3]]) -> String {
 
 /// Static solver keys shared by the static scenes: tight residual, a CG budget
 /// large enough for the finest reference.
-const STATIC_SOLVER: &str = "mode = \"static\"\ndt = 0.01\nload_steps = 1\nnewton_iterations = 30\n\
+const STATIC_SOLVER: &str =
+    "mode = \"static\"\ndt = 0.01\nload_steps = 1\nnewton_iterations = 30\n\
      residual_tolerance = 1e-7\ncg_iterations = 4000\ncg_tolerance = 1e-6\nrayleigh_mass = 1.0";
 
 /// Cantilever 0.8 × 0.1 × 0.1 m, E = 5e7 Pa, ν = 0.3, ρ = 1000, clamped over
@@ -152,7 +153,11 @@ pub fn plate(voxel: f64, ref_voxel: f64, rigid_middle: bool) -> Result<Validatio
         .iter()
         .flat_map(|&x| [[x, 0.05, 0.01], [x, 0.02, 0.01]])
         .collect();
-    let name = if rigid_middle { "plate_rigid_middle" } else { "plate" };
+    let name = if rigid_middle {
+        "plate_rigid_middle"
+    } else {
+        "plate"
+    };
     let text = |h: f64| {
         let load_x = l - h.max(voxel);
         base(
@@ -278,9 +283,21 @@ pub fn steak(voxel: f64, ref_voxel: f64, steps: usize) -> Result<Validation> {
 /// The bench's scenes at quick or full sizes.
 pub fn all(quick: bool) -> Result<Vec<Validation>> {
     let (c, p, b, s, st) = if quick {
-        ((0.02, 0.01), (0.01, 0.005), (0.01, 0.005), (0.008, 0.008), 12)
+        (
+            (0.02, 0.01),
+            (0.01, 0.005),
+            (0.01, 0.005),
+            (0.008, 0.008),
+            12,
+        )
     } else {
-        ((0.02, 0.00667), (0.01, 0.0025), (0.01, 0.0025), (0.008, 0.004), 30)
+        (
+            (0.02, 0.00667),
+            (0.01, 0.0025),
+            (0.01, 0.0025),
+            (0.008, 0.004),
+            30,
+        )
     };
     Ok(vec![
         cantilever(c.0, c.1)?,

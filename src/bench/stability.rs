@@ -221,7 +221,11 @@ fn dynamic(m: &mut HexModel, steps: usize) -> Run {
         es.push(e);
     }
     run.energies = es.iter().take(8).chain(es.last()).copied().collect();
-    let scale = es.iter().map(|e| (e - es[0]).abs()).fold(0.0, f64::max).max(1e-300);
+    let scale = es
+        .iter()
+        .map(|e| (e - es[0]).abs())
+        .fold(0.0, f64::max)
+        .max(1e-300);
     run.net = (es[es.len() - 1] - es[0]) / scale;
     let mut lo = es[0];
     for &e in &es {
@@ -237,7 +241,14 @@ fn max_norm(u: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-fn outcome(case: &str, exec: &Exec, run: &Run, recovery: Option<(f64, f64)>, note: String, t0: std::time::Instant) -> Outcome {
+fn outcome(
+    case: &str,
+    exec: &Exec,
+    run: &Run,
+    recovery: Option<(f64, f64)>,
+    note: String,
+    t0: std::time::Instant,
+) -> Outcome {
     let rec_ok = recovery.map(|(r, t)| r <= t).unwrap_or(true);
     let cg = match (&run.error, run.not_converged) {
         (Some(e), _) => e.clone(),
@@ -250,7 +261,11 @@ fn outcome(case: &str, exec: &Exec, run: &Run, recovery: Option<(f64, f64)>, not
             Exec::Cpu => "cpu".into(),
             Exec::Gpu(g) => g.info.name.clone(),
         },
-        pass: run.finite && run.growth <= ENERGY_TOL && rec_ok && run.cg_honest && run.error.is_none(),
+        pass: run.finite
+            && run.growth <= ENERGY_TOL
+            && rec_ok
+            && run.cg_honest
+            && run.error.is_none(),
         finite: run.finite,
         energy_growth: run.growth,
         net_energy_growth: run.net,
@@ -275,10 +290,18 @@ pub struct Size {
 
 impl Size {
     pub fn small() -> Size {
-        Size { n: 10, m: 3, steps: 60 }
+        Size {
+            n: 10,
+            m: 3,
+            steps: 60,
+        }
     }
     pub fn full() -> Size {
-        Size { n: 30, m: 6, steps: 200 }
+        Size {
+            n: 30,
+            m: 6,
+            steps: 200,
+        }
     }
     fn h(&self) -> f64 {
         0.1 / self.n as f64
@@ -286,12 +309,25 @@ impl Size {
 }
 
 fn clamp_x0(h: f64) -> Region {
-    Region::Box { min: [-1.0; 3], max: [h * 1.01, 1.0, 1.0] }
+    Region::Box {
+        min: [-1.0; 3],
+        max: [h * 1.01, 1.0, 1.0],
+    }
 }
 
 /// Dynamic settle under gravity with dt, then the distance to the static
 /// equilibrium relative to its largest displacement (tolerance `tol`).
-fn settle_case(case: &str, exec: &Exec, s: Size, grid: &VoxelGrid, fixed: Vec<Region>, dt: f64, steps: usize, tol: f64, note: &str) -> Result<Outcome> {
+fn settle_case(
+    case: &str,
+    exec: &Exec,
+    s: Size,
+    grid: &VoxelGrid,
+    fixed: Vec<Region>,
+    dt: f64,
+    steps: usize,
+    tol: f64,
+    note: &str,
+) -> Result<Outcome> {
     let t0 = std::time::Instant::now();
     let p = params(fixed, dt, [0.0, -9.81, 0.0], 2.0);
     let mut stat = HexModel::build(&Exec::Cpu, grid, &p)?;
@@ -308,7 +344,9 @@ fn settle_case(case: &str, exec: &Exec, s: Size, grid: &VoxelGrid, fixed: Vec<Re
     };
     let note = format!(
         "{note}; recovery = max|u - u_static| / max|u_static| after {steps} steps of dt {dt}{}",
-        sr.err().map(|e| format!(" (static reference failed: {e})")).unwrap_or_default()
+        sr.err()
+            .map(|e| format!(" (static reference failed: {e})"))
+            .unwrap_or_default()
     );
     Ok(outcome(case, exec, &run, rec, note, t0))
 }
@@ -316,20 +354,56 @@ fn settle_case(case: &str, exec: &Exec, s: Size, grid: &VoxelGrid, fixed: Vec<Re
 /// Stiffness contrast `c` (E = 1e5 | 1e5·c | 1e5 in thirds) under gravity.
 pub fn contrast(exec: &Exec, s: Size, c: f64) -> Result<Outcome> {
     let l = s.n as f64 * s.h();
-    let g = bar(s.n, s.m, s.h(), 0.3, |x| if x > l / 3.0 && x < 2.0 * l / 3.0 { 1e5 * c } else { 1e5 })?;
-    settle_case(&format!("contrast_{c:.0e}"), exec, s, &g, vec![clamp_x0(s.h())], 0.01, s.steps, 0.05, "thirds E = 1e5 / 1e5 c / 1e5, clamped at x = 0")
+    let g = bar(s.n, s.m, s.h(), 0.3, |x| {
+        if x > l / 3.0 && x < 2.0 * l / 3.0 {
+            1e5 * c
+        } else {
+            1e5
+        }
+    })?;
+    settle_case(
+        &format!("contrast_{c:.0e}"),
+        exec,
+        s,
+        &g,
+        vec![clamp_x0(s.h())],
+        0.01,
+        s.steps,
+        0.05,
+        "thirds E = 1e5 / 1e5 c / 1e5, clamped at x = 0",
+    )
 }
 
 /// ν = 0.49 cantilever under gravity.
 pub fn poisson_049(exec: &Exec, s: Size) -> Result<Outcome> {
     let g = bar(s.n, s.m, s.h(), 0.49, |_| 1e6)?;
-    settle_case("poisson_0.49", exec, s, &g, vec![clamp_x0(s.h())], 0.01, s.steps, 0.05, "E = 1e6, nu = 0.49")
+    settle_case(
+        "poisson_0.49",
+        exec,
+        s,
+        &g,
+        vec![clamp_x0(s.h())],
+        0.01,
+        s.steps,
+        0.05,
+        "E = 1e6, nu = 0.49",
+    )
 }
 
 /// dt = 0.1 s: a cantilever settles to its static sag.
 pub fn large_dt(exec: &Exec, s: Size) -> Result<Outcome> {
     let g = bar(s.n, s.m, s.h(), 0.3, |_| 1e6)?;
-    settle_case("dt_0.1", exec, s, &g, vec![clamp_x0(s.h())], 0.1, s.steps / 2, 0.02, "E = 1e6, dt = 0.1 s")
+    settle_case(
+        "dt_0.1",
+        exec,
+        s,
+        &g,
+        vec![clamp_x0(s.h())],
+        0.1,
+        s.steps / 2,
+        0.02,
+        "E = 1e6, dt = 0.1 s",
+    )
 }
 
 /// A bar dropped under gravity onto fixed nodes in its middle (a peg), settles.
@@ -337,8 +411,21 @@ pub fn drop_onto_fixed(exec: &Exec, s: Size) -> Result<Outcome> {
     let h = s.h();
     let l = s.n as f64 * h;
     let g = bar(s.n, s.m, h, 0.3, |_| 2e5)?;
-    let peg = Region::Box { min: [0.5 * l - h, -1.0, -1.0], max: [0.5 * l + h, h * 1.01, 1.0] };
-    settle_case("drop_onto_fixed", exec, s, &g, vec![peg], 0.01, s.steps, 0.05, "E = 2e5 bar held by a peg of nodes under its middle")
+    let peg = Region::Box {
+        min: [0.5 * l - h, -1.0, -1.0],
+        max: [0.5 * l + h, h * 1.01, 1.0],
+    };
+    settle_case(
+        "drop_onto_fixed",
+        exec,
+        s,
+        &g,
+        vec![peg],
+        0.01,
+        s.steps,
+        0.05,
+        "E = 2e5 bar held by a peg of nodes under its middle",
+    )
 }
 
 /// The deformation maps of the twist (angle θ(x) = a·(x − x0)/(L − x0) about the
@@ -347,7 +434,11 @@ fn twist_map(a: f64, x0: f64, l: f64, c: f64) -> impl Fn([f64; 3]) -> [f64; 3] {
     move |p| {
         let t = a * ((p[0] - x0).max(0.0) / (l - x0));
         let (y, z) = (p[1] - c, p[2] - c);
-        [p[0], c + y * t.cos() - z * t.sin(), c + y * t.sin() + z * t.cos()]
+        [
+            p[0],
+            c + y * t.cos() - z * t.sin(),
+            c + y * t.sin() + z * t.cos(),
+        ]
     }
 }
 
@@ -374,11 +465,18 @@ pub fn prescribed(exec: &Exec, s: Size, twist: bool) -> Result<Outcome> {
     let h = s.h();
     let (l, c) = (s.n as f64 * h, 0.5 * s.m as f64 * h);
     let g = bar(s.n, s.m, h, 0.3, |_| 1e6)?;
-    let end = Region::Box { min: [l - h * 1.01, -1.0, -1.0], max: [2.0, 1.0, 1.0] };
+    let end = Region::Box {
+        min: [l - h * 1.01, -1.0, -1.0],
+        max: [2.0, 1.0, 1.0],
+    };
     let p = params(vec![clamp_x0(h), end], 0.01, [0.0, -9.81, 0.0], 0.0);
     let mut m = HexModel::build(&Exec::Cpu, &g, &p)?;
     let (x0, x1) = (h, l - h);
-    let name = if twist { "twist_180_static" } else { "bend_90_static" };
+    let name = if twist {
+        "twist_180_static"
+    } else {
+        "bend_90_static"
+    };
     if twist {
         set_displacement(&mut m, twist_map(PI, x0, x1, c))?;
     } else {
@@ -386,14 +484,26 @@ pub fn prescribed(exec: &Exec, s: Size, twist: bool) -> Result<Outcome> {
     }
     let _ = exec; // the static Newton runs on the CPU (f64); the GPU path is covered by the dynamic cases
     let r = m.solve_static();
-    let mut run = Run { energies: Vec::new(), net: 0.0, finite: m.u.iter().all(|x| x.is_finite()), growth: 0.0, cg_ok: r.is_ok(), cg_honest: true, not_converged: 0, steps: 1, error: None };
+    let mut run = Run {
+        energies: Vec::new(),
+        net: 0.0,
+        finite: m.u.iter().all(|x| x.is_finite()),
+        growth: 0.0,
+        cg_ok: r.is_ok(),
+        cg_honest: true,
+        not_converged: 0,
+        steps: 1,
+        error: None,
+    };
     if let Err(e) = &r {
         run.cg_honest = e.to_string().contains("not converged");
         run.error = Some(e.to_string());
     }
     // Mid-length section nodes.
     let xm = 0.5 * (x0 + x1);
-    let mid: Vec<usize> = (0..m.rest.len()).filter(|&n| (m.rest[n][0] - xm).abs() < 0.51 * h).collect();
+    let mid: Vec<usize> = (0..m.rest.len())
+        .filter(|&n| (m.rest[n][0] - xm).abs() < 0.51 * h)
+        .collect();
     let mut dev: f64 = 0.0;
     for &n in &mid {
         let p = m.rest[n];
@@ -414,11 +524,24 @@ pub fn prescribed(exec: &Exec, s: Size, twist: bool) -> Result<Outcome> {
         }
     }
     let (tol, what) = if twist {
-        (10f64.to_radians(), "max |section rotation - 90°| (rad) at mid-length")
+        (
+            10f64.to_radians(),
+            "max |section rotation - 90°| (rad) at mid-length",
+        )
     } else {
-        (0.05, "max |radius - (R - eta)| / R at mid-length (pure bending arc)")
+        (
+            0.05,
+            "max |radius - (R - eta)| / R at mid-length (pure bending arc)",
+        )
     };
-    Ok(outcome(name, &Exec::Cpu, &run, Some((dev, tol)), format!("recovery = {what}; {:?}", r.map(|x| x.newton_iterations)), t0))
+    Ok(outcome(
+        name,
+        &Exec::Cpu,
+        &run,
+        Some((dev, tol)),
+        format!("recovery = {what}; {:?}", r.map(|x| x.newton_iterations)),
+        t0,
+    ))
 }
 
 /// Release from a deformed start with only x = 0 clamped: the bar must come
@@ -434,8 +557,16 @@ pub fn release(exec: &Exec, s: Size, kind: &str) -> Result<Outcome> {
     match kind {
         "twist" => set_displacement(&mut m, twist_map(PI, x0, l, c))?,
         "bend" => set_displacement(&mut m, bend_map(PI / 2.0, x0, l, c))?,
-        "compressed" => set_displacement(&mut m, |p| [x0 + 0.5 * (p[0] - x0).max(0.0) + (p[0] - x0).min(0.0), p[1], p[2]])?,
-        _ => set_displacement(&mut m, |p| [x0 - (p[0] - x0).max(0.0) + (p[0] - x0).min(0.0), p[1], p[2]])?,
+        "compressed" => set_displacement(&mut m, |p| {
+            [
+                x0 + 0.5 * (p[0] - x0).max(0.0) + (p[0] - x0).min(0.0),
+                p[1],
+                p[2],
+            ]
+        })?,
+        _ => set_displacement(&mut m, |p| {
+            [x0 - (p[0] - x0).max(0.0) + (p[0] - x0).min(0.0), p[1], p[2]]
+        })?,
     }
     let run = dynamic(&mut m, s.steps * 2);
     let rec = max_norm(&m.u) / l;
@@ -444,7 +575,10 @@ pub fn release(exec: &Exec, s: Size, kind: &str) -> Result<Outcome> {
         exec,
         &run,
         Some((rec, 0.01)),
-        format!("recovery = max|u| / L after {} steps of dt 0.01 (Rayleigh mass 5/s)", run.steps),
+        format!(
+            "recovery = max|u| / L after {} steps of dt 0.01 (Rayleigh mass 5/s)",
+            run.steps
+        ),
         t0,
     ))
 }
@@ -505,7 +639,11 @@ pub fn blend_twist(blending: crate::scene::Blending, frames: u32) -> Result<(f64
     let mut fs = crate::app::frames::FrameSim::build(&s, &exec, &p.grid, sh, &[])?;
     let m = &mut fs.model;
     let xs: Vec<f64> = m.state.rest.iter().map(|r| r.x).collect();
-    let (x0, x1) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, c), &x| (a.min(x), c.max(x)));
+    let (x0, x1) = xs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, c), &x| {
+            (a.min(x), c.max(x))
+        });
     let axis = DVec3::new(0.0, 0.5 * b, 0.5 * b);
     for (i, &x) in xs.iter().enumerate() {
         let t = PI * ((x - x0) / (x1 - x0).max(1e-12));
@@ -513,9 +651,15 @@ pub fn blend_twist(blending: crate::scene::Blending, frames: u32) -> Result<(f64
         m.state.set_frame_affine(i, r, axis - r * axis);
     }
     m.forces();
-    let dets: Vec<f64> = m.deformation_gradients().iter().map(|f| f.determinant()).collect();
+    let dets: Vec<f64> = m
+        .deformation_gradients()
+        .iter()
+        .map(|f| f.determinant())
+        .collect();
     if dets.is_empty() {
-        return Err(crate::Error::Model("blend twist: no integration points".into()));
+        return Err(crate::Error::Model(
+            "blend twist: no integration points".into(),
+        ));
     }
     let min = dets.iter().cloned().fold(f64::INFINITY, f64::min);
     let mean = dets.iter().sum::<f64>() / dets.len() as f64;
