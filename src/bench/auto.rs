@@ -134,7 +134,7 @@ fn sample_points(scene: &Scene) -> Result<Vec<[f64; 3]>> {
     }
     let g = scene.build_grid()?;
     let mat: Vec<usize> = (0..g.len()).filter(|&i| g.is_material(i)).collect();
-    let k = mat.len().min(8).max(1);
+    let k = mat.len().clamp(1, 8);
     Ok((0..k)
         .filter_map(|j| mat.get(j * mat.len() / k + mat.len() / (2 * k)))
         .map(|&i| g.centre(i))

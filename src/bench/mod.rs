@@ -49,6 +49,12 @@
 //! error target. Software adapters (lavapipe, llvmpipe) are named in the legend:
 //! their timings are not GPU performance.
 
+#![allow(
+    clippy::too_many_arguments,
+    clippy::needless_range_loop,
+    clippy::manual_is_multiple_of
+)]
+
 pub mod auto;
 pub mod config;
 mod font;

@@ -222,17 +222,15 @@ pub fn three_material_bar(voxel: f64, ref_voxel: f64) -> Result<Validation> {
     let load_x = l - voxel.max(ref_voxel);
     let xs = [0.05, 0.1, 0.15, 0.2, 0.25, 0.28];
     let pts: Vec<[f64; 3]> = xs.iter().map(|&x| [x, 0.015, 0.015]).collect();
-    let mat = format!(
-        "young = 1e5\npoisson = 0.0\ndensity = 1000.0\n\
+    let mat = "young = 1e5\npoisson = 0.0\ndensity = 1000.0\n\
          [[material.region]]\nbox = [[0.1, 0.0, 0.0], [0.2, 0.03, 0.03]]\nyoung = 1e6\n\
-         [[material.region]]\nbox = [[0.2, 0.0, 0.0], [0.3, 0.03, 0.03]]\nyoung = 2e5\n"
-    );
+         [[material.region]]\nbox = [[0.2, 0.0, 0.0], [0.3, 0.03, 0.03]]\nyoung = 2e5\n";
     let text = |h: f64| {
         base(
             "three_material_bar",
             size,
             h,
-            &mat,
+            mat,
             &format!("{STATIC_SOLVER}\ngravity = [0.0, 0.0, 0.0]"),
             &format!(
                 "[[fixed]]\nbox = [[0.0, 0.0, 0.0], [{clamp}, 0.03, 0.03]]\n\
