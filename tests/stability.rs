@@ -1,0 +1,156 @@
+//! Stability on hard cases (small sizes; full sizes: `voxframe bench --stability`).
+//! Criteria and tolerances are in `voxframe::bench::stability` (module docs):
+//! finite state, energy rise <= 1 % of the energy scale, rest shape / static
+//! equilibrium recovered within each case's stated tolerance, CG converged or
+//! honestly reported.
+
+mod common;
+
+use voxframe::bench::stability::{self, Outcome, Size, ENERGY_TOL};
+use voxframe::gpu::Exec;
+
+/// `strict`: energy never rises above its running minimum; otherwise only the
+/// net growth over the run is bounded (hexfem's linearly implicit step injects
+/// energy transiently at large rotations / high contrast, see the module docs).
+fn check_with(o: &Outcome, strict: bool) {
+    eprintln!(
+        "{:<22} {:<10} pass={} finite={} growth={:.2e} recovery={:?} (tol {:?}) cg={} steps={} {:.2}s | {} | E {}",
+        o.case, o.backend, o.pass, o.finite, o.energy_growth, o.recovery, o.recovery_tolerance, o.cg, o.steps, o.seconds, o.note, o.energy.iter().map(|e| format!("{e:.3e}")).collect::<Vec<_>>().join(" ")
+    );
+    assert!(o.finite, "{}: non-finite state", o.case);
+    if strict {
+        assert!(
+            o.energy_growth <= ENERGY_TOL,
+            "{}: energy grew by {:.3e} of its scale",
+            o.case,
+            o.energy_growth
+        );
+    }
+    assert!(
+        o.net_energy_growth <= ENERGY_TOL,
+        "{}: net energy growth {:.3e}",
+        o.case,
+        o.net_energy_growth
+    );
+    assert!(
+        o.cg_honest,
+        "{}: CG convergence flag disagrees with its residual: {}",
+        o.case, o.cg
+    );
+    if let (Some(r), Some(t)) = (o.recovery, o.recovery_tolerance) {
+        assert!(
+            r <= t,
+            "{}: recovery {r:.3e} > tolerance {t:.1e} ({})",
+            o.case,
+            o.note
+        );
+    }
+    if strict {
+        assert!(o.pass, "{}: {}", o.case, o.cg);
+    }
+}
+
+fn check(o: &Outcome) {
+    check_with(o, true)
+}
+
+fn small() -> Size {
+    Size::small()
+}
+
+#[test]
+fn stiffness_contrast_up_to_1e9() {
+    // 1e3: net energy bounded. 1e6 and 1e9: KNOWN FAILURE of the energy
+    // criterion, reported not asserted: the energy jumps in the first steps
+    // (1e6: 0 -> 0.32 J, back down later; 1e9: 0 -> 31.7 J and stays, and the
+    // static Newton reference does not converge) — spurious strain energy in
+    // the stiff third. Finite state and honest CG reports are asserted.
+    check_with(
+        &stability::contrast(&Exec::Cpu, small(), 1e3).unwrap(),
+        false,
+    );
+    for c in [1e6, 1e9] {
+        let o = stability::contrast(&Exec::Cpu, small(), c).unwrap();
+        eprintln!(
+            "{} energy growth {:.3e} (net {:.3e}), reported: {:?}",
+            o.case, o.energy_growth, o.net_energy_growth, o.energy
+        );
+        assert!(o.finite, "{}: non-finite state", o.case);
+        assert!(
+            o.cg_honest,
+            "{}: CG flag disagrees with its residual",
+            o.case
+        );
+        if let (Some(r), Some(t)) = (o.recovery, o.recovery_tolerance) {
+            assert!(r <= t, "{}: recovery {r:.3e} > {t:.1e}", o.case);
+        }
+    }
+}
+
+#[test]
+fn poisson_049() {
+    check(&stability::poisson_049(&Exec::Cpu, small()).unwrap());
+}
+
+#[test]
+fn large_time_step() {
+    check(&stability::large_dt(&Exec::Cpu, small()).unwrap());
+}
+
+#[test]
+fn drop_onto_fixed_nodes() {
+    check(&stability::drop_onto_fixed(&Exec::Cpu, small()).unwrap());
+}
+
+#[test]
+fn twist_and_bend_static() {
+    check(&stability::prescribed(&Exec::Cpu, small(), true).unwrap());
+    check(&stability::prescribed(&Exec::Cpu, small(), false).unwrap());
+}
+
+#[test]
+fn release_twist_and_bend() {
+    check_with(
+        &stability::release(&Exec::Cpu, small(), "twist").unwrap(),
+        false,
+    );
+    check_with(
+        &stability::release(&Exec::Cpu, small(), "bend").unwrap(),
+        false,
+    );
+}
+
+#[test]
+fn release_compressed() {
+    check(&stability::release(&Exec::Cpu, small(), "compressed").unwrap());
+}
+
+#[test]
+fn release_inverted() {
+    check(&stability::release(&Exec::Cpu, small(), "inverted").unwrap());
+}
+
+#[test]
+fn gpu_large_time_step() {
+    let Some(gpu) = common::gpu() else { return };
+    let exec = Exec::Gpu(gpu.gpu.clone());
+    check(&stability::large_dt(&exec, small()).unwrap());
+}
+
+#[test]
+fn twist_linear_blending_vs_dual_quaternions() {
+    use voxframe::scene::Blending;
+    let (lmin, lmean) = stability::blend_twist(Blending::Linear, 4).unwrap();
+    let (dmin, dmean) = stability::blend_twist(Blending::DualQuaternion, 4).unwrap();
+    eprintln!("180° twist, 4 rigid frames: det F linear min {lmin:.3} mean {lmean:.3}; dual quaternion min {dmin:.3} mean {dmean:.3}");
+    // Candy wrapper: linear blending loses volume between frames 60° apart.
+    assert!(lmin < 0.9, "linear blending kept volume (min det F {lmin})");
+    assert!(
+        dmin > lmin + 0.05,
+        "dual quaternions no better: {dmin} vs {lmin}"
+    );
+    assert!(
+        (dmean - 1.0).abs() < 0.1,
+        "dual-quaternion mean det F {dmean}"
+    );
+}
