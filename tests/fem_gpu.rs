@@ -164,3 +164,57 @@ fn gpu_removal_matches_cpu() {
     );
     assert!(e < 1e-3);
 }
+
+/// A GPU static solve either reports a small force residual with a finite state,
+/// or fails with an error: never a silent "converged" on garbage (the bench found
+/// coarse cantilevers where the increment test alone accepted a blown-up u).
+#[test]
+fn gpu_static_never_silently_wrong() {
+    let Some(gpu) = common::gpu() else { return };
+    let mut g = VoxelGrid::empty([42, 7, 7], 0.02, [-0.02; 3]);
+    for i in 0..g.len() {
+        let c = g.coords(i);
+        if (1..=40).contains(&c[0]) && (1..=5).contains(&c[1]) && (1..=5).contains(&c[2]) {
+            g.set(
+                i,
+                Material {
+                    density: 1000.0,
+                    young: 5e7,
+                    poisson: 0.3,
+                },
+                1,
+            );
+        }
+    }
+    // The coarse levels are where the bench saw it (fine levels take long on software adapters).
+    for level in 2..=3 {
+        let p = HexParams {
+            levels: level,
+            gravity: [0.0, -9.81, 0.0],
+            fixed: vec![Region::Box {
+                min: [-1.0; 3],
+                max: [0.001, 1.0, 1.0],
+            }],
+            ..Default::default()
+        };
+        let mut m = HexModel::build(&Exec::Gpu(gpu.gpu.clone()), &g, &p).unwrap();
+        match m.solve_static() {
+            Ok(r) => {
+                assert!(
+                    r.residual <= voxframe::fem::dynamics::GPU_STALL_RESIDUAL,
+                    "level {level}: accepted residual {}",
+                    r.residual
+                );
+                assert!(m.u.iter().all(|x| x.is_finite()));
+                let tip = m.probe([0.79, 0.05, 0.05]).unwrap();
+                // Gravity bends the beam down, by less than its length.
+                assert!(tip[1] < 0.0 && tip[1] > -0.8, "level {level}: tip {tip:?}");
+                eprintln!(
+                    "level {level}: tip {:.4e} m, residual {:.1e}",
+                    tip[1], r.residual
+                );
+            }
+            Err(e) => eprintln!("level {level}: reported failure: {e}"),
+        }
+    }
+}

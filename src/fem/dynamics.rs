@@ -13,6 +13,9 @@ pub const GPU_CG_FLOOR: f64 = 1e-5;
 pub const GPU_NEWTON_FLOOR: f64 = 1e-4;
 /// GPU Newton also stops when `‖Δu‖ ≤ GPU_INCREMENT_FLOOR · ‖u‖` at the last load step.
 pub const GPU_INCREMENT_FLOOR: f64 = 1e-5;
+/// Largest relative force residual accepted when Newton stops on a small
+/// increment (the f32 floor of the GPU forces is ~1e-4 on the test cases).
+pub const GPU_STALL_RESIDUAL: f64 = 1e-2;
 
 fn gpu_cg(p: &CgParams) -> CgParams {
     CgParams {
@@ -170,7 +173,26 @@ impl HexModel {
                     dn += (*d as f64).powi(2);
                 }
                 let un = u_host.iter().map(|x| x * x).sum::<f64>();
+                if !(un.is_finite() && dn.is_finite()) {
+                    return Err(Error::Model(format!(
+                        "static (gpu): Newton diverged at load step {s} after {it} iterations"
+                    )));
+                }
                 if dn.sqrt() <= GPU_INCREMENT_FLOOR * un.sqrt() && s == p.load_steps.max(1) {
+                    // A small increment is only success if the force residual is
+                    // small too: a blown-up u also makes the ratio small.
+                    let mut enc = g.gpu.device.create_command_encoder(&Default::default());
+                    g.encode_linearise(&mut enc);
+                    g.gpu.queue.submit([enc.finish()]);
+                    let f: Vec<f32> =
+                        crate::gpu::buffer::read(&g.gpu, g.solver.rhs(), 3 * g.nn as usize)?;
+                    let res = f.iter().map(|&v| (v as f64).powi(2)).sum::<f64>().sqrt() / fext;
+                    rep.residual = res;
+                    if !(res <= GPU_STALL_RESIDUAL) {
+                        return Err(Error::Model(format!(
+                            "static (gpu): Newton stalled at load step {s} after {it} iterations (residual {res:.3e} > {GPU_STALL_RESIDUAL:.0e})"
+                        )));
+                    }
                     break;
                 }
             }
