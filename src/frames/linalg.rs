@@ -4,44 +4,11 @@
 
 use glam::{DMat3, DVec3};
 
-/// Inverse of a dense SPD-ish `n×n` block by Gauss-Jordan with partial
-/// pivoting; `None` if singular.
+/// Inverse of a dense `n×n` block (the shared Gauss-Jordan of
+/// [`crate::solve::invert_dense`]); `None` if singular.
 pub fn invert(a: &[f64], n: usize) -> Option<Vec<f64>> {
-    let mut m = a.to_vec();
     let mut inv = vec![0.0; n * n];
-    for i in 0..n {
-        inv[i * n + i] = 1.0;
-    }
-    for col in 0..n {
-        let piv =
-            (col..n).max_by(|&x, &y| m[x * n + col].abs().total_cmp(&m[y * n + col].abs()))?;
-        let pv = m[piv * n + col];
-        if !(pv.abs() > 1e-300) || !pv.is_finite() {
-            return None;
-        }
-        if piv != col {
-            for k in 0..n {
-                m.swap(piv * n + k, col * n + k);
-                inv.swap(piv * n + k, col * n + k);
-            }
-        }
-        let s = 1.0 / pv;
-        for k in 0..n {
-            m[col * n + k] *= s;
-            inv[col * n + k] *= s;
-        }
-        for r in 0..n {
-            if r != col {
-                let f = m[r * n + col];
-                if f != 0.0 {
-                    for k in 0..n {
-                        m[r * n + k] -= f * m[col * n + k];
-                        inv[r * n + k] -= f * inv[col * n + k];
-                    }
-                }
-            }
-        }
-    }
+    crate::solve::invert_dense(n, a, &mut inv)?;
     Some(inv)
 }
 

@@ -65,35 +65,12 @@ pub fn voronoi_gpu(
     let wb = buffer::storage_zeroed(gpu, "weights", n * k * 8);
     let gb = buffer::storage_zeroed(gpu, "gradient", n * k * 16);
     let lv = |j: usize| levels.get(j).unwrap_or(&f0);
-    let pk = gpu.pipeline(&SOURCE, "kernel")?;
-    let pn = gpu.pipeline(&SOURCE, "normalize")?;
     let pg = gpu.pipeline(&SOURCE, "gradient")?;
-    let bk = kernel::bind_at(
-        gpu,
-        &pk,
-        0,
-        &[
-            (0, &ub),
-            (1, &f0),
-            (2, lv(0)),
-            (3, lv(1)),
-            (4, lv(2)),
-            (5, lv(3)),
-            (6, &kern),
-        ],
-    );
-    let bn = kernel::bind_at(
-        gpu,
-        &pn,
-        0,
-        &[(0, &ub), (1, &f0), (6, &kern), (7, &pb), (8, &wb)],
-    );
     let bgr = kernel::bind_at(gpu, &pg, 0, &[(0, &ub), (8, &wb), (9, &gb), (10, &cb)]);
-    let grid1 = kernel::grid_1d(n as u32, 256);
     let mut enc = gpu.device.create_command_encoder(&Default::default());
-    kernel::dispatch(&mut enc, &pk, &[&bk], grid1, None);
-    kernel::dispatch(&mut enc, &pn, &[&bn], grid1, None);
-    kernel::dispatch(&mut enc, &pg, &[&bgr], grid1, None);
+    let lvs = [lv(0), lv(1), lv(2), lv(3)];
+    encode_kernel_normalize(gpu, &mut enc, n, &ub, &f0, lvs, &pb, &kern, &wb)?;
+    kernel::dispatch(&mut enc, &pg, &[&bgr], kernel::grid_1d(n as u32, 256), None);
     gpu.queue.submit([enc.finish()]);
     let wv: Vec<[u32; 2]> = buffer::read(gpu, &wb, n * k)?;
     let gv: Vec<[f32; 4]> = buffer::read(gpu, &gb, n * k)?;
@@ -176,32 +153,9 @@ pub fn weights_from_fields_gpu(
     let kern = buffer::storage_zeroed(gpu, "kernel", n * k * 4);
     let pb = buffer::storage(gpu, "pins", pins);
     let wb = buffer::storage_zeroed(gpu, "weights", n * k * 8);
-    let pk = gpu.pipeline(&SOURCE, "kernel")?;
-    let pn = gpu.pipeline(&SOURCE, "normalize")?;
-    let bk = kernel::bind_at(
-        gpu,
-        &pk,
-        0,
-        &[
-            (0, &ub),
-            (1, &fb),
-            (2, lv(0)),
-            (3, lv(1)),
-            (4, lv(2)),
-            (5, lv(3)),
-            (6, &kern),
-        ],
-    );
-    let bn = kernel::bind_at(
-        gpu,
-        &pn,
-        0,
-        &[(0, &ub), (1, &fb), (6, &kern), (7, &pb), (8, &wb)],
-    );
-    let g1 = kernel::grid_1d(n as u32, 256);
     let mut enc = gpu.device.create_command_encoder(&Default::default());
-    kernel::dispatch(&mut enc, &pk, &[&bk], g1, None);
-    kernel::dispatch(&mut enc, &pn, &[&bn], g1, None);
+    let lvs = [lv(0), lv(1), lv(2), lv(3)];
+    encode_kernel_normalize(gpu, &mut enc, n, &ub, &fb, lvs, &pb, &kern, &wb)?;
     gpu.queue.submit([enc.finish()]);
     let wv: Vec<[u32; 2]> = buffer::read(gpu, &wb, n * k)?;
     Ok(Weights {
@@ -210,4 +164,46 @@ pub fn weights_from_fields_gpu(
         weight: wv.iter().map(|e| f32::from_bits(e[1])).collect(),
         gradient: vec![[0.0; 3]; n * k],
     })
+}
+
+/// Records the kernel-evaluation and normalisation passes over `n` voxels: the
+/// one place both the pipeline and the host-field entry point bind them.
+#[allow(clippy::too_many_arguments)]
+fn encode_kernel_normalize(
+    gpu: &Gpu,
+    enc: &mut wgpu::CommandEncoder,
+    n: usize,
+    ub: &wgpu::Buffer,
+    f0: &wgpu::Buffer,
+    levels: [&wgpu::Buffer; 4],
+    pins: &wgpu::Buffer,
+    kern: &wgpu::Buffer,
+    weights: &wgpu::Buffer,
+) -> Result<()> {
+    let pk = gpu.pipeline(&SOURCE, "kernel")?;
+    let pn = gpu.pipeline(&SOURCE, "normalize")?;
+    let bk = kernel::bind_at(
+        gpu,
+        &pk,
+        0,
+        &[
+            (0, ub),
+            (1, f0),
+            (2, levels[0]),
+            (3, levels[1]),
+            (4, levels[2]),
+            (5, levels[3]),
+            (6, kern),
+        ],
+    );
+    let bn = kernel::bind_at(
+        gpu,
+        &pn,
+        0,
+        &[(0, ub), (1, f0), (6, kern), (7, pins), (8, weights)],
+    );
+    let grid = kernel::grid_1d(n as u32, 256);
+    kernel::dispatch(enc, &pk, &[&bk], grid, None);
+    kernel::dispatch(enc, &pn, &[&bn], grid, None);
+    Ok(())
 }
