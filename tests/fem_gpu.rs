@@ -165,11 +165,13 @@ fn gpu_removal_matches_cpu() {
     assert!(e < 1e-3);
 }
 
-/// A GPU static solve either reports a small force residual with a finite state,
-/// or fails with an error: never a silent "converged" on garbage (the bench found
-/// coarse cantilevers where the increment test alone accepted a blown-up u).
+/// The GPU static solve (f32 Newton corrections, f64 host residual) reaches the
+/// caller's force tolerance and the CPU solution, on the fine and coarse levels
+/// of the 40×5×5 cantilever. Before the mixed-precision residual the fine level
+/// stalled at 3e-2 (f32 force floor) and the coarse levels, whose clamp was a
+/// hinge, "converged" on blown-up states.
 #[test]
-fn gpu_static_never_silently_wrong() {
+fn gpu_static_matches_cpu_static() {
     let Some(gpu) = common::gpu() else { return };
     let mut g = VoxelGrid::empty([42, 7, 7], 0.02, [-0.02; 3]);
     for i in 0..g.len() {
@@ -186,35 +188,30 @@ fn gpu_static_never_silently_wrong() {
             );
         }
     }
-    // The coarse levels are where the bench saw it (fine levels take long on software adapters).
-    for level in 2..=3 {
+    let clamp: Vec<usize> = (0..g.len()).filter(|&i| g.coords(i)[0] == 1).collect();
+    for level in [0, 2, 3] {
         let p = HexParams {
             levels: level,
             gravity: [0.0, -9.81, 0.0],
-            fixed: vec![Region::Box {
-                min: [-1.0; 3],
-                max: [0.001, 1.0, 1.0],
-            }],
+            fixed: vec![Region::Voxels(clamp.clone())],
             ..Default::default()
         };
+        let mut c = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
+        let rc = c.solve_static().unwrap();
         let mut m = HexModel::build(&Exec::Gpu(gpu.gpu.clone()), &g, &p).unwrap();
-        match m.solve_static() {
-            Ok(r) => {
-                assert!(
-                    r.residual <= voxframe::fem::dynamics::GPU_STALL_RESIDUAL,
-                    "level {level}: accepted residual {}",
-                    r.residual
-                );
-                assert!(m.u.iter().all(|x| x.is_finite()));
-                let tip = m.probe([0.79, 0.05, 0.05]).unwrap();
-                // Gravity bends the beam down, by less than its length.
-                assert!(tip[1] < 0.0 && tip[1] > -0.8, "level {level}: tip {tip:?}");
-                eprintln!(
-                    "level {level}: tip {:.4e} m, residual {:.1e}",
-                    tip[1], r.residual
-                );
-            }
-            Err(e) => eprintln!("level {level}: reported failure: {e}"),
-        }
+        let r = m
+            .solve_static()
+            .unwrap_or_else(|e| panic!("level {level}: {e}"));
+        assert!(r.residual <= p.statics.tolerance, "level {level}: {r:?}");
+        let tip = m.probe([0.79, 0.05, 0.05]).unwrap();
+        let tc = c.probe([0.79, 0.05, 0.05]).unwrap();
+        let e = (tip[1] - tc[1]).abs() / tc[1].abs();
+        eprintln!(
+            "level {level}: tip gpu {:.5e} cpu {:.5e} m (rel diff {e:.1e}); gpu {} Newton / {} CG, residual {:.1e}; cpu {} Newton",
+            tip[1], tc[1], r.newton_iterations, r.cg_iterations, r.residual, rc.newton_iterations
+        );
+        // Both meet the same f64 force tolerance (1e-6): their tips agree to far
+        // better than 1e-4 (the CG floors differ: f32 1e-5, f64 1e-8).
+        assert!(tip[1] < 0.0 && e < 1e-4, "level {level}");
     }
 }

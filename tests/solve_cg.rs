@@ -318,6 +318,9 @@ fn implicit_euler_matches_dense_solve_of_eq_5_5() {
             tolerance: 1e-12,
             ..Default::default()
         },
+        // Eq. 5.5 itself: one linearisation (the Newton loop is tested below).
+        newton_iterations: 1,
+        ..Default::default()
     };
     // Dense reference: K columns from df_du.
     let mut f = vec![0.0; n];
@@ -364,6 +367,65 @@ fn implicit_euler_matches_dense_solve_of_eq_5_5() {
     );
     assert!(r.cg.converged && e < 1e-9);
     assert!(u[..3].iter().all(|&x| x == 0.0));
+}
+
+/// Backward-Euler residual `G(v) = M(v − v₀) − h (f(u₀ + h v) − αMv)` relative
+/// to `‖h f(u₀)‖`, on the free DOFs.
+fn euler_residual(s: &mut Chain, u0: &[f64], v0: &[f64], v: &[f64], h: f64, alpha: f64) -> f64 {
+    let n = s.n;
+    let x: Vec<f64> = (0..n).map(|i| u0[i] + h * v[i]).collect();
+    let mut f = vec![0.0; n];
+    s.force(&x, 1.0, &mut f);
+    let mut f0 = vec![0.0; n];
+    s.force(u0, 1.0, &mut f0);
+    let (mut g, mut scale) = (0.0, 0.0);
+    for i in 3..n {
+        let r = s.mass[i] * (v[i] - v0[i]) - h * (f[i] - alpha * s.mass[i] * v[i]);
+        g += r * r;
+        scale += (h * f0[i]).powi(2);
+    }
+    (g / scale).sqrt()
+}
+
+#[test]
+fn newton_step_solves_nonlinear_backward_euler() {
+    let n = 3 * 15;
+    let mut rng = common::Rng(4);
+    let u0: Vec<f64> = (0..n)
+        .map(|i| if i < 3 { 0.0 } else { 0.05 * (rng.next_f64() - 0.5) })
+        .collect();
+    let v0: Vec<f64> = (0..n)
+        .map(|i| if i < 3 { 0.0 } else { 2.0 * (rng.next_f64() - 0.5) })
+        .collect();
+    let p = |iters: usize| EulerParams {
+        dt: 0.05,
+        rayleigh_mass: 0.2,
+        rayleigh_stiffness: 0.0,
+        cg: CgParams {
+            tolerance: 1e-12,
+            ..Default::default()
+        },
+        newton_iterations: iters,
+        newton_tolerance: 1e-11,
+    };
+    let mut res = Vec::new();
+    for iters in [1, 20] {
+        let mut s = Chain::new(15, 40.0);
+        let (mut u, mut v) = (u0.clone(), v0.clone());
+        let r = implicit_euler_step(&mut s, &mut u, &mut v, &p(iters)).unwrap();
+        let g = euler_residual(&mut s, &u0, &v0, &v, 0.05, 0.2);
+        eprintln!(
+            "newton_iterations {iters}: {} solves, last relative residual {:.1e}, |G| {g:.2e}",
+            r.newton_iterations, r.newton_residual
+        );
+        // u follows v exactly: u = u0 + h v.
+        assert!((3..n).all(|i| (u[i] - u0[i] - 0.05 * v[i]).abs() < 1e-12));
+        res.push((g, r.newton_iterations));
+    }
+    // The linearised step leaves a clear residual on this stiff cubic chain;
+    // Newton removes it, in a few iterations, not the 20 allowed.
+    assert!(res[0].0 > 1e-4, "linear step already exact: {res:?}");
+    assert!(res[1].0 < 1e-9 && res[1].1 > 1 && res[1].1 < 20, "{res:?}");
 }
 
 #[test]

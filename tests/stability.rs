@@ -9,9 +9,8 @@ mod common;
 use voxframe::bench::stability::{self, Outcome, Size, ENERGY_TOL};
 use voxframe::gpu::Exec;
 
-/// `strict`: energy never rises above its running minimum; otherwise only the
-/// net growth over the run is bounded (hexfem's linearly implicit step injects
-/// energy transiently at large rotations / high contrast, see the module docs).
+/// `strict`: energy never rises above its running minimum by more than
+/// ENERGY_TOL of its scale; otherwise only the net growth over the run is bounded.
 fn check_with(o: &Outcome, strict: bool) {
     eprintln!(
         "{:<22} {:<10} pass={} finite={} growth={:.2e} recovery={:?} (tol {:?}) cg={} steps={} {:.2}s | {} | E {}",
@@ -60,30 +59,11 @@ fn small() -> Size {
 
 #[test]
 fn stiffness_contrast_up_to_1e9() {
-    // 1e3: net energy bounded. 1e6 and 1e9: KNOWN FAILURE of the energy
-    // criterion, reported not asserted: the energy jumps in the first steps
-    // (1e6: 0 -> 0.32 J, back down later; 1e9: 0 -> 31.7 J and stays, and the
-    // static Newton reference does not converge) — spurious strain energy in
-    // the stiff third. Finite state and honest CG reports are asserted.
-    check_with(
-        &stability::contrast(&Exec::Cpu, small(), 1e3).unwrap(),
-        false,
-    );
-    for c in [1e6, 1e9] {
-        let o = stability::contrast(&Exec::Cpu, small(), c).unwrap();
-        eprintln!(
-            "{} energy growth {:.3e} (net {:.3e}), reported: {:?}",
-            o.case, o.energy_growth, o.net_energy_growth, o.energy
-        );
-        assert!(o.finite, "{}: non-finite state", o.case);
-        assert!(
-            o.cg_honest,
-            "{}: CG flag disagrees with its residual",
-            o.case
-        );
-        if let (Some(r), Some(t)) = (o.recovery, o.recovery_tolerance) {
-            assert!(r <= t, "{}: recovery {r:.3e} > {t:.1e}", o.case);
-        }
+    // Strict at every contrast since the step iterates Newton and tightens its
+    // CG tolerance by sqrt(contrast): before, 1e6 rose 0 -> 0.32 J and 1e9
+    // 0 -> 31.7 J (linearised step, 1e-6 CG residual).
+    for c in [1e3, 1e6, 1e9] {
+        check(&stability::contrast(&Exec::Cpu, small(), c).unwrap());
     }
 }
 
@@ -110,14 +90,10 @@ fn twist_and_bend_static() {
 
 #[test]
 fn release_twist_and_bend() {
-    check_with(
-        &stability::release(&Exec::Cpu, small(), "twist").unwrap(),
-        false,
-    );
-    check_with(
-        &stability::release(&Exec::Cpu, small(), "bend").unwrap(),
-        false,
-    );
+    // Strict: with Newton iterations in the step the 180° twist release no
+    // longer peaks at 3x its start energy.
+    check(&stability::release(&Exec::Cpu, small(), "twist").unwrap());
+    check(&stability::release(&Exec::Cpu, small(), "bend").unwrap());
 }
 
 #[test]

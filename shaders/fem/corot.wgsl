@@ -3,7 +3,7 @@
 // incident to it (CSR), the rows of R K (R^T x - X) that belong to it.
 //
 // topo (u32): [inc_ptr (nn+1) | incidences e*8+corner | element nodes (8 per element)]
-// rot: 3 vec4 rows of R per element. state: [u (3nn) | v (3nn)].
+// rot: 3 vec4 rows of R per element. state: [u (3nn) | v (3nn) | v at step start (3nn)].
 // node: (fext.xyz, mass); mass < 0 marks a fixed node (|mass| is its mass).
 // kmat: 24x24 row-major rest stiffness per element (condensed on coarse levels).
 
@@ -11,7 +11,8 @@ struct Params {
     nn: u32,
     ne: u32,
     elem_off: u32,
-    mode: u32,    // integrate: 0 dynamic (v += dv, u += h v), 1 static (u += du)
+    mode: u32,    // integrate: 0 first dynamic iteration (v0 = v, v += dv, u += h v),
+                  // 1 static (u += du), 2 later Newton iterations (v += dv, u += h dv)
     size: f32,    // element edge length
     s_f: f32,     // rhs = s_f (load fext + f_el) - c_m m v - c_k Khat v
     c_m: f32,
@@ -20,6 +21,10 @@ struct Params {
     kc: f32,
     load: f32,
     h: f32,
+    c_d: f32,     // rhs -= c_d m (v - v0): Newton iterations of a step
+    _p0: u32,
+    _p1: u32,
+    _p2: u32,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
@@ -54,6 +59,12 @@ fn v_of(n: u32) -> vec3<f32> {
     return vec3<f32>(state[o], state[o + 1u], state[o + 2u]);
 }
 
+// Velocity at the start of the step (state segment 3), for Newton iterations.
+fn v0_of(n: u32) -> vec3<f32> {
+    let o = 6u * P.nn + 3u * n;
+    return vec3<f32>(state[o], state[o + 1u], state[o + 2u]);
+}
+
 // Polar rotation of F (Higham iteration, fixed count; identity if det <= 0).
 fn polar(f: mat3x3<f32>) -> mat3x3<f32> {
     var r = f;
@@ -78,9 +89,10 @@ fn rotations(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     if (e >= P.ne) { return; }
     // F = sum_k x_k (outer) gradN_k(centre) / size; mat3x3 is column-major: F[b] = column b.
     var f = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
+    let u0 = u_of(enode(e, 0u));
     for (var k = 0u; k < 8u; k = k + 1u) {
         let c = corner(k);
-        let x = c * P.size + u_of(enode(e, k));
+        let x = (c - vec3<f32>(0.5)) * P.size + (u_of(enode(e, k)) - u0);
         let g = (c * 2.0 - vec3<f32>(1.0)) * (0.25 / P.size);
         f = f + mat3x3<f32>(x * g.x, x * g.y, x * g.z);
     }
@@ -149,13 +161,27 @@ fn rhs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) n
         let e = ec / 8u;
         let c = ec % 8u;
         let r = rot_of(e);
+        // K annihilates translations, so the element's mean displacement and
+        // velocity are taken out before the product: in f32 a rigid drift of
+        // 1e-2 m times K (~E h) would otherwise leave forces far above the
+        // elastic ones (the static solve stalled at 3e-2 relative residual).
+        // Corners are centred on the element for the same reason.
+        var ubar = vec3<f32>(0.0);
+        var vbar = vec3<f32>(0.0);
+        for (var j = 0u; j < 8u; j = j + 1u) {
+            let nj = enode(e, j);
+            ubar = ubar + u_of(nj);
+            vbar = vbar + v_of(nj);
+        }
+        ubar = ubar * 0.125;
+        vbar = vbar * 0.125;
         var wx: array<vec3<f32>, 8>;
         var wv: array<vec3<f32>, 8>;
         for (var j = 0u; j < 8u; j = j + 1u) {
             let nj = enode(e, j);
-            let cj = corner(j) * P.size;
-            wx[j] = rtmul(r, cj + u_of(nj)) - cj;
-            wv[j] = rtmul(r, v_of(nj));
+            let cj = (corner(j) - vec3<f32>(0.5)) * P.size;
+            wx[j] = (rtmul(r, cj) - cj) + rtmul(r, u_of(nj) - ubar);
+            wv[j] = rtmul(r, v_of(nj) - vbar);
         }
         acc_f = acc_f + rmul(r, krows(e, c, wx));
         if (P.c_k != 0.0) {
@@ -172,7 +198,8 @@ fn rhs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) n
         b2 = b2 + rmul(r, kc * r.r2);
     }
     let f = P.load * nd.xyz - acc_f;
-    let b = P.s_f * f - P.c_m * m * v_of(n) - P.c_k * acc_v;
+    let vn = v_of(n);
+    let b = P.s_f * f - P.c_m * m * vn - P.c_k * acc_v - P.c_d * m * (vn - v0_of(n));
     outb[3u * n] = b.x;
     outb[3u * n + 1u] = b.y;
     outb[3u * n + 2u] = b.z;
@@ -215,12 +242,20 @@ fn apply(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
         let e = ec / 8u;
         let c = ec % 8u;
         let r = rot_of(e);
-        var w: array<vec3<f32>, 8>;
+        // As in rhs: the element mean is a translation, which K annihilates.
+        var xe: array<vec3<f32>, 8>;
+        var xbar = vec3<f32>(0.0);
         for (var j = 0u; j < 8u; j = j + 1u) {
             let nj = enode(e, j);
             var xj = vec3<f32>(xin[3u * nj], xin[3u * nj + 1u], xin[3u * nj + 2u]);
             if (is_fixed(nj)) { xj = vec3<f32>(0.0); }
-            w[j] = rtmul(r, xj);
+            xe[j] = xj;
+            xbar = xbar + xj;
+        }
+        xbar = xbar * 0.125;
+        var w: array<vec3<f32>, 8>;
+        for (var j = 0u; j < 8u; j = j + 1u) {
+            w[j] = rtmul(r, xe[j] - xbar);
         }
         acc = acc + rmul(r, krows(e, c, w));
     }
@@ -243,9 +278,14 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
             state[i] = 0.0;
             state[o + i] = 0.0;
         } else if (P.mode == 0u) {
-            let v = state[o + i] + dv[i];
+            let v0 = state[o + i];
+            state[2u * o + i] = v0;
+            let v = v0 + dv[i];
             state[o + i] = v;
             state[i] = state[i] + P.h * v;
+        } else if (P.mode == 2u) {
+            state[o + i] = state[o + i] + dv[i];
+            state[i] = state[i] + P.h * dv[i];
         } else {
             state[i] = state[i] + dv[i];
         }

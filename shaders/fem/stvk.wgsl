@@ -17,6 +17,10 @@ struct Params {
     kc: f32,
     load: f32,
     h: f32,
+    c_d: f32,     // rhs -= c_d m (v - v0): Newton iterations of a step
+    _p0: u32,
+    _p1: u32,
+    _p2: u32,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
@@ -43,6 +47,12 @@ fn u_of(n: u32) -> vec3<f32> {
 
 fn v_of(n: u32) -> vec3<f32> {
     let o = 3u * P.nn + 3u * n;
+    return vec3<f32>(state[o], state[o + 1u], state[o + 2u]);
+}
+
+// Velocity at the start of the step (state segment 3), for Newton iterations.
+fn v0_of(n: u32) -> vec3<f32> {
+    let o = 6u * P.nn + 3u * n;
     return vec3<f32>(state[o], state[o + 1u], state[o + 2u]);
 }
 
@@ -143,7 +153,9 @@ fn rhs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) n
     }
     var kv = acc_v;
     if (P.c_k == 0.0) { kv = vec3<f32>(0.0); }
-    let b = P.s_f * (P.load * nd.xyz + acc_f) - P.c_m * nd.w * v_of(n) - P.c_k * kv;
+    let vn = v_of(n);
+    let b = P.s_f * (P.load * nd.xyz + acc_f) - P.c_m * nd.w * vn - P.c_k * kv
+        - P.c_d * nd.w * (vn - v0_of(n));
     outb[3u * n] = b.x;
     outb[3u * n + 1u] = b.y;
     outb[3u * n + 2u] = b.z;

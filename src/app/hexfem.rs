@@ -71,6 +71,8 @@ pub fn params(scene: &Scene, grid: &VoxelGrid) -> Result<HexParams> {
             rayleigh_mass: s.rayleigh_mass,
             rayleigh_stiffness: s.rayleigh_stiffness,
             cg: cg.clone(),
+            newton_iterations: s.step_newton_iterations as usize,
+            newton_tolerance: s.step_newton_tolerance,
         },
         statics: StaticParams {
             load_steps: s.load_steps as usize,

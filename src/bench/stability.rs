@@ -12,13 +12,11 @@
 //!   strict: implicit Euler is dissipative), and ends no higher than it started
 //!   (`net_energy_growth` ≤ [`ENERGY_TOL`]).
 //!
-//!   Known result: hexfem's step is *linearly* implicit (one linearisation, no
-//!   Newton loop), and it does inject energy transiently where the
-//!   linearisation is poor: releasing the 180° twist the energy peaks at about
-//!   3× its start before decaying, and a 1e3 stiffness contrast under gravity
-//!   rises by ~16 % of the energy scale in the first steps. These cases pass on
-//!   the net criterion only and report the strict figure (`pass` is the
-//!   strict verdict);
+//!   Hexfem's step iterates Newton on the backward-Euler equations (up to
+//!   `euler.newton_iterations`) and divides its CG tolerance by
+//!   sqrt(stiffness contrast). With the linearised step and a plain 1e-6 CG
+//!   residual, the 180° twist release peaked at 3× its start energy and the
+//!   1e9 contrast bar gained 31.7 J; both now pass the strict criterion;
 //! - **recovery** (releases, settling): the final displacement is within
 //!   the case's stated tolerance of the rest shape (or the static equilibrium);
 //! - **CG**: every solve converged, or said it did not (`CgResult.converged` is
@@ -99,6 +97,7 @@ fn params(fixed: Vec<Region>, dt: f64, gravity: [f64; 3], damping: f64) -> HexPa
             rayleigh_mass: damping,
             rayleigh_stiffness: 0.0,
             cg: cg.clone(),
+            ..Default::default()
         },
         statics: StaticParams {
             load_steps: 1,
@@ -171,7 +170,7 @@ struct Run {
 
 /// `steps` dynamic steps, tracking energy and CG reports.
 fn dynamic(m: &mut HexModel, steps: usize) -> Run {
-    let tol = m.params.euler.cg.tolerance.max(if m.gpu.is_some() {
+    let tol = m.step_cg_tolerance().max(if m.gpu.is_some() {
         crate::fem::dynamics::GPU_CG_FLOOR
     } else {
         0.0

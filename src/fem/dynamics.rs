@@ -6,16 +6,10 @@ use super::model::HexModel;
 use crate::error::{Error, Result};
 use crate::solve::{self, CgParams, CgResult};
 
-/// f32 floors of the GPU path: CG stops at no less than this relative residual,
-/// Newton at no less than [`GPU_NEWTON_FLOOR`] relative force residual (f32
-/// rounding of the gathered forces sits around 1e-6 of their scale).
+/// f32 floor of the GPU path: CG stops at no less than this relative residual.
+/// (The static solve's Newton residual is evaluated in f64 on the host, so its
+/// tolerance is the caller's.)
 pub const GPU_CG_FLOOR: f64 = 1e-5;
-pub const GPU_NEWTON_FLOOR: f64 = 1e-4;
-/// GPU Newton also stops when `‖Δu‖ ≤ GPU_INCREMENT_FLOOR · ‖u‖` at the last load step.
-pub const GPU_INCREMENT_FLOOR: f64 = 1e-5;
-/// Largest relative force residual accepted when Newton stops on a small
-/// increment (the f32 floor of the GPU forces is ~1e-4 on the test cases).
-pub const GPU_STALL_RESIDUAL: f64 = 1e-2;
 
 fn gpu_cg(p: &CgParams) -> CgParams {
     CgParams {
@@ -27,7 +21,12 @@ fn gpu_cg(p: &CgParams) -> CgParams {
 /// Diagnostics of one dynamic step.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct HexStepReport {
+    /// CG iterations summed over the step's Newton iterations.
     pub cg: CgResult,
+    /// Linear solves done this step.
+    pub newton_iterations: usize,
+    /// Last backward-Euler residual measured, relative to the first.
+    pub newton_residual: f64,
     pub seconds: f64,
 }
 
@@ -36,25 +35,48 @@ pub struct HexStepReport {
 pub struct HexStaticReport {
     pub newton_iterations: usize,
     pub cg_iterations: usize,
-    /// Final `‖f‖ / ‖f_ext‖` on free DOFs.
+    /// Final `‖f‖ / ‖f_ext‖` on free DOFs (f64, also on the GPU path).
     pub residual: f64,
     pub seconds: f64,
 }
 
 impl HexModel {
-    /// One implicit Euler step (eq. 5.5) with `params.euler`. On the GPU the state
-    /// stays on the device; call [`Self::sync`] to read it back.
+    /// The CG tolerance a dynamic step uses: `euler.cg.tolerance / sqrt(contrast)`,
+    /// at least 1e-13 (see [`Self::step`]; the GPU floors it at [`GPU_CG_FLOOR`]).
+    pub fn step_cg_tolerance(&self) -> f64 {
+        (self.params.euler.cg.tolerance / self.contrast.sqrt()).max(1e-13)
+    }
+
+    /// One implicit Euler step (eq. 5.5) with `params.euler`, with up to
+    /// `euler.newton_iterations` Newton iterations (see
+    /// [`crate::solve::EulerParams`]). On the GPU the state stays on the device;
+    /// the Newton test costs one small readback per extra iteration; call
+    /// [`Self::sync`] to read the state back.
     pub fn step(&mut self) -> Result<HexStepReport> {
         let t0 = std::time::Instant::now();
-        let p = self.params.euler.clone();
-        let cg = if let Some(g) = &self.gpu {
+        let mut p = self.params.euler.clone();
+        // An inexact solve leaves an energy-norm error that grows like the square
+        // root of the system's conditioning, which the stiffness contrast drives:
+        // at contrast 1e9 a 1e-6 relative residual injected energy every step
+        // (0 -> 2.3 J over 60 steps of the stability bar), 3e-11 does not. So the
+        // caller's tolerance is divided by sqrt(contrast) (floored at 1e-13). The
+        // GPU's f32 floor (GPU_CG_FLOOR) still applies there.
+        p.cg.tolerance = self.step_cg_tolerance();
+        let mut rep = HexStepReport::default();
+        if let Some(g) = &self.gpu {
             let (h, a, b) = (p.dt, p.rayleigh_mass, p.rayleigh_stiffness);
             if !(h > 0.0) || a < 0.0 || b < 0.0 {
                 return Err(Error::Model(
                     "euler: dt must be > 0 and Rayleigh coefficients >= 0".into(),
                 ));
             }
-            let prm = Params {
+            if p.newton_iterations == 0 || !(p.newton_tolerance >= 0.0) {
+                return Err(Error::Model(
+                    "euler: newton_iterations must be >= 1 and newton_tolerance >= 0".into(),
+                ));
+            }
+            let cgp = gpu_cg(&p.cg);
+            let mut prm = Params {
                 mode: 0,
                 s_f: h as f32,
                 c_m: (h * a) as f32,
@@ -63,27 +85,64 @@ impl HexModel {
                 kc: (h * (b + h)) as f32,
                 load: 1.0,
                 h: h as f32,
+                c_d: 0.0,
                 ..g.base
             };
             g.set_params(&prm);
             let r = g
                 .solver
-                .solve_with(&g.op, &gpu_cg(&p.cg), false, |enc| g.encode_linearise(enc))?;
+                .solve_with(&g.op, &cgp, false, |enc| g.encode_linearise(enc))?;
+            let first = g.solver.last_rhs_norm().max(f64::MIN_POSITIVE);
             let mut enc = g.gpu.device.create_command_encoder(&Default::default());
             g.encode_integrate(&mut enc);
             g.gpu.queue.submit([enc.finish()]);
-            r
+            rep.cg = r;
+            rep.newton_iterations = 1;
+            // Later iterations: rhs = −G(v) = h (f − αMv − βK̂v) − M (v − vₙ).
+            prm.mode = 2;
+            prm.c_k = (h * b) as f32;
+            prm.c_d = 1.0;
+            for _ in 1..p.newton_iterations {
+                g.set_params(&prm);
+                let tol = p.newton_tolerance * first;
+                let mut res = 0.0;
+                let r = g.solver.solve_gated(
+                    &g.op,
+                    &cgp,
+                    false,
+                    |enc| g.encode_linearise(enc),
+                    |bn| {
+                        res = bn;
+                        bn > tol
+                    },
+                )?;
+                rep.newton_residual = res / first;
+                if !rep.newton_residual.is_finite() {
+                    return Err(Error::Model(
+                        "euler (gpu): Newton diverged (non-finite residual)".into(),
+                    ));
+                }
+                let Some(r) = r else { break };
+                let mut enc = g.gpu.device.create_command_encoder(&Default::default());
+                g.encode_integrate(&mut enc);
+                g.gpu.queue.submit([enc.finish()]);
+                rep.cg.iterations += r.iterations;
+                rep.cg.residual = r.residual;
+                rep.cg.converged &= r.converged;
+                rep.newton_iterations += 1;
+            }
         } else {
             let (mut u, mut v) = (std::mem::take(&mut self.u), std::mem::take(&mut self.v));
             let r = solve::implicit_euler_step(self, &mut u, &mut v, &p);
             self.u = u;
             self.v = v;
-            r?.cg
-        };
-        Ok(HexStepReport {
-            cg,
-            seconds: t0.elapsed().as_secs_f64(),
-        })
+            let r = r?;
+            rep.cg = r.cg;
+            rep.newton_iterations = r.newton_iterations;
+            rep.newton_residual = r.newton_residual;
+        }
+        rep.seconds = t0.elapsed().as_secs_f64();
+        Ok(rep)
     }
 
     /// Reads the GPU state into `u`, `v` (no-op on the CPU path).
@@ -113,93 +172,101 @@ impl HexModel {
                 seconds: t0.elapsed().as_secs_f64(),
             });
         }
-        let g = self.gpu.as_ref().unwrap();
-        let fext = self
-            .fext
-            .iter()
-            .zip(&self.fixed)
-            .filter(|(_, &f)| !f)
-            .map(|(v, _)| v * v)
-            .sum::<f64>()
-            .sqrt()
-            .max(f64::MIN_POSITIVE);
+        // Mixed precision: the force residual is evaluated in f64 on the host
+        // (the model's CPU twin, at the f64 displacement accumulated here) and
+        // only the Newton correction is solved on the GPU in f32. f32 forces
+        // alone have a residual floor of about eps32·E/(ρ g h) of the load
+        // (1.5e-2 on the 40×5×5 cantilever), which no f32 Newton gets below.
+        let g = self.gpu.take().unwrap();
+        let r = self.solve_static_gpu(&g, &p);
+        self.gpu = Some(g);
+        let mut rep = r?;
+        self.sync_from_host()?;
+        rep.seconds = t0.elapsed().as_secs_f64();
+        Ok(rep)
+    }
+
+    fn solve_static_gpu(
+        &mut self,
+        g: &super::gpu::GpuHex,
+        p: &solve::StaticParams,
+    ) -> Result<HexStaticReport> {
+        let n = 3 * self.node_count();
+        let free_norm = |f: &[f64], fixed: &[bool]| {
+            f.iter()
+                .zip(fixed)
+                .filter(|(_, &x)| !x)
+                .map(|(v, _)| v * v)
+                .sum::<f64>()
+                .sqrt()
+        };
+        let fext = free_norm(&self.fext, &self.fixed).max(f64::MIN_POSITIVE);
         let mut rep = HexStaticReport::default();
-        let mut u_host = self.u.clone();
-        for s in 1..=p.load_steps.max(1) {
-            let load = s as f64 / p.load_steps.max(1) as f64;
-            let prm = Params {
-                mode: 1,
-                s_f: 1.0,
-                c_m: 0.0,
-                c_k: 0.0,
-                mc: 0.0,
-                kc: 1.0,
-                load: load as f32,
-                h: 0.0,
-                ..g.base
-            };
-            g.set_params(&prm);
+        let mut u = self.u.clone();
+        let zero = vec![0.0; n];
+        let steps = p.load_steps.max(1);
+        for s in 1..=steps {
+            let load = s as f64 / steps as f64;
             let mut it = 0;
             loop {
-                let mut enc = g.gpu.device.create_command_encoder(&Default::default());
-                g.encode_linearise(&mut enc);
-                g.gpu.queue.submit([enc.finish()]);
-                let f: Vec<f32> =
-                    crate::gpu::buffer::read(&g.gpu, g.solver.rhs(), 3 * g.nn as usize)?;
-                let res = f.iter().map(|&v| (v as f64).powi(2)).sum::<f64>().sqrt() / fext;
+                let mut f = vec![0.0; n];
+                solve::Mechanical::force(self, &u, load, &mut f);
+                for i in 0..n {
+                    if self.fixed[i] {
+                        f[i] = 0.0;
+                    }
+                }
+                let res = free_norm(&f, &self.fixed) / fext;
                 rep.residual = res;
-                if res <= p.tolerance.max(GPU_NEWTON_FLOOR) {
+                if res <= p.tolerance {
                     break;
                 }
                 if it >= p.max_newton || !res.is_finite() {
+                    self.u = u;
                     return Err(Error::Model(format!(
-                        "static (gpu): Newton not converged at load step {s} after {it} iterations (residual {res:.3e})"
+                        "static (gpu): Newton not converged at load step {s}/{steps} after {it} iterations (residual {res:.3e})"
                     )));
                 }
+                // Linearise on the GPU at u (rotations, preconditioner), then
+                // replace its f32 right-hand side by the f64 residual.
+                g.write_state(&u, &zero);
+                g.set_params(&Params {
+                    mode: 1,
+                    s_f: 1.0,
+                    c_m: 0.0,
+                    c_k: 0.0,
+                    mc: 0.0,
+                    kc: 1.0,
+                    load: load as f32,
+                    h: 0.0,
+                    ..g.base
+                });
+                let mut enc = g.gpu.device.create_command_encoder(&Default::default());
+                g.encode_linearise(&mut enc);
+                g.gpu.queue.submit([enc.finish()]);
+                let rhs: Vec<f32> = f.iter().map(|&x| x as f32).collect();
+                crate::gpu::buffer::write(&g.gpu, g.solver.rhs(), &rhs);
                 let r = g.solver.solve(&g.op, &gpu_cg(&p.cg), false)?;
                 rep.cg_iterations += r.iterations;
-                let mut enc = g.gpu.device.create_command_encoder(&Default::default());
-                g.encode_integrate(&mut enc);
-                g.gpu.queue.submit([enc.finish()]);
+                let du: Vec<f32> = crate::gpu::buffer::read(&g.gpu, g.solver.solution(), n)?;
+                for (x, d) in u.iter_mut().zip(&du) {
+                    *x += *d as f64;
+                }
                 it += 1;
                 rep.newton_iterations += 1;
-                // f32 forces have a residual floor that depends on conditioning:
-                // also stop once the Newton increment is below f32 resolution.
-                let du: Vec<f32> =
-                    crate::gpu::buffer::read(&g.gpu, g.solver.solution(), u_host.len())?;
-                let mut dn = 0.0;
-                for (x, d) in u_host.iter_mut().zip(&du) {
-                    *x += *d as f64;
-                    dn += (*d as f64).powi(2);
-                }
-                let un = u_host.iter().map(|x| x * x).sum::<f64>();
-                if !(un.is_finite() && dn.is_finite()) {
-                    return Err(Error::Model(format!(
-                        "static (gpu): Newton diverged at load step {s} after {it} iterations"
-                    )));
-                }
-                if dn.sqrt() <= GPU_INCREMENT_FLOOR * un.sqrt() && s == p.load_steps.max(1) {
-                    // A small increment is only success if the force residual is
-                    // small too: a blown-up u also makes the ratio small.
-                    let mut enc = g.gpu.device.create_command_encoder(&Default::default());
-                    g.encode_linearise(&mut enc);
-                    g.gpu.queue.submit([enc.finish()]);
-                    let f: Vec<f32> =
-                        crate::gpu::buffer::read(&g.gpu, g.solver.rhs(), 3 * g.nn as usize)?;
-                    let res = f.iter().map(|&v| (v as f64).powi(2)).sum::<f64>().sqrt() / fext;
-                    rep.residual = res;
-                    if !(res <= GPU_STALL_RESIDUAL) {
-                        return Err(Error::Model(format!(
-                            "static (gpu): Newton stalled at load step {s} after {it} iterations (residual {res:.3e} > {GPU_STALL_RESIDUAL:.0e})"
-                        )));
-                    }
-                    break;
-                }
             }
         }
-        self.sync()?;
-        rep.seconds = t0.elapsed().as_secs_f64();
+        self.u = u;
         Ok(rep)
+    }
+
+    /// Writes the host `u` (and zero velocity) to the GPU state.
+    fn sync_from_host(&mut self) -> Result<()> {
+        self.v.iter_mut().for_each(|x| *x = 0.0);
+        if let Some(g) = &self.gpu {
+            g.write_state(&self.u, &self.v);
+        }
+        Ok(())
     }
 }
 

@@ -28,6 +28,9 @@ pub(crate) struct Params {
     pub kc: f32,
     pub load: f32,
     pub h: f32,
+    /// Newton iterations of a step: `rhs −= c_d M (v − v_start)`.
+    pub c_d: f32,
+    pub _pad: [u32; 3],
 }
 
 type Pass = (Arc<wgpu::ComputePipeline>, wgpu::BindGroup);
@@ -136,7 +139,9 @@ impl GpuHex {
             })
             .collect();
         let k: Vec<f32> = m.matrices.stiffness.iter().map(|&v| v as f32).collect();
+        // state = [u | v | v at the start of the step]
         let mut st: Vec<f32> = m.u.iter().map(|&v| v as f32).collect();
+        st.extend(m.v.iter().map(|&v| v as f32));
         st.extend(m.v.iter().map(|&v| v as f32));
         let base = Params {
             nn,

@@ -207,6 +207,9 @@ pub struct HexModel {
     pub(crate) rot: Vec<M3>,
     /// Linearisation point of the St Venant-Kirchhoff law.
     pub(crate) lin_u: Vec<f64>,
+    /// Largest over smallest shear modulus of the material voxels (set by
+    /// `derive`); tightens the dynamic CG tolerance, see [`HexModel::step`].
+    pub(crate) contrast: f64,
     pub(crate) gpu: Option<super::gpu::GpuHex>,
     pub(crate) exec: crate::gpu::Exec,
 }
@@ -249,12 +252,18 @@ impl HexModel {
             v: Vec::new(),
             rot: Vec::new(),
             lin_u: Vec::new(),
+            contrast: 1.0,
             gpu: None,
             exec: exec.clone(),
         };
         m.derive()?;
         m.upload()?;
         Ok(m)
+    }
+
+    /// Stiffness contrast of the material (largest over smallest shear modulus).
+    pub fn stiffness_contrast(&self) -> f64 {
+        self.contrast
     }
 
     /// The simulated level's topology.
@@ -312,6 +321,14 @@ impl HexModel {
                 }
             }
         }
+        let (lo, hi) = top
+            .elements
+            .iter()
+            .flat_map(|el| el.voxels.iter())
+            .map(|&v| self.material.mu[v as usize])
+            .filter(|&m| m > 0.0)
+            .fold((f64::INFINITY, 0.0f64), |(a, b), m| (a.min(m), b.max(m)));
+        self.contrast = if lo.is_finite() && hi > 0.0 { hi / lo } else { 1.0 };
         // Dirichlet nodes.
         self.fixed = vec![false; 3 * nn];
         let tol = 1e-9 * self.size;
@@ -340,15 +357,30 @@ impl HexModel {
                         if e == u32::MAX {
                             continue;
                         }
+                        // The voxel's eight fine nodes are held. Seen through the
+                        // element's trilinear interpolation, that holds every node
+                        // whose shape function is non-zero at one of them: at the
+                        // fine level exactly the voxel's nodes, on a coarse level
+                        // the whole element when the voxel lies inside it (a
+                        // trilinear field vanishing on two planes vanishes
+                        // everywhere between them). Holding only the coarse nodes
+                        // that touch the voxel box would leave the clamp a hinge.
                         let c = self.grid.coords(v);
-                        let lo = [0, 1, 2].map(|a| o[a] + c[a] as f64 * self.grid.spacing);
-                        let hi = lo.map(|x| x + self.grid.spacing);
-                        for &n in &top.elements[e as usize].nodes {
-                            if inside(&self.rest[n as usize], &lo, &hi) {
-                                let n = n as usize;
-                                self.fixed[3 * n..3 * n + 3]
-                                    .iter_mut()
-                                    .for_each(|f| *f = true);
+                        let el = &top.elements[e as usize];
+                        for k in 0..8 {
+                            let q = hex::corner(k);
+                            let p = [0, 1, 2].map(|a| {
+                                let x = o[a] + (c[a] as f64 + q[a]) * self.grid.spacing;
+                                ((x - o[a]) / self.size - el.cell[a] as f64).clamp(0.0, 1.0)
+                            });
+                            let w = hex::weights(p);
+                            for (j, &n) in el.nodes.iter().enumerate() {
+                                if w[j] > 1e-12 {
+                                    let n = n as usize;
+                                    self.fixed[3 * n..3 * n + 3]
+                                        .iter_mut()
+                                        .for_each(|f| *f = true);
+                                }
                             }
                         }
                     }

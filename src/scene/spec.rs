@@ -422,6 +422,14 @@ pub struct SolverSpec {
     pub load_steps: u32,
     #[serde(deserialize_with = "de::positive")]
     pub residual_tolerance: f64,
+    /// Dynamic steps: Newton iterations per step at most (1 = linearly
+    /// implicit). Used by hexfem; see `solve::EulerParams::newton_iterations`.
+    #[serde(deserialize_with = "de::count")]
+    pub step_newton_iterations: u32,
+    /// Dynamic steps: stop Newton when the backward-Euler residual is below this
+    /// fraction of its first value.
+    #[serde(deserialize_with = "de::positive")]
+    pub step_newton_tolerance: f64,
     /// Write output every N steps (0 = only at the end).
     pub every: u32,
 }
@@ -440,6 +448,8 @@ impl Default for SolverSpec {
             newton_iterations: 20,
             load_steps: 1,
             residual_tolerance: 1e-6,
+            step_newton_iterations: 4,
+            step_newton_tolerance: 1e-3,
             every: 0,
         }
     }

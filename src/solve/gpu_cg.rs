@@ -73,6 +73,8 @@ pub struct GpuPcg {
     minv: wgpu::Buffer,
     b: wgpu::Buffer,
     passes: Passes,
+    /// f64 bits of `‖b‖` at the last gated start (atomic: keeps the solver `Sync`).
+    last_rhs_norm: std::sync::atomic::AtomicU64,
     _keep: Vec<wgpu::Buffer>,
 }
 
@@ -179,6 +181,7 @@ impl GpuPcg {
             minv,
             b,
             passes,
+            last_rhs_norm: Default::default(),
             _keep: vec![part, r, z],
         })
     }
@@ -294,6 +297,8 @@ impl GpuPcg {
     fn read_state(&self) -> Result<(CgResult, bool)> {
         let s: Vec<f32> = buffer::read(&self.gpu, &self.scalars, slot::COUNT)?;
         let (rr, bb) = (s[slot::RR] as f64, s[slot::BB] as f64);
+        self.last_rhs_norm
+            .store(bb.max(0.0).sqrt().to_bits(), std::sync::atomic::Ordering::Relaxed);
         let residual = if bb > 0.0 {
             (rr / bb).sqrt()
         } else {
@@ -324,6 +329,15 @@ impl GpuPcg {
         warm: bool,
         pre: impl FnOnce(&mut wgpu::CommandEncoder),
     ) -> Result<CgResult> {
+        self.check_dim(op)?;
+        self.set_params(params);
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+        pre(&mut enc);
+        self.encode_start(&mut enc, op, warm);
+        self.iterate(op, params, enc)
+    }
+
+    fn check_dim(&self, op: &dyn GpuOperator) -> Result<()> {
         if op.dim() != self.n {
             return Err(Error::Model(format!(
                 "gpu cg: operator has {} unknowns, solver {}",
@@ -331,27 +345,65 @@ impl GpuPcg {
                 self.n
             )));
         }
-        self.set_params(params);
+        Ok(())
+    }
+
+    /// Records `check_every` iterations at a time into `enc` (which may already
+    /// hold the start), submits, reads the scalars, until done.
+    fn iterate(
+        &self,
+        op: &dyn GpuOperator,
+        params: &CgParams,
+        mut enc: wgpu::CommandEncoder,
+    ) -> Result<CgResult> {
         let k = params.check_every.max(1);
-        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
-        pre(&mut enc);
-        self.encode_start(&mut enc, op, warm);
         let mut done = 0;
-        let mut res;
         loop {
             let batch = k.min(params.max_iterations - done);
             self.encode_iterations(&mut enc, op, batch);
             self.gpu.queue.submit([enc.finish()]);
             done += batch;
-            let (r, broke) = self.read_state()?;
-            res = r;
+            let (res, broke) = self.read_state()?;
             if res.converged || broke || done >= params.max_iterations || !res.residual.is_finite()
             {
-                break;
+                return res.check(params, "gpu pcg");
             }
             enc = self.gpu.device.create_command_encoder(&Default::default());
         }
-        res.check(params, "gpu pcg")
+    }
+
+    /// As [`Self::solve_with`], but after `pre` and the start are submitted, reads
+    /// `‖b‖` (one small readback) and solves only if `gate(‖b‖)`; `None` when the
+    /// gate declined (`x` then holds the warm start or zero). Newton loops use it
+    /// to stop on their residual without a separate reduction.
+    pub fn solve_gated(
+        &self,
+        op: &dyn GpuOperator,
+        params: &CgParams,
+        warm: bool,
+        pre: impl FnOnce(&mut wgpu::CommandEncoder),
+        gate: impl FnOnce(f64) -> bool,
+    ) -> Result<Option<CgResult>> {
+        self.check_dim(op)?;
+        self.set_params(params);
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+        pre(&mut enc);
+        self.encode_start(&mut enc, op, warm);
+        self.gpu.queue.submit([enc.finish()]);
+        let s: Vec<f32> = buffer::read(&self.gpu, &self.scalars, slot::COUNT)?;
+        let bnorm = (s[slot::BB] as f64).max(0.0).sqrt();
+        self.last_rhs_norm
+            .store(bnorm.to_bits(), std::sync::atomic::Ordering::Relaxed);
+        if !gate(bnorm) {
+            return Ok(None);
+        }
+        let enc = self.gpu.device.create_command_encoder(&Default::default());
+        self.iterate(op, params, enc).map(Some)
+    }
+
+    /// `‖b‖` of the last solve (read with its scalars, or at a gated start).
+    pub fn last_rhs_norm(&self) -> f64 {
+        f64::from_bits(self.last_rhs_norm.load(std::sync::atomic::Ordering::Relaxed))
     }
 
     /// Reads `x` back.

@@ -136,6 +136,15 @@ pub struct EulerParams {
     /// Rayleigh stiffness coefficient β (s).
     pub rayleigh_stiffness: f64,
     pub cg: CgParams,
+    /// Newton iterations per step at most. 1 is the linearly implicit step
+    /// (one linearisation, the thesis's eq. 5.5); more iterations solve the
+    /// nonlinear backward-Euler equations, which stiff parts that rotate need:
+    /// a linearised step moves them along their tangent, stretching them by
+    /// O(θ²), and at a stiffness contrast of 1e3 and more that injects energy.
+    pub newton_iterations: usize,
+    /// A step's Newton loop stops once the backward-Euler residual
+    /// `‖M(v − vₙ) − h f(v)‖` falls below this fraction of its first value.
+    pub newton_tolerance: f64,
 }
 
 impl Default for EulerParams {
@@ -145,6 +154,8 @@ impl Default for EulerParams {
             rayleigh_mass: 0.1,
             rayleigh_stiffness: 0.01,
             cg: CgParams::default(),
+            newton_iterations: 4,
+            newton_tolerance: 1e-3,
         }
     }
 }
@@ -152,17 +163,17 @@ impl Default for EulerParams {
 /// Diagnostics of one step.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct StepResult {
+    /// CG iterations summed over the Newton iterations; residual and
+    /// convergence of the last solve (converged: every solve converged).
     pub cg: CgResult,
+    /// Linear solves done (1 for a linearly implicit step).
+    pub newton_iterations: usize,
+    /// Last backward-Euler residual measured, relative to the first (0 when
+    /// only one iteration ran).
+    pub newton_residual: f64,
 }
 
-/// One implicit Euler step (one linearisation): updates `u` and `v` in place.
-pub fn implicit_euler_step<S: Mechanical + ?Sized>(
-    sys: &mut S,
-    u: &mut [f64],
-    v: &mut [f64],
-    p: &EulerParams,
-) -> Result<StepResult> {
-    let n = sys.dim();
+fn euler_check(n: usize, u: &[f64], v: &[f64], p: &EulerParams) -> Result<()> {
     if u.len() != n || v.len() != n {
         return Err(Error::Model(format!(
             "euler: state sizes {} {} != {n}",
@@ -175,39 +186,90 @@ pub fn implicit_euler_step<S: Mechanical + ?Sized>(
             "euler: dt must be > 0 and Rayleigh coefficients >= 0".into(),
         ));
     }
+    if p.newton_iterations == 0 || !(p.newton_tolerance >= 0.0) {
+        return Err(Error::Model(
+            "euler: newton_iterations must be >= 1 and newton_tolerance >= 0".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// One implicit Euler step: updates `u` and `v` in place. The first iteration
+/// is the linearly implicit step at `uₙ`; further Newton iterations (up to
+/// `p.newton_iterations`) re-linearise at the new state and correct `v` until the
+/// backward-Euler residual `G(v) = M(v − vₙ) − h (f(uₙ + h v) − αMv − βK̂v)`
+/// drops below `p.newton_tolerance` of its first value.
+pub fn implicit_euler_step<S: Mechanical + ?Sized>(
+    sys: &mut S,
+    u: &mut [f64],
+    v: &mut [f64],
+    p: &EulerParams,
+) -> Result<StepResult> {
+    let n = sys.dim();
+    euler_check(n, u, v, p)?;
     let h = p.dt;
-    let mut f = vec![0.0; n];
-    sys.force(u, 1.0, &mut f);
-    let mut kv = vec![0.0; n];
-    sys.df_du(v, &mut kv); // K v (negative semi-definite K)
-    let m = sys.mass();
-    let fixed = sys.fixed();
-    // rhs = h (f − α M v − β K̂ v − h K̂ v) with K̂ = −K.
-    let rhs: Vec<f64> = (0..n)
-        .map(|i| {
-            if fixed[i] {
-                0.0
-            } else {
-                h * (f[i] - p.rayleigh_mass * m[i] * v[i] + (p.rayleigh_stiffness + h) * kv[i])
-            }
-        })
-        .collect();
     let (mc, kc) = (1.0 + h * p.rayleigh_mass, h * p.rayleigh_stiffness + h * h);
-    let pre = preconditioner(&*sys, mc, kc)?;
-    let a = shifted(&*sys, mc, kc);
-    let mut dv = vec![0.0; n];
-    let cg = pcg(&a, &pre, &rhs, &mut dv, &p.cg)?;
-    let fixed = sys.fixed();
-    for i in 0..n {
-        if fixed[i] {
-            v[i] = 0.0;
-            u[i] = 0.0;
+    let v0 = v.to_vec();
+    let mut f = vec![0.0; n];
+    let mut kv = vec![0.0; n];
+    let mut out = StepResult::default();
+    out.cg.converged = true;
+    let mut first = 0.0;
+    for k in 0..p.newton_iterations {
+        sys.force(u, 1.0, &mut f);
+        sys.df_du(v, &mut kv); // K v (negative semi-definite K)
+        let m = sys.mass();
+        let fixed = sys.fixed();
+        // k = 0: rhs = h (f − α M v − β K̂ v − h K̂ v) with K̂ = −K (f at uₙ + h vₙ
+        // linearised). k > 0: rhs = −G(v) at the current iterate.
+        let rhs: Vec<f64> = (0..n)
+            .map(|i| {
+                if fixed[i] {
+                    0.0
+                } else if k == 0 {
+                    h * (f[i] - p.rayleigh_mass * m[i] * v[i]
+                        + (p.rayleigh_stiffness + h) * kv[i])
+                } else {
+                    h * (f[i] - p.rayleigh_mass * m[i] * v[i] + p.rayleigh_stiffness * kv[i])
+                        - m[i] * (v[i] - v0[i])
+                }
+            })
+            .collect();
+        let norm = rhs.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if k == 0 {
+            first = norm.max(f64::MIN_POSITIVE);
         } else {
-            v[i] += dv[i];
-            u[i] += h * v[i];
+            out.newton_residual = norm / first;
+            if !out.newton_residual.is_finite() {
+                return Err(Error::Model("euler: Newton diverged (non-finite residual)".into()));
+            }
+            if out.newton_residual <= p.newton_tolerance {
+                break;
+            }
+        }
+        let pre = preconditioner(&*sys, mc, kc)?;
+        let a = shifted(&*sys, mc, kc);
+        let mut dv = vec![0.0; n];
+        let cg = pcg(&a, &pre, &rhs, &mut dv, &p.cg)?;
+        out.cg.iterations += cg.iterations;
+        out.cg.residual = cg.residual;
+        out.cg.converged &= cg.converged;
+        out.newton_iterations += 1;
+        let fixed = sys.fixed();
+        for i in 0..n {
+            if fixed[i] {
+                v[i] = 0.0;
+                u[i] = 0.0;
+            } else if k == 0 {
+                v[i] += dv[i];
+                u[i] += h * v[i];
+            } else {
+                v[i] += dv[i];
+                u[i] += h * dv[i];
+            }
         }
     }
-    Ok(StepResult { cg })
+    Ok(out)
 }
 
 /// Static (Newton) parameters.
