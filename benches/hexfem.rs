@@ -3,9 +3,10 @@
 //! Cases: (a) a 96 000-voxel block (64×50×30) simulated on coarse levels 3 and
 //! 2 (the thesis's cutting scene ran its whole pipeline at 16 FPS with ~500
 //! elements); (b) the SofaCUDA benchmark beam of 16×16×76 hexahedra on the fine
-//! level. Each step is one implicit Euler step with a fixed budget of 25 CG
-//! iterations (no convergence check: `require_convergence = false`) and also,
-//! for the coarse cases, CG to 1e-5.
+//! level. Each step is one linearised implicit Euler step with a fixed budget
+//! of 25 CG iterations (no convergence check: `require_convergence = false`, as
+//! SofaCUDA's benchmark) and also, for the coarse cases, the engine's default
+//! step: up to 4 Newton iterations, CG to 1e-5.
 //!
 //! `cargo bench --bench hexfem` (quick: 3 steps per path). Environment:
 //! `HEXFEM_STEPS=n` steps per path, `HEXFEM_CASES=coarse,beam` to choose.
@@ -32,7 +33,18 @@ fn block(d: [usize; 3], h: f64) -> VoxelGrid {
     g
 }
 
-fn run(name: &str, exec: &Exec, grid: &VoxelGrid, levels: u32, cg: CgParams, steps: usize) {
+/// `newton`: Newton iterations per step at most (1 = one linearisation, as
+/// SofaCUDA's implicit Euler; the default of the engine is 4 with a 1e-3
+/// residual test).
+fn run(
+    name: &str,
+    exec: &Exec,
+    grid: &VoxelGrid,
+    levels: u32,
+    cg: CgParams,
+    newton: usize,
+    steps: usize,
+) {
     let p = HexParams {
         levels,
         fixed: vec![Region::Box {
@@ -42,6 +54,7 @@ fn run(name: &str, exec: &Exec, grid: &VoxelGrid, levels: u32, cg: CgParams, ste
         euler: voxframe::solve::EulerParams {
             dt: 0.01,
             cg: cg.clone(),
+            newton_iterations: newton,
             ..Default::default()
         },
         ..Default::default()
@@ -62,9 +75,11 @@ fn run(name: &str, exec: &Exec, grid: &VoxelGrid, levels: u32, cg: CgParams, ste
     }
     let _ = m.sync();
     let t = Instant::now();
-    let mut its = 0;
+    let (mut its, mut solves) = (0, 0);
     for _ in 0..steps {
-        its += m.step().map(|r| r.cg.iterations).unwrap_or(0);
+        let r = m.step().unwrap_or_default();
+        its += r.cg.iterations;
+        solves += r.newton_iterations;
     }
     let _ = m.sync();
     let dt = t.elapsed().as_secs_f64();
@@ -74,11 +89,12 @@ fn run(name: &str, exec: &Exec, grid: &VoxelGrid, levels: u32, cg: CgParams, ste
         format!("{} its", cg.max_iterations)
     };
     println!(
-        "{name:<44} {:>7} el {:>7} nodes  build {build:>7.2} s  {:>9.2} steps/s  ({} CG its/step, {budget})",
+        "{name:<44} {:>7} el {:>7} nodes  build {build:>7.2} s  {:>9.2} steps/s  ({} CG its/step, {budget}, {:.1} solves/step of at most {newton})",
         m.element_count(),
         m.node_count(),
         steps as f64 / dt,
         its / steps.max(1),
+        solves as f64 / steps.max(1) as f64,
     );
 }
 
@@ -119,6 +135,7 @@ fn main() {
                     &g,
                     levels,
                     fixed.clone(),
+                    1,
                     steps,
                 );
                 run(
@@ -127,6 +144,7 @@ fn main() {
                     &g,
                     levels,
                     tol.clone(),
+                    4,
                     steps,
                 );
             }
@@ -141,6 +159,7 @@ fn main() {
                 &g,
                 0,
                 fixed.clone(),
+                1,
                 steps,
             );
         }

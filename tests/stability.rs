@@ -106,6 +106,17 @@ fn release_inverted() {
     check(&stability::release(&Exec::Cpu, small(), "inverted").unwrap());
 }
 
+/// The GPU's f32 step holds the strict energy criterion at contrast 1e3. At 1e6
+/// it rises transiently (46 % of the energy scale on lavapipe) and at 1e9 it
+/// blows up: f32 forces cannot resolve a 1e9 contrast (the CG floor is 1e-5
+/// where 3e-11 is needed); use the CPU path there (documented limitation).
+#[test]
+fn gpu_stiffness_contrast_1e3() {
+    let Some(gpu) = common::gpu() else { return };
+    let exec = Exec::Gpu(gpu.gpu.clone());
+    check(&stability::contrast(&exec, small(), 1e3).unwrap());
+}
+
 #[test]
 fn gpu_large_time_step() {
     let Some(gpu) = common::gpu() else { return };

@@ -306,6 +306,11 @@ impl Simulation for FrameSim {
                 pot -= (0..3).map(|a| f[a] * d[a]).sum::<f64>();
             }
         }
-        Ok(self.model.kinetic_energy() + self.elastic + pot)
+        // The step reports the elastic energy of the state it started from; the
+        // total must use the current state's, or it lags the kinetic and
+        // potential terms by one step and seems to gain energy while oscillating.
+        let (_, elastic) = self.model.forces();
+        self.elastic = elastic;
+        Ok(self.model.kinetic_energy() + elastic + pot)
     }
 }

@@ -62,6 +62,7 @@ pub mod measure;
 pub mod plot;
 pub mod scenes;
 pub mod stability;
+pub mod stability_frames;
 
 use crate::error::{Error, Result};
 use crate::gpu::{BackendChoice, Exec, Gpu};
