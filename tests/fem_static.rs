@@ -193,3 +193,29 @@ fn cantilever_converges_to_timoshenko_and_coarse_to_fine() {
     eprintln!("StVK vs corotational (24x3x3): {ds:.5e} vs {dc:.5e}");
     assert!((ds - dc).abs() < 0.02 * dc);
 }
+
+/// Coarse clamps hold (regression): the three-material bar is 3 voxels thick,
+/// so the coarse nodes at y, z = 4 voxels lie outside every clamped voxel's box.
+/// Holding only the nodes on those boxes made the clamp a hinge: Newton diverged
+/// at levels 2-3 (residual 1e17) and level 1 was 88 % off. Now every level
+/// converges and the error against the analytic solution grows with the level
+/// (coarse trilinear cells cannot bend at the material interfaces inside them).
+#[test]
+fn coarse_levels_clamp_the_three_material_bar() {
+    use voxframe::bench::{measure, scenes};
+    let v = scenes::three_material_bar(0.01, 0.005).unwrap();
+    let analytic = v.analytic.clone().unwrap();
+    let mut errs = Vec::new();
+    for level in 0..4 {
+        let mut s = v.scene.clone();
+        s.model.levels = level;
+        let m = measure::measure(&s, &Exec::Cpu, measure::Timing { settle: 0, measure: 1 }, 0)
+            .unwrap();
+        assert!(m.solve_error.is_none(), "level {level}: {:?}", m.solve_error);
+        let (e, _) = measure::errors(&m.probes, &analytic);
+        eprintln!("three-material bar, level {level}: error {e:.3e} vs analytic");
+        errs.push(e);
+    }
+    assert!(errs[0] < 1e-3 && errs[1] < 0.1, "{errs:?}");
+    assert!(errs.windows(2).all(|w| w[1] > w[0]), "{errs:?}");
+}
