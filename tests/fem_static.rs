@@ -209,9 +209,21 @@ fn coarse_levels_clamp_the_three_material_bar() {
     for level in 0..4 {
         let mut s = v.scene.clone();
         s.model.levels = level;
-        let m = measure::measure(&s, &Exec::Cpu, measure::Timing { settle: 0, measure: 1 }, 0)
-            .unwrap();
-        assert!(m.solve_error.is_none(), "level {level}: {:?}", m.solve_error);
+        let m = measure::measure(
+            &s,
+            &Exec::Cpu,
+            measure::Timing {
+                settle: 0,
+                measure: 1,
+            },
+            0,
+        )
+        .unwrap();
+        assert!(
+            m.solve_error.is_none(),
+            "level {level}: {:?}",
+            m.solve_error
+        );
         let (e, _) = measure::errors(&m.probes, &analytic);
         eprintln!("three-material bar, level {level}: error {e:.3e} vs analytic");
         errs.push(e);

@@ -392,10 +392,22 @@ fn newton_step_solves_nonlinear_backward_euler() {
     let n = 3 * 15;
     let mut rng = common::Rng(4);
     let u0: Vec<f64> = (0..n)
-        .map(|i| if i < 3 { 0.0 } else { 0.05 * (rng.next_f64() - 0.5) })
+        .map(|i| {
+            if i < 3 {
+                0.0
+            } else {
+                0.05 * (rng.next_f64() - 0.5)
+            }
+        })
         .collect();
     let v0: Vec<f64> = (0..n)
-        .map(|i| if i < 3 { 0.0 } else { 2.0 * (rng.next_f64() - 0.5) })
+        .map(|i| {
+            if i < 3 {
+                0.0
+            } else {
+                2.0 * (rng.next_f64() - 0.5)
+            }
+        })
         .collect();
     let p = |iters: usize| EulerParams {
         dt: 0.05,

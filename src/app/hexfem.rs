@@ -128,7 +128,7 @@ impl Simulation for HexSim {
                     cg_iterations: r.cg.iterations,
                     residual: r.cg.residual,
                     converged: r.cg.converged,
-                    newton_iterations: 0,
+                    newton_iterations: r.newton_iterations,
                 }
             }
             SolverMode::Static => {

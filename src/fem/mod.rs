@@ -8,6 +8,29 @@
 //! last level is simulated, corotationally (`R K Rᵀ` with the condensed `K`).
 //! Removing voxels updates the elements ([`HexModel::remove_voxels`]).
 //!
+//! Choices, where the thesis is silent:
+//! - **Fixed voxels** hold every node whose shape function is non-zero at one of
+//!   the voxel's eight fine nodes: the fine constraint seen through the coarse
+//!   interpolation. On a coarse level that is the whole element holding the
+//!   voxel, so a one-voxel clamp layer clamps a whole coarse cell (the error this
+//!   adds shrinks with the level; see `tests/fem_static.rs`). Holding only the
+//!   nodes on the voxel boxes made the clamp a hinge wherever the material did
+//!   not reach the coarse cell's far side.
+//! - **Dynamic steps** iterate Newton on the backward-Euler equations (up to
+//!   `euler.newton_iterations`, default 4, until the residual is 1e-3 of its
+//!   first value; 1 gives the linearised eq. 5.5), and divide the CG tolerance
+//!   by sqrt(stiffness contrast) ([`HexModel::step_cg_tolerance`]): without both,
+//!   stiff parts that rotate gained energy (see `bench::stability`).
+//! - **GPU static solves** are mixed precision: f32 Newton corrections on the
+//!   GPU, the force residual in f64 on the host. f32 forces alone floor the
+//!   residual at about eps32·E/(ρ g h) of the load (1.5e-2 on the 40×5×5
+//!   cantilever). The GPU's dynamic step stays f32 and on the device; it holds
+//!   the energy criterion up to a stiffness contrast of about 1e3 (use the CPU
+//!   path beyond, e.g. bone at 1e10 Pa in soft tissue).
+//! - The GPU gather removes each element's mean displacement before `K·w`
+//!   (K annihilates translations), which keeps f32 forces at the scale of the
+//!   elastic ones.
+//!
 //! ```no_run
 //! use voxframe::{fem::{HexModel, HexParams, Region}, gpu::Exec, voxel::VoxelGrid};
 //! # fn f(grid: &VoxelGrid) -> voxframe::Result<()> {

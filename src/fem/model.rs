@@ -328,7 +328,11 @@ impl HexModel {
             .map(|&v| self.material.mu[v as usize])
             .filter(|&m| m > 0.0)
             .fold((f64::INFINITY, 0.0f64), |(a, b), m| (a.min(m), b.max(m)));
-        self.contrast = if lo.is_finite() && hi > 0.0 { hi / lo } else { 1.0 };
+        self.contrast = if lo.is_finite() && hi > 0.0 {
+            hi / lo
+        } else {
+            1.0
+        };
         // Dirichlet nodes.
         self.fixed = vec![false; 3 * nn];
         let tol = 1e-9 * self.size;

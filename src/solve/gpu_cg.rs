@@ -297,8 +297,10 @@ impl GpuPcg {
     fn read_state(&self) -> Result<(CgResult, bool)> {
         let s: Vec<f32> = buffer::read(&self.gpu, &self.scalars, slot::COUNT)?;
         let (rr, bb) = (s[slot::RR] as f64, s[slot::BB] as f64);
-        self.last_rhs_norm
-            .store(bb.max(0.0).sqrt().to_bits(), std::sync::atomic::Ordering::Relaxed);
+        self.last_rhs_norm.store(
+            bb.max(0.0).sqrt().to_bits(),
+            std::sync::atomic::Ordering::Relaxed,
+        );
         let residual = if bb > 0.0 {
             (rr / bb).sqrt()
         } else {
@@ -403,7 +405,10 @@ impl GpuPcg {
 
     /// `‖b‖` of the last solve (read with its scalars, or at a gated start).
     pub fn last_rhs_norm(&self) -> f64 {
-        f64::from_bits(self.last_rhs_norm.load(std::sync::atomic::Ordering::Relaxed))
+        f64::from_bits(
+            self.last_rhs_norm
+                .load(std::sync::atomic::Ordering::Relaxed),
+        )
     }
 
     /// Reads `x` back.

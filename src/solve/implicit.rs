@@ -227,8 +227,7 @@ pub fn implicit_euler_step<S: Mechanical + ?Sized>(
                 if fixed[i] {
                     0.0
                 } else if k == 0 {
-                    h * (f[i] - p.rayleigh_mass * m[i] * v[i]
-                        + (p.rayleigh_stiffness + h) * kv[i])
+                    h * (f[i] - p.rayleigh_mass * m[i] * v[i] + (p.rayleigh_stiffness + h) * kv[i])
                 } else {
                     h * (f[i] - p.rayleigh_mass * m[i] * v[i] + p.rayleigh_stiffness * kv[i])
                         - m[i] * (v[i] - v0[i])
@@ -241,7 +240,9 @@ pub fn implicit_euler_step<S: Mechanical + ?Sized>(
         } else {
             out.newton_residual = norm / first;
             if !out.newton_residual.is_finite() {
-                return Err(Error::Model("euler: Newton diverged (non-finite residual)".into()));
+                return Err(Error::Model(
+                    "euler: Newton diverged (non-finite residual)".into(),
+                ));
             }
             if out.newton_residual <= p.newton_tolerance {
                 break;
