@@ -31,3 +31,10 @@ fn check(o: &Outcome) {
 fn frames_drop_onto_fixed_frames() {
     check(&sf::drop_onto_fixed_frames(&Exec::Cpu, 150).unwrap());
 }
+#[test]
+fn frames_with_few_voxels_per_cell() {
+    let o = sf::few_voxels_per_cell(&Exec::Cpu, 200).unwrap();
+    check(&o);
+    // The model was capped to what 117 voxels support (18 voxels per affine frame).
+    assert!(o.note.contains("6 frames used"), "{}", o.note);
+}

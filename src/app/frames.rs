@@ -52,6 +52,44 @@ fn distance_params(scene: &Scene) -> DistanceParams {
     }
 }
 
+/// Material voxels each frame's cell must hold, per degree of freedom of the
+/// frame type: one voxel is one integration sample of six strain components,
+/// and below about 1.5 voxels per DOF the frames' higher modes are no longer
+/// controlled. Measured on a 13×3×3-voxel cantilever with affine frames and
+/// per-voxel integration: 6 frames (19.5 voxels per cell) deflect like the
+/// hexfem reference (3.4 vs 3.0 cm), 7 (16.7 per cell) are 58 % too soft and
+/// 12 (9.8) twice too soft, and their static Newton no longer converges.
+pub const VOXELS_PER_DOF: f64 = 1.5;
+
+/// The frame count the scene asks for, capped so that every frame's cell holds
+/// at least [`VOXELS_PER_DOF`] × its DOFs material voxels on average ("model
+/// only what a scene needs"), with a warning saying so when it caps. User
+/// frames are kept: the cap never goes below their number.
+pub fn frame_budget(scene: &Scene, grid: &VoxelGrid) -> (usize, Option<String>) {
+    let asked = scene.model.frames as usize;
+    let dofs = match scene.model.frame_type {
+        scene::FrameType::Rigid => 6.0,
+        scene::FrameType::Affine => 12.0,
+        scene::FrameType::Quadratic => 30.0,
+    };
+    let per_frame = VOXELS_PER_DOF * dofs;
+    let cap = ((grid.material_count() as f64 / per_frame).floor() as usize)
+        .max(scene.frames.len())
+        .max(1);
+    if asked > cap {
+        (
+            cap,
+            Some(format!(
+                "{asked} {:?} frames would leave {:.1} voxels per cell ({per_frame:.0} needed): using {cap} frames; refine the voxel size for more",
+                scene.model.frame_type,
+                grid.material_count() as f64 / asked as f64
+            )),
+        )
+    } else {
+        (asked, None)
+    }
+}
+
 /// Places frames and computes the weights (stages "placement" and "shape").
 pub fn shapes(
     scene: &Scene,
@@ -77,8 +115,9 @@ pub fn shapes(
         }
         fixed_regions.push(v);
     }
+    let (frames, cap_note) = frame_budget(scene, grid);
     let sp = SamplingParams {
-        frames: scene.model.frames as usize,
+        frames,
         user_frames: user.clone(),
         fixed_regions,
         rigid_ratio: scene.shape.rigid_ratio,
@@ -87,7 +126,8 @@ pub fn shapes(
         distance: distance_params(scene),
         ..Default::default()
     };
-    let placement = stages.run("placement", || sampling::place(exec, grid, compliance, &sp))?;
+    let mut placement = stages.run("placement", || sampling::place(exec, grid, compliance, &sp))?;
+    placement.warnings.extend(cap_note);
     for w in &placement.warnings {
         eprintln!("voxframe: warning: {w}");
     }
@@ -248,6 +288,7 @@ impl Simulation for FrameSim {
         serde_json::json!({
             "frames": self.shapes.frames_json(),
             "lloyd_energy": self.shapes.placement.lloyd_energy,
+            "placement_warnings": self.shapes.placement.warnings,
             "unreached_voxels": self.shapes.shape.unreached,
             "integration_fit_residual": self.model.samples.mean_fit_residual,
         })

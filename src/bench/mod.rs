@@ -275,13 +275,26 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     let mut matrix = config::hexfem_matrix(&backends);
     let mut unavailable = Vec::new();
     if frames_available() {
-        // Quick: frames on the CPU only (software adapters time nothing useful).
+        // Quick: the frame matrix on the CPU, plus one affine configuration on
+        // the GPU (software adapters time nothing useful, but the GPU path's
+        // error is measured on every scene); full: every backend.
         let fb: Vec<Backend> = if opts.quick {
             vec![Backend::Cpu]
         } else {
             backends.clone()
         };
         matrix.extend(config::frames_matrix(opts.quick, &fb));
+        if opts.quick && backends.contains(&Backend::Gpu) {
+            matrix.push(config::Config::frames(
+                crate::scene::FrameType::Affine,
+                8,
+                crate::scene::IntegrationPoints::Count(48),
+                crate::scene::Blending::Linear,
+                crate::scene::StrainMeasure::Corotational,
+                crate::scene::MaterialLaw::Hooke,
+                Backend::Gpu,
+            ));
+        }
     } else {
         unavailable
             .push("frames (app::build_model refuses kind = \"frames\" in this build)".into());

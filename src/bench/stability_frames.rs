@@ -55,8 +55,27 @@ fn run_case(
 ) -> Result<Outcome> {
     let t0 = std::time::Instant::now();
     let mut stat = build(scene, &Exec::Cpu)?;
-    let sr = stat.step(SolverMode::Static);
+    // A static solve that ends unconverged is no reference.
+    let sr = stat.step(SolverMode::Static).and_then(|i| {
+        if i.converged {
+            Ok(i)
+        } else {
+            Err(crate::Error::Model(format!(
+                "static Newton not converged (residual {:.1e})",
+                i.residual
+            )))
+        }
+    });
     let mut sim = build(scene, exec)?;
+    let used = format!(
+        "{} frames used{}",
+        sim.frames(),
+        sim.extra()["placement_warnings"]
+            .as_array()
+            .filter(|w| !w.is_empty())
+            .map(|w| format!(" ({})", w[0].as_str().unwrap_or("")))
+            .unwrap_or_default()
+    );
     let mut es = vec![sim.energy()?];
     let (mut finite, mut not_conv, mut honest, mut error) = (es[0].is_finite(), 0, true, None);
     let mut done = 0;
@@ -138,7 +157,7 @@ fn run_case(
         steps: done,
         seconds: t0.elapsed().as_secs_f64(),
         note: format!(
-            "{note}; recovery = max probe |u - u_static| / max |u_static| after {done} steps{}",
+            "{note}; {used}; recovery = max probe |u - u_static| / max |u_static| after {done} steps{}",
             sr.err()
                 .map(|e| format!(" (static reference failed: {e})"))
                 .unwrap_or_default()
@@ -154,8 +173,10 @@ fn bar_probes(n: usize) -> Vec<[f64; 3]> {
         .collect()
 }
 
-/// 12 affine frames in a 13 × 3 × 3 bar (117 voxels: under 10 voxels per
-/// cell), held at x = 0, settling under gravity over `steps` steps of 0.01 s.
+/// 12 affine frames asked for in a 13 × 3 × 3 bar (117 voxels: under 10 voxels
+/// per cell), held at x = 0, settling under gravity over `steps` steps of
+/// 0.01 s. Uncapped, this model is twice too soft and its static Newton does not
+/// converge; [`crate::app::frames::frame_budget`] caps it at 6 frames.
 pub fn few_voxels_per_cell(exec: &Exec, steps: usize) -> Result<Outcome> {
     let n = 13;
     let s = bar_scene(n, 12, [[-1.0, -1.0, -1.0], [0.0101, 1.0, 1.0]], 0.01)?;

@@ -54,7 +54,8 @@
 //!     N at that point. Regions apply in file order, later over earlier, and only to
 //!     material voxels (they never add material).
 //! - `[model]`: `kind` = `"frames"` | "hexfem"; `frames` = `9` total frames (user frames
-//!   included); `frame_type` = `"affine"` | "rigid" | "quadratic"; `blending` = `"linear"`
+//!   included; capped, with a warning, so each cell holds at least 1.5 material voxels
+//!   per frame DOF: 9 rigid, 18 affine, 45 quadratic, see `app::frames::frame_budget`); `frame_type` = `"affine"` | "rigid" | "quadratic"; `blending` = `"linear"`
 //!   | "dual_quaternion" (rigid frames only); `integration_points` = `20` or "voxels";
 //!   `strain` = `"green_lagrange"` | "corotational"; `law` = `"hooke"` | "svk" |
 //!   "neo_hookean" | "mooney_rivlin"; `levels` = `0` hexfem coarsenings (<= 12);
