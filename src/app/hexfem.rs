@@ -13,7 +13,13 @@ use crate::voxel::VoxelGrid;
 pub struct HexSim {
     pub model: HexModel,
     attach: Vec<Option<(usize, [f64; 8])>>,
+    warnings: Vec<String>,
 }
+
+/// Largest stiffness contrast at which the GPU's f32 dynamic step was measured
+/// to keep the energy criterion (`tests/stability.rs`: 1e3 passes, 1e6 rises
+/// transiently, 1e9 blows up).
+pub const GPU_CONTRAST: f64 = 1e3;
 
 /// Maps the scene's model, solver, fixed and load keys onto hexfem parameters.
 pub fn params(scene: &Scene, grid: &VoxelGrid) -> Result<HexParams> {
@@ -101,7 +107,24 @@ impl HexSim {
             .iter()
             .map(|p| model.locate(p.map(|x| x as f64)))
             .collect();
-        Ok(HexSim { model, attach })
+        let mut warnings = Vec::new();
+        let c = model.stiffness_contrast();
+        if matches!(exec, Exec::Gpu(_))
+            && scene.solver.mode == SolverMode::Dynamic
+            && c > GPU_CONTRAST
+        {
+            warnings.push(format!(
+                "hexfem on the GPU (f32) at stiffness contrast {c:.1e}: dynamic steps may gain energy above ~{GPU_CONTRAST:.0e}; the CPU path (f64) holds to 1e9 (--backend cpu)"
+            ));
+        }
+        for w in &warnings {
+            eprintln!("voxframe: warning: {w}");
+        }
+        Ok(HexSim {
+            model,
+            attach,
+            warnings,
+        })
     }
 }
 
@@ -118,6 +141,8 @@ impl Simulation for HexSim {
             "levels": self.model.levels.len() - 1,
             "elements": self.model.element_count(),
             "nodes": self.model.node_count(),
+            "stiffness_contrast": self.model.stiffness_contrast(),
+            "warnings": self.warnings,
         })
     }
     fn step(&mut self, mode: SolverMode) -> Result<StepInfo> {
