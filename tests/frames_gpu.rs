@@ -197,6 +197,8 @@ fn trajectory_20_steps_matches_cpu() {
             c.step().unwrap();
             g.step().unwrap();
         }
+        // GPU steps keep the state on the device: read it back once.
+        g.sync().unwrap();
         let (pc, pg) = (c.mesh_positions(mc).unwrap(), g.mesh_positions(mg).unwrap());
         let merr = pc.iter().zip(&pg).fold(0f32, |m, (p, q)| {
             m.max((0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f32::max))

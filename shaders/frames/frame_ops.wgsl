@@ -2,7 +2,9 @@
 // the shared GPU PCG: `lift` turns DOF vectors into A-form directions
 // (rigid: [dt | dtheta x R_c]), `combine` projects the gathered A-form
 // stiffness product back onto the DOFs and adds the mass term. Held frames:
-// lift gives 0, combine gives y = x (keeps the operator SPD).
+// lift gives 0, combine gives y = x (keeps the operator SPD). rigid = 2:
+// dual-quaternion frames, whose point kernels work on the 6 DOFs directly
+// (the first 6 of each frame's 12 A-form slots).
 
 struct Params { nf: u32, nd: u32, na: u32, rigid: u32, cm: f32, ck: f32, pad0: u32, pad1: u32 }
 
@@ -25,7 +27,13 @@ fn lift(@builtin(global_invocation_id) gid: vec3<u32>) {
     let f = gid.x;
     if (f >= prm.nf) { return; }
     let hold = fixed[f] != 0u;
-    if (prm.rigid == 1u) {
+    if (prm.rigid == 2u) {
+        for (var i = 0u; i < 12u; i++) {
+            var v = 0.0;
+            if (!hold && i < 6u) { v = x[f * 6u + i]; }
+            da[f * 12u + i] = v;
+        }
+    } else if (prm.rigid == 1u) {
         var v = array<f32, 6>(0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         if (!hold) {
             for (var i = 0u; i < 6u; i++) { v[i] = x[f * 6u + i]; }
@@ -58,7 +66,9 @@ fn combine(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     // Project the A-form product (K x, negative semi-definite) onto the DOFs.
     var kx = array<f32, 30>();
-    if (prm.rigid == 1u) {
+    if (prm.rigid == 2u) {
+        for (var i = 0u; i < 6u; i++) { kx[i] = outa[f * 12u + i]; }
+    } else if (prm.rigid == 1u) {
         let a = f * 12u;
         kx[0] = outa[a]; kx[1] = outa[a + 4u]; kx[2] = outa[a + 8u];
         var tau = vec3<f32>(0.0);

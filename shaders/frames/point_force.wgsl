@@ -1,21 +1,33 @@
-// Per integration sample: F = sum_j A_j G_j -> strain -> Hooke stress -> P,
-// contribution -vol * P G_j^T per influence slot (gathered per frame later).
-// Strain 0 = Green-Lagrange, 1 = corotational (rotation by the iterative
-// method of Mueller et al. 2016, warm-started from the previous rotation).
+// Per integration sample, the chain of src/material as WGSL functions:
+// mapping (F = sum_j A_j G_j, or F from dq_map.wgsl) -> strain measure
+// (Green-Lagrange or corotational, rotation by the iterative method of
+// Mueller et al. 2016, warm-started) -> law (Hooke part + invariant part:
+// neo-Hookean / Mooney-Rivlin / volume term, eq. 5.20) -> first Piola P.
+// Per influence slot: linear blending writes the A-form -vol P G_j^T;
+// dual quaternions write the DOF form -vol P : dF/dq_jk (6 values, rest 0).
+// The laws are coefficient-driven (host sets lambda, mu = 0 for non-Hooke
+// laws and c10, c01, kappa = 0 where a term is absent), as in law.rs.
 
-struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32, pad0: u32, pad1: u32 }
+struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32, dq: u32, pad1: u32 }
 
 @group(0) @binding(0) var<uniform> prm: Params;
 @group(0) @binding(1) var<storage, read> frames: array<f32>;
+// Two vec4 per sample: (vol, lambda, mu, 0), (c10, c01, kappa, 0).
 @group(0) @binding(2) var<storage, read> mat: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> slots: array<u32>;
+// Linear: G (d x 3) per slot, 3d floats. DQ: dF/dq (6 x 3x3) per slot, 54 floats.
 @group(0) @binding(4) var<storage, read> gmat: array<f32>;
 @group(0) @binding(5) var<storage, read_write> rot: array<vec4<f32>>;
+// Per sample: F, R, sigma (column-major 3x3 each).
 @group(0) @binding(6) var<storage, read_write> pstate: array<f32>;
 @group(0) @binding(7) var<storage, read_write> contrib: array<f32>;
 @group(0) @binding(8) var<storage, read_write> energy: array<f32>;
 
 const NONE: u32 = 0xffffffffu;
+
+fn ident() -> mat3x3<f32> {
+    return mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
+}
 
 fn quat_mul(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
     return vec4<f32>(
@@ -53,20 +65,16 @@ fn sym(a: mat3x3<f32>) -> mat3x3<f32> {
     return (a + transpose(a)) * 0.5;
 }
 
-fn hooke(e: mat3x3<f32>, lambda: f32, mu: f32) -> mat3x3<f32> {
-    let tr = e[0].x + e[1].y + e[2].z;
-    let id = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
-    return e * (2.0 * mu) + id * (lambda * tr);
+fn tr3(a: mat3x3<f32>) -> f32 {
+    return a[0].x + a[1].y + a[2].z;
 }
 
 fn ddot(a: mat3x3<f32>, b: mat3x3<f32>) -> f32 {
     return dot(a[0], b[0]) + dot(a[1], b[1]) + dot(a[2], b[2]);
 }
 
-@compute @workgroup_size(64)
-fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let s = gid.x + gid.y * nwg.x * 64u;
-    if (s >= prm.n) { return; }
+// ---- mapping: linear blend skinning, F = sum_j A_j G_j ----
+fn mapping_linear(s: u32) -> mat3x3<f32> {
     let d = prm.d;
     let nd = 3u * d;
     var f = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
@@ -83,23 +91,114 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
             }
         }
     }
-    let m = mat[s];
-    let id = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
-    var r = id;
-    var e: mat3x3<f32>;
+    return f;
+}
+
+fn load_pstate(s: u32, o: u32) -> mat3x3<f32> {
+    let b = s * 27u + o;
+    return mat3x3<f32>(
+        vec3<f32>(pstate[b], pstate[b + 1u], pstate[b + 2u]),
+        vec3<f32>(pstate[b + 3u], pstate[b + 4u], pstate[b + 5u]),
+        vec3<f32>(pstate[b + 6u], pstate[b + 7u], pstate[b + 8u]));
+}
+
+// ---- strain measure (strain.rs) ----
+struct Strain { f: mat3x3<f32>, r: mat3x3<f32>, eps: mat3x3<f32>, j: f32 }
+
+fn strain_eval(f: mat3x3<f32>, r: mat3x3<f32>) -> Strain {
+    if (prm.strain == 1u) {
+        let u = sym(transpose(r) * f);
+        return Strain(f, r, u - ident(), determinant(u));
+    }
+    return Strain(f, ident(), (transpose(f) * f - ident()) * 0.5, determinant(f));
+}
+
+// P = (d eps / dF)^T sigma.
+fn strain_pull(st: Strain, sig: mat3x3<f32>) -> mat3x3<f32> {
+    if (prm.strain == 1u) { return st.r * sig; }
+    return st.f * sig;
+}
+
+fn cauchy_green(st: Strain) -> mat3x3<f32> {
+    if (prm.strain == 1u) {
+        let u = ident() + st.eps;
+        return u * u;
+    }
+    return ident() + st.eps * 2.0;
+}
+
+// sigma = (dC/d eps)^T X.
+fn from_cauchy_green(st: Strain, x: mat3x3<f32>) -> mat3x3<f32> {
+    if (prm.strain == 1u) {
+        let u = ident() + st.eps;
+        return x * u + u * x;
+    }
+    return x * 2.0;
+}
+
+// ---- laws (law.rs) ----
+struct Inv { c: mat3x3<f32>, ci: mat3x3<f32>, i1: f32, i2: f32, j: f32, s23: f32 }
+
+fn invariants(st: Strain) -> Inv {
+    let c = cauchy_green(st);
+    let det = determinant(c);
+    var ci = ident();
+    if (abs(det) > 1e-30) {
+        // inverse of a symmetric 3x3 by cofactors
+        ci = transpose(mat3x3<f32>(cross(c[1], c[2]), cross(c[2], c[0]), cross(c[0], c[1]))) * (1.0 / det);
+    }
+    let i1 = tr3(c);
+    let i2 = 0.5 * (i1 * i1 - ddot(c, c));
+    let ja = max(abs(st.j), 1e-12);
+    return Inv(c, ci, i1, i2, st.j, pow(ja, -2.0 / 3.0));
+}
+
+// X = dPsi/dC of the invariant part.
+fn dpsi_dc(v: Inv, c10: f32, c01: f32, k: f32) -> mat3x3<f32> {
+    let a = (ident() - v.ci * (v.i1 / 3.0)) * v.s23;
+    let b = (ident() * v.i1 - v.c - v.ci * (2.0 / 3.0 * v.i2)) * (v.s23 * v.s23);
+    let cc = v.ci * (0.5 * v.j);
+    return a * c10 + b * c01 + cc * (k * (v.j - 1.0));
+}
+
+fn law_energy(st: Strain, m0: vec4<f32>, m1: vec4<f32>) -> f32 {
+    let t = tr3(st.eps);
+    var w = m0.z * ddot(st.eps, st.eps) + 0.5 * m0.y * t * t;
+    if (m1.x != 0.0 || m1.y != 0.0 || m1.z != 0.0) {
+        let v = invariants(st);
+        w += m1.x * (v.s23 * v.i1 - 3.0) + m1.y * (v.s23 * v.s23 * v.i2 - 3.0);
+        w += 0.5 * m1.z * (v.j - 1.0) * (v.j - 1.0);
+    }
+    return w;
+}
+
+fn law_stress(st: Strain, m0: vec4<f32>, m1: vec4<f32>) -> mat3x3<f32> {
+    var s = st.eps * (2.0 * m0.z) + ident() * (m0.y * tr3(st.eps));
+    if (m1.x != 0.0 || m1.y != 0.0 || m1.z != 0.0) {
+        let v = invariants(st);
+        s += from_cauchy_green(st, sym(dpsi_dc(v, m1.x, m1.y, m1.z)));
+    }
+    return s;
+}
+
+@compute @workgroup_size(64)
+fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let s = gid.x + gid.y * nwg.x * 64u;
+    if (s >= prm.n) { return; }
+    var f: mat3x3<f32>;
+    if (prm.dq == 1u) { f = load_pstate(s, 0u); } else { f = mapping_linear(s); }
+    let m0 = mat[2u * s];
+    let m1 = mat[2u * s + 1u];
+    var r = ident();
     if (prm.strain == 1u) {
         let q = extract_rotation(f, rot[s], prm.iters);
         rot[s] = q;
         r = quat_mat(q);
-        e = sym(transpose(r) * f) - id;
-    } else {
-        e = (transpose(f) * f - id) * 0.5;
     }
-    let sig = hooke(e, m.y, m.z);
-    var p: mat3x3<f32>;
-    if (prm.strain == 1u) { p = r * sig; } else { p = f * sig; }
-    let tr = e[0].x + e[1].y + e[2].z;
-    energy[s] = m.x * (m.z * ddot(e, e) + 0.5 * m.y * tr * tr);
+    let st = strain_eval(f, r);
+    let sig = law_stress(st, m0, m1);
+    let p = strain_pull(st, sig);
+    energy[s] = m0.x * law_energy(st, m0, m1);
     for (var c = 0u; c < 3u; c++) {
         for (var k = 0u; k < 3u; k++) {
             pstate[s * 27u + c * 3u + k] = f[c][k];
@@ -107,15 +206,34 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
             pstate[s * 27u + 18u + c * 3u + k] = sig[c][k];
         }
     }
+    let d = prm.d;
+    let nd = 3u * d;
     for (var j = 0u; j < prm.k; j++) {
-        let go = (s * prm.k + j) * nd;
         let fr = slots[s * prm.k + j];
+        if (prm.dq == 1u) {
+            let go = (s * prm.k + j) * 54u;
+            let co = (s * prm.k + j) * nd;
+            for (var kk = 0u; kk < nd; kk++) {
+                var v = 0.0;
+                if (fr != NONE && kk < 6u) {
+                    let b = go + kk * 9u;
+                    let dfk = mat3x3<f32>(
+                        vec3<f32>(gmat[b], gmat[b + 1u], gmat[b + 2u]),
+                        vec3<f32>(gmat[b + 3u], gmat[b + 4u], gmat[b + 5u]),
+                        vec3<f32>(gmat[b + 6u], gmat[b + 7u], gmat[b + 8u]));
+                    v = -m0.x * ddot(p, dfk);
+                }
+                contrib[co + kk] = v;
+            }
+            continue;
+        }
+        let go = (s * prm.k + j) * nd;
         for (var rr = 0u; rr < 3u; rr++) {
             let row = vec3<f32>(p[0][rr], p[1][rr], p[2][rr]);
             for (var c = 0u; c < d; c++) {
                 var v = 0.0;
                 if (fr != NONE) {
-                    v = -m.x * dot(row, vec3<f32>(gmat[go + c * 3u], gmat[go + c * 3u + 1u], gmat[go + c * 3u + 2u]));
+                    v = -m0.x * dot(row, vec3<f32>(gmat[go + c * 3u], gmat[go + c * 3u + 1u], gmat[go + c * 3u + 2u]));
                 }
                 contrib[go + rr * d + c] = v;
             }

@@ -1,8 +1,11 @@
-// Matrix-free stiffness product per sample (eq. 5.19): dF = sum_j dA_j G_j,
-// dP from the strain/stress state of the last force pass, contribution
-// -vol * dP G_j^T per slot (gathered per frame by gather.wgsl).
+// Matrix-free stiffness product per sample (eq. 5.19), the derivative links
+// of the chain in point_force.wgsl: dF (linear: sum_j dA_j G_j; dual
+// quaternions: sum_jk dF/dq_jk v_jk) -> d eps = push(dF) -> d sigma (Hooke
+// part + invariant part with its curvature term, law.rs::stress_delta) ->
+// dP = pull(d sigma) (+ dF sigma, Green-Lagrange geometric term). The
+// strain state is rebuilt from F, R, sigma stored by the force pass.
 
-struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32, pad0: u32, pad1: u32 }
+struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32, dq: u32, pad1: u32 }
 
 @group(0) @binding(0) var<uniform> prm: Params;
 @group(0) @binding(1) var<storage, read> da: array<f32>;
@@ -14,8 +17,20 @@ struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32,
 
 const NONE: u32 = 0xffffffffu;
 
+fn ident() -> mat3x3<f32> {
+    return mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
+}
+
 fn sym(a: mat3x3<f32>) -> mat3x3<f32> {
     return (a + transpose(a)) * 0.5;
+}
+
+fn tr3(a: mat3x3<f32>) -> f32 {
+    return a[0].x + a[1].y + a[2].z;
+}
+
+fn ddot(a: mat3x3<f32>, b: mat3x3<f32>) -> f32 {
+    return dot(a[0], b[0]) + dot(a[1], b[1]) + dot(a[2], b[2]);
 }
 
 fn load(s: u32, o: u32) -> mat3x3<f32> {
@@ -26,10 +41,8 @@ fn load(s: u32, o: u32) -> mat3x3<f32> {
         vec3<f32>(pstate[b + 6u], pstate[b + 7u], pstate[b + 8u]));
 }
 
-@compute @workgroup_size(64)
-fn kv(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let s = gid.x + gid.y * nwg.x * 64u;
-    if (s >= prm.n) { return; }
+// ---- mapping derivatives ----
+fn delta_f_linear(s: u32) -> mat3x3<f32> {
     let d = prm.d;
     let nd = 3u * d;
     var df = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
@@ -46,31 +59,166 @@ fn kv(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nw
             }
         }
     }
-    let m = mat[s];
-    let f = load(s, 0u);
-    let r = load(s, 9u);
-    let sig = load(s, 18u);
-    let id = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
-    var de: mat3x3<f32>;
-    if (prm.strain == 1u) { de = sym(transpose(r) * df); } else { de = sym(transpose(f) * df); }
-    let tr = de[0].x + de[1].y + de[2].z;
-    let ds = de * (2.0 * m.z) + id * (m.y * tr);
-    var dp: mat3x3<f32>;
-    if (prm.strain == 1u) {
-        dp = r * ds;
-    } else {
-        dp = f * ds;
-        if (prm.geometric == 1u) { dp += df * sig; }
-    }
+    return df;
+}
+
+fn dq_jacobian(s: u32, j: u32, kk: u32) -> mat3x3<f32> {
+    let b = (s * prm.k + j) * 54u + kk * 9u;
+    return mat3x3<f32>(
+        vec3<f32>(gmat[b], gmat[b + 1u], gmat[b + 2u]),
+        vec3<f32>(gmat[b + 3u], gmat[b + 4u], gmat[b + 5u]),
+        vec3<f32>(gmat[b + 6u], gmat[b + 7u], gmat[b + 8u]));
+}
+
+// DOF directions of DQ models sit in the first 6 of each frame's 12 slots.
+fn delta_f_dq(s: u32) -> mat3x3<f32> {
+    var df = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
     for (var j = 0u; j < prm.k; j++) {
-        let go = (s * prm.k + j) * nd;
         let fr = slots[s * prm.k + j];
+        if (fr == NONE) { continue; }
+        for (var kk = 0u; kk < 6u; kk++) {
+            df += dq_jacobian(s, j, kk) * da[fr * 12u + kk];
+        }
+    }
+    return df;
+}
+
+// ---- strain measure (strain.rs) ----
+struct Strain { f: mat3x3<f32>, r: mat3x3<f32>, eps: mat3x3<f32>, j: f32 }
+
+fn strain_eval(f: mat3x3<f32>, r: mat3x3<f32>) -> Strain {
+    if (prm.strain == 1u) {
+        let u = sym(transpose(r) * f);
+        return Strain(f, r, u - ident(), determinant(u));
+    }
+    return Strain(f, ident(), (transpose(f) * f - ident()) * 0.5, determinant(f));
+}
+
+fn strain_push(st: Strain, df: mat3x3<f32>) -> mat3x3<f32> {
+    if (prm.strain == 1u) { return sym(transpose(st.r) * df); }
+    return sym(transpose(st.f) * df);
+}
+
+fn strain_pull(st: Strain, sig: mat3x3<f32>) -> mat3x3<f32> {
+    if (prm.strain == 1u) { return st.r * sig; }
+    return st.f * sig;
+}
+
+fn cauchy_green(st: Strain) -> mat3x3<f32> {
+    if (prm.strain == 1u) {
+        let u = ident() + st.eps;
+        return u * u;
+    }
+    return ident() + st.eps * 2.0;
+}
+
+fn cauchy_green_delta(st: Strain, de: mat3x3<f32>) -> mat3x3<f32> {
+    if (prm.strain == 1u) {
+        let u = ident() + st.eps;
+        return de * u + u * de;
+    }
+    return de * 2.0;
+}
+
+fn from_cauchy_green(st: Strain, x: mat3x3<f32>) -> mat3x3<f32> {
+    if (prm.strain == 1u) {
+        let u = ident() + st.eps;
+        return x * u + u * x;
+    }
+    return x * 2.0;
+}
+
+fn from_cauchy_green_curvature(st: Strain, x: mat3x3<f32>, de: mat3x3<f32>) -> mat3x3<f32> {
+    if (prm.strain == 1u) { return x * de + de * x; }
+    return mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
+}
+
+// ---- laws (law.rs) ----
+struct Inv { c: mat3x3<f32>, ci: mat3x3<f32>, i1: f32, i2: f32, j: f32, s23: f32 }
+
+fn invariants(st: Strain) -> Inv {
+    let c = cauchy_green(st);
+    let det = determinant(c);
+    var ci = ident();
+    if (abs(det) > 1e-30) {
+        ci = transpose(mat3x3<f32>(cross(c[1], c[2]), cross(c[2], c[0]), cross(c[0], c[1]))) * (1.0 / det);
+    }
+    let i1 = tr3(c);
+    let i2 = 0.5 * (i1 * i1 - ddot(c, c));
+    let ja = max(abs(st.j), 1e-12);
+    return Inv(c, ci, i1, i2, st.j, pow(ja, -2.0 / 3.0));
+}
+
+fn dpsi_dc(v: Inv, c10: f32, c01: f32, k: f32) -> mat3x3<f32> {
+    let a = (ident() - v.ci * (v.i1 / 3.0)) * v.s23;
+    let b = (ident() * v.i1 - v.c - v.ci * (2.0 / 3.0 * v.i2)) * (v.s23 * v.s23);
+    let cc = v.ci * (0.5 * v.j);
+    return a * c10 + b * c01 + cc * (k * (v.j - 1.0));
+}
+
+fn dpsi_dc_delta(v: Inv, c10: f32, c01: f32, k: f32, dc: mat3x3<f32>) -> mat3x3<f32> {
+    let id = ident();
+    let g = ddot(v.ci, dc);
+    let dci = (v.ci * dc * v.ci) * -1.0;
+    let di1 = tr3(dc);
+    let di2 = v.i1 * di1 - ddot(v.c, dc);
+    let dj = 0.5 * v.j * g;
+    let a = (id - v.ci * (v.i1 / 3.0)) * v.s23;
+    let b = (id * v.i1 - v.c - v.ci * (2.0 / 3.0 * v.i2)) * (v.s23 * v.s23);
+    let cc = v.ci * (0.5 * v.j);
+    let dda = a * (-g / 3.0) + (v.ci * (-di1 / 3.0) + dci * (-v.i1 / 3.0)) * v.s23;
+    let ddb = b * (-2.0 * g / 3.0)
+        + (id * di1 - dc - v.ci * (2.0 / 3.0 * di2) - dci * (2.0 / 3.0 * v.i2)) * (v.s23 * v.s23);
+    let dcc = v.ci * (0.5 * dj) + dci * (0.5 * v.j);
+    return dda * c10 + ddb * c01 + dcc * (k * (v.j - 1.0)) + cc * (k * dj);
+}
+
+fn law_stress_delta(st: Strain, m0: vec4<f32>, m1: vec4<f32>, de: mat3x3<f32>) -> mat3x3<f32> {
+    var s = de * (2.0 * m0.z) + ident() * (m0.y * tr3(de));
+    if (m1.x != 0.0 || m1.y != 0.0 || m1.z != 0.0) {
+        let v = invariants(st);
+        let dc = cauchy_green_delta(st, de);
+        let x = sym(dpsi_dc(v, m1.x, m1.y, m1.z));
+        let dx = sym(dpsi_dc_delta(v, m1.x, m1.y, m1.z, dc));
+        s += from_cauchy_green(st, dx) + from_cauchy_green_curvature(st, x, de);
+    }
+    return s;
+}
+
+@compute @workgroup_size(64)
+fn kv(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let s = gid.x + gid.y * nwg.x * 64u;
+    if (s >= prm.n) { return; }
+    var df: mat3x3<f32>;
+    if (prm.dq == 1u) { df = delta_f_dq(s); } else { df = delta_f_linear(s); }
+    let m0 = mat[2u * s];
+    let m1 = mat[2u * s + 1u];
+    let st = strain_eval(load(s, 0u), load(s, 9u));
+    let sig = load(s, 18u);
+    let de = strain_push(st, df);
+    let ds = law_stress_delta(st, m0, m1, de);
+    var dp = strain_pull(st, ds);
+    if (prm.geometric == 1u && prm.strain == 0u) { dp += df * sig; }
+    let d = prm.d;
+    let nd = 3u * d;
+    for (var j = 0u; j < prm.k; j++) {
+        let fr = slots[s * prm.k + j];
+        if (prm.dq == 1u) {
+            let co = (s * prm.k + j) * nd;
+            for (var kk = 0u; kk < nd; kk++) {
+                var v = 0.0;
+                if (fr != NONE && kk < 6u) { v = -m0.x * ddot(dp, dq_jacobian(s, j, kk)); }
+                contrib[co + kk] = v;
+            }
+            continue;
+        }
+        let go = (s * prm.k + j) * nd;
         for (var rr = 0u; rr < 3u; rr++) {
             let row = vec3<f32>(dp[0][rr], dp[1][rr], dp[2][rr]);
             for (var c = 0u; c < d; c++) {
                 var v = 0.0;
                 if (fr != NONE) {
-                    v = -m.x * dot(row, vec3<f32>(gmat[go + c * 3u], gmat[go + c * 3u + 1u], gmat[go + c * 3u + 2u]));
+                    v = -m0.x * dot(row, vec3<f32>(gmat[go + c * 3u], gmat[go + c * 3u + 1u], gmat[go + c * 3u + 2u]));
                 }
                 contrib[go + rr * d + c] = v;
             }

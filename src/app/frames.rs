@@ -259,7 +259,10 @@ impl Simulation for FrameSim {
         Ok(match mode {
             SolverMode::Dynamic => {
                 let r = self.model.step()?;
-                self.elastic = r.elastic_energy;
+                // GPU steps leave the energy to `sync` (no readback per step).
+                if r.elastic_energy.is_finite() {
+                    self.elastic = r.elastic_energy;
+                }
                 StepInfo {
                     cg_iterations: r.cg.iterations,
                     residual: r.cg.relative_residual,
@@ -280,6 +283,10 @@ impl Simulation for FrameSim {
         })
     }
     fn sync(&mut self) -> Result<()> {
+        if self.model.gpu_state_ahead() {
+            self.model.sync()?;
+            self.elastic = self.model.elastic_energy();
+        }
         Ok(())
     }
     fn displacement(&self, p: [f64; 3]) -> Option<[f64; 3]> {

@@ -137,7 +137,9 @@ impl FrameModel {
         (1.0 + h * a, h * b + h * h, rhs, energy)
     }
 
-    /// One implicit Euler step (`newton_steps` nonlinear iterations).
+    /// One implicit Euler step (`newton_steps` nonlinear iterations on the
+    /// CPU; on a GPU model one linearisation, the state staying on the GPU
+    /// until [`Self::sync`]).
     pub fn step(&mut self) -> Result<StepReport> {
         if self.gpu.is_some() {
             return self.step_gpu();
@@ -242,6 +244,7 @@ impl FrameModel {
 
     /// Newton solve for static equilibrium under gravity and loads.
     pub fn solve_static(&mut self) -> Result<StaticReport> {
+        self.sync()?;
         let mask = self.free_mask();
         let norm = |v: &[f64]| {
             v.iter()

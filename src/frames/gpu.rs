@@ -1,29 +1,42 @@
-//! GPU twin of the per-step hot loop: `shaders/frames/point_force.wgsl`
-//! (F → strain → stress → per-slot force), `point_kv.wgsl` (per-slot
-//! stiffness product) and `gather.wgsl` (one thread per frame component sums
-//! its slots; no float atomics). The CPU twins are
-//! [`FrameModel::forces`] and [`FrameModel::stiffness_product`].
+//! GPU twin of the per-step hot loop. Kernels (one concept each):
+//! - `dq_map.wgsl` — dual-quaternion mapping: `F` and `∂F/∂q` per sample
+//!   (CPU twin [`super::dual_quat::deformation`]);
+//! - `point_force.wgsl` — F → strain → law → P → per-slot force (CPU twin
+//!   [`FrameModel::forces`]);
+//! - `point_kv.wgsl` — per-slot stiffness product (CPU twin
+//!   [`FrameModel::stiffness_product`]);
+//! - `gather.wgsl` — one thread per frame component sums its slots (no float
+//!   atomics);
+//! - `frame_ops.wgsl` — lift / combine of the PCG operator `(cm M + ck K_s) x`;
+//! - `euler.wgsl` — rotated rigid mass + block-Jacobi inverse, the implicit
+//!   Euler right-hand side and the integration (CPU twins
+//!   [`FrameModel::euler_system`] and `finish_step`).
 //!
-//! Supported on the GPU: linear blending of rigid, affine and quadratic
-//! frames, Green-Lagrange or corotational strain, Hooke law (St Venant-
-//! Kirchhoff / linear corotational). Other combinations are CPU-only and
-//! `build` refuses them on `Exec::Gpu` with a clear error.
+//! Every frame type, both blendings (dual quaternions for rigid frames), both
+//! strain measures and every law (Hooke, volume, neo-Hookean, Mooney-Rivlin,
+//! plus the extra volume term) run on the GPU. Not on the GPU, with a clear
+//! error: the corotational geometric (rotation-rate) stiffness, dual-quaternion
+//! models with more than 8 influences per sample, and point loads on
+//! dual-quaternion models (their `Jᵀf` depends on the state).
 //!
-//! The implicit Euler system is solved by the shared GPU PCG
-//! ([`crate::solve::GpuPcg`], scalars on the GPU, no readback inside an
-//! iteration); its operator `(cm M + ck K_s) x` is `frame_ops.wgsl::lift` →
-//! `point_kv` → `gather` → `frame_ops.wgsl::combine`. Per step the host reads
-//! back the elastic forces and `K v` once each (for the right-hand side) and
-//! the solution. The block-Jacobi preconditioner uses the rest-state
-//! stiffness blocks (constant) plus the current mass blocks.
+//! A step ([`FrameModel::step`] on a GPU model) is one submission before the
+//! solve (mapping, forces, `K v`, rigid mass/preconditioner, right-hand side)
+//! then the shared GPU PCG ([`crate::solve::GpuPcg`], scalars on the GPU, the
+//! host reads its residual every 8 iterations), then one submission for the
+//! integration and the skinning of attached meshes. The state stays on the
+//! GPU: call [`FrameModel::sync`] to read it back. Differences from the CPU
+//! step: one linearisation per step (`newton_steps` is ignored) and the
+//! block-Jacobi preconditioner uses the rest-state stiffness blocks (constant)
+//! with the current mass blocks.
 
 use super::model::{FrameModel, StepReport};
-use super::{Blending, FrameParams};
+use super::{Blending, FrameType};
 use crate::error::{Error, Result};
 use crate::gpu::buffer::{read, storage, storage_zeroed, uniform, write};
 use crate::gpu::kernel::{bind, bind_at, dispatch, grid_1d, KernelSource};
 use crate::gpu::Gpu;
-use crate::material::{Law, StrainMeasure};
+use crate::material::StrainMeasure;
+use glam::{DMat3, DQuat, DVec3};
 use std::sync::Arc;
 
 /// `shaders/frames/point_force.wgsl`.
@@ -34,6 +47,13 @@ pub const POINT_KV: KernelSource = crate::kernel_source!("frames", "point_kv");
 pub const GATHER: KernelSource = crate::kernel_source!("frames", "gather");
 /// `shaders/frames/frame_ops.wgsl`.
 pub const FRAME_OPS: KernelSource = crate::kernel_source!("frames", "frame_ops");
+/// `shaders/frames/dq_map.wgsl`.
+pub const DQ_MAP: KernelSource = crate::kernel_source!("frames", "dq_map");
+/// `shaders/frames/euler.wgsl`.
+pub const EULER: KernelSource = crate::kernel_source!("frames", "euler");
+
+/// Largest influence count per sample of the GPU dual-quaternion mapping.
+pub const DQ_MAX_INFLUENCES: usize = 8;
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -60,7 +80,7 @@ struct PassParams {
     strain: u32,
     iters: u32,
     geometric: u32,
-    pad0: u32,
+    dq: u32,
     pad1: u32,
 }
 
@@ -73,32 +93,64 @@ struct GatherParams {
     pad1: u32,
 }
 
+#[repr(C)]
+#[derive(Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+struct EulerParams {
+    nf: u32,
+    nd: u32,
+    na: u32,
+    kind: u32,
+    h: f32,
+    alpha: f32,
+    beta: f32,
+    cm: f32,
+    ck: f32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
+}
+
+type Pass = (Arc<wgpu::ComputePipeline>, wgpu::BindGroup);
+
 /// Device buffers and bind groups of one model.
 pub struct GpuFrames {
     pub gpu: Arc<Gpu>,
     n: usize,
     nf: usize,
+    /// A-form values per frame (`3d`).
     nd: usize,
-    frames: wgpu::Buffer,
+    ndof: usize,
+    kind: u32,
+    pub(crate) frames: wgpu::Buffer,
+    tq: wgpu::Buffer,
+    vel: wgpu::Buffer,
     da: wgpu::Buffer,
     energy: wgpu::Buffer,
+    pstate: wgpu::Buffer,
     out: wgpu::Buffer,
-    force_pipe: Arc<wgpu::ComputePipeline>,
-    kv_pipe: Arc<wgpu::ComputePipeline>,
-    gather_pipe: Arc<wgpu::ComputePipeline>,
-    force_bg: wgpu::BindGroup,
-    kv_bg: wgpu::BindGroup,
-    gather_bg: wgpu::BindGroup,
+    fint: wgpu::Buffer,
+    fext: wgpu::Buffer,
+    mass: wgpu::Buffer,
+    dq_pass: Option<Pass>,
+    force: Pass,
+    kv: Pass,
+    gather: Pass,
+    lift: Pass,
+    lift_vel: Pass,
+    combine: Pass,
+    precondition: Option<Pass>,
+    rhs: Pass,
+    integrate: Pass,
+    euler_params: wgpu::Buffer,
+    /// Last uploaded Euler coefficients (re-uploaded when dt or damping change).
+    euler_last: Option<EulerParams>,
+    /// Number of point loads in the uploaded external force.
+    loads_uploaded: Option<usize>,
     /// Rest-state block-Jacobi blocks of `K_s` (GPU preconditioner).
     pub(crate) rest_blocks: Vec<Vec<f64>>,
     pub(crate) solver: crate::solve::GpuPcg,
     ops_params: wgpu::Buffer,
     ops_template: OpsParams,
-    mass: wgpu::Buffer,
-    lift_pipe: Arc<wgpu::ComputePipeline>,
-    combine_pipe: Arc<wgpu::ComputePipeline>,
-    lift_bg: wgpu::BindGroup,
-    combine_bg: wgpu::BindGroup,
 }
 
 impl crate::solve::GpuOperator for GpuFrames {
@@ -107,32 +159,12 @@ impl crate::solve::GpuOperator for GpuFrames {
     }
     /// Always maps the solver's `apply_input` to `apply_output` (bound once).
     fn encode_apply(&self, enc: &mut wgpu::CommandEncoder, _x: &wgpu::Buffer, _y: &wgpu::Buffer) {
+        self.encode_product(enc, &self.lift);
         let nf = self.nf as u32;
         dispatch(
             enc,
-            &self.lift_pipe,
-            &[&self.lift_bg],
-            grid_1d(nf, 64),
-            None,
-        );
-        dispatch(
-            enc,
-            &self.kv_pipe,
-            &[&self.kv_bg],
-            grid_1d(self.n as u32, 64),
-            None,
-        );
-        dispatch(
-            enc,
-            &self.gather_pipe,
-            &[&self.gather_bg],
-            grid_1d((self.nf * self.nd) as u32, 64),
-            None,
-        );
-        dispatch(
-            enc,
-            &self.combine_pipe,
-            &[&self.combine_bg],
+            &self.combine.0,
+            &[&self.combine.1],
             grid_1d(nf, 64),
             None,
         );
@@ -140,46 +172,60 @@ impl crate::solve::GpuOperator for GpuFrames {
 }
 
 /// Whether the GPU path supports these parameters.
-pub fn supported(p: &FrameParams) -> Result<()> {
+pub fn supported(m: &FrameModel) -> Result<()> {
+    let p = &m.params;
     if p.geometric_stiffness && p.strain == StrainMeasure::Corotational {
         return Err(Error::Model(
             "the GPU frame path has no corotational geometric (rotation-rate) stiffness; use the CPU or turn geometric_stiffness off".into(),
         ));
     }
-    if p.blending != Blending::Linear || p.law != Law::Hooke || p.volume_factor != 0.0 {
+    if p.blending == Blending::DualQuaternion && m.samples.max_influences > DQ_MAX_INFLUENCES {
         return Err(Error::Model(format!(
-            "the GPU frame path supports linear blending with the Hooke law and no volume term (got {:?}, {:?}, volume_factor {}); use the CPU",
-            p.blending, p.law, p.volume_factor
+            "the GPU dual-quaternion mapping takes at most {DQ_MAX_INFLUENCES} influences per sample, the model has {}; use the CPU or linear blending",
+            m.samples.max_influences
         )));
     }
     Ok(())
 }
 
+fn v4(v: DVec3, w: f64) -> [f32; 4] {
+    [v.x as f32, v.y as f32, v.z as f32, w as f32]
+}
+
 impl GpuFrames {
     /// Uploads the model's constant per-sample data.
     pub fn new(gpu: Arc<Gpu>, m: &FrameModel) -> Result<Self> {
-        supported(&m.params)?;
+        supported(m)?;
+        let dq = m.params.blending == Blending::DualQuaternion;
         let d = m.state.d();
         let nd = 3 * d;
         let k = m.samples.max_influences.max(1);
         let n = m.samples.samples.len();
         let nf = m.state.len();
+        let ndof = m.params.frame_type.dofs();
+        let kind = match (m.params.frame_type, dq) {
+            (FrameType::Rigid, true) => 2u32,
+            (FrameType::Rigid, false) => 1,
+            _ => 0,
+        };
         let mut slots = vec![u32::MAX; n * k];
-        let mut gmat = vec![0f32; n * k * nd];
-        let mut mat = vec![[0f32; 4]; n];
+        let mut gmat = vec![0f32; if dq { 0 } else { n * k * nd }];
+        let mut wgrad = vec![[0f32; 4]; if dq { n * k } else { 0 }];
+        let mut mat = vec![[0f32; 4]; 2 * n];
         let mut lists: Vec<Vec<u32>> = vec![Vec::new(); nf];
         for (s, smp) in m.samples.samples.iter().enumerate() {
-            mat[s] = [
-                smp.volume as f32,
-                smp.law.lambda as f32,
-                smp.law.mu as f32,
-                0.0,
-            ];
-            for (j, &(fr, _, _)) in smp.influences.iter().enumerate() {
+            let c = crate::material::law::coefficients(m.params.law, &smp.law);
+            mat[2 * s] = [smp.volume as f32, c[0] as f32, c[1] as f32, 0.0];
+            mat[2 * s + 1] = [c[2] as f32, c[3] as f32, c[4] as f32, 0.0];
+            for (j, &(fr, w, gr)) in smp.influences.iter().enumerate() {
                 slots[s * k + j] = fr;
                 lists[fr as usize].push((s * k + j) as u32);
-                for (c, v) in m.g[s][j].iter().enumerate() {
-                    gmat[(s * k + j) * nd + c] = *v as f32;
+                if dq {
+                    wgrad[s * k + j] = [w as f32, gr.x as f32, gr.y as f32, gr.z as f32];
+                } else {
+                    for (c, v) in m.g[s][j].iter().enumerate() {
+                        gmat[(s * k + j) * nd + c] = *v as f32;
+                    }
                 }
             }
         }
@@ -198,7 +244,7 @@ impl GpuFrames {
             },
             iters: POLAR_ITERS,
             geometric: m.params.geometric_stiffness as u32,
-            pad0: 0,
+            dq: dq as u32,
             pad1: 0,
         };
         let params = uniform(&gpu, "frames params", &pp);
@@ -213,10 +259,17 @@ impl GpuFrames {
             },
         );
         let frames = storage_zeroed(&gpu, "frames A", nf * nd * 4);
+        let tq = storage_zeroed(&gpu, "frames t q", nf * 32);
+        let vel = storage_zeroed(&gpu, "frames velocity", nf * ndof * 4);
         let da = storage_zeroed(&gpu, "frames dA", nf * nd * 4);
         let mat_b = storage(&gpu, "sample material", &mat);
         let slots_b = storage(&gpu, "sample slots", &slots);
-        let gmat_b = storage(&gpu, "sample G", &gmat);
+        // Linear: the blend matrices G; DQ: dF/dq written by dq_map each pass.
+        let gmat_b = if dq {
+            storage_zeroed(&gpu, "sample dF/dq", n * k * 54 * 4)
+        } else {
+            storage(&gpu, "sample G", &gmat)
+        };
         let rot: Vec<[f32; 4]> = m
             .rot
             .iter()
@@ -229,36 +282,80 @@ impl GpuFrames {
         let offsets_b = storage(&gpu, "gather offsets", &offsets);
         let list_b = storage(&gpu, "gather list", &list);
         let out = storage_zeroed(&gpu, "frame forces", nf * nd * 4);
-        let force_pipe = gpu.pipeline(&POINT_FORCE, "forces")?;
-        let kv_pipe = gpu.pipeline(&POINT_KV, "kv")?;
-        let gather_pipe = gpu.pipeline(&GATHER, "gather")?;
-        let force_bg = bind(
-            &gpu,
-            &force_pipe,
-            0,
-            &[
-                &params, &frames, &mat_b, &slots_b, &gmat_b, &rot_b, &pstate, &contrib, &energy,
-            ],
-        );
-        let kv_bg = bind(
-            &gpu,
-            &kv_pipe,
-            0,
-            &[&params, &da, &mat_b, &slots_b, &gmat_b, &pstate, &contrib],
-        );
-        let gather_bg = bind(
-            &gpu,
-            &gather_pipe,
-            0,
-            &[&gparams, &offsets_b, &list_b, &contrib, &out],
-        );
-        let ndof = m.params.frame_type.dofs();
+        let fint = storage_zeroed(&gpu, "frame elastic forces", nf * nd * 4);
+        let fext = storage_zeroed(&gpu, "frame external forces", nf * nd * 4);
+        let mk = |src: &KernelSource, entry: &str, list: &[(u32, &wgpu::Buffer)]| -> Result<Pass> {
+            let p = gpu.pipeline(src, entry)?;
+            let bg = bind_at(&gpu, &p, 0, list);
+            Ok((p, bg))
+        };
+        let dq_pass = if dq {
+            let dqp = uniform(
+                &gpu,
+                "dq params",
+                &GatherParams {
+                    nf: n as u32,
+                    nd: k as u32,
+                    pad0: 0,
+                    pad1: 0,
+                },
+            );
+            let frest: Vec<[f32; 4]> = m.state.rest.iter().map(|p| v4(*p, 0.0)).collect();
+            let xs: Vec<[f32; 4]> = m.samples.samples.iter().map(|s| v4(s.x, 0.0)).collect();
+            let frest_b = storage(&gpu, "dq frame rest", &frest);
+            let xs_b = storage(&gpu, "dq sample x", &xs);
+            let wg_b = storage(&gpu, "dq weights", &wgrad);
+            let p = gpu.pipeline(&DQ_MAP, "dq_map")?;
+            let bg = bind(
+                &gpu,
+                &p,
+                0,
+                &[
+                    &dqp, &tq, &frest_b, &xs_b, &slots_b, &wg_b, &pstate, &gmat_b,
+                ],
+            );
+            Some((p, bg))
+        } else {
+            None
+        };
+        let force = {
+            let p = gpu.pipeline(&POINT_FORCE, "forces")?;
+            let bg = bind(
+                &gpu,
+                &p,
+                0,
+                &[
+                    &params, &frames, &mat_b, &slots_b, &gmat_b, &rot_b, &pstate, &contrib, &energy,
+                ],
+            );
+            (p, bg)
+        };
+        let kv = {
+            let p = gpu.pipeline(&POINT_KV, "kv")?;
+            let bg = bind(
+                &gpu,
+                &p,
+                0,
+                &[&params, &da, &mat_b, &slots_b, &gmat_b, &pstate, &contrib],
+            );
+            (p, bg)
+        };
+        let gather = {
+            let p = gpu.pipeline(&GATHER, "gather")?;
+            let bg = bind(
+                &gpu,
+                &p,
+                0,
+                &[&gparams, &offsets_b, &list_b, &contrib, &out],
+            );
+            (p, bg)
+        };
         let solver = crate::solve::GpuPcg::new(&gpu, (nf * ndof) as u32, ndof as u32)?;
         let ops_template = OpsParams {
             nf: nf as u32,
             nd: ndof as u32,
             na: nd as u32,
-            rigid: (m.params.frame_type == super::FrameType::Rigid) as u32,
+            rigid: kind,
             cm: 1.0,
             ck: 0.0,
             pad0: 0,
@@ -268,12 +365,9 @@ impl GpuFrames {
         let fixed: Vec<u32> = m.fixed.iter().map(|&f| f as u32).collect();
         let fixed_b = storage(&gpu, "frame fixed", &fixed);
         let mass = storage_zeroed(&gpu, "frame mass blocks", nf * ndof * ndof * 4);
-        let lift_pipe = gpu.pipeline(&FRAME_OPS, "lift")?;
-        let combine_pipe = gpu.pipeline(&FRAME_OPS, "combine")?;
-        let lift_bg = bind_at(
-            &gpu,
-            &lift_pipe,
-            0,
+        let lift = mk(
+            &FRAME_OPS,
+            "lift",
             &[
                 (0, &ops_params),
                 (1, solver.apply_input()),
@@ -281,11 +375,21 @@ impl GpuFrames {
                 (3, &fixed_b),
                 (4, &da),
             ],
-        );
-        let combine_bg = bind_at(
-            &gpu,
-            &combine_pipe,
-            0,
+        )?;
+        let lift_vel = mk(
+            &FRAME_OPS,
+            "lift",
+            &[
+                (0, &ops_params),
+                (1, &vel),
+                (2, &frames),
+                (3, &fixed_b),
+                (4, &da),
+            ],
+        )?;
+        let combine = mk(
+            &FRAME_OPS,
+            "combine",
             &[
                 (0, &ops_params),
                 (1, solver.apply_input()),
@@ -295,78 +399,221 @@ impl GpuFrames {
                 (6, &mass),
                 (7, solver.apply_output()),
             ],
-        );
+        )?;
+        let ep = EulerParams {
+            nf: nf as u32,
+            nd: ndof as u32,
+            na: nd as u32,
+            kind,
+            h: 0.0,
+            alpha: 0.0,
+            beta: 0.0,
+            cm: 1.0,
+            ck: 0.0,
+            pad0: 0,
+            pad1: 0,
+            pad2: 0,
+        };
+        let euler_params = uniform(&gpu, "frame euler params", &ep);
+        let rest_blocks = m.stiffness_blocks();
+        let precondition = if kind != 0 {
+            let mut rm = Vec::with_capacity(4 * nf);
+            for i in 0..nf {
+                let s = m.mass.first[i];
+                rm.push([m.mass.mass[i] as f32, s.x as f32, s.y as f32, s.z as f32]);
+                let ii = m.mass.inertia[i];
+                for r in 0..3 {
+                    rm.push(v4(ii.row(r), 0.0));
+                }
+            }
+            let rm_b = storage(&gpu, "rigid mass", &rm);
+            let kr: Vec<f32> = rest_blocks.iter().flatten().map(|v| *v as f32).collect();
+            let kr_b = storage(&gpu, "rest stiffness blocks", &kr);
+            Some(mk(
+                &EULER,
+                "precondition",
+                &[
+                    (0, &euler_params),
+                    (1, &frames),
+                    (4, &fixed_b),
+                    (8, &mass),
+                    (10, &rm_b),
+                    (11, &kr_b),
+                    (12, solver.preconditioner()),
+                ],
+            )?)
+        } else {
+            None
+        };
+        let rhs = mk(
+            &EULER,
+            "rhs",
+            &[
+                (0, &euler_params),
+                (1, &frames),
+                (3, &vel),
+                (4, &fixed_b),
+                (5, &fint),
+                (6, &out),
+                (7, &fext),
+                (8, &mass),
+                (9, solver.rhs()),
+            ],
+        )?;
+        let integrate = mk(
+            &EULER,
+            "integrate",
+            &[
+                (0, &euler_params),
+                (1, &frames),
+                (2, &tq),
+                (3, &vel),
+                (4, &fixed_b),
+                (13, solver.solution()),
+            ],
+        )?;
         Ok(GpuFrames {
-            solver,
-            ops_params,
-            ops_template,
-            mass,
-            lift_pipe,
-            combine_pipe,
-            lift_bg,
-            combine_bg,
-            rest_blocks: m.stiffness_blocks(),
             gpu,
             n,
             nf,
             nd,
+            ndof,
+            kind,
             frames,
+            tq,
+            vel,
             da,
             energy,
+            pstate,
             out,
-            force_pipe,
-            kv_pipe,
-            gather_pipe,
-            force_bg,
-            kv_bg,
-            gather_bg,
+            fint,
+            fext,
+            mass,
+            dq_pass,
+            force,
+            kv,
+            gather,
+            lift,
+            lift_vel,
+            combine,
+            precondition,
+            rhs,
+            integrate,
+            euler_params,
+            euler_last: None,
+            loads_uploaded: None,
+            rest_blocks,
+            solver,
+            ops_params,
+            ops_template,
         })
     }
 
-    fn run(&self, first: (&wgpu::ComputePipeline, &wgpu::BindGroup)) -> Result<Vec<f32>> {
+    fn pass(enc: &mut wgpu::CommandEncoder, p: &Pass, items: usize) {
+        dispatch(enc, &p.0, &[&p.1], grid_1d(items as u32, 64), None);
+    }
+
+    /// Records mapping + forces + gather (A-form forces in `out`, DOF-form in
+    /// the first 6 of 12 for dual quaternions).
+    fn encode_forces(&self, enc: &mut wgpu::CommandEncoder) {
+        if let Some(p) = &self.dq_pass {
+            Self::pass(enc, p, self.n);
+        }
+        Self::pass(enc, &self.force, self.n);
+        Self::pass(enc, &self.gather, self.nf * self.nd);
+    }
+
+    /// Records `lift` (with the given bind group) + kv + gather into `out`.
+    fn encode_product(&self, enc: &mut wgpu::CommandEncoder, lift: &Pass) {
+        Self::pass(enc, lift, self.nf);
+        Self::pass(enc, &self.kv, self.n);
+        Self::pass(enc, &self.gather, self.nf * self.nd);
+    }
+
+    /// Uploads frame transforms (A-form; rigid: also `t`, quaternion) and velocities.
+    pub(crate) fn upload_state(&self, m: &FrameModel) {
+        let a32: Vec<f32> = m.state.a.iter().map(|v| *v as f32).collect();
+        write(&self.gpu, &self.frames, &a32);
+        let mut tq = Vec::with_capacity(2 * self.nf);
+        for i in 0..self.nf {
+            let q = m.state.rot[i];
+            tq.push(v4(m.state.t[i], 0.0));
+            tq.push([q.x as f32, q.y as f32, q.z as f32, q.w as f32]);
+        }
+        write(&self.gpu, &self.tq, &tq);
+        let v32: Vec<f32> = m.velocity.iter().map(|v| *v as f32).collect();
+        write(&self.gpu, &self.vel, &v32);
+    }
+
+    /// Elastic forces (A-form per frame `3d`; DOF-form in the first 6 of 12
+    /// for dual quaternions) and energy at the uploaded state.
+    pub fn forces(&self) -> Result<(Vec<f32>, f64)> {
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
-        dispatch(
-            &mut enc,
-            first.0,
-            &[first.1],
-            grid_1d(self.n as u32, 64),
-            None,
-        );
-        dispatch(
-            &mut enc,
-            &self.gather_pipe,
-            &[&self.gather_bg],
-            grid_1d((self.nf * self.nd) as u32, 64),
-            None,
-        );
+        self.encode_forces(&mut enc);
+        self.gpu.queue.submit([enc.finish()]);
+        let out = read::<f32>(&self.gpu, &self.out, self.nf * self.nd)?;
+        Ok((out, self.energy()?))
+    }
+
+    /// Sum of the per-sample energies of the last force pass.
+    fn energy(&self) -> Result<f64> {
+        let e = read::<f32>(&self.gpu, &self.energy, self.n)?;
+        Ok(e.iter().map(|v| *v as f64).sum())
+    }
+
+    /// Stiffness product for a direction `da` in the kernels' form (A-form;
+    /// dual quaternions: DOFs in the first 6 of 12), at the last force pass.
+    pub fn kv(&self, da: &[f64]) -> Result<Vec<f32>> {
+        let d32: Vec<f32> = da.iter().map(|v| *v as f32).collect();
+        write(&self.gpu, &self.da, &d32);
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+        Self::pass(&mut enc, &self.kv, self.n);
+        Self::pass(&mut enc, &self.gather, self.nf * self.nd);
         self.gpu.queue.submit([enc.finish()]);
         read::<f32>(&self.gpu, &self.out, self.nf * self.nd)
     }
 
-    /// A-form elastic forces (per frame `3d`) and energy for frame matrices `a`.
-    pub fn forces(&self, a: &[f64]) -> Result<(Vec<f32>, f64)> {
-        let a32: Vec<f32> = a.iter().map(|v| *v as f32).collect();
-        write(&self.gpu, &self.frames, &a32);
-        let out = self.run((&self.force_pipe, &self.force_bg))?;
-        let e = read::<f32>(&self.gpu, &self.energy, self.n)?;
-        Ok((out, e.iter().map(|v| *v as f64).sum()))
-    }
-
-    /// A-form stiffness product for an A-form direction `da`.
-    pub fn kv(&self, da: &[f64]) -> Result<Vec<f32>> {
-        let d32: Vec<f32> = da.iter().map(|v| *v as f32).collect();
-        write(&self.gpu, &self.da, &d32);
-        self.run((&self.kv_pipe, &self.kv_bg))
+    /// Deformation gradients of the last force pass.
+    pub fn deformation_gradients(&self) -> Result<Vec<DMat3>> {
+        let p = read::<f32>(&self.gpu, &self.pstate, self.n * 27)?;
+        Ok((0..self.n)
+            .map(|s| {
+                let c: [f64; 9] = std::array::from_fn(|k| p[s * 27 + k] as f64);
+                DMat3::from_cols_array(&c)
+            })
+            .collect())
     }
 }
 
 impl FrameModel {
+    fn gpu_ref(&self) -> Result<&GpuFrames> {
+        self.gpu
+            .as_ref()
+            .ok_or_else(|| Error::Model("model was built without a GPU".into()))
+    }
+
+    /// Uploads the host state unless the GPU's is newer (steps since the
+    /// last [`Self::sync`]).
+    pub(crate) fn push_state(&mut self) -> Result<()> {
+        if !self.gpu_ahead {
+            self.gpu_ref()?.upload_state(self);
+        }
+        Ok(())
+    }
+
     fn project_all(&self, fa: &[f32]) -> Vec<f64> {
         let nd = self.params.frame_type.dofs();
         let na = 3 * self.state.d();
+        let dq = self.params.blending == Blending::DualQuaternion;
         let mut out = vec![0.0; self.ndof()];
         let mut buf = vec![0.0; na];
         for i in 0..self.state.len() {
+            if dq {
+                for c in 0..nd {
+                    out[i * nd + c] = fa[i * na + c] as f64;
+                }
+                continue;
+            }
             for c in 0..na {
                 buf[c] = fa[i * na + c] as f64;
             }
@@ -378,110 +625,196 @@ impl FrameModel {
     fn lift_flat(&self, v: &[f64]) -> Vec<f64> {
         let nd = self.params.frame_type.dofs();
         let na = 3 * self.state.d();
+        let dq = self.params.blending == Blending::DualQuaternion;
         let mut out = vec![0.0; self.state.len() * na];
         for i in 0..self.state.len() {
+            if dq {
+                out[i * na..i * na + nd].copy_from_slice(&v[i * nd..(i + 1) * nd]);
+                continue;
+            }
             self.state
                 .lift(i, &v[i * nd..(i + 1) * nd], &mut out[i * na..(i + 1) * na]);
         }
         out
     }
 
-    /// Elastic forces and energy computed on the GPU (error on `Exec::Cpu`).
+    /// Elastic forces and energy computed on the GPU at the host state (or at
+    /// the GPU's own after GPU steps not yet synced); error on `Exec::Cpu`.
+    /// Rigid forces are projected with the host rotations, so call
+    /// [`Self::sync`] after GPU steps.
     pub fn forces_gpu(&mut self) -> Result<(Vec<f64>, f64)> {
-        let g = self
-            .gpu
-            .as_ref()
-            .ok_or_else(|| Error::Model("model was built without a GPU".into()))?;
-        let (fa, e) = g.forces(&self.state.a)?;
+        self.push_state()?;
+        let (fa, e) = self.gpu_ref()?.forces()?;
         Ok((self.project_all(&fa), e))
     }
 
     /// `K v` on the GPU at the state of the last [`Self::forces_gpu`].
     pub fn stiffness_product_gpu(&self, v: &[f64]) -> Result<Vec<f64>> {
-        let g = self
-            .gpu
-            .as_ref()
-            .ok_or_else(|| Error::Model("model was built without a GPU".into()))?;
-        let out = g.kv(&self.lift_flat(v))?;
+        let out = self.gpu_ref()?.kv(&self.lift_flat(v))?;
         Ok(self.project_all(&out))
     }
 
-    /// One implicit Euler step: GPU forces, GPU `K v` for the right-hand side,
-    /// and the shared GPU PCG on the matrix-free system (eq. 5.5).
-    pub(crate) fn step_gpu(&mut self) -> Result<StepReport> {
-        let t0 = std::time::Instant::now();
+    /// Deformation gradient of every sample at the last GPU force pass.
+    pub fn deformation_gradients_gpu(&self) -> Result<Vec<DMat3>> {
+        self.gpu_ref()?.deformation_gradients()
+    }
+
+    /// A-form external force (gravity `∫ρ w g y*ᵀ` and point loads `w f y*ᵀ`,
+    /// eq. 5.21): constant for linear blending, and the gravity of rigid
+    /// frames for dual quaternions (same lumped mass as on the CPU).
+    fn external_a(&self) -> Result<Vec<f32>> {
+        let d = self.state.d();
+        let na = 3 * d;
+        let g = DVec3::from_array(self.params.gravity);
+        let mut out = vec![0.0f64; self.state.len() * na];
+        for i in 0..self.state.len() {
+            let a = &mut out[i * na..(i + 1) * na];
+            for r in 0..3 {
+                if self.params.frame_type == FrameType::Rigid {
+                    a[r * 4] = self.mass.mass[i] * g[r];
+                    for k in 0..3 {
+                        a[r * 4 + 1 + k] = g[r] * self.mass.first[i][k];
+                    }
+                } else {
+                    for c in 0..d {
+                        a[r * d + c] = g[r] * self.mass.moments[i][c * d];
+                    }
+                }
+            }
+        }
+        if !self.loads.is_empty() && self.params.blending == Blending::DualQuaternion {
+            return Err(Error::Model(
+                "point loads on dual-quaternion models are CPU-only (their Jᵀf depends on the state); use the CPU or linear blending".into(),
+            ));
+        }
+        for l in &self.loads {
+            let blocks = super::mapping::point_force_a(&self.state, l.x, &l.influences, l.force);
+            for (b, &(fr, _)) in blocks.iter().zip(&l.influences) {
+                for c in 0..na {
+                    out[fr as usize * na + c] += b[c];
+                }
+            }
+        }
+        Ok(out.iter().map(|v| *v as f32).collect())
+    }
+
+    /// Host-side inputs of a GPU step that change rarely: the Euler
+    /// coefficients, the affine/quadratic mass and preconditioner (constant
+    /// blocks), and the external force (when loads were added).
+    fn refresh_gpu_constants(&mut self) -> Result<(f64, f64)> {
         let h = self.params.dt;
         let (a, b) = (self.params.rayleigh_mass, self.params.rayleigh_stiffness);
-        let (fint, energy) = self.forces_gpu()?;
-        let fext = self.external_forces(1.0);
-        let ksv: Vec<f64> = self
-            .stiffness_product_gpu(&self.velocity)?
-            .iter()
-            .map(|v| -v)
-            .collect();
-        let mv = self.mass_product(&self.velocity);
-        let n = self.ndof();
-        let mask = self.free_mask();
-        let rhs: Vec<f32> = (0..n)
-            .map(|k| {
-                if mask[k] {
-                    (h * (fint[k] + fext[k] - (h + b) * ksv[k] - a * mv[k])) as f32
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        let (cm, ck) = (1.0 + h * a, h * b + h * h);
-        let nd = self.params.frame_type.dofs();
-        let mb = self.mass_blocks();
-        let g = self
-            .gpu
-            .as_ref()
-            .ok_or_else(|| Error::Model("model was built without a GPU".into()))?;
-        let mut inv = Vec::with_capacity(n * nd);
-        for i in 0..self.state.len() {
-            let blk: Vec<f64> = (0..nd * nd)
-                .map(|k| cm * mb[i][k] + ck * g.rest_blocks[i][k])
-                .collect();
-            let bi = if self.fixed[i] {
-                None
-            } else {
-                super::linalg::invert(&blk, nd)
-            };
-            let bi = bi.unwrap_or_else(|| {
-                let mut id = vec![0.0; nd * nd];
-                (0..nd).for_each(|k| id[k * nd + k] = 1.0);
-                id
-            });
-            inv.extend(bi.iter().map(|v| *v as f32));
+        if !(h > 0.0 && h.is_finite()) || a < 0.0 || b < 0.0 {
+            return Err(Error::Model(
+                "euler: dt must be > 0 and Rayleigh coefficients >= 0".into(),
+            ));
         }
-        let mass32: Vec<f32> = mb.iter().flatten().map(|v| *v as f32).collect();
-        write(&g.gpu, &g.mass, &mass32);
-        write(
-            &g.gpu,
-            &g.ops_params,
-            &[OpsParams {
-                cm: cm as f32,
-                ck: ck as f32,
-                ..g.ops_template
-            }],
-        );
-        g.solver.set_preconditioner(&inv)?;
-        write(&g.gpu, g.solver.rhs(), &rhs);
+        let (cm, ck) = (1.0 + h * a, h * b + h * h);
+        let fext_now = if self.gpu_ref()?.loads_uploaded != Some(self.loads.len()) {
+            Some(self.external_a()?)
+        } else {
+            None
+        };
+        let nd = self.params.frame_type.dofs();
+        let mb = if self.params.frame_type != FrameType::Rigid {
+            Some(self.mass_blocks())
+        } else {
+            None
+        };
+        let fixed = self.fixed.clone();
+        let nloads = self.loads.len();
+        let g = self.gpu.as_mut().expect("checked");
+        if let Some(f) = fext_now {
+            write(&g.gpu, &g.fext, &f);
+            g.loads_uploaded = Some(nloads);
+        }
+        let ep = EulerParams {
+            nf: g.nf as u32,
+            nd: g.ndof as u32,
+            na: g.nd as u32,
+            kind: g.kind,
+            h: h as f32,
+            alpha: a as f32,
+            beta: b as f32,
+            cm: cm as f32,
+            ck: ck as f32,
+            pad0: 0,
+            pad1: 0,
+            pad2: 0,
+        };
+        if g.euler_last != Some(ep) {
+            write(&g.gpu, &g.euler_params, &[ep]);
+            write(
+                &g.gpu,
+                &g.ops_params,
+                &[OpsParams {
+                    cm: cm as f32,
+                    ck: ck as f32,
+                    ..g.ops_template
+                }],
+            );
+            if let Some(mb) = mb {
+                let mut inv = Vec::with_capacity(g.nf * nd * nd);
+                for i in 0..g.nf {
+                    let blk: Vec<f64> = (0..nd * nd)
+                        .map(|k| cm * mb[i][k] + ck * g.rest_blocks[i][k])
+                        .collect();
+                    let bi = if fixed[i] {
+                        None
+                    } else {
+                        super::linalg::invert(&blk, nd)
+                    };
+                    let bi = bi.unwrap_or_else(|| {
+                        let mut id = vec![0.0; nd * nd];
+                        (0..nd).for_each(|k| id[k * nd + k] = 1.0);
+                        id
+                    });
+                    inv.extend(bi.iter().map(|v| *v as f32));
+                }
+                let mass32: Vec<f32> = mb.iter().flatten().map(|v| *v as f32).collect();
+                write(&g.gpu, &g.mass, &mass32);
+                g.solver.set_preconditioner(&inv)?;
+            }
+            g.euler_last = Some(ep);
+        }
+        Ok((cm, ck))
+    }
+
+    /// One implicit Euler step on the GPU (eq. 5.5): forces, `K v`, the
+    /// right-hand side, the PCG and the integration all run on the device;
+    /// nothing of the state is read back (see [`Self::sync`]). The report's
+    /// energies are NaN: they need a readback, done by [`Self::sync`]
+    /// ([`Self::elastic_energy`], [`Self::kinetic_energy`]).
+    pub(crate) fn step_gpu(&mut self) -> Result<StepReport> {
+        let t0 = std::time::Instant::now();
+        self.push_state()?;
+        self.refresh_gpu_constants()?;
+        let g = self.gpu_ref()?;
         let params = crate::solve::CgParams {
             max_iterations: self.params.cg_max_iterations,
             tolerance: self.params.cg_tolerance.max(1e-5),
             check_every: 8,
             require_convergence: false,
         };
-        let r = g.solver.solve(g, &params, false)?;
-        let dv: Vec<f64> = g
-            .solver
-            .read_solution()?
-            .iter()
-            .map(|v| *v as f64)
-            .collect();
-        self.finish_step(&dv)?;
+        let r = g.solver.solve_with(g, &params, false, |enc| {
+            g.encode_forces(enc);
+            let bytes = (g.nf * g.nd * 4) as u64;
+            enc.copy_buffer_to_buffer(&g.out, 0, &g.fint, 0, bytes);
+            g.encode_product(enc, &g.lift_vel);
+            if let Some(p) = &g.precondition {
+                GpuFrames::pass(enc, p, g.nf);
+            }
+            GpuFrames::pass(enc, &g.rhs, g.nf);
+        })?;
+        let mut enc = g.gpu.device.create_command_encoder(&Default::default());
+        GpuFrames::pass(&mut enc, &g.integrate, g.nf);
+        for (_, gs) in &self.meshes {
+            if let Some(s) = gs {
+                s.encode(self, &mut enc);
+            }
+        }
+        g.gpu.queue.submit([enc.finish()]);
+        self.gpu_ahead = true;
         let cg = super::linalg::CgReport {
             iterations: r.iterations,
             relative_residual: r.residual,
@@ -489,9 +822,53 @@ impl FrameModel {
         };
         Ok(StepReport {
             cg,
-            elastic_energy: energy,
-            kinetic_energy: self.kinetic_energy(),
+            elastic_energy: f64::NAN,
+            kinetic_energy: f64::NAN,
             seconds: t0.elapsed().as_secs_f64(),
         })
+    }
+
+    /// Whether GPU steps ran since the last [`Self::sync`] (host state stale).
+    pub fn gpu_state_ahead(&self) -> bool {
+        self.gpu_ahead
+    }
+
+    /// Reads the GPU state (frame transforms, velocities, and the elastic
+    /// energy of the last force pass) back into [`Self::state`],
+    /// [`Self::velocity`] and [`Self::elastic_energy`]; a no-op on the CPU
+    /// path or when nothing ran on the GPU since the last sync. After it the
+    /// host state may be read or edited (it is uploaded before the next GPU
+    /// pass); between GPU steps the host state is stale and edits are lost. Per-sample host diagnostics (`max_strain`,
+    /// `deformation_gradients`) stay those of the last CPU force evaluation.
+    pub fn sync(&mut self) -> Result<()> {
+        if self.gpu.is_none() || !self.gpu_ahead {
+            return Ok(());
+        }
+        let g = self.gpu_ref()?;
+        let a = read::<f32>(&g.gpu, &g.frames, g.nf * g.nd)?;
+        let v = read::<f32>(&g.gpu, &g.vel, g.nf * g.ndof)?;
+        let tq = read::<[f32; 4]>(&g.gpu, &g.tq, 2 * g.nf)?;
+        let e = g.energy()?;
+        if v.iter().chain(&a).any(|x| !x.is_finite()) {
+            return Err(Error::Model("frame velocities became non-finite".into()));
+        }
+        for (dst, src) in self.state.a.iter_mut().zip(&a) {
+            *dst = *src as f64;
+        }
+        for (dst, src) in self.velocity.iter_mut().zip(&v) {
+            *dst = *src as f64;
+        }
+        if self.params.frame_type == FrameType::Rigid {
+            for i in 0..self.state.len() {
+                let (t, q) = (tq[2 * i], tq[2 * i + 1]);
+                self.state.t[i] = DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64);
+                self.state.rot[i] =
+                    DQuat::from_xyzw(q[0] as f64, q[1] as f64, q[2] as f64, q[3] as f64)
+                        .normalize();
+            }
+        }
+        self.last_energy = e;
+        self.gpu_ahead = false;
+        Ok(())
     }
 }

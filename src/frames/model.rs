@@ -80,6 +80,10 @@ pub struct FrameModel {
     pub(crate) exec: Exec,
     pub(crate) gpu: Option<super::gpu::GpuFrames>,
     pub(crate) meshes: Vec<(SkinWeights, Option<super::skin::GpuSkin>)>,
+    /// The GPU state is newer than the host's (GPU steps since the last sync).
+    pub(crate) gpu_ahead: bool,
+    /// Elastic energy of the last force evaluation (CPU, or GPU at sync).
+    pub(crate) last_energy: f64,
     grid: VoxelGrid,
     weights: Weights,
 }
@@ -158,6 +162,8 @@ impl FrameModel {
             exec: exec.clone(),
             gpu: None,
             meshes: Vec::new(),
+            gpu_ahead: false,
+            last_energy: 0.0,
             grid: grid.clone(),
             weights: weights.clone(),
             params,
@@ -237,6 +243,7 @@ impl FrameModel {
                 self.dq_df.push(dfs);
             }
         }
+        self.last_energy = energy;
         (f, energy)
     }
 
@@ -570,7 +577,14 @@ impl FrameModel {
         Ok(self.position(x, &inf).to_array())
     }
 
-    /// Kinetic energy `½ vᵀ M v`.
+    /// Elastic energy of the last force evaluation (on a GPU model: of the
+    /// last GPU force pass, as of the last [`Self::sync`]).
+    pub fn elastic_energy(&self) -> f64 {
+        self.last_energy
+    }
+
+    /// Kinetic energy `½ vᵀ M v` of the host state (call [`Self::sync`]
+    /// first after GPU steps).
     pub fn kinetic_energy(&self) -> f64 {
         0.5 * super::linalg::dot(&self.velocity, &self.mass_product(&self.velocity))
     }
@@ -605,6 +619,7 @@ impl FrameModel {
         self.state = FrameState::new(self.params.frame_type, &self.state.rest.clone());
         self.velocity.fill(0.0);
         self.rot.fill(DQuat::IDENTITY);
+        self.gpu_ahead = false;
         self.forces();
     }
 }

@@ -1,7 +1,10 @@
 //! Skinning of mesh vertices on the GPU (`shaders/frames/skin.wgsl`, §5.6.2):
 //! per-vertex weights are taken once at rest ([`FrameModel::skin_weights`]),
 //! then every step each vertex is `Σ w_j A_j y_j*`. CPU twin:
-//! [`FrameModel::skin_cpu`]. Linear blending only on the GPU.
+//! [`FrameModel::skin_cpu`]. Linear blending only on the GPU (dual-quaternion
+//! models skin attached meshes on the CPU from the synced state). A mesh
+//! attached to a GPU model reads the model's GPU frame buffer directly, so
+//! GPU steps skin it without any transfer.
 
 use super::model::{FrameModel, SkinWeights};
 use crate::error::{Error, Result};
@@ -26,14 +29,26 @@ struct SkinParams {
 pub struct GpuSkin {
     gpu: Arc<Gpu>,
     n: usize,
-    frames: wgpu::Buffer,
+    /// Own frame buffer (written from the host state), or `None` when bound
+    /// to the model's GPU frames.
+    frames: Option<wgpu::Buffer>,
     out: wgpu::Buffer,
     pipe: Arc<wgpu::ComputePipeline>,
     bg: wgpu::BindGroup,
 }
 
 impl GpuSkin {
+    /// Skins from the model's host state (uploaded at each [`Self::encode`]).
     pub fn new(gpu: Arc<Gpu>, m: &FrameModel, sw: &SkinWeights) -> Result<Self> {
+        Self::build(gpu, m, sw, None)
+    }
+
+    fn build(
+        gpu: Arc<Gpu>,
+        m: &FrameModel,
+        sw: &SkinWeights,
+        bound: Option<&wgpu::Buffer>,
+    ) -> Result<Self> {
         if m.params.blending != super::Blending::Linear {
             return Err(Error::Model(
                 "GPU skinning supports linear blending only".into(),
@@ -77,28 +92,35 @@ impl GpuSkin {
                 pad: 0,
             },
         );
-        let frames = storage_zeroed(&gpu, "skin frames", m.state.a.len() * 4);
+        let own = match bound {
+            Some(_) => None,
+            None => Some(storage_zeroed(&gpu, "skin frames", m.state.a.len() * 4)),
+        };
+        let frames = bound.or(own.as_ref()).expect("one of the two");
         let fr = storage(&gpu, "skin frame rest", &frest);
         let rb = storage(&gpu, "skin rest", &rest);
         let sb = storage(&gpu, "skin slots", &slot);
         let wb = storage(&gpu, "skin weights", &wt);
         let out = storage_zeroed(&gpu, "skin out", n * 16);
         let pipe = gpu.pipeline(&SKIN, "skin")?;
-        let bg = bind(&gpu, &pipe, 0, &[&prm, &frames, &fr, &rb, &sb, &wb, &out]);
+        let bg = bind(&gpu, &pipe, 0, &[&prm, frames, &fr, &rb, &sb, &wb, &out]);
         Ok(GpuSkin {
             gpu,
             n,
-            frames,
+            frames: own,
             out,
             pipe,
             bg,
         })
     }
 
-    /// Encodes the skinning pass for the model's current frames.
+    /// Encodes the skinning pass for the model's current frames (host state
+    /// for an own buffer, else the model's GPU frames).
     pub fn encode(&self, m: &FrameModel, enc: &mut wgpu::CommandEncoder) {
-        let a32: Vec<f32> = m.state.a.iter().map(|v| *v as f32).collect();
-        write(&self.gpu, &self.frames, &a32);
+        if let Some(f) = &self.frames {
+            let a32: Vec<f32> = m.state.a.iter().map(|v| *v as f32).collect();
+            write(&self.gpu, f, &a32);
+        }
         dispatch(
             enc,
             &self.pipe,
@@ -137,12 +159,15 @@ impl FrameModel {
     /// fused pass, no readback). Returns the mesh id.
     pub fn attach_mesh(&mut self, vertices: &[[f32; 3]]) -> Result<usize> {
         let sw = self.skin_weights(vertices)?;
-        let gs = match self.exec() {
-            Exec::Gpu(g) if self.params.blending == super::Blending::Linear => {
-                Some(GpuSkin::new(g.clone(), self, &sw)?)
+        let gs = match (self.exec(), &self.gpu) {
+            (Exec::Gpu(g), Some(gf)) if self.params.blending == super::Blending::Linear => {
+                Some(GpuSkin::build(g.clone(), self, &sw, Some(&gf.frames))?)
             }
             _ => None,
         };
+        if gs.is_some() {
+            self.push_state()?;
+        }
         if let Some(g) = &gs {
             let mut enc = g.gpu.device.create_command_encoder(&Default::default());
             g.encode(self, &mut enc);
@@ -152,7 +177,8 @@ impl FrameModel {
         Ok(self.meshes.len() - 1)
     }
 
-    /// Current vertex positions of attached mesh `id` (reads back on the GPU).
+    /// Current vertex positions of attached mesh `id` (reads back on the GPU;
+    /// CPU-skinned meshes of GPU models use the state of the last sync).
     pub fn mesh_positions(&self, id: usize) -> Result<Vec<[f32; 3]>> {
         let (sw, gs) = self
             .meshes

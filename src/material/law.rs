@@ -104,6 +104,19 @@ fn kappa(law: Law, p: &LawParams) -> f64 {
     base + p.extra_kappa
 }
 
+/// The law as coefficients `[λ, μ, C10, C01, κ]`: `Ψ = μ ε:ε + λ/2 (tr ε)²
+/// + C10 (Ī1 − 3) + C01 (Ī2 − 3) + κ/2 (J − 1)²` (absent terms are 0; κ
+/// includes `extra_kappa`). The GPU kernels evaluate this form.
+pub fn coefficients(law: Law, p: &LawParams) -> [f64; 5] {
+    let (lambda, mu) = if law == Law::Hooke {
+        (p.lambda, p.mu)
+    } else {
+        (0.0, 0.0)
+    };
+    let (c10, c01) = c10_c01(law, p);
+    [lambda, mu, c10, c01, kappa(law, p)]
+}
+
 fn tr(a: DMat3) -> f64 {
     a.x_axis.x + a.y_axis.y + a.z_axis.z
 }

@@ -1,0 +1,180 @@
+// Per-frame passes of the GPU implicit Euler step (eq. 5.5), so that a step
+// never reads back: `precondition` (rigid frames: mass block rotated to the
+// current orientation, block-Jacobi inverse of cm M + ck K_rest by
+// Gauss-Jordan), `rhs` (b = h (f + f_ext - alpha M v - (beta + h) K_s v), with
+// the A-form force and K v projected onto the DOFs) and `integrate`
+// (v += dv, q += h v; rigid orientation by eq. 5.6, renormalised).
+// kind: 0 affine/quadratic (DOFs = A-form), 1 rigid linear blending, 2 rigid
+// dual quaternions (point kernels already give DOF-form forces in the first 6
+// of each frame's 12 slots; external forces are A-form as for kind 1).
+
+struct Params { nf: u32, nd: u32, na: u32, kind: u32, h: f32, alpha: f32, beta: f32, cm: f32, ck: f32, pad0: u32, pad1: u32, pad2: u32 }
+
+@group(0) @binding(0) var<uniform> prm: Params;
+@group(0) @binding(1) var<storage, read_write> frames: array<f32>;
+@group(0) @binding(2) var<storage, read_write> tq: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read_write> vel: array<f32>;
+@group(0) @binding(4) var<storage, read> fixed: array<u32>;
+@group(0) @binding(5) var<storage, read> fint: array<f32>;
+@group(0) @binding(6) var<storage, read> kva: array<f32>;
+@group(0) @binding(7) var<storage, read> fext: array<f32>;
+@group(0) @binding(8) var<storage, read_write> mass: array<f32>;
+@group(0) @binding(9) var<storage, read_write> rhs_out: array<f32>;
+// Rigid: (m, s.xyz), inertia rows (3 vec4, w unused) in the rest orientation.
+@group(0) @binding(10) var<storage, read> rigid_mass: array<vec4<f32>>;
+@group(0) @binding(11) var<storage, read> krest: array<f32>;
+@group(0) @binding(12) var<storage, read_write> minv: array<f32>;
+@group(0) @binding(13) var<storage, read> dv: array<f32>;
+
+fn rot_of(f: u32) -> mat3x3<f32> {
+    let b = f * 12u + 1u;
+    return mat3x3<f32>(
+        vec3<f32>(frames[b], frames[b + 4u], frames[b + 8u]),
+        vec3<f32>(frames[b + 1u], frames[b + 5u], frames[b + 9u]),
+        vec3<f32>(frames[b + 2u], frames[b + 6u], frames[b + 10u]));
+}
+
+fn skew(v: vec3<f32>) -> mat3x3<f32> {
+    return mat3x3<f32>(vec3<f32>(0.0, v.z, -v.y), vec3<f32>(-v.z, 0.0, v.x), vec3<f32>(v.y, -v.x, 0.0));
+}
+
+@compute @workgroup_size(64)
+fn precondition(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let f = gid.x;
+    if (f >= prm.nf) { return; }
+    let r = rot_of(f);
+    let m = rigid_mass[4u * f];
+    let i0 = mat3x3<f32>(rigid_mass[4u * f + 1u].xyz, rigid_mass[4u * f + 2u].xyz, rigid_mass[4u * f + 3u].xyz);
+    // i0 holds rows as columns: transpose back (the inertia is symmetric anyway).
+    let ii = r * transpose(i0) * transpose(r);
+    let sx = skew(r * m.yzw);
+    var a = array<f32, 72>();
+    for (var row = 0u; row < 6u; row++) {
+        for (var c = 0u; c < 6u; c++) {
+            var mv = 0.0;
+            if (row < 3u && c < 3u) { if (row == c) { mv = m.x; } }
+            else if (row < 3u) { mv = -sx[c - 3u][row]; }
+            else if (c < 3u) { mv = sx[c][row - 3u]; }
+            else { mv = ii[c - 3u][row - 3u]; }
+            mass[f * 36u + row * 6u + c] = mv;
+            a[row * 12u + c] = prm.cm * mv + prm.ck * krest[f * 36u + row * 6u + c];
+            a[row * 12u + 6u + c] = select(0.0, 1.0, row == c);
+        }
+    }
+    var ok = fixed[f] == 0u;
+    // Gauss-Jordan with partial pivoting on [A | I].
+    for (var c = 0u; c < 6u && ok; c++) {
+        var piv = c;
+        for (var rr = c + 1u; rr < 6u; rr++) {
+            if (abs(a[rr * 12u + c]) > abs(a[piv * 12u + c])) { piv = rr; }
+        }
+        let pv = a[piv * 12u + c];
+        if (!(abs(pv) > 1e-30)) { ok = false; break; }
+        for (var k = 0u; k < 12u; k++) {
+            let t = a[c * 12u + k];
+            a[c * 12u + k] = a[piv * 12u + k] / pv;
+            if (piv != c) { a[piv * 12u + k] = t; }
+        }
+        // when piv == c the row was divided in place above
+        for (var rr = 0u; rr < 6u; rr++) {
+            if (rr == c) { continue; }
+            let fct = a[rr * 12u + c];
+            for (var k = 0u; k < 12u; k++) { a[rr * 12u + k] -= fct * a[c * 12u + k]; }
+        }
+    }
+    for (var row = 0u; row < 6u; row++) {
+        for (var c = 0u; c < 6u; c++) {
+            var v = select(0.0, 1.0, row == c);
+            if (ok) { v = a[row * 12u + 6u + c]; }
+            minv[f * 36u + row * 6u + c] = v;
+        }
+    }
+}
+
+// A-form generalised force of frame f projected onto its DOFs (rigid:
+// force and torque sum_c R_c x X_c).
+fn project(f: u32, r: mat3x3<f32>, src: u32, i: u32) -> f32 {
+    let a = f * prm.na;
+    if (prm.kind == 0u) {
+        if (src == 0u) { return fint[a + i]; }
+        if (src == 1u) { return kva[a + i]; }
+        return fext[a + i];
+    }
+    if (prm.kind == 2u && src < 2u) {
+        if (src == 0u) { return fint[a + i]; }
+        return kva[a + i];
+    }
+    var x = array<f32, 12>();
+    for (var k = 0u; k < 12u; k++) {
+        if (src == 0u) { x[k] = fint[a + k]; } else if (src == 1u) { x[k] = kva[a + k]; } else { x[k] = fext[a + k]; }
+    }
+    if (i < 3u) { return x[i * 4u]; }
+    var tau = vec3<f32>(0.0);
+    for (var k = 0u; k < 3u; k++) {
+        tau += cross(r[k], vec3<f32>(x[1u + k], x[5u + k], x[9u + k]));
+    }
+    return tau[i - 3u];
+}
+
+@compute @workgroup_size(64)
+fn rhs(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let f = gid.x;
+    if (f >= prm.nf) { return; }
+    let nd = prm.nd;
+    if (fixed[f] != 0u) {
+        for (var i = 0u; i < nd; i++) { rhs_out[f * nd + i] = 0.0; }
+        return;
+    }
+    var r = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
+    if (prm.kind != 0u) { r = rot_of(f); }
+    for (var i = 0u; i < nd; i++) {
+        var mv = 0.0;
+        for (var j = 0u; j < nd; j++) { mv += mass[(f * nd + i) * nd + j] * vel[f * nd + j]; }
+        let fi = project(f, r, 0u, i);
+        let ki = project(f, r, 1u, i);
+        let fe = project(f, r, 2u, i);
+        rhs_out[f * nd + i] = prm.h * (fi + fe - prm.alpha * mv + (prm.beta + prm.h) * ki);
+    }
+}
+
+fn qmul(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
+    return vec4<f32>(
+        a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
+        a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x,
+        a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w,
+        a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z);
+}
+
+@compute @workgroup_size(64)
+fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let f = gid.x;
+    if (f >= prm.nf) { return; }
+    let nd = prm.nd;
+    let hold = fixed[f] != 0u;
+    for (var i = 0u; i < nd; i++) {
+        var v = 0.0;
+        if (!hold) { v = vel[f * nd + i] + dv[f * nd + i]; }
+        vel[f * nd + i] = v;
+    }
+    if (hold) { return; }
+    let h = prm.h;
+    if (prm.kind == 0u) {
+        for (var i = 0u; i < nd; i++) { frames[f * prm.na + i] += h * vel[f * nd + i]; }
+        return;
+    }
+    let t = tq[2u * f].xyz + h * vec3<f32>(vel[f * 6u], vel[f * 6u + 1u], vel[f * 6u + 2u]);
+    let w = 0.5 * h * vec3<f32>(vel[f * 6u + 3u], vel[f * 6u + 4u], vel[f * 6u + 5u]);
+    let q0 = tq[2u * f + 1u];
+    let q = normalize(q0 + qmul(vec4<f32>(w, 0.0), q0));
+    tq[2u * f] = vec4<f32>(t, 0.0);
+    tq[2u * f + 1u] = q;
+    let x = q.x; let y = q.y; let z = q.z; let ww = q.w;
+    let rm = mat3x3<f32>(
+        vec3<f32>(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + ww * z), 2.0 * (x * z - ww * y)),
+        vec3<f32>(2.0 * (x * y - ww * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + ww * x)),
+        vec3<f32>(2.0 * (x * z + ww * y), 2.0 * (y * z - ww * x), 1.0 - 2.0 * (x * x + y * y)));
+    for (var row = 0u; row < 3u; row++) {
+        frames[f * 12u + row * 4u] = t[row];
+        for (var k = 0u; k < 3u; k++) { frames[f * 12u + row * 4u + 1u + k] = rm[k][row]; }
+    }
+}
