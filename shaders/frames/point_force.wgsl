@@ -119,14 +119,6 @@ fn strain_pull(st: Strain, sig: mat3x3<f32>) -> mat3x3<f32> {
     return st.f * sig;
 }
 
-fn cauchy_green(st: Strain) -> mat3x3<f32> {
-    if (prm.strain == 1u) {
-        let u = ident() + st.eps;
-        return u * u;
-    }
-    return ident() + st.eps * 2.0;
-}
-
 // sigma = (dC/d eps)^T X.
 fn from_cauchy_green(st: Strain, x: mat3x3<f32>) -> mat3x3<f32> {
     if (prm.strain == 1u) {
@@ -137,28 +129,42 @@ fn from_cauchy_green(st: Strain, x: mat3x3<f32>) -> mat3x3<f32> {
 }
 
 // ---- laws (law.rs) ----
-struct Inv { c: mat3x3<f32>, ci: mat3x3<f32>, i1: f32, i2: f32, j: f32, s23: f32 }
+// Invariants from D = C - I (small near rest), so that the stress terms,
+// which vanish at rest, are sums of small quantities in f32 rather than
+// differences of O(1) ones: I - C^-1 i1/3 = D C^-1 - C^-1 tr D / 3 and
+// i1 I - C - 2/3 i2 C^-1 = 2 D C^-1 + tr D I - D - 2/3 (2 tr D + q) C^-1 with
+// i2 = 3 + 2 tr D + q, q = (tr D^2 - D:D)/2 (same values as law.rs).
+struct Inv { c: mat3x3<f32>, ci: mat3x3<f32>, i1: f32, i2: f32, j: f32, s23: f32, a: mat3x3<f32>, b: mat3x3<f32> }
+
+fn cauchy_green_minus_identity(st: Strain) -> mat3x3<f32> {
+    if (prm.strain == 1u) { return st.eps * 2.0 + st.eps * st.eps; }
+    return st.eps * 2.0;
+}
 
 fn invariants(st: Strain) -> Inv {
-    let c = cauchy_green(st);
+    let dm = cauchy_green_minus_identity(st);
+    let c = ident() + dm;
     let det = determinant(c);
     var ci = ident();
     if (abs(det) > 1e-30) {
-        // inverse of a symmetric 3x3 by cofactors
+        // inverse by cofactors (rows are cross products of columns)
         ci = transpose(mat3x3<f32>(cross(c[1], c[2]), cross(c[2], c[0]), cross(c[0], c[1]))) * (1.0 / det);
     }
-    let i1 = tr3(c);
-    let i2 = 0.5 * (i1 * i1 - ddot(c, c));
+    let td = tr3(dm);
+    let q = 0.5 * (td * td - ddot(dm, dm));
+    let i1 = 3.0 + td;
+    let i2 = 3.0 + 2.0 * td + q;
     let ja = max(abs(st.j), 1e-12);
-    return Inv(c, ci, i1, i2, st.j, pow(ja, -2.0 / 3.0));
+    let s23 = pow(ja, -2.0 / 3.0);
+    let dci = dm * ci;
+    let a = (dci - ci * (td / 3.0)) * s23;
+    let b = (dci * 2.0 + ident() * td - dm - ci * (2.0 / 3.0 * (2.0 * td + q))) * (s23 * s23);
+    return Inv(c, ci, i1, i2, st.j, s23, a, b);
 }
 
-// X = dPsi/dC of the invariant part.
 fn dpsi_dc(v: Inv, c10: f32, c01: f32, k: f32) -> mat3x3<f32> {
-    let a = (ident() - v.ci * (v.i1 / 3.0)) * v.s23;
-    let b = (ident() * v.i1 - v.c - v.ci * (2.0 / 3.0 * v.i2)) * (v.s23 * v.s23);
     let cc = v.ci * (0.5 * v.j);
-    return a * c10 + b * c01 + cc * (k * (v.j - 1.0));
+    return v.a * c10 + v.b * c01 + cc * (k * (v.j - 1.0));
 }
 
 fn law_energy(st: Strain, m0: vec4<f32>, m1: vec4<f32>) -> f32 {
@@ -166,7 +172,10 @@ fn law_energy(st: Strain, m0: vec4<f32>, m1: vec4<f32>) -> f32 {
     var w = m0.z * ddot(st.eps, st.eps) + 0.5 * m0.y * t * t;
     if (m1.x != 0.0 || m1.y != 0.0 || m1.z != 0.0) {
         let v = invariants(st);
-        w += m1.x * (v.s23 * v.i1 - 3.0) + m1.y * (v.s23 * v.s23 * v.i2 - 3.0);
+        // s23 i1 - 3 and s23^2 i2 - 3 written as sums of small terms.
+        let s2 = v.s23 * v.s23;
+        w += m1.x * (3.0 * (v.s23 - 1.0) + v.s23 * (v.i1 - 3.0));
+        w += m1.y * (3.0 * (s2 - 1.0) + s2 * (v.i2 - 3.0));
         w += 0.5 * m1.z * (v.j - 1.0) * (v.j - 1.0);
     }
     return w;

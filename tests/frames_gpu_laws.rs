@@ -1,0 +1,385 @@
+//! GPU against CPU for the combinations the first GPU path lacked: the volume
+//! law, neo-Hookean and Mooney-Rivlin (each with both strain measures), the
+//! extra volume term `k/2 (J−1)²` on Hooke, and dual-quaternion blending of
+//! rigid frames with every law. For each: forces, stiffness products, a
+//! 20-step implicit Euler trajectory (state kept on the GPU, read back once by
+//! `sync`), and the GPU patch test. Grid 13×7×5 (455 voxels: 8 workgroups of
+//! 64 in voxels mode; 9 integration points otherwise), 4 frames.
+//!
+//! Tolerances (why):
+//! - forces and `K v`: 1e-4 of the largest component, at a random state of
+//!   DOF perturbations 0.01 (strains up to ~0.1 at voxels beside a frame,
+//!   where ∇w is large; at 0.02 a few of those near-inverted voxels push the
+//!   Green-Lagrange Mooney-Rivlin force difference to 1.4e-4 on llvmpipe). The GPU works in f32;
+//!   strains of ~1e-2 come from `FᵀF − I` or `RᵀF − I` (2 of 7 digits lost)
+//!   and the invariant laws add `Ī1 − 3`, `J − 1` and `C⁻¹` of near-identity
+//!   matrices (another digit), summed over a few hundred slots.
+//! - energies: 1e-3 relative (the invariant energies `C10 (Ī1 − 3)` cancel to
+//!   the strain squared, ~1e-4 of the terms, so f32 keeps ~3 digits).
+//! - trajectory: 1e-3 of the largest frame displacement after 20 steps: the
+//!   GPU CG stops at a 1e-5 relative residual (f32 floor) against 1e-8 on the
+//!   CPU, so each step's Δv differs by ~1e-5 relative, accumulated over 20 steps.
+//! - patch: F equals the imposed map to 1e-5 (f32 of O(1) entries through a
+//!   sum of 4 weighted blends); the net force, and every force of a rigid
+//!   motion, vanish to 1e-5 of the force scale (a 1% stretch's forces).
+
+mod common;
+mod frames_util;
+use frames_util::*;
+use glam::{DMat3, DQuat, DVec3};
+use voxframe::frames::{Blending, FrameModel, FrameParams, FrameType, IntegrationCount};
+use voxframe::gpu::Exec;
+use voxframe::material::{Law, StrainMeasure};
+use voxframe::voxel::Material;
+
+const FRAMES: [[f64; 3]; 4] = [
+    [0.01, 0.01, 0.01],
+    [0.11, 0.02, 0.03],
+    [0.03, 0.06, 0.02],
+    [0.1, 0.05, 0.04],
+];
+
+/// A law with its extra volume factor.
+#[derive(Clone, Copy, Debug)]
+struct Case {
+    ty: FrameType,
+    bl: Blending,
+    st: StrainMeasure,
+    law: Law,
+    volume_factor: f64,
+}
+
+fn new_cases() -> Vec<Case> {
+    let mut v = Vec::new();
+    for st in [StrainMeasure::GreenLagrange, StrainMeasure::Corotational] {
+        for (law, vf) in [
+            (Law::Volume, 0.0),
+            (Law::NeoHookean, 0.0),
+            (Law::MooneyRivlin, 0.0),
+            (Law::Hooke, 0.5),
+            (Law::MooneyRivlin, 0.5),
+        ] {
+            for (ty, bl) in [
+                (FrameType::Rigid, Blending::Linear),
+                (FrameType::Affine, Blending::Linear),
+                (FrameType::Quadratic, Blending::Linear),
+                (FrameType::Rigid, Blending::DualQuaternion),
+            ] {
+                v.push(Case {
+                    ty,
+                    bl,
+                    st,
+                    law,
+                    volume_factor: vf,
+                });
+            }
+        }
+        // Dual quaternions with the plain Hooke law are new on the GPU too.
+        v.push(Case {
+            ty: FrameType::Rigid,
+            bl: Blending::DualQuaternion,
+            st,
+            law: Law::Hooke,
+            volume_factor: 0.0,
+        });
+    }
+    v
+}
+
+fn params(c: Case, ip: IntegrationCount) -> FrameParams {
+    FrameParams {
+        frame_type: c.ty,
+        blending: c.bl,
+        strain: c.st,
+        law: c.law,
+        volume_factor: c.volume_factor,
+        integration_points: ip,
+        ..Default::default()
+    }
+}
+
+fn grid() -> voxframe::voxel::VoxelGrid {
+    box_grid(
+        [13, 7, 5],
+        0.01,
+        Material {
+            density: 1000.0,
+            young: 1e5,
+            poisson: 0.3,
+        },
+    )
+}
+
+fn build(exec: &Exec, p: FrameParams) -> FrameModel {
+    let g = grid();
+    let w = inverse_distance(&g, &FRAMES);
+    FrameModel::build(exec, &g, &w, &FRAMES, &[true, false, false, false], p).unwrap()
+}
+
+fn pair(exec: &Exec, c: Case, ip: IntegrationCount) -> (FrameModel, FrameModel) {
+    (build(&Exec::Cpu, params(c, ip)), build(exec, params(c, ip)))
+}
+
+fn maxabs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |a, b| a.max(b.abs()))
+}
+
+fn maxdiff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).fold(0.0, |m, (x, y)| m.max((x - y).abs()))
+}
+
+fn tag(c: Case) -> String {
+    format!(
+        "{:?} {:?} {:?} {:?} vf {}",
+        c.ty, c.bl, c.st, c.law, c.volume_factor
+    )
+}
+
+#[test]
+fn forces_and_stiffness_products_match_cpu() {
+    let Some(gpu) = common::gpu() else { return };
+    let exec = Exec::Gpu(gpu.gpu.clone());
+    let (mut worst_f, mut worst_k, mut worst_e, mut worst_df) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for (i, c) in new_cases().into_iter().enumerate() {
+        // Voxels mode (455 samples, several workgroups) for every other case.
+        let ip = if i % 2 == 0 {
+            IntegrationCount::Voxels
+        } else {
+            IntegrationCount::Count(9)
+        };
+        let (mut cm, mut gm) = pair(&exec, c, ip);
+        let n = cm.ndof();
+        let mut rng = Rng(11 + i as u64);
+        let dq: Vec<f64> = (0..n).map(|_| 0.01 * rng.sym()).collect();
+        cm.state.apply(&dq, 1.0);
+        gm.state.apply(&dq, 1.0);
+        let (fc, ec) = cm.forces();
+        // The GPU's corotational rotation is warm-started (8 iterations a
+        // pass, as in stepping): a few passes converge it to the CPU's.
+        for _ in 0..3 {
+            gm.forces_gpu().unwrap();
+        }
+        let (fg, eg) = gm.forces_gpu().unwrap();
+        let t = format!("{} {ip:?}", tag(c));
+        // The mapping alone: F per sample.
+        let (dfc, dfg) = (
+            cm.deformation_gradients(),
+            gm.deformation_gradients_gpu().unwrap(),
+        );
+        let ferr = dfc.iter().zip(&dfg).fold(0.0f64, |m, (a, b)| {
+            m.max(
+                (*a - *b)
+                    .abs()
+                    .to_cols_array()
+                    .iter()
+                    .cloned()
+                    .fold(0.0, f64::max),
+            )
+        });
+        assert!(ferr < 1e-5, "{t}: F error {ferr:.2e}");
+        let err = maxdiff(&fc, &fg) / maxabs(&fc);
+        assert!(err < 1e-4, "{t}: force error {err:.2e}");
+        let eerr = (ec - eg).abs() / ec.abs();
+        assert!(eerr < 1e-3, "{t}: energy {ec} vs {eg}");
+        let v: Vec<f64> = (0..n).map(|_| rng.sym()).collect();
+        let kc = cm.stiffness_product(&v);
+        let kg = gm.stiffness_product_gpu(&v).unwrap();
+        let kerr = maxdiff(&kc, &kg) / maxabs(&kc);
+        assert!(kerr < 1e-4, "{t}: K v error {kerr:.2e}");
+        eprintln!(
+            "{t}: {} samples, F err {ferr:.1e}, force err {err:.1e}, energy err {eerr:.1e}, Kv err {kerr:.1e}",
+            cm.samples.samples.len()
+        );
+        worst_f = worst_f.max(err);
+        worst_k = worst_k.max(kerr);
+        worst_e = worst_e.max(eerr);
+        worst_df = worst_df.max(ferr);
+    }
+    eprintln!(
+        "worst: F {worst_df:.1e}, force {worst_f:.1e}, energy {worst_e:.1e}, Kv {worst_k:.1e}"
+    );
+}
+
+#[test]
+fn trajectory_20_steps_matches_cpu() {
+    let Some(gpu) = common::gpu() else { return };
+    let exec = Exec::Gpu(gpu.gpu.clone());
+    let mut worst = 0.0f64;
+    for c in new_cases() {
+        // The volume law alone has no shear stiffness: the frames then shear
+        // freely under gravity (metres in 20 steps on the CPU too), an
+        // ill-posed motion whose f32/f64 paths part ways. Its forces, K v and
+        // patch test are above; here the volume term rides on Hooke and
+        // Mooney-Rivlin.
+        if c.law == Law::Volume {
+            continue;
+        }
+        // Time budget: every law on affine and dual-quaternion frames; rigid
+        // linear and quadratic frames with one law per strain measure (their
+        // kernels differ from the affine ones only in the mapping, which the
+        // force test covers for every law).
+        let one_law = match c.st {
+            StrainMeasure::GreenLagrange => c.law == Law::NeoHookean,
+            StrainMeasure::Corotational => c.law == Law::MooneyRivlin && c.volume_factor > 0.0,
+        };
+        if c.bl == Blending::Linear && c.ty != FrameType::Affine && !one_law {
+            continue;
+        }
+        let (mut cm, mut gm) = pair(&exec, c, IntegrationCount::Count(9));
+        let mut cg_gpu = 0;
+        for _ in 0..20 {
+            cm.step().unwrap();
+            let r = gm.step().unwrap();
+            cg_gpu += r.cg.iterations;
+        }
+        assert!(gm.gpu_state_ahead());
+        gm.sync().unwrap();
+        assert!(!gm.gpu_state_ahead());
+        let rest = FrameModel::build_rest_a(&cm);
+        let disp: Vec<f64> = cm.state.a.iter().zip(&rest).map(|(a, b)| a - b).collect();
+        let diff = maxdiff(&cm.state.a, &gm.state.a);
+        let err = diff / maxabs(&disp);
+        let verr = maxdiff(&cm.velocity, &gm.velocity) / maxabs(&cm.velocity);
+        let (ec, eg) = (cm.elastic_energy(), gm.elastic_energy());
+        eprintln!(
+            "{}: max frame displacement {:.3e}, CPU-GPU {diff:.2e} ({err:.1e}), velocity {verr:.1e}, energy {ec:.3e} vs {eg:.3e}, GPU CG {cg_gpu} its",
+            tag(c),
+            maxabs(&disp)
+        );
+        assert!(cg_gpu > 0, "{}: the GPU CG never iterated", tag(c));
+        assert!(
+            maxabs(&disp) > 1e-3,
+            "{}: nothing moved, the test is void",
+            tag(c)
+        );
+        assert!(err < 1e-3, "{}: trajectory differs by {err:.2e}", tag(c));
+        assert!(verr < 1e-2, "{}: velocity differs by {verr:.2e}", tag(c));
+        assert!(
+            (ec - eg).abs() < 1e-2 * ec.abs(),
+            "{}: energy {ec} vs {eg}",
+            tag(c)
+        );
+        worst = worst.max(err);
+    }
+    eprintln!("worst trajectory difference {worst:.1e} of the displacement");
+}
+
+/// Every frame gets the same map — affine for affine/quadratic frames, a
+/// rotation + translation for rigid ones (linear or dual quaternions): F is
+/// that map at every sample, the net force vanishes, and a rigid motion gives
+/// no force at all, for every new law and strain.
+#[test]
+fn gpu_patch_test() {
+    let Some(gpu) = common::gpu() else { return };
+    let exec = Exec::Gpu(gpu.gpu.clone());
+    let stretch = DMat3::from_cols(
+        DVec3::new(1.05, 0.03, -0.02),
+        DVec3::new(0.04, 0.96, 0.01),
+        DVec3::new(-0.03, 0.02, 1.02),
+    );
+    let rot = DMat3::from_quat(DQuat::from_scaled_axis(DVec3::new(0.3, -0.5, 0.2)));
+    let shift = DVec3::new(0.1, 0.0, -0.05);
+    let (mut worst_f, mut worst_net, mut worst_rigid) = (0.0f64, 0.0f64, 0.0f64);
+    for c in new_cases() {
+        let t = tag(c);
+        // Force scale: a 1% uniform stretch of affine frames with this law.
+        let mut a = build(
+            &exec,
+            params(
+                Case {
+                    ty: FrameType::Affine,
+                    bl: Blending::Linear,
+                    ..c
+                },
+                IntegrationCount::Voxels,
+            ),
+        );
+        for i in 0..4 {
+            a.state
+                .set_frame_affine(i, DMat3::from_diagonal(DVec3::splat(1.01)), DVec3::ZERO);
+        }
+        let scale = maxabs(&a.forces_gpu().unwrap().0);
+        let mut g = build(&exec, params(c, IntegrationCount::Voxels));
+        let maps: &[DMat3] = if c.ty == FrameType::Rigid {
+            &[rot]
+        } else {
+            &[stretch, rot]
+        };
+        for &map in maps {
+            for i in 0..4 {
+                g.state.set_frame_affine(i, map, shift);
+            }
+            // Corotational warm start needs a few passes to reach the rotation.
+            let mut f = g.forces_gpu().unwrap().0;
+            for _ in 0..4 {
+                f = g.forces_gpu().unwrap().0;
+            }
+            let ferr = g
+                .deformation_gradients_gpu()
+                .unwrap()
+                .iter()
+                .map(|fm| {
+                    (*fm - map)
+                        .abs()
+                        .to_cols_array()
+                        .iter()
+                        .cloned()
+                        .fold(0.0, f64::max)
+                })
+                .fold(0.0, f64::max);
+            assert!(ferr < 1e-5, "{t}: F error {ferr:.2e}");
+            let nd = c.ty.dofs();
+            let d = c.ty.basis_len();
+            let mut net = DVec3::ZERO;
+            for i in 0..4 {
+                for r in 0..3 {
+                    net[r] += f[if c.ty == FrameType::Rigid {
+                        i * nd + r
+                    } else {
+                        i * nd + r * d
+                    }];
+                }
+            }
+            let nerr = net.length() / scale;
+            assert!(nerr < 1e-5, "{t}: net force {net} (scale {scale:.3e})");
+            worst_f = worst_f.max(ferr);
+            worst_net = worst_net.max(nerr);
+            if map == rot {
+                let rerr = maxabs(&f) / scale;
+                assert!(rerr < 1e-5, "{t}: rigid-motion force {rerr:.2e} of scale");
+                worst_rigid = worst_rigid.max(rerr);
+            }
+        }
+    }
+    eprintln!("patch: worst F error {worst_f:.1e}, net force {worst_net:.1e}, rigid-motion force {worst_rigid:.1e} (of a 1% stretch)");
+}
+
+/// What the GPU path cannot do is a one-line error, not a panic.
+#[test]
+fn unsupported_is_an_error() {
+    let Some(gpu) = common::gpu() else { return };
+    let exec = Exec::Gpu(gpu.gpu.clone());
+    let g = grid();
+    let w = inverse_distance(&g, &FRAMES);
+    let p = FrameParams {
+        strain: StrainMeasure::Corotational,
+        geometric_stiffness: true,
+        ..Default::default()
+    };
+    let e = FrameModel::build(&exec, &g, &w, &FRAMES, &[true, false, false, false], p)
+        .err()
+        .expect("corotational geometric stiffness is CPU-only");
+    assert!(!e.to_string().contains('\n'));
+    let mut m = build(
+        &exec,
+        FrameParams {
+            frame_type: FrameType::Rigid,
+            blending: Blending::DualQuaternion,
+            integration_points: IntegrationCount::Count(9),
+            ..Default::default()
+        },
+    );
+    m.add_load([0.12, 0.03, 0.02], [0.0, 0.0, -1.0]).unwrap();
+    let e = m.step().err().expect("point loads on DQ are CPU-only");
+    assert!(!e.to_string().contains('\n'), "{e}");
+}
