@@ -370,16 +370,54 @@ fn unsupported_is_an_error() {
         .err()
         .expect("corotational geometric stiffness is CPU-only");
     assert!(!e.to_string().contains('\n'));
-    let mut m = build(
-        &exec,
-        FrameParams {
-            frame_type: FrameType::Rigid,
-            blending: Blending::DualQuaternion,
+}
+
+/// Point loads reach the frames through `Jᵀ` (eq. 5.21): constant A-form
+/// forces for linear blending, the dual-quaternion Jacobian at the current
+/// state (`dq_loads` pass, every step) otherwise. 20 steps with a tip load
+/// and no gravity, GPU against CPU (tolerance as for the trajectories).
+#[test]
+fn point_load_trajectory_matches_cpu() {
+    let Some(gpu) = common::gpu() else { return };
+    let exec = Exec::Gpu(gpu.gpu.clone());
+    for (ty, bl) in [
+        (FrameType::Affine, Blending::Linear),
+        (FrameType::Rigid, Blending::Linear),
+        (FrameType::Rigid, Blending::DualQuaternion),
+    ] {
+        let p = FrameParams {
+            frame_type: ty,
+            blending: bl,
+            law: Law::NeoHookean,
+            gravity: [0.0; 3],
             integration_points: IntegrationCount::Count(9),
             ..Default::default()
-        },
-    );
-    m.add_load([0.12, 0.03, 0.02], [0.0, 0.0, -1.0]).unwrap();
-    let e = m.step().err().expect("point loads on DQ are CPU-only");
-    assert!(!e.to_string().contains('\n'), "{e}");
+        };
+        let mut cm = build(&Exec::Cpu, p.clone());
+        let mut gm = build(&exec, p);
+        for m in [&mut cm, &mut gm] {
+            m.add_load([0.125, 0.035, 0.045], [0.0, 0.3, -1.0]).unwrap();
+            m.add_load([0.095, 0.005, 0.005], [0.5, 0.0, 0.0]).unwrap();
+        }
+        for _ in 0..20 {
+            cm.step().unwrap();
+            gm.step().unwrap();
+        }
+        gm.sync().unwrap();
+        let rest = FrameModel::build_rest_a(&cm);
+        let disp: Vec<f64> = cm.state.a.iter().zip(&rest).map(|(a, b)| a - b).collect();
+        let err = maxdiff(&cm.state.a, &gm.state.a) / maxabs(&disp);
+        eprintln!(
+            "{ty:?} {bl:?} point loads: max frame displacement {:.3e}, CPU-GPU {err:.1e} of it",
+            maxabs(&disp)
+        );
+        assert!(
+            maxabs(&disp) > 1e-4,
+            "{ty:?} {bl:?}: the loads moved nothing"
+        );
+        assert!(
+            err < 1e-3,
+            "{ty:?} {bl:?}: loaded trajectory differs by {err:.2e}"
+        );
+    }
 }

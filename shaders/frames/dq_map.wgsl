@@ -177,3 +177,48 @@ fn dq_map(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
         }
     }
 }
+
+// ---- point loads (eq. 5.21): J^T f at rest points, per influence slot ----
+// Same blend with constant weights (no gradient); the e2 part of P along
+// q_jk is the Jacobian column dp/dq_jk. Output per slot: 12 values, the
+// DOF-form generalised force in the first 6 (gathered per frame).
+@group(0) @binding(8) var<storage, read> load_x: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read> load_f: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> load_contrib: array<f32>;
+
+@compute @workgroup_size(64)
+fn dq_loads(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let l = gid.x;
+    if (l >= prm.n) { return; }
+    let x = load_x[l].xyz;
+    let force = load_f[l].xyz;
+    var b0 = vec4<f32>(0.0);
+    var be = vec4<f32>(0.0);
+    var sgn = array<f32, MAXK>();
+    var r_ref = vec4<f32>(0.0);
+    for (var j = 0u; j < prm.k; j++) {
+        let fr = slots[l * prm.k + j];
+        if (fr == NONE) { continue; }
+        let q = frame_dq(fr);
+        if (j == 0u) { r_ref = q.r; }
+        sgn[j] = select(1.0, -1.0, dot(q.r, r_ref) < 0.0);
+        let w = wgrad[l * prm.k + j].x;
+        b0 += sgn[j] * w * q.r;
+        be += sgn[j] * w * q.e;
+    }
+    let z = vec4<f32>(0.0);
+    let xh = mat3x4<f32>(vec4<f32>(x.x, 0.0, 0.0, 0.0), vec4<f32>(x.y, 0.0, 0.0, 0.0), vec4<f32>(x.z, 0.0, 0.0, 0.0));
+    for (var j = 0u; j < prm.k; j++) {
+        let fr = slots[l * prm.k + j];
+        let w = sgn[j] * wgrad[l * prm.k + j].x;
+        for (var kk = 0u; kk < 12u; kk++) {
+            var v = 0.0;
+            if (fr != NONE && kk < 6u) {
+                let dq = frame_dq_delta(fr, kk);
+                let p = apply_blend(xh, hq(b0, z, w * dq.r, z), hq(be, z, w * dq.e, z));
+                v = dot(force, vec3<f32>(p[0].z, p[1].z, p[2].z));
+            }
+            load_contrib[(l * prm.k + j) * 12u + kk] = v;
+        }
+    }
+}

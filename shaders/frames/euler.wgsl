@@ -15,8 +15,10 @@ struct Params { nf: u32, nd: u32, na: u32, kind: u32, h: f32, alpha: f32, beta: 
 @group(0) @binding(2) var<storage, read_write> tq: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> vel: array<f32>;
 @group(0) @binding(4) var<storage, read> fixed: array<u32>;
-@group(0) @binding(5) var<storage, read> fint: array<f32>;
-@group(0) @binding(6) var<storage, read> kva: array<f32>;
+// Elastic force then K v (gathered, A-form; DOF-form for kind 2), nf*na each.
+@group(0) @binding(5) var<storage, read> fk: array<f32>;
+// Kind 2: DOF-form point-load forces (first 6 of 12 per frame), else zero.
+@group(0) @binding(6) var<storage, read> fload: array<f32>;
 @group(0) @binding(7) var<storage, read> fext: array<f32>;
 @group(0) @binding(8) var<storage, read_write> mass: array<f32>;
 @group(0) @binding(9) var<storage, read_write> rhs_out: array<f32>;
@@ -95,18 +97,19 @@ fn precondition(@builtin(global_invocation_id) gid: vec3<u32>) {
 // force and torque sum_c R_c x X_c).
 fn project(f: u32, r: mat3x3<f32>, src: u32, i: u32) -> f32 {
     let a = f * prm.na;
+    let kvo = prm.nf * prm.na;
     if (prm.kind == 0u) {
-        if (src == 0u) { return fint[a + i]; }
-        if (src == 1u) { return kva[a + i]; }
+        if (src == 0u) { return fk[a + i]; }
+        if (src == 1u) { return fk[kvo + a + i]; }
         return fext[a + i];
     }
     if (prm.kind == 2u && src < 2u) {
-        if (src == 0u) { return fint[a + i]; }
-        return kva[a + i];
+        if (src == 0u) { return fk[a + i]; }
+        return fk[kvo + a + i];
     }
     var x = array<f32, 12>();
     for (var k = 0u; k < 12u; k++) {
-        if (src == 0u) { x[k] = fint[a + k]; } else if (src == 1u) { x[k] = kva[a + k]; } else { x[k] = fext[a + k]; }
+        if (src == 0u) { x[k] = fk[a + k]; } else if (src == 1u) { x[k] = fk[kvo + a + k]; } else { x[k] = fext[a + k]; }
     }
     if (i < 3u) { return x[i * 4u]; }
     var tau = vec3<f32>(0.0);
@@ -132,7 +135,8 @@ fn rhs(@builtin(global_invocation_id) gid: vec3<u32>) {
         for (var j = 0u; j < nd; j++) { mv += mass[(f * nd + i) * nd + j] * vel[f * nd + j]; }
         let fi = project(f, r, 0u, i);
         let ki = project(f, r, 1u, i);
-        let fe = project(f, r, 2u, i);
+        var fe = project(f, r, 2u, i);
+        if (prm.kind == 2u) { fe += fload[f * 12u + i]; }
         rhs_out[f * nd + i] = prm.h * (fi + fe - prm.alpha * mv + (prm.beta + prm.h) * ki);
     }
 }

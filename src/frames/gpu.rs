@@ -15,9 +15,10 @@
 //! Every frame type, both blendings (dual quaternions for rigid frames), both
 //! strain measures and every law (Hooke, volume, neo-Hookean, Mooney-Rivlin,
 //! plus the extra volume term) run on the GPU. Not on the GPU, with a clear
-//! error: the corotational geometric (rotation-rate) stiffness, dual-quaternion
-//! models with more than 8 influences per sample, and point loads on
-//! dual-quaternion models (their `Jᵀf` depends on the state).
+//! error: the corotational geometric (rotation-rate) stiffness and
+//! dual-quaternion models with more than 8 influences per sample (or per
+//! point load). Point loads of dual-quaternion models, whose `Jᵀf` depends on
+//! the state, are evaluated each step by `dq_map.wgsl::dq_loads`.
 //!
 //! A step ([`FrameModel::step`] on a GPU model) is one submission before the
 //! solve (mapping, forces, `K v`, rigid mass/preconditioner, right-hand side)
@@ -112,6 +113,18 @@ struct EulerParams {
 
 type Pass = (Arc<wgpu::ComputePipeline>, wgpu::BindGroup);
 
+/// Per-step point-load passes of a dual-quaternion model.
+struct DqLoads {
+    n: usize,
+    jt_f: Pass,
+    gather: Pass,
+}
+
+/// Constant buffers of the dual-quaternion mapping reused by the load passes.
+struct DqShared {
+    frame_rest: wgpu::Buffer,
+}
+
 /// Device buffers and bind groups of one model.
 pub struct GpuFrames {
     pub gpu: Arc<Gpu>,
@@ -128,8 +141,14 @@ pub struct GpuFrames {
     energy: wgpu::Buffer,
     pstate: wgpu::Buffer,
     out: wgpu::Buffer,
-    fint: wgpu::Buffer,
+    /// Elastic force then `K v` of the step's start (gathered), `nf·nd` each.
+    fk: wgpu::Buffer,
     fext: wgpu::Buffer,
+    /// Dual quaternions: DOF-form point-load force of the current state.
+    fload: wgpu::Buffer,
+    dq_loads: Option<DqLoads>,
+    /// Buffers the load passes bind (dual quaternions).
+    dq_shared: Option<DqShared>,
     mass: wgpu::Buffer,
     dq_pass: Option<Pass>,
     force: Pass,
@@ -282,8 +301,10 @@ impl GpuFrames {
         let offsets_b = storage(&gpu, "gather offsets", &offsets);
         let list_b = storage(&gpu, "gather list", &list);
         let out = storage_zeroed(&gpu, "frame forces", nf * nd * 4);
-        let fint = storage_zeroed(&gpu, "frame elastic forces", nf * nd * 4);
+        let fk = storage_zeroed(&gpu, "frame elastic forces and K v", 2 * nf * nd * 4);
         let fext = storage_zeroed(&gpu, "frame external forces", nf * nd * 4);
+        let fload = storage_zeroed(&gpu, "frame dq load forces", nf * nd * 4);
+        let mut dq_shared = None;
         let mk = |src: &KernelSource, entry: &str, list: &[(u32, &wgpu::Buffer)]| -> Result<Pass> {
             let p = gpu.pipeline(src, entry)?;
             let bg = bind_at(&gpu, &p, 0, list);
@@ -314,6 +335,9 @@ impl GpuFrames {
                     &dqp, &tq, &frest_b, &xs_b, &slots_b, &wg_b, &pstate, &gmat_b,
                 ],
             );
+            dq_shared = Some(DqShared {
+                frame_rest: frest_b,
+            });
             Some((p, bg))
         } else {
             None
@@ -453,8 +477,8 @@ impl GpuFrames {
                 (1, &frames),
                 (3, &vel),
                 (4, &fixed_b),
-                (5, &fint),
-                (6, &out),
+                (5, &fk),
+                (6, &fload),
                 (7, &fext),
                 (8, &mass),
                 (9, solver.rhs()),
@@ -486,8 +510,11 @@ impl GpuFrames {
             energy,
             pstate,
             out,
-            fint,
+            fk,
             fext,
+            fload,
+            dq_loads: None,
+            dq_shared,
             mass,
             dq_pass,
             force,
@@ -682,10 +709,9 @@ impl FrameModel {
                 }
             }
         }
-        if !self.loads.is_empty() && self.params.blending == Blending::DualQuaternion {
-            return Err(Error::Model(
-                "point loads on dual-quaternion models are CPU-only (their Jᵀf depends on the state); use the CPU or linear blending".into(),
-            ));
+        if self.params.blending == Blending::DualQuaternion {
+            // Their loads go through `dq_loads` at the current state.
+            return Ok(out.iter().map(|v| *v as f32).collect());
         }
         for l in &self.loads {
             let blocks = super::mapping::point_force_a(&self.state, l.x, &l.influences, l.force);
@@ -696,6 +722,97 @@ impl FrameModel {
             }
         }
         Ok(out.iter().map(|v| *v as f32).collect())
+    }
+
+    /// Builds the point-load passes of a dual-quaternion model (after loads
+    /// were added): `Jᵀf` per load slot, gathered per frame into `fload`.
+    fn dq_load_passes(&self) -> Result<DqLoads> {
+        let g = self.gpu_ref()?;
+        let shared = g
+            .dq_shared
+            .as_ref()
+            .ok_or_else(|| Error::Model("not a dual-quaternion model".into()))?;
+        let nl = self.loads.len();
+        let kl = self
+            .loads
+            .iter()
+            .map(|l| l.influences.len())
+            .max()
+            .unwrap_or(1)
+            .max(1);
+        if kl > DQ_MAX_INFLUENCES {
+            return Err(Error::Model(format!(
+                "a point load has {kl} influences, the GPU dual-quaternion path takes at most {DQ_MAX_INFLUENCES}"
+            )));
+        }
+        let mut slots = vec![u32::MAX; nl * kl];
+        let mut wgrad = vec![[0f32; 4]; nl * kl];
+        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); g.nf];
+        for (l, ld) in self.loads.iter().enumerate() {
+            for (j, &(fr, w)) in ld.influences.iter().enumerate() {
+                slots[l * kl + j] = fr;
+                wgrad[l * kl + j] = [w as f32, 0.0, 0.0, 0.0];
+                lists[fr as usize].push((l * kl + j) as u32);
+            }
+        }
+        let mut offsets = vec![0u32; g.nf + 1];
+        for f in 0..g.nf {
+            offsets[f + 1] = offsets[f] + lists[f].len() as u32;
+        }
+        let list: Vec<u32> = lists.concat();
+        let gpu = &g.gpu;
+        let lx: Vec<[f32; 4]> = self.loads.iter().map(|l| v4(l.x, 0.0)).collect();
+        let lf: Vec<[f32; 4]> = self.loads.iter().map(|l| v4(l.force, 0.0)).collect();
+        let prm = uniform(
+            gpu,
+            "dq load params",
+            &GatherParams {
+                nf: nl as u32,
+                nd: kl as u32,
+                pad0: 0,
+                pad1: 0,
+            },
+        );
+        let slots_b = storage(gpu, "dq load slots", &slots);
+        let wg_b = storage(gpu, "dq load weights", &wgrad);
+        let lx_b = storage(gpu, "dq load x", &lx);
+        let lf_b = storage(gpu, "dq load force", &lf);
+        let contrib = storage_zeroed(gpu, "dq load contributions", nl * kl * g.nd * 4);
+        let p = gpu.pipeline(&DQ_MAP, "dq_loads")?;
+        let bg = bind_at(
+            gpu,
+            &p,
+            0,
+            &[
+                (0, &prm),
+                (1, &g.tq),
+                (2, &shared.frame_rest),
+                (4, &slots_b),
+                (5, &wg_b),
+                (8, &lx_b),
+                (9, &lf_b),
+                (10, &contrib),
+            ],
+        );
+        let gprm = uniform(
+            gpu,
+            "dq load gather params",
+            &GatherParams {
+                nf: g.nf as u32,
+                nd: g.nd as u32,
+                pad0: 0,
+                pad1: 0,
+            },
+        );
+        let off_b = storage(gpu, "dq load offsets", &offsets);
+        let list_b = storage(gpu, "dq load list", &list);
+        let gp = gpu.pipeline(&GATHER, "gather")?;
+        let gbg = bind(gpu, &gp, 0, &[&gprm, &off_b, &list_b, &contrib, &g.fload]);
+        Ok(DqLoads {
+            n: nl,
+            jt_f: (p, bg),
+            gather: (gp, gbg),
+        })
     }
 
     /// Host-side inputs of a GPU step that change rarely: the Euler
@@ -723,10 +840,21 @@ impl FrameModel {
         };
         let fixed = self.fixed.clone();
         let nloads = self.loads.len();
+        let dq_loads =
+            if fext_now.is_some() && self.params.blending == Blending::DualQuaternion && nloads > 0
+            {
+                Some(self.dq_load_passes()?)
+            } else {
+                None
+            };
         let g = self.gpu.as_mut().expect("checked");
         if let Some(f) = fext_now {
             write(&g.gpu, &g.fext, &f);
             g.loads_uploaded = Some(nloads);
+            if dq_loads.is_none() {
+                write(&g.gpu, &g.fload, &vec![0f32; g.nf * g.nd]);
+            }
+            g.dq_loads = dq_loads;
         }
         let ep = EulerParams {
             nf: g.nf as u32,
@@ -799,8 +927,13 @@ impl FrameModel {
         let r = g.solver.solve_with(g, &params, false, |enc| {
             g.encode_forces(enc);
             let bytes = (g.nf * g.nd * 4) as u64;
-            enc.copy_buffer_to_buffer(&g.out, 0, &g.fint, 0, bytes);
+            enc.copy_buffer_to_buffer(&g.out, 0, &g.fk, 0, bytes);
             g.encode_product(enc, &g.lift_vel);
+            enc.copy_buffer_to_buffer(&g.out, 0, &g.fk, bytes, bytes);
+            if let Some(l) = &g.dq_loads {
+                GpuFrames::pass(enc, &l.jt_f, l.n);
+                GpuFrames::pass(enc, &l.gather, g.nf * g.nd);
+            }
             if let Some(p) = &g.precondition {
                 GpuFrames::pass(enc, p, g.nf);
             }
