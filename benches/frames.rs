@@ -114,6 +114,8 @@ fn run(exec: &Exec, label: &str, g: &VoxelGrid, nf: usize, np: usize, steps: usi
     for _ in 0..steps {
         cg += m.step().expect("step").cg.iterations;
     }
+    // GPU steps keep the state on the device: the timing includes one read back.
+    m.sync().expect("sync");
     let dt = t1.elapsed().as_secs_f64();
     println!(
         "{label}: steak {} voxels, {nf} frames, {} points ({} samples): init {init:.2} s, {:.1} steps/s, {:.1} CG iterations/step",

@@ -421,3 +421,65 @@ fn point_load_trajectory_matches_cpu() {
         );
     }
 }
+
+/// Dual-quaternion skinning (`skin.wgsl::skin_dq`) against the CPU blend:
+/// 1001 random points at a perturbed state, then a mesh attached to a GPU
+/// model, skinned from the GPU frames after 10 steps with no sync. 1e-5 m:
+/// f32 of ~0.1 m coordinates through a normalised blend.
+#[test]
+fn dq_skinning_matches_cpu() {
+    let Some(gpu) = common::gpu() else { return };
+    let exec = Exec::Gpu(gpu.gpu.clone());
+    let c = Case {
+        ty: FrameType::Rigid,
+        bl: Blending::DualQuaternion,
+        st: StrainMeasure::Corotational,
+        law: Law::Hooke,
+        volume_factor: 0.0,
+    };
+    let (mut cm, mut gm) = pair(&exec, c, IntegrationCount::Count(9));
+    let mut rng = Rng(5);
+    let pts: Vec<[f32; 3]> = (0..1001)
+        .map(|_| {
+            [
+                (0.13 * rng.next()) as f32,
+                (0.07 * rng.next()) as f32,
+                (0.05 * rng.next()) as f32,
+            ]
+        })
+        .collect();
+    let mut probe = build(&Exec::Cpu, params(c, IntegrationCount::Count(9)));
+    let dq: Vec<f64> = (0..probe.ndof()).map(|_| 0.3 * rng.sym()).collect();
+    probe.state.apply(&dq, 1.0);
+    let sw = probe.skin_weights(&pts).unwrap();
+    let a = voxframe::frames::skin::skin(&Exec::Cpu, &probe, &sw).unwrap();
+    let b = voxframe::frames::skin::skin(&exec, &probe, &sw).unwrap();
+    let dist = |a: &[[f32; 3]], b: &[[f32; 3]]| {
+        a.iter().zip(b).fold(0f32, |m, (p, q)| {
+            m.max((0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f32::max))
+        })
+    };
+    let moved = dist(&a, &pts);
+    let err = dist(&a, &b);
+    eprintln!("DQ skin: 1001 points moved up to {moved:.3} m, GPU-CPU {err:.1e} m");
+    assert!(moved > 1e-2, "the perturbation moved nothing");
+    assert!(err < 1e-5, "DQ skin error {err}");
+    let verts: Vec<[f32; 3]> = pts[..77].to_vec();
+    let mc = cm.attach_mesh(&verts).unwrap();
+    let mg = gm.attach_mesh(&verts).unwrap();
+    for _ in 0..10 {
+        cm.step().unwrap();
+        gm.step().unwrap();
+    }
+    let (pc, pg) = (
+        cm.mesh_positions(mc).unwrap(),
+        gm.mesh_positions(mg).unwrap(),
+    );
+    let merr = dist(&pc, &pg);
+    eprintln!(
+        "DQ attached mesh after 10 GPU steps (no sync): moved {:.3} m, GPU-CPU {merr:.1e} m",
+        dist(&pc, &verts)
+    );
+    assert!(gm.gpu_state_ahead());
+    assert!(merr < 1e-4, "attached DQ mesh differs by {merr} m");
+}

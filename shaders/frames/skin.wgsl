@@ -39,3 +39,50 @@ fn skin(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     out[v] = vec4<f32>(p, 1.0);
 }
+
+// Dual-quaternion skinning of rigid frames (eq. 5.2-5.3): blend the frames'
+// unit dual quaternions (sign-aligned to the first influence), normalise,
+// apply; CPU twin src/frames/dual_quat.rs::position.
+// Per frame: t (xyz), then the unit quaternion (x, y, z, w).
+@group(0) @binding(7) var<storage, read> tq: array<vec4<f32>>;
+
+fn qmul(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
+    return vec4<f32>(
+        a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
+        a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x,
+        a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w,
+        a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z);
+}
+
+fn qconj(a: vec4<f32>) -> vec4<f32> {
+    return vec4<f32>(-a.xyz, a.w);
+}
+
+fn qrot(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
+    return qmul(qmul(q, vec4<f32>(v, 0.0)), qconj(q)).xyz;
+}
+
+@compute @workgroup_size(64)
+fn skin_dq(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let v = gid.x + gid.y * nwg.x * 64u;
+    if (v >= prm.n) { return; }
+    let x = rest[v].xyz;
+    var b0 = vec4<f32>(0.0);
+    var be = vec4<f32>(0.0);
+    var r_ref = vec4<f32>(0.0);
+    for (var j = 0u; j < prm.k; j++) {
+        let fr = vslot[v * prm.k + j];
+        if (fr == NONE) { continue; }
+        let r = tq[2u * fr + 1u];
+        if (j == 0u) { r_ref = r; }
+        let s = select(1.0, -1.0, dot(r, r_ref) < 0.0) * vweight[v * prm.k + j];
+        let tau = tq[2u * fr].xyz - qrot(r, frame_rest[fr].xyz);
+        b0 += s * r;
+        be += s * 0.5 * qmul(vec4<f32>(tau, 0.0), r);
+    }
+    let n = length(b0);
+    let r = b0 / n;
+    let e = be / n - (dot(b0, be) / (n * n * n)) * b0;
+    let p = qrot(r, x) + 2.0 * qmul(e, qconj(r)).xyz;
+    out[v] = vec4<f32>(p, 1.0);
+}

@@ -135,7 +135,7 @@ pub struct GpuFrames {
     ndof: usize,
     kind: u32,
     pub(crate) frames: wgpu::Buffer,
-    tq: wgpu::Buffer,
+    pub(crate) tq: wgpu::Buffer,
     vel: wgpu::Buffer,
     da: wgpu::Buffer,
     energy: wgpu::Buffer,

@@ -1,15 +1,15 @@
 //! Skinning of mesh vertices on the GPU (`shaders/frames/skin.wgsl`, §5.6.2):
 //! per-vertex weights are taken once at rest ([`FrameModel::skin_weights`]),
 //! then every step each vertex is `Σ w_j A_j y_j*`. CPU twin:
-//! [`FrameModel::skin_cpu`]. Linear blending only on the GPU (dual-quaternion
-//! models skin attached meshes on the CPU from the synced state). A mesh
+//! [`FrameModel::skin_cpu`]. Dual-quaternion models use the `skin_dq` entry
+//! (blend of the frames' unit dual quaternions, eq. 5.2-5.3). A mesh
 //! attached to a GPU model reads the model's GPU frame buffer directly, so
 //! GPU steps skin it without any transfer.
 
 use super::model::{FrameModel, SkinWeights};
 use crate::error::{Error, Result};
 use crate::gpu::buffer::{read, storage, storage_zeroed, uniform, write};
-use crate::gpu::kernel::{bind, dispatch, grid_1d, KernelSource};
+use crate::gpu::kernel::{bind, bind_at, dispatch, grid_1d, KernelSource};
 use crate::gpu::{Exec, Gpu};
 use std::sync::Arc;
 
@@ -32,6 +32,8 @@ pub struct GpuSkin {
     /// Own frame buffer (written from the host state), or `None` when bound
     /// to the model's GPU frames.
     frames: Option<wgpu::Buffer>,
+    /// Dual-quaternion skinning (frames as `t`, quaternion pairs).
+    dq: bool,
     out: wgpu::Buffer,
     pipe: Arc<wgpu::ComputePipeline>,
     bg: wgpu::BindGroup,
@@ -49,11 +51,7 @@ impl GpuSkin {
         sw: &SkinWeights,
         bound: Option<&wgpu::Buffer>,
     ) -> Result<Self> {
-        if m.params.blending != super::Blending::Linear {
-            return Err(Error::Model(
-                "GPU skinning supports linear blending only".into(),
-            ));
-        }
+        let dq = m.params.blending == super::Blending::DualQuaternion;
         let n = sw.rest.len();
         let k = sw
             .influences
@@ -94,6 +92,7 @@ impl GpuSkin {
         );
         let own = match bound {
             Some(_) => None,
+            None if dq => Some(storage_zeroed(&gpu, "skin frames t q", m.state.len() * 32)),
             None => Some(storage_zeroed(&gpu, "skin frames", m.state.a.len() * 4)),
         };
         let frames = bound.or(own.as_ref()).expect("one of the two");
@@ -102,11 +101,32 @@ impl GpuSkin {
         let sb = storage(&gpu, "skin slots", &slot);
         let wb = storage(&gpu, "skin weights", &wt);
         let out = storage_zeroed(&gpu, "skin out", n * 16);
-        let pipe = gpu.pipeline(&SKIN, "skin")?;
-        let bg = bind(&gpu, &pipe, 0, &[&prm, frames, &fr, &rb, &sb, &wb, &out]);
+        let (pipe, bg) = if dq {
+            let pipe = gpu.pipeline(&SKIN, "skin_dq")?;
+            let bg = bind_at(
+                &gpu,
+                &pipe,
+                0,
+                &[
+                    (0, &prm),
+                    (2, &fr),
+                    (3, &rb),
+                    (4, &sb),
+                    (5, &wb),
+                    (6, &out),
+                    (7, frames),
+                ],
+            );
+            (pipe, bg)
+        } else {
+            let pipe = gpu.pipeline(&SKIN, "skin")?;
+            let bg = bind(&gpu, &pipe, 0, &[&prm, frames, &fr, &rb, &sb, &wb, &out]);
+            (pipe, bg)
+        };
         Ok(GpuSkin {
             gpu,
             n,
+            dq,
             frames: own,
             out,
             pipe,
@@ -118,8 +138,21 @@ impl GpuSkin {
     /// for an own buffer, else the model's GPU frames).
     pub fn encode(&self, m: &FrameModel, enc: &mut wgpu::CommandEncoder) {
         if let Some(f) = &self.frames {
-            let a32: Vec<f32> = m.state.a.iter().map(|v| *v as f32).collect();
-            write(&self.gpu, f, &a32);
+            if self.dq {
+                let tq: Vec<[f32; 4]> = (0..m.state.len())
+                    .flat_map(|i| {
+                        let (t, q) = (m.state.t[i], m.state.rot[i]);
+                        [
+                            [t.x as f32, t.y as f32, t.z as f32, 0.0],
+                            [q.x as f32, q.y as f32, q.z as f32, q.w as f32],
+                        ]
+                    })
+                    .collect();
+                write(&self.gpu, f, &tq);
+            } else {
+                let a32: Vec<f32> = m.state.a.iter().map(|v| *v as f32).collect();
+                write(&self.gpu, f, &a32);
+            }
         }
         dispatch(
             enc,
@@ -160,8 +193,12 @@ impl FrameModel {
     pub fn attach_mesh(&mut self, vertices: &[[f32; 3]]) -> Result<usize> {
         let sw = self.skin_weights(vertices)?;
         let gs = match (self.exec(), &self.gpu) {
-            (Exec::Gpu(g), Some(gf)) if self.params.blending == super::Blending::Linear => {
-                Some(GpuSkin::build(g.clone(), self, &sw, Some(&gf.frames))?)
+            (Exec::Gpu(g), Some(gf)) => {
+                let src = match self.params.blending {
+                    super::Blending::Linear => &gf.frames,
+                    super::Blending::DualQuaternion => &gf.tq,
+                };
+                Some(GpuSkin::build(g.clone(), self, &sw, Some(src))?)
             }
             _ => None,
         };
@@ -177,8 +214,7 @@ impl FrameModel {
         Ok(self.meshes.len() - 1)
     }
 
-    /// Current vertex positions of attached mesh `id` (reads back on the GPU;
-    /// CPU-skinned meshes of GPU models use the state of the last sync).
+    /// Current vertex positions of attached mesh `id` (reads back on the GPU).
     pub fn mesh_positions(&self, id: usize) -> Result<Vec<[f32; 3]>> {
         let (sw, gs) = self
             .meshes
