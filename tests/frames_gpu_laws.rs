@@ -354,22 +354,108 @@ fn gpu_patch_test() {
     eprintln!("patch: worst F error {worst_f:.1e}, net force {worst_net:.1e}, rigid-motion force {worst_rigid:.1e} (of a 1% stretch)");
 }
 
-/// What the GPU path cannot do is a one-line error, not a panic.
+/// What the GPU path cannot do is a one-line error, not a panic: the
+/// dual-quaternion mapping holds at most 8 influences per sample.
 #[test]
 fn unsupported_is_an_error() {
     let Some(gpu) = common::gpu() else { return };
     let exec = Exec::Gpu(gpu.gpu.clone());
     let g = grid();
-    let w = inverse_distance(&g, &FRAMES);
+    let frames: Vec<[f64; 3]> = (0..9)
+        .map(|i| [0.01 + 0.014 * i as f64, 0.01 + 0.005 * (i % 3) as f64, 0.02])
+        .collect();
+    let w = inverse_distance(&g, &frames);
     let p = FrameParams {
-        strain: StrainMeasure::Corotational,
-        geometric_stiffness: true,
+        frame_type: FrameType::Rigid,
+        blending: Blending::DualQuaternion,
+        integration_points: IntegrationCount::Count(12),
         ..Default::default()
     };
-    let e = FrameModel::build(&exec, &g, &w, &FRAMES, &[true, false, false, false], p)
+    let mut fixed = vec![false; 9];
+    fixed[0] = true;
+    let e = FrameModel::build(&exec, &g, &w, &frames, &fixed, p.clone())
         .err()
-        .expect("corotational geometric stiffness is CPU-only");
-    assert!(!e.to_string().contains('\n'));
+        .expect("9 influences exceed the GPU DQ mapping");
+    assert!(!e.to_string().contains('\n'), "{e}");
+    // The CPU takes it.
+    assert!(FrameModel::build(&Exec::Cpu, &g, &w, &frames, &fixed, p).is_ok());
+}
+
+/// The geometric stiffness (exact tangent: `δF σ` for Green-Lagrange; the
+/// rotation rate's terms for corotational) on the GPU against the CPU, for
+/// `K v` (tolerance 1e-4 as above) and a 20-step trajectory (1e-3).
+#[test]
+fn geometric_stiffness_matches_cpu() {
+    let Some(gpu) = common::gpu() else { return };
+    let exec = Exec::Gpu(gpu.gpu.clone());
+    let mut worst = (0.0f64, 0.0f64);
+    for st in [StrainMeasure::GreenLagrange, StrainMeasure::Corotational] {
+        for (law, vf) in [
+            (Law::Hooke, 0.0),
+            (Law::NeoHookean, 0.0),
+            (Law::MooneyRivlin, 0.5),
+        ] {
+            for (ty, bl) in [
+                (FrameType::Affine, Blending::Linear),
+                (FrameType::Quadratic, Blending::Linear),
+                (FrameType::Rigid, Blending::DualQuaternion),
+            ] {
+                let c = Case {
+                    ty,
+                    bl,
+                    st,
+                    law,
+                    volume_factor: vf,
+                };
+                let p = FrameParams {
+                    geometric_stiffness: true,
+                    ..params(c, IntegrationCount::Count(9))
+                };
+                let (mut cm, mut gm) = (build(&Exec::Cpu, p.clone()), build(&exec, p));
+                let n = cm.ndof();
+                let mut rng = Rng(3);
+                let dq: Vec<f64> = (0..n).map(|_| 0.01 * rng.sym()).collect();
+                cm.state.apply(&dq, 1.0);
+                gm.state.apply(&dq, 1.0);
+                cm.forces();
+                for _ in 0..4 {
+                    gm.forces_gpu().unwrap();
+                }
+                let v: Vec<f64> = (0..n).map(|_| rng.sym()).collect();
+                let kc = cm.stiffness_product(&v);
+                let kg = gm.stiffness_product_gpu(&v).unwrap();
+                let kerr = maxdiff(&kc, &kg) / maxabs(&kc);
+                assert!(kerr < 1e-4, "{} geometric: K v error {kerr:.2e}", tag(c));
+                let mut traj = f64::NAN;
+                if ty == FrameType::Affine || bl == Blending::DualQuaternion {
+                    let p = FrameParams {
+                        geometric_stiffness: true,
+                        ..params(c, IntegrationCount::Count(9))
+                    };
+                    let (mut cm, mut gm) = (build(&Exec::Cpu, p.clone()), build(&exec, p));
+                    for _ in 0..20 {
+                        cm.step().unwrap();
+                        gm.step().unwrap();
+                    }
+                    gm.sync().unwrap();
+                    let rest = FrameModel::build_rest_a(&cm);
+                    let disp: Vec<f64> = cm.state.a.iter().zip(&rest).map(|(a, b)| a - b).collect();
+                    traj = maxdiff(&cm.state.a, &gm.state.a) / maxabs(&disp);
+                    assert!(traj < 1e-3, "{} geometric: trajectory {traj:.2e}", tag(c));
+                    worst.1 = worst.1.max(traj);
+                }
+                eprintln!(
+                    "{} geometric: Kv err {kerr:.1e}, trajectory {traj:.1e}",
+                    tag(c)
+                );
+                worst.0 = worst.0.max(kerr);
+            }
+        }
+    }
+    eprintln!(
+        "geometric stiffness: worst Kv {:.1e}, trajectory {:.1e}",
+        worst.0, worst.1
+    );
 }
 
 /// Point loads reach the frames through `Jᵀ` (eq. 5.21): constant A-form

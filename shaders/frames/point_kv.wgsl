@@ -2,7 +2,8 @@
 // of the chain in point_force.wgsl: dF (linear: sum_j dA_j G_j; dual
 // quaternions: sum_jk dF/dq_jk v_jk) -> d eps = push(dF) -> d sigma (Hooke
 // part + invariant part with its curvature term, law.rs::stress_delta) ->
-// dP = pull(d sigma) (+ dF sigma, Green-Lagrange geometric term). The
+// dP = pull(d sigma) (+ the geometric term: dF sigma for Green-Lagrange; for
+// corotational the rotation rate's change of d eps and R [omega]x sigma). The
 // strain state is rebuilt from F, R, sigma stored by the force pass.
 
 struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32, dq: u32, pad1: u32 }
@@ -97,6 +98,40 @@ fn strain_eval(f: mat3x3<f32>, r: mat3x3<f32>) -> Strain {
 fn strain_push(st: Strain, df: mat3x3<f32>) -> mat3x3<f32> {
     if (prm.strain == 1u) { return sym(transpose(st.r) * df); }
     return sym(transpose(st.f) * df);
+}
+
+fn skew(v: vec3<f32>) -> mat3x3<f32> {
+    return mat3x3<f32>(vec3<f32>(0.0, v.z, -v.y), vec3<f32>(-v.z, 0.0, v.x), vec3<f32>(v.y, -v.x, 0.0));
+}
+
+// Corotational rotation rate for a change dF (strain.rs::rotation_rate):
+// omega = 2 (tr U I - U)^-1 axial(skew(R^T dF)).
+fn rotation_rate(st: Strain, df: mat3x3<f32>) -> vec3<f32> {
+    let u = ident() + st.eps;
+    let w = transpose(st.r) * df;
+    let sk = (w - transpose(w)) * 0.5;
+    let ax = vec3<f32>(sk[1].z, sk[2].x, sk[0].y);
+    let a = ident() * tr3(u) - u;
+    let det = determinant(a);
+    if (abs(det) < 1e-12) { return vec3<f32>(0.0); }
+    let ai = transpose(mat3x3<f32>(cross(a[1], a[2]), cross(a[2], a[0]), cross(a[0], a[1]))) * (1.0 / det);
+    return ai * ax * 2.0;
+}
+
+// Exact d eps including the change of rotation (geometric term on).
+fn strain_push_exact(st: Strain, df: mat3x3<f32>) -> mat3x3<f32> {
+    if (prm.strain == 1u) {
+        let u = ident() + st.eps;
+        return sym(transpose(st.r) * df) - sym(skew(rotation_rate(st, df)) * u);
+    }
+    return strain_push(st, df);
+}
+
+// Change of direction d(d eps/dF)^T sigma: dF sigma (Green-Lagrange),
+// R [omega]x sigma (corotational).
+fn strain_geometric(st: Strain, df: mat3x3<f32>, sig: mat3x3<f32>) -> mat3x3<f32> {
+    if (prm.strain == 1u) { return st.r * skew(rotation_rate(st, df)) * sig; }
+    return df * sig;
 }
 
 fn strain_pull(st: Strain, sig: mat3x3<f32>) -> mat3x3<f32> {
@@ -203,10 +238,11 @@ fn kv(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nw
     let m1 = mat[2u * s + 1u];
     let st = strain_eval(load(s, 0u), load(s, 9u));
     let sig = load(s, 18u);
-    let de = strain_push(st, df);
+    var de: mat3x3<f32>;
+    if (prm.geometric == 1u) { de = strain_push_exact(st, df); } else { de = strain_push(st, df); }
     let ds = law_stress_delta(st, m0, m1, de);
     var dp = strain_pull(st, ds);
-    if (prm.geometric == 1u && prm.strain == 0u) { dp += df * sig; }
+    if (prm.geometric == 1u) { dp += strain_geometric(st, df, sig); }
     let d = prm.d;
     let nd = 3u * d;
     for (var j = 0u; j < prm.k; j++) {

@@ -14,10 +14,9 @@
 //!
 //! Every frame type, both blendings (dual quaternions for rigid frames), both
 //! strain measures and every law (Hooke, volume, neo-Hookean, Mooney-Rivlin,
-//! plus the extra volume term) run on the GPU. Not on the GPU, with a clear
-//! error: the corotational geometric (rotation-rate) stiffness and
-//! dual-quaternion models with more than 8 influences per sample (or per
-//! point load). Point loads of dual-quaternion models, whose `Jᵀf` depends on
+//! plus the extra volume term) run on the GPU, with or without the geometric
+//! stiffness. Not on the GPU, with a clear error: dual-quaternion models with
+//! more than 8 influences per sample (or per point load). Point loads of dual-quaternion models, whose `Jᵀf` depends on
 //! the state, are evaluated each step by `dq_map.wgsl::dq_loads`.
 //!
 //! A step ([`FrameModel::step`] on a GPU model) is one submission before the
@@ -193,11 +192,6 @@ impl crate::solve::GpuOperator for GpuFrames {
 /// Whether the GPU path supports these parameters.
 pub fn supported(m: &FrameModel) -> Result<()> {
     let p = &m.params;
-    if p.geometric_stiffness && p.strain == StrainMeasure::Corotational {
-        return Err(Error::Model(
-            "the GPU frame path has no corotational geometric (rotation-rate) stiffness; use the CPU or turn geometric_stiffness off".into(),
-        ));
-    }
     if p.blending == Blending::DualQuaternion && m.samples.max_influences > DQ_MAX_INFLUENCES {
         return Err(Error::Model(format!(
             "the GPU dual-quaternion mapping takes at most {DQ_MAX_INFLUENCES} influences per sample, the model has {}; use the CPU or linear blending",

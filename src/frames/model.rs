@@ -42,6 +42,10 @@ pub struct SkinWeights {
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct StepReport {
     pub cg: CgReport,
+    /// Elastic energy at the start of the step and kinetic energy at its end.
+    /// NaN on a GPU model, whose step reads nothing back: after
+    /// [`FrameModel::sync`] use [`FrameModel::elastic_energy`] and
+    /// [`FrameModel::kinetic_energy`].
     pub elastic_energy: f64,
     pub kinetic_energy: f64,
     pub seconds: f64,
