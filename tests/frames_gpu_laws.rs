@@ -383,7 +383,8 @@ fn unsupported_is_an_error() {
 
 /// The geometric stiffness (exact tangent: `δF σ` for Green-Lagrange; the
 /// rotation rate's terms for corotational) on the GPU against the CPU, for
-/// `K v` (tolerance 1e-4 as above) and a 20-step trajectory (1e-3).
+/// `K v` (tolerance 1e-4 as above) for 3 laws × 3 mappings × 2 strains, and
+/// 20-step trajectories (1e-3) for neo-Hookean on affine and DQ frames.
 #[test]
 fn geometric_stiffness_matches_cpu() {
     let Some(gpu) = common::gpu() else { return };
@@ -426,8 +427,9 @@ fn geometric_stiffness_matches_cpu() {
                 let kg = gm.stiffness_product_gpu(&v).unwrap();
                 let kerr = maxdiff(&kc, &kg) / maxabs(&kc);
                 assert!(kerr < 1e-4, "{} geometric: K v error {kerr:.2e}", tag(c));
-                let mut traj = f64::NAN;
-                if ty == FrameType::Affine || bl == Blending::DualQuaternion {
+                let mut traj = f64::NAN; // NaN: no trajectory for this case
+                                         // Trajectories (time budget): neo-Hookean, affine and DQ frames.
+                if law == Law::NeoHookean && ty != FrameType::Quadratic {
                     let p = FrameParams {
                         geometric_stiffness: true,
                         ..params(c, IntegrationCount::Count(9))
@@ -568,4 +570,51 @@ fn dq_skinning_matches_cpu() {
     );
     assert!(gm.gpu_state_ahead());
     assert!(merr < 1e-4, "attached DQ mesh differs by {merr} m");
+}
+
+/// The whole scene run (`app::run`) with a new combination on the GPU: the
+/// step keeps its state on the GPU and the runner's per-step `sync` reads it
+/// back for the energy. Against the same scene on the CPU: per-step energies
+/// and the probe's displacement to 2e-2 relative — looser than above because
+/// the GPU run also computes its shape functions and samples on the GPU (f32
+/// weights), so the two models differ slightly, not only the stepping.
+#[test]
+fn scene_run_on_gpu_matches_cpu() {
+    let Some(gpu) = common::gpu() else { return };
+    let exec = Exec::Gpu(gpu.gpu.clone());
+    let scene = voxframe::scene::Scene::from_str(
+        "[volume]\nshape = \"box\"\nsize = [0.13, 0.05, 0.05]\nvoxel = 0.01\n\
+         [material]\nyoung = 1e5\n\
+         [model]\nkind = \"frames\"\nframe_type = \"rigid\"\nblending = \"dual_quaternion\"\nframes = 4\n\
+         integration_points = 9\nstrain = \"corotational\"\nlaw = \"neo_hookean\"\nvolume_stiffness = 2e4\n\
+         [solver]\nmode = \"dynamic\"\nsteps = 10\n\
+         [[fixed]]\nbox = [[0.0, 0.0, 0.0], [0.015, 0.05, 0.05]]\n\
+         [[probe]]\npoint = [0.125, 0.025, 0.025]\n",
+        "gpu_scene.toml",
+    )
+    .unwrap();
+    let base = std::env::temp_dir().join(format!("vf-frames-gpu-{}", std::process::id()));
+    let rc =
+        voxframe::app::run(&scene, &base.join("cpu"), &Exec::Cpu, &Default::default()).unwrap();
+    let rg = voxframe::app::run(&scene, &base.join("gpu"), &exec, &Default::default()).unwrap();
+    let _ = std::fs::remove_dir_all(&base);
+    assert_eq!(rc.energy.len(), 10);
+    assert_eq!(rg.energy.len(), 10);
+    let escale = rc.energy.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let eerr = rc
+        .energy
+        .iter()
+        .zip(&rg.energy)
+        .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()))
+        / escale;
+    let (dc, dg) = (rc.probes[0].displacement, rg.probes[0].displacement);
+    let dn = (0..3).map(|a| dc[a] * dc[a]).sum::<f64>().sqrt();
+    let derr = (0..3).map(|a| (dc[a] - dg[a]).powi(2)).sum::<f64>().sqrt() / dn;
+    eprintln!(
+        "scene run, DQ neo-Hookean + volume term: energy {:.3e} vs {:.3e} (worst step {eerr:.1e}), probe {dn:.3e} m (differs {derr:.1e})",
+        rc.energy[9], rg.energy[9]
+    );
+    assert!(dn > 1e-4, "the probe did not move");
+    assert!(eerr < 2e-2, "energies differ by {eerr:.2e}");
+    assert!(derr < 2e-2, "probe differs by {derr:.2e}");
 }
