@@ -618,3 +618,66 @@ fn scene_run_on_gpu_matches_cpu() {
     assert!(eerr < 2e-2, "energies differ by {eerr:.2e}");
     assert!(derr < 2e-2, "probe differs by {derr:.2e}");
 }
+
+/// `newton_steps = 3` (re-linearisation at `q0 + h v` inside a step) on the
+/// GPU against the CPU over 20 steps (tolerance 1e-3 of the displacement, as
+/// above). To show the iterations do something, the 1-iteration GPU run must
+/// differ from the 3-iteration one by more than 10× the CPU-GPU difference.
+#[test]
+fn newton_steps_trajectory_matches_cpu() {
+    let Some(gpu) = common::gpu() else { return };
+    let exec = Exec::Gpu(gpu.gpu.clone());
+    for c in [
+        Case {
+            ty: FrameType::Affine,
+            bl: Blending::Linear,
+            st: StrainMeasure::Corotational,
+            law: Law::Hooke,
+            volume_factor: 0.0,
+        },
+        Case {
+            ty: FrameType::Rigid,
+            bl: Blending::Linear,
+            st: StrainMeasure::Corotational,
+            law: Law::NeoHookean,
+            volume_factor: 0.0,
+        },
+        Case {
+            ty: FrameType::Rigid,
+            bl: Blending::DualQuaternion,
+            st: StrainMeasure::GreenLagrange,
+            law: Law::MooneyRivlin,
+            volume_factor: 0.5,
+        },
+    ] {
+        let run = |exec: &Exec, newton: usize| {
+            let p = FrameParams {
+                newton_steps: newton,
+                ..params(c, IntegrationCount::Count(9))
+            };
+            let mut m = build(exec, p);
+            for _ in 0..20 {
+                m.step().unwrap();
+            }
+            m.sync().unwrap();
+            m.state.a.clone()
+        };
+        let cpu = run(&Exec::Cpu, 3);
+        let gpu3 = run(&exec, 3);
+        let gpu1 = run(&exec, 1);
+        let rest = build(&Exec::Cpu, params(c, IntegrationCount::Count(9))).build_rest_a();
+        let disp: Vec<f64> = cpu.iter().zip(&rest).map(|(a, b)| a - b).collect();
+        let err = maxdiff(&cpu, &gpu3) / maxabs(&disp);
+        let effect = maxdiff(&gpu1, &gpu3) / maxabs(&disp);
+        eprintln!(
+            "{} newton_steps 3: CPU-GPU {err:.1e} of the displacement; 1 vs 3 iterations on the GPU {effect:.1e}",
+            tag(c)
+        );
+        assert!(err < 1e-3, "{}: differs by {err:.2e}", tag(c));
+        assert!(
+            effect > 10.0 * err,
+            "{}: iterations had no visible effect ({effect:.1e})",
+            tag(c)
+        );
+    }
+}

@@ -3,7 +3,11 @@
 // current orientation, block-Jacobi inverse of cm M + ck K_rest by
 // Gauss-Jordan), `rhs` (b = h (f + f_ext - alpha M v - (beta + h) K_s v), with
 // the A-form force and K v projected onto the DOFs) and `integrate`
-// (v += dv, q += h v; rigid orientation by eq. 5.6, renormalised).
+// (v += dv, q += h v; rigid orientation by eq. 5.6, renormalised). With
+// more than one nonlinear iteration per step (newton_steps, as on the CPU):
+// `accumulate` (v_trial += dv), `trial` (q = q0 + h v_trial) and `residual`
+// (g = -M (v_trial - v0) + h (f + f_ext - alpha M v_trial - beta K_s v_trial)
+// at the trial state).
 // kind: 0 affine/quadratic (DOFs = A-form), 1 rigid linear blending, 2 rigid
 // dual quaternions (point kernels already give DOF-form forces in the first 6
 // of each frame's 12 slots; external forces are A-form as for kind 1).
@@ -17,9 +21,10 @@ struct Params { nf: u32, nd: u32, na: u32, kind: u32, h: f32, alpha: f32, beta: 
 @group(0) @binding(4) var<storage, read> fixed: array<u32>;
 // Elastic force then K v (gathered, A-form; DOF-form for kind 2), nf*na each.
 @group(0) @binding(5) var<storage, read> fk: array<f32>;
-// Kind 2: DOF-form point-load forces (first 6 of 12 per frame), else zero.
-@group(0) @binding(6) var<storage, read> fload: array<f32>;
-@group(0) @binding(7) var<storage, read> fext: array<f32>;
+// External force: A-form gravity/loads, then (kind 2) the DOF-form point-load
+// force of the current state (first 6 of 12 per frame), nf*na each.
+@group(0) @binding(6) var<storage, read> fx: array<f32>;
+@group(0) @binding(7) var<storage, read_write> vtrial: array<f32>;
 @group(0) @binding(8) var<storage, read_write> mass: array<f32>;
 @group(0) @binding(9) var<storage, read_write> rhs_out: array<f32>;
 // Rigid: (m, s.xyz), inertia rows (3 vec4, w unused) in the rest orientation.
@@ -27,6 +32,9 @@ struct Params { nf: u32, nd: u32, na: u32, kind: u32, h: f32, alpha: f32, beta: 
 @group(0) @binding(11) var<storage, read> krest: array<f32>;
 @group(0) @binding(12) var<storage, read_write> minv: array<f32>;
 @group(0) @binding(13) var<storage, read> dv: array<f32>;
+// Start-of-step state (nonlinear iterations restore and offset from it).
+@group(0) @binding(14) var<storage, read> frames0: array<f32>;
+@group(0) @binding(15) var<storage, read> tq0: array<vec4<f32>>;
 
 fn rot_of(f: u32) -> mat3x3<f32> {
     let b = f * 12u + 1u;
@@ -101,7 +109,7 @@ fn project(f: u32, r: mat3x3<f32>, src: u32, i: u32) -> f32 {
     if (prm.kind == 0u) {
         if (src == 0u) { return fk[a + i]; }
         if (src == 1u) { return fk[kvo + a + i]; }
-        return fext[a + i];
+        return fx[a + i];
     }
     if (prm.kind == 2u && src < 2u) {
         if (src == 0u) { return fk[a + i]; }
@@ -109,7 +117,7 @@ fn project(f: u32, r: mat3x3<f32>, src: u32, i: u32) -> f32 {
     }
     var x = array<f32, 12>();
     for (var k = 0u; k < 12u; k++) {
-        if (src == 0u) { x[k] = fk[a + k]; } else if (src == 1u) { x[k] = fk[kvo + a + k]; } else { x[k] = fext[a + k]; }
+        if (src == 0u) { x[k] = fk[a + k]; } else if (src == 1u) { x[k] = fk[kvo + a + k]; } else { x[k] = fx[a + k]; }
     }
     if (i < 3u) { return x[i * 4u]; }
     var tau = vec3<f32>(0.0);
@@ -117,6 +125,18 @@ fn project(f: u32, r: mat3x3<f32>, src: u32, i: u32) -> f32 {
         tau += cross(r[k], vec3<f32>(x[1u + k], x[5u + k], x[9u + k]));
     }
     return tau[i - 3u];
+}
+
+// Elastic + external force of frame f, DOF i (projected).
+fn force_dof(f: u32, r: mat3x3<f32>, i: u32) -> f32 {
+    var fe = project(f, r, 2u, i);
+    if (prm.kind == 2u) { fe += fx[prm.nf * prm.na + f * 12u + i]; }
+    return project(f, r, 0u, i) + fe;
+}
+
+fn frame_rot(f: u32) -> mat3x3<f32> {
+    if (prm.kind != 0u) { return rot_of(f); }
+    return mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
 }
 
 @compute @workgroup_size(64)
@@ -128,16 +148,49 @@ fn rhs(@builtin(global_invocation_id) gid: vec3<u32>) {
         for (var i = 0u; i < nd; i++) { rhs_out[f * nd + i] = 0.0; }
         return;
     }
-    var r = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
-    if (prm.kind != 0u) { r = rot_of(f); }
+    let r = frame_rot(f);
     for (var i = 0u; i < nd; i++) {
         var mv = 0.0;
         for (var j = 0u; j < nd; j++) { mv += mass[(f * nd + i) * nd + j] * vel[f * nd + j]; }
-        let fi = project(f, r, 0u, i);
         let ki = project(f, r, 1u, i);
-        var fe = project(f, r, 2u, i);
-        if (prm.kind == 2u) { fe += fload[f * 12u + i]; }
-        rhs_out[f * nd + i] = prm.h * (fi + fe - prm.alpha * mv + (prm.beta + prm.h) * ki);
+        rhs_out[f * nd + i] = prm.h * (force_dof(f, r, i) - prm.alpha * mv + (prm.beta + prm.h) * ki);
+    }
+}
+
+// Backward Euler residual at the trial state (K v is K v_trial there).
+@compute @workgroup_size(64)
+fn residual(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let f = gid.x;
+    if (f >= prm.nf) { return; }
+    let nd = prm.nd;
+    if (fixed[f] != 0u) {
+        for (var i = 0u; i < nd; i++) { rhs_out[f * nd + i] = 0.0; }
+        return;
+    }
+    let r = frame_rot(f);
+    for (var i = 0u; i < nd; i++) {
+        var mv = 0.0;
+        var mdv = 0.0;
+        for (var j = 0u; j < nd; j++) {
+            let m = mass[(f * nd + i) * nd + j];
+            mv += m * vtrial[f * nd + j];
+            mdv += m * (vtrial[f * nd + j] - vel[f * nd + j]);
+        }
+        let ki = project(f, r, 1u, i);
+        rhs_out[f * nd + i] = -mdv + prm.h * (force_dof(f, r, i) - prm.alpha * mv + prm.beta * ki);
+    }
+}
+
+// v_trial += dv on free frames (held frames stay 0).
+@compute @workgroup_size(64)
+fn accumulate(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let f = gid.x;
+    if (f >= prm.nf) { return; }
+    let nd = prm.nd;
+    for (var i = 0u; i < nd; i++) {
+        var v = 0.0;
+        if (fixed[f] == 0u) { v = vtrial[f * nd + i] + dv[f * nd + i]; }
+        vtrial[f * nd + i] = v;
     }
 }
 
@@ -168,7 +221,12 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let t = tq[2u * f].xyz + h * vec3<f32>(vel[f * 6u], vel[f * 6u + 1u], vel[f * 6u + 2u]);
     let w = 0.5 * h * vec3<f32>(vel[f * 6u + 3u], vel[f * 6u + 4u], vel[f * 6u + 5u]);
-    let q0 = tq[2u * f + 1u];
+    set_rigid(f, t, tq[2u * f + 1u], w);
+}
+
+// Rigid frame f: position t, orientation q0 turned by eq. 5.6 with half-angle
+// vector w, renormalised; A-form refreshed.
+fn set_rigid(f: u32, t: vec3<f32>, q0: vec4<f32>, w: vec3<f32>) {
     let q = normalize(q0 + qmul(vec4<f32>(w, 0.0), q0));
     tq[2u * f] = vec4<f32>(t, 0.0);
     tq[2u * f + 1u] = q;
@@ -181,4 +239,21 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
         frames[f * 12u + row * 4u] = t[row];
         for (var k = 0u; k < 3u; k++) { frames[f * 12u + row * 4u + 1u + k] = rm[k][row]; }
     }
+}
+
+// Trial state q0 + h v_trial (held frames keep q0).
+@compute @workgroup_size(64)
+fn trial(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let f = gid.x;
+    if (f >= prm.nf) { return; }
+    let nd = prm.nd;
+    var s = prm.h;
+    if (fixed[f] != 0u) { s = 0.0; }
+    if (prm.kind == 0u) {
+        for (var i = 0u; i < nd; i++) { frames[f * prm.na + i] = frames0[f * prm.na + i] + s * vtrial[f * nd + i]; }
+        return;
+    }
+    let t = tq0[2u * f].xyz + s * vec3<f32>(vtrial[f * 6u], vtrial[f * 6u + 1u], vtrial[f * 6u + 2u]);
+    let w = 0.5 * s * vec3<f32>(vtrial[f * 6u + 3u], vtrial[f * 6u + 4u], vtrial[f * 6u + 5u]);
+    set_rigid(f, t, tq0[2u * f + 1u], w);
 }

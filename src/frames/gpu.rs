@@ -16,18 +16,22 @@
 //! strain measures and every law (Hooke, volume, neo-Hookean, Mooney-Rivlin,
 //! plus the extra volume term) run on the GPU, with or without the geometric
 //! stiffness. Not on the GPU, with a clear error: dual-quaternion models with
-//! more than 8 influences per sample (or per point load). Point loads of dual-quaternion models, whose `Jᵀf` depends on
-//! the state, are evaluated each step by `dq_map.wgsl::dq_loads`.
+//! more than 8 influences per sample (or per point load). Point loads of
+//! dual-quaternion models, whose `Jᵀf` depends on the state, are evaluated
+//! each step by `dq_map.wgsl::dq_loads`. The external force is re-uploaded
+//! when the number of point loads changes (edit loads by adding them).
 //!
 //! A step ([`FrameModel::step`] on a GPU model) is one submission before the
 //! solve (mapping, forces, `K v`, rigid mass/preconditioner, right-hand side)
 //! then the shared GPU PCG ([`crate::solve::GpuPcg`], scalars on the GPU, the
 //! host reads its residual every 8 iterations), then one submission for the
 //! integration and the skinning of attached meshes. The state stays on the
-//! GPU: call [`FrameModel::sync`] to read it back. Differences from the CPU
-//! step: one linearisation per step (`newton_steps` is ignored) and the
-//! block-Jacobi preconditioner uses the rest-state stiffness blocks (constant)
-//! with the current mass blocks.
+//! GPU: call [`FrameModel::sync`] to read it back. `newton_steps > 1` re-
+//! linearises at `q0 + h v` that many times in all (a fixed count: the CPU
+//! also stops early on a small increment). Other differences from the CPU
+//! step: the block-Jacobi preconditioner uses the rest-state stiffness blocks
+//! (constant) with the current mass blocks, and the per-sample polar rotations
+//! keep their trial-state warm start.
 
 use super::model::{FrameModel, StepReport};
 use super::{Blending, FrameType};
@@ -142,7 +146,9 @@ pub struct GpuFrames {
     out: wgpu::Buffer,
     /// Elastic force then `K v` of the step's start (gathered), `nf·nd` each.
     fk: wgpu::Buffer,
-    fext: wgpu::Buffer,
+    /// External force: A-form gravity/loads, then (dual quaternions) the
+    /// DOF-form point-load force of the current state, `nf·nd` each.
+    fx: wgpu::Buffer,
     /// Dual quaternions: DOF-form point-load force of the current state.
     fload: wgpu::Buffer,
     dq_loads: Option<DqLoads>,
@@ -155,6 +161,14 @@ pub struct GpuFrames {
     gather: Pass,
     lift: Pass,
     lift_vel: Pass,
+    /// Nonlinear iterations: trial velocity, start-of-step state and passes.
+    vtrial: wgpu::Buffer,
+    frames0: wgpu::Buffer,
+    tq0: wgpu::Buffer,
+    lift_trial: Pass,
+    residual: Pass,
+    accumulate: Pass,
+    trial: Pass,
     combine: Pass,
     precondition: Option<Pass>,
     rhs: Pass,
@@ -296,7 +310,10 @@ impl GpuFrames {
         let list_b = storage(&gpu, "gather list", &list);
         let out = storage_zeroed(&gpu, "frame forces", nf * nd * 4);
         let fk = storage_zeroed(&gpu, "frame elastic forces and K v", 2 * nf * nd * 4);
-        let fext = storage_zeroed(&gpu, "frame external forces", nf * nd * 4);
+        let fx = storage_zeroed(&gpu, "frame external forces", 2 * nf * nd * 4);
+        let vtrial = storage_zeroed(&gpu, "frames trial velocity", nf * ndof * 4);
+        let frames0 = storage_zeroed(&gpu, "frames A at step start", nf * nd * 4);
+        let tq0 = storage_zeroed(&gpu, "frames t q at step start", nf * 32);
         let fload = storage_zeroed(&gpu, "frame dq load forces", nf * nd * 4);
         let mut dq_shared = None;
         let mk = |src: &KernelSource, entry: &str, list: &[(u32, &wgpu::Buffer)]| -> Result<Pass> {
@@ -472,10 +489,58 @@ impl GpuFrames {
                 (3, &vel),
                 (4, &fixed_b),
                 (5, &fk),
-                (6, &fload),
-                (7, &fext),
+                (6, &fx),
                 (8, &mass),
                 (9, solver.rhs()),
+            ],
+        )?;
+        let residual = mk(
+            &EULER,
+            "residual",
+            &[
+                (0, &euler_params),
+                (1, &frames),
+                (3, &vel),
+                (4, &fixed_b),
+                (5, &fk),
+                (6, &fx),
+                (7, &vtrial),
+                (8, &mass),
+                (9, solver.rhs()),
+            ],
+        )?;
+        let accumulate = mk(
+            &EULER,
+            "accumulate",
+            &[
+                (0, &euler_params),
+                (4, &fixed_b),
+                (7, &vtrial),
+                (13, solver.solution()),
+            ],
+        )?;
+        let trial = mk(
+            &EULER,
+            "trial",
+            &[
+                (0, &euler_params),
+                (1, &frames),
+                (2, &tq),
+                (4, &fixed_b),
+                (7, &vtrial),
+                (14, &frames0),
+                (15, &tq0),
+            ],
+        )?;
+        let lift_trial = mk(
+            &FRAME_OPS,
+            "lift",
+            &[
+                (0, &ops_params),
+                (1, &vtrial),
+                (2, &frames),
+                (3, &fixed_b),
+                (4, &da),
             ],
         )?;
         let integrate = mk(
@@ -505,8 +570,15 @@ impl GpuFrames {
             pstate,
             out,
             fk,
-            fext,
+            fx,
             fload,
+            vtrial,
+            frames0,
+            tq0,
+            lift_trial,
+            residual,
+            accumulate,
+            trial,
             dq_loads: None,
             dq_shared,
             mass,
@@ -842,12 +914,11 @@ impl FrameModel {
                 None
             };
         let g = self.gpu.as_mut().expect("checked");
-        if let Some(f) = fext_now {
-            write(&g.gpu, &g.fext, &f);
+        if let Some(mut f) = fext_now {
+            // The second half (DQ point loads) is filled per step when used.
+            f.resize(2 * g.nf * g.nd, 0.0);
+            write(&g.gpu, &g.fx, &f);
             g.loads_uploaded = Some(nloads);
-            if dq_loads.is_none() {
-                write(&g.gpu, &g.fload, &vec![0f32; g.nf * g.nd]);
-            }
             g.dq_loads = dq_loads;
         }
         let ep = EulerParams {
@@ -918,22 +989,59 @@ impl FrameModel {
             check_every: 8,
             require_convergence: false,
         };
-        let r = g.solver.solve_with(g, &params, false, |enc| {
+        let bytes = (g.nf * g.nd * 4) as u64;
+        // Forces, K v_lift (into fk), DQ loads, rigid mass + preconditioner:
+        // the linearisation at the frames' current (start or trial) state.
+        let linearise = |enc: &mut wgpu::CommandEncoder, lift: &Pass| {
             g.encode_forces(enc);
-            let bytes = (g.nf * g.nd * 4) as u64;
             enc.copy_buffer_to_buffer(&g.out, 0, &g.fk, 0, bytes);
-            g.encode_product(enc, &g.lift_vel);
+            g.encode_product(enc, lift);
             enc.copy_buffer_to_buffer(&g.out, 0, &g.fk, bytes, bytes);
             if let Some(l) = &g.dq_loads {
                 GpuFrames::pass(enc, &l.jt_f, l.n);
                 GpuFrames::pass(enc, &l.gather, g.nf * g.nd);
+                enc.copy_buffer_to_buffer(&g.fload, 0, &g.fx, bytes, bytes);
             }
             if let Some(p) = &g.precondition {
                 GpuFrames::pass(enc, p, g.nf);
             }
+        };
+        let newton = self.params.newton_steps.max(1);
+        let mut r = g.solver.solve_with(g, &params, false, |enc| {
+            if newton > 1 {
+                enc.copy_buffer_to_buffer(&g.frames, 0, &g.frames0, 0, bytes);
+                enc.copy_buffer_to_buffer(&g.tq, 0, &g.tq0, 0, (g.nf * 32) as u64);
+            }
+            linearise(enc, &g.lift_vel);
             GpuFrames::pass(enc, &g.rhs, g.nf);
         })?;
+        // Further iterations re-linearise at q0 + h v (Newton on the backward
+        // Euler residual, as the CPU's `newton_steps`; a fixed count here, the
+        // CPU also stops early on a small increment).
+        let mut iterations = r.iterations;
+        for it in 1..newton {
+            r = g.solver.solve_with(g, &params, false, |enc| {
+                if it == 1 {
+                    let vb = (g.nf * g.ndof * 4) as u64;
+                    enc.copy_buffer_to_buffer(&g.vel, 0, &g.vtrial, 0, vb);
+                }
+                GpuFrames::pass(enc, &g.accumulate, g.nf);
+                GpuFrames::pass(enc, &g.trial, g.nf);
+                linearise(enc, &g.lift_trial);
+                GpuFrames::pass(enc, &g.residual, g.nf);
+            })?;
+            iterations += r.iterations;
+        }
         let mut enc = g.gpu.device.create_command_encoder(&Default::default());
+        if newton > 1 {
+            // v = v_trial + dv; back to q0; integrate with a zero increment.
+            GpuFrames::pass(&mut enc, &g.accumulate, g.nf);
+            enc.copy_buffer_to_buffer(&g.frames0, 0, &g.frames, 0, bytes);
+            enc.copy_buffer_to_buffer(&g.tq0, 0, &g.tq, 0, (g.nf * 32) as u64);
+            let vb = (g.nf * g.ndof * 4) as u64;
+            enc.copy_buffer_to_buffer(&g.vtrial, 0, &g.vel, 0, vb);
+            enc.clear_buffer(g.solver.solution(), 0, None);
+        }
         GpuFrames::pass(&mut enc, &g.integrate, g.nf);
         for (_, gs) in &self.meshes {
             if let Some(s) = gs {
@@ -942,6 +1050,7 @@ impl FrameModel {
         }
         g.gpu.queue.submit([enc.finish()]);
         self.gpu_ahead = true;
+        r.iterations = iterations;
         let cg = super::linalg::CgReport {
             iterations: r.iterations,
             relative_residual: r.residual,
