@@ -731,11 +731,12 @@ impl FrameModel {
         out
     }
 
-    /// Elastic forces and energy computed on the GPU at the host state (or at
-    /// the GPU's own after GPU steps not yet synced); error on `Exec::Cpu`.
-    /// Rigid forces are projected with the host rotations, so call
-    /// [`Self::sync`] after GPU steps.
+    /// Elastic forces and energy computed on the GPU at the current state
+    /// (after GPU steps it is first read back by [`Self::sync`], so the host
+    /// projection of rigid forces uses the same rotations); error on
+    /// `Exec::Cpu`.
     pub fn forces_gpu(&mut self) -> Result<(Vec<f64>, f64)> {
+        self.sync()?;
         self.push_state()?;
         let (fa, e) = self.gpu_ref()?.forces()?;
         Ok((self.project_all(&fa), e))
@@ -1083,7 +1084,12 @@ impl FrameModel {
         let g = self.gpu_ref()?;
         let a = read::<f32>(&g.gpu, &g.frames, g.nf * g.nd)?;
         let v = read::<f32>(&g.gpu, &g.vel, g.nf * g.ndof)?;
-        let tq = read::<[f32; 4]>(&g.gpu, &g.tq, 2 * g.nf)?;
+        let rigid = self.params.frame_type == FrameType::Rigid;
+        let tq = if rigid {
+            read::<[f32; 4]>(&g.gpu, &g.tq, 2 * g.nf)?
+        } else {
+            Vec::new()
+        };
         let e = g.energy()?;
         if v.iter().chain(&a).any(|x| !x.is_finite()) {
             return Err(Error::Model("frame velocities became non-finite".into()));
@@ -1094,7 +1100,7 @@ impl FrameModel {
         for (dst, src) in self.velocity.iter_mut().zip(&v) {
             *dst = *src as f64;
         }
-        if self.params.frame_type == FrameType::Rigid {
+        if rigid {
             for i in 0..self.state.len() {
                 let (t, q) = (tq[2 * i], tq[2 * i + 1]);
                 self.state.t[i] = DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64);
