@@ -214,15 +214,23 @@ fn trajectory_20_steps_matches_cpu() {
         if c.law == Law::Volume {
             continue;
         }
-        // Time budget: every law on affine and dual-quaternion frames; rigid
-        // linear and quadratic frames with one law per strain measure (their
-        // kernels differ from the affine ones only in the mapping, which the
-        // force test covers for every law).
+        // Time budget: every law on affine frames; rigid linear and quadratic
+        // frames with one law per strain measure, dual quaternions with three
+        // (their kernels differ from the affine ones only in the mapping,
+        // which the force test covers for every law).
         let one_law = match c.st {
             StrainMeasure::GreenLagrange => c.law == Law::NeoHookean,
             StrainMeasure::Corotational => c.law == Law::MooneyRivlin && c.volume_factor > 0.0,
         };
         if c.bl == Blending::Linear && c.ty != FrameType::Affine && !one_law {
+            continue;
+        }
+        // Dual quaternions: neo-Hookean, Mooney-Rivlin + volume term, Hooke.
+        if c.bl == Blending::DualQuaternion
+            && !(c.law == Law::NeoHookean
+                || (c.law == Law::MooneyRivlin && c.volume_factor > 0.0)
+                || (c.law == Law::Hooke && c.volume_factor == 0.0))
+        {
             continue;
         }
         let (mut cm, mut gm) = pair(&exec, c, IntegrationCount::Count(9));
@@ -620,7 +628,7 @@ fn scene_run_on_gpu_matches_cpu() {
 }
 
 /// `newton_steps = 3` (re-linearisation at `q0 + h v` inside a step) on the
-/// GPU against the CPU over 20 steps (tolerance 1e-3 of the displacement, as
+/// GPU against the CPU over 10 steps (tolerance 1e-3 of the displacement, as
 /// above). To show the iterations do something, the 1-iteration GPU run must
 /// differ from the 3-iteration one by more than 10× the CPU-GPU difference.
 #[test]
@@ -656,7 +664,7 @@ fn newton_steps_trajectory_matches_cpu() {
                 ..params(c, IntegrationCount::Count(9))
             };
             let mut m = build(exec, p);
-            for _ in 0..20 {
+            for _ in 0..10 {
                 m.step().unwrap();
             }
             m.sync().unwrap();

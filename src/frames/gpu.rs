@@ -9,8 +9,9 @@
 //!   atomics);
 //! - `frame_ops.wgsl` — lift / combine of the PCG operator `(cm M + ck K_s) x`;
 //! - `euler.wgsl` — rotated rigid mass + block-Jacobi inverse, the implicit
-//!   Euler right-hand side and the integration (CPU twins
-//!   [`FrameModel::euler_system`] and `finish_step`).
+//!   Euler right-hand side, nonlinear-iteration residual and the integration;
+//!   its host, the GPU step and `sync`, is [`super::gpu_euler`] (CPU twins
+//!   [`FrameModel::euler_system`] and the CPU step).
 //!
 //! Every frame type, both blendings (dual quaternions for rigid frames), both
 //! strain measures and every law (Hooke, volume, neo-Hookean, Mooney-Rivlin,
@@ -33,14 +34,14 @@
 //! (constant) with the current mass blocks, and the per-sample polar rotations
 //! keep their trial-state warm start.
 
-use super::model::{FrameModel, StepReport};
+use super::model::FrameModel;
 use super::{Blending, FrameType};
 use crate::error::{Error, Result};
 use crate::gpu::buffer::{read, storage, storage_zeroed, uniform, write};
 use crate::gpu::kernel::{bind, bind_at, dispatch, grid_1d, KernelSource};
 use crate::gpu::Gpu;
 use crate::material::StrainMeasure;
-use glam::{DMat3, DQuat, DVec3};
+use glam::{DMat3, DVec3};
 use std::sync::Arc;
 
 /// `shaders/frames/point_force.wgsl`.
@@ -61,15 +62,15 @@ pub const DQ_MAX_INFLUENCES: usize = 8;
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct OpsParams {
-    nf: u32,
-    nd: u32,
-    na: u32,
-    rigid: u32,
-    cm: f32,
-    ck: f32,
-    pad0: u32,
-    pad1: u32,
+pub(super) struct OpsParams {
+    pub(super) nf: u32,
+    pub(super) nd: u32,
+    pub(super) na: u32,
+    pub(super) rigid: u32,
+    pub(super) cm: f32,
+    pub(super) ck: f32,
+    pub(super) pad0: u32,
+    pub(super) pad1: u32,
 }
 
 /// Rotation iterations per force pass on the GPU (warm-started).
@@ -90,99 +91,99 @@ struct PassParams {
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct GatherParams {
-    nf: u32,
-    nd: u32,
-    pad0: u32,
-    pad1: u32,
+pub(super) struct GatherParams {
+    pub(super) nf: u32,
+    pub(super) nd: u32,
+    pub(super) pad0: u32,
+    pub(super) pad1: u32,
 }
 
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-struct EulerParams {
-    nf: u32,
-    nd: u32,
-    na: u32,
-    kind: u32,
-    h: f32,
-    alpha: f32,
-    beta: f32,
-    cm: f32,
-    ck: f32,
-    pad0: u32,
-    pad1: u32,
-    pad2: u32,
+pub(super) struct EulerParams {
+    pub(super) nf: u32,
+    pub(super) nd: u32,
+    pub(super) na: u32,
+    pub(super) kind: u32,
+    pub(super) h: f32,
+    pub(super) alpha: f32,
+    pub(super) beta: f32,
+    pub(super) cm: f32,
+    pub(super) ck: f32,
+    pub(super) pad0: u32,
+    pub(super) pad1: u32,
+    pub(super) pad2: u32,
 }
 
-type Pass = (Arc<wgpu::ComputePipeline>, wgpu::BindGroup);
+pub(super) type Pass = (Arc<wgpu::ComputePipeline>, wgpu::BindGroup);
 
 /// Per-step point-load passes of a dual-quaternion model.
-struct DqLoads {
-    n: usize,
-    jt_f: Pass,
-    gather: Pass,
+pub(super) struct DqLoads {
+    pub(super) n: usize,
+    pub(super) jt_f: Pass,
+    pub(super) gather: Pass,
 }
 
 /// Constant buffers of the dual-quaternion mapping reused by the load passes.
-struct DqShared {
-    frame_rest: wgpu::Buffer,
+pub(super) struct DqShared {
+    pub(super) frame_rest: wgpu::Buffer,
 }
 
 /// Device buffers and bind groups of one model.
 pub struct GpuFrames {
     pub gpu: Arc<Gpu>,
-    n: usize,
-    nf: usize,
+    pub(super) n: usize,
+    pub(super) nf: usize,
     /// A-form values per frame (`3d`).
-    nd: usize,
-    ndof: usize,
-    kind: u32,
+    pub(super) nd: usize,
+    pub(super) ndof: usize,
+    pub(super) kind: u32,
     pub(crate) frames: wgpu::Buffer,
     pub(crate) tq: wgpu::Buffer,
-    vel: wgpu::Buffer,
-    da: wgpu::Buffer,
-    energy: wgpu::Buffer,
-    pstate: wgpu::Buffer,
-    out: wgpu::Buffer,
+    pub(super) vel: wgpu::Buffer,
+    pub(super) da: wgpu::Buffer,
+    pub(super) energy: wgpu::Buffer,
+    pub(super) pstate: wgpu::Buffer,
+    pub(super) out: wgpu::Buffer,
     /// Elastic force then `K v` of the step's start (gathered), `nf·nd` each.
-    fk: wgpu::Buffer,
+    pub(super) fk: wgpu::Buffer,
     /// External force: A-form gravity/loads, then (dual quaternions) the
     /// DOF-form point-load force of the current state, `nf·nd` each.
-    fx: wgpu::Buffer,
+    pub(super) fx: wgpu::Buffer,
     /// Dual quaternions: DOF-form point-load force of the current state.
-    fload: wgpu::Buffer,
-    dq_loads: Option<DqLoads>,
+    pub(super) fload: wgpu::Buffer,
+    pub(super) dq_loads: Option<DqLoads>,
     /// Buffers the load passes bind (dual quaternions).
-    dq_shared: Option<DqShared>,
-    mass: wgpu::Buffer,
-    dq_pass: Option<Pass>,
-    force: Pass,
-    kv: Pass,
-    gather: Pass,
-    lift: Pass,
-    lift_vel: Pass,
+    pub(super) dq_shared: Option<DqShared>,
+    pub(super) mass: wgpu::Buffer,
+    pub(super) dq_pass: Option<Pass>,
+    pub(super) force: Pass,
+    pub(super) kv: Pass,
+    pub(super) gather: Pass,
+    pub(super) lift: Pass,
+    pub(super) lift_vel: Pass,
     /// Nonlinear iterations: trial velocity, start-of-step state and passes.
-    vtrial: wgpu::Buffer,
-    frames0: wgpu::Buffer,
-    tq0: wgpu::Buffer,
-    lift_trial: Pass,
-    residual: Pass,
-    accumulate: Pass,
-    trial: Pass,
-    combine: Pass,
-    precondition: Option<Pass>,
-    rhs: Pass,
-    integrate: Pass,
-    euler_params: wgpu::Buffer,
+    pub(super) vtrial: wgpu::Buffer,
+    pub(super) frames0: wgpu::Buffer,
+    pub(super) tq0: wgpu::Buffer,
+    pub(super) lift_trial: Pass,
+    pub(super) residual: Pass,
+    pub(super) accumulate: Pass,
+    pub(super) trial: Pass,
+    pub(super) combine: Pass,
+    pub(super) precondition: Option<Pass>,
+    pub(super) rhs: Pass,
+    pub(super) integrate: Pass,
+    pub(super) euler_params: wgpu::Buffer,
     /// Last uploaded Euler coefficients (re-uploaded when dt or damping change).
-    euler_last: Option<EulerParams>,
+    pub(super) euler_last: Option<EulerParams>,
     /// Number of point loads in the uploaded external force.
-    loads_uploaded: Option<usize>,
+    pub(super) loads_uploaded: Option<usize>,
     /// Rest-state block-Jacobi blocks of `K_s` (GPU preconditioner).
     pub(crate) rest_blocks: Vec<Vec<f64>>,
     pub(crate) solver: crate::solve::GpuPcg,
-    ops_params: wgpu::Buffer,
-    ops_template: OpsParams,
+    pub(super) ops_params: wgpu::Buffer,
+    pub(super) ops_template: OpsParams,
 }
 
 impl crate::solve::GpuOperator for GpuFrames {
@@ -215,7 +216,7 @@ pub fn supported(m: &FrameModel) -> Result<()> {
     Ok(())
 }
 
-fn v4(v: DVec3, w: f64) -> [f32; 4] {
+pub(super) fn v4(v: DVec3, w: f64) -> [f32; 4] {
     [v.x as f32, v.y as f32, v.z as f32, w as f32]
 }
 
@@ -602,13 +603,13 @@ impl GpuFrames {
         })
     }
 
-    fn pass(enc: &mut wgpu::CommandEncoder, p: &Pass, items: usize) {
+    pub(super) fn pass(enc: &mut wgpu::CommandEncoder, p: &Pass, items: usize) {
         dispatch(enc, &p.0, &[&p.1], grid_1d(items as u32, 64), None);
     }
 
     /// Records mapping + forces + gather (A-form forces in `out`, DOF-form in
     /// the first 6 of 12 for dual quaternions).
-    fn encode_forces(&self, enc: &mut wgpu::CommandEncoder) {
+    pub(super) fn encode_forces(&self, enc: &mut wgpu::CommandEncoder) {
         if let Some(p) = &self.dq_pass {
             Self::pass(enc, p, self.n);
         }
@@ -617,7 +618,7 @@ impl GpuFrames {
     }
 
     /// Records `lift` (with the given bind group) + kv + gather into `out`.
-    fn encode_product(&self, enc: &mut wgpu::CommandEncoder, lift: &Pass) {
+    pub(super) fn encode_product(&self, enc: &mut wgpu::CommandEncoder, lift: &Pass) {
         Self::pass(enc, lift, self.nf);
         Self::pass(enc, &self.kv, self.n);
         Self::pass(enc, &self.gather, self.nf * self.nd);
@@ -649,7 +650,7 @@ impl GpuFrames {
     }
 
     /// Sum of the per-sample energies of the last force pass.
-    fn energy(&self) -> Result<f64> {
+    pub(super) fn energy(&self) -> Result<f64> {
         let e = read::<f32>(&self.gpu, &self.energy, self.n)?;
         Ok(e.iter().map(|v| *v as f64).sum())
     }
@@ -679,7 +680,7 @@ impl GpuFrames {
 }
 
 impl FrameModel {
-    fn gpu_ref(&self) -> Result<&GpuFrames> {
+    pub(super) fn gpu_ref(&self) -> Result<&GpuFrames> {
         self.gpu
             .as_ref()
             .ok_or_else(|| Error::Model("model was built without a GPU".into()))
@@ -751,366 +752,5 @@ impl FrameModel {
     /// Deformation gradient of every sample at the last GPU force pass.
     pub fn deformation_gradients_gpu(&self) -> Result<Vec<DMat3>> {
         self.gpu_ref()?.deformation_gradients()
-    }
-
-    /// A-form external force (gravity `∫ρ w g y*ᵀ` and point loads `w f y*ᵀ`,
-    /// eq. 5.21): constant for linear blending, and the gravity of rigid
-    /// frames for dual quaternions (same lumped mass as on the CPU).
-    fn external_a(&self) -> Result<Vec<f32>> {
-        let d = self.state.d();
-        let na = 3 * d;
-        let g = DVec3::from_array(self.params.gravity);
-        let mut out = vec![0.0f64; self.state.len() * na];
-        for i in 0..self.state.len() {
-            let a = &mut out[i * na..(i + 1) * na];
-            for r in 0..3 {
-                if self.params.frame_type == FrameType::Rigid {
-                    a[r * 4] = self.mass.mass[i] * g[r];
-                    for k in 0..3 {
-                        a[r * 4 + 1 + k] = g[r] * self.mass.first[i][k];
-                    }
-                } else {
-                    for c in 0..d {
-                        a[r * d + c] = g[r] * self.mass.moments[i][c * d];
-                    }
-                }
-            }
-        }
-        if self.params.blending == Blending::DualQuaternion {
-            // Their loads go through `dq_loads` at the current state.
-            return Ok(out.iter().map(|v| *v as f32).collect());
-        }
-        for l in &self.loads {
-            let blocks = super::mapping::point_force_a(&self.state, l.x, &l.influences, l.force);
-            for (b, &(fr, _)) in blocks.iter().zip(&l.influences) {
-                for c in 0..na {
-                    out[fr as usize * na + c] += b[c];
-                }
-            }
-        }
-        Ok(out.iter().map(|v| *v as f32).collect())
-    }
-
-    /// Builds the point-load passes of a dual-quaternion model (after loads
-    /// were added): `Jᵀf` per load slot, gathered per frame into `fload`.
-    fn dq_load_passes(&self) -> Result<DqLoads> {
-        let g = self.gpu_ref()?;
-        let shared = g
-            .dq_shared
-            .as_ref()
-            .ok_or_else(|| Error::Model("not a dual-quaternion model".into()))?;
-        let nl = self.loads.len();
-        let kl = self
-            .loads
-            .iter()
-            .map(|l| l.influences.len())
-            .max()
-            .unwrap_or(1)
-            .max(1);
-        if kl > DQ_MAX_INFLUENCES {
-            return Err(Error::Model(format!(
-                "a point load has {kl} influences, the GPU dual-quaternion path takes at most {DQ_MAX_INFLUENCES}"
-            )));
-        }
-        let mut slots = vec![u32::MAX; nl * kl];
-        let mut wgrad = vec![[0f32; 4]; nl * kl];
-        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); g.nf];
-        for (l, ld) in self.loads.iter().enumerate() {
-            for (j, &(fr, w)) in ld.influences.iter().enumerate() {
-                slots[l * kl + j] = fr;
-                wgrad[l * kl + j] = [w as f32, 0.0, 0.0, 0.0];
-                lists[fr as usize].push((l * kl + j) as u32);
-            }
-        }
-        let mut offsets = vec![0u32; g.nf + 1];
-        for f in 0..g.nf {
-            offsets[f + 1] = offsets[f] + lists[f].len() as u32;
-        }
-        let list: Vec<u32> = lists.concat();
-        let gpu = &g.gpu;
-        let lx: Vec<[f32; 4]> = self.loads.iter().map(|l| v4(l.x, 0.0)).collect();
-        let lf: Vec<[f32; 4]> = self.loads.iter().map(|l| v4(l.force, 0.0)).collect();
-        let prm = uniform(
-            gpu,
-            "dq load params",
-            &GatherParams {
-                nf: nl as u32,
-                nd: kl as u32,
-                pad0: 0,
-                pad1: 0,
-            },
-        );
-        let slots_b = storage(gpu, "dq load slots", &slots);
-        let wg_b = storage(gpu, "dq load weights", &wgrad);
-        let lx_b = storage(gpu, "dq load x", &lx);
-        let lf_b = storage(gpu, "dq load force", &lf);
-        let contrib = storage_zeroed(gpu, "dq load contributions", nl * kl * g.nd * 4);
-        let p = gpu.pipeline(&DQ_MAP, "dq_loads")?;
-        let bg = bind_at(
-            gpu,
-            &p,
-            0,
-            &[
-                (0, &prm),
-                (1, &g.tq),
-                (2, &shared.frame_rest),
-                (4, &slots_b),
-                (5, &wg_b),
-                (8, &lx_b),
-                (9, &lf_b),
-                (10, &contrib),
-            ],
-        );
-        let gprm = uniform(
-            gpu,
-            "dq load gather params",
-            &GatherParams {
-                nf: g.nf as u32,
-                nd: g.nd as u32,
-                pad0: 0,
-                pad1: 0,
-            },
-        );
-        let off_b = storage(gpu, "dq load offsets", &offsets);
-        let list_b = storage(gpu, "dq load list", &list);
-        let gp = gpu.pipeline(&GATHER, "gather")?;
-        let gbg = bind(gpu, &gp, 0, &[&gprm, &off_b, &list_b, &contrib, &g.fload]);
-        Ok(DqLoads {
-            n: nl,
-            jt_f: (p, bg),
-            gather: (gp, gbg),
-        })
-    }
-
-    /// Host-side inputs of a GPU step that change rarely: the Euler
-    /// coefficients, the affine/quadratic mass and preconditioner (constant
-    /// blocks), and the external force (when loads were added).
-    fn refresh_gpu_constants(&mut self) -> Result<(f64, f64)> {
-        let h = self.params.dt;
-        let (a, b) = (self.params.rayleigh_mass, self.params.rayleigh_stiffness);
-        if !(h > 0.0 && h.is_finite()) || a < 0.0 || b < 0.0 {
-            return Err(Error::Model(
-                "euler: dt must be > 0 and Rayleigh coefficients >= 0".into(),
-            ));
-        }
-        let (cm, ck) = (1.0 + h * a, h * b + h * h);
-        let fext_now = if self.gpu_ref()?.loads_uploaded != Some(self.loads.len()) {
-            Some(self.external_a()?)
-        } else {
-            None
-        };
-        let nd = self.params.frame_type.dofs();
-        let mb = if self.params.frame_type != FrameType::Rigid {
-            Some(self.mass_blocks())
-        } else {
-            None
-        };
-        let fixed = self.fixed.clone();
-        let nloads = self.loads.len();
-        let dq_loads =
-            if fext_now.is_some() && self.params.blending == Blending::DualQuaternion && nloads > 0
-            {
-                Some(self.dq_load_passes()?)
-            } else {
-                None
-            };
-        let g = self.gpu.as_mut().expect("checked");
-        if let Some(mut f) = fext_now {
-            // The second half (DQ point loads) is filled per step when used.
-            f.resize(2 * g.nf * g.nd, 0.0);
-            write(&g.gpu, &g.fx, &f);
-            g.loads_uploaded = Some(nloads);
-            g.dq_loads = dq_loads;
-        }
-        let ep = EulerParams {
-            nf: g.nf as u32,
-            nd: g.ndof as u32,
-            na: g.nd as u32,
-            kind: g.kind,
-            h: h as f32,
-            alpha: a as f32,
-            beta: b as f32,
-            cm: cm as f32,
-            ck: ck as f32,
-            pad0: 0,
-            pad1: 0,
-            pad2: 0,
-        };
-        if g.euler_last != Some(ep) {
-            write(&g.gpu, &g.euler_params, &[ep]);
-            write(
-                &g.gpu,
-                &g.ops_params,
-                &[OpsParams {
-                    cm: cm as f32,
-                    ck: ck as f32,
-                    ..g.ops_template
-                }],
-            );
-            if let Some(mb) = mb {
-                let mut inv = Vec::with_capacity(g.nf * nd * nd);
-                for i in 0..g.nf {
-                    let blk: Vec<f64> = (0..nd * nd)
-                        .map(|k| cm * mb[i][k] + ck * g.rest_blocks[i][k])
-                        .collect();
-                    let bi = if fixed[i] {
-                        None
-                    } else {
-                        super::linalg::invert(&blk, nd)
-                    };
-                    let bi = bi.unwrap_or_else(|| {
-                        let mut id = vec![0.0; nd * nd];
-                        (0..nd).for_each(|k| id[k * nd + k] = 1.0);
-                        id
-                    });
-                    inv.extend(bi.iter().map(|v| *v as f32));
-                }
-                let mass32: Vec<f32> = mb.iter().flatten().map(|v| *v as f32).collect();
-                write(&g.gpu, &g.mass, &mass32);
-                g.solver.set_preconditioner(&inv)?;
-            }
-            g.euler_last = Some(ep);
-        }
-        Ok((cm, ck))
-    }
-
-    /// One implicit Euler step on the GPU (eq. 5.5): forces, `K v`, the
-    /// right-hand side, the PCG and the integration all run on the device;
-    /// nothing of the state is read back (see [`Self::sync`]). The report's
-    /// energies are NaN: they need a readback, done by [`Self::sync`]
-    /// ([`Self::elastic_energy`], [`Self::kinetic_energy`]).
-    pub(crate) fn step_gpu(&mut self) -> Result<StepReport> {
-        let t0 = std::time::Instant::now();
-        self.push_state()?;
-        self.refresh_gpu_constants()?;
-        let g = self.gpu_ref()?;
-        let params = crate::solve::CgParams {
-            max_iterations: self.params.cg_max_iterations,
-            tolerance: self.params.cg_tolerance.max(1e-5),
-            check_every: 8,
-            require_convergence: false,
-        };
-        let bytes = (g.nf * g.nd * 4) as u64;
-        // Forces, K v_lift (into fk), DQ loads, rigid mass + preconditioner:
-        // the linearisation at the frames' current (start or trial) state.
-        let linearise = |enc: &mut wgpu::CommandEncoder, lift: &Pass| {
-            g.encode_forces(enc);
-            enc.copy_buffer_to_buffer(&g.out, 0, &g.fk, 0, bytes);
-            g.encode_product(enc, lift);
-            enc.copy_buffer_to_buffer(&g.out, 0, &g.fk, bytes, bytes);
-            if let Some(l) = &g.dq_loads {
-                GpuFrames::pass(enc, &l.jt_f, l.n);
-                GpuFrames::pass(enc, &l.gather, g.nf * g.nd);
-                enc.copy_buffer_to_buffer(&g.fload, 0, &g.fx, bytes, bytes);
-            }
-            if let Some(p) = &g.precondition {
-                GpuFrames::pass(enc, p, g.nf);
-            }
-        };
-        let newton = self.params.newton_steps.max(1);
-        let mut r = g.solver.solve_with(g, &params, false, |enc| {
-            if newton > 1 {
-                enc.copy_buffer_to_buffer(&g.frames, 0, &g.frames0, 0, bytes);
-                enc.copy_buffer_to_buffer(&g.tq, 0, &g.tq0, 0, (g.nf * 32) as u64);
-            }
-            linearise(enc, &g.lift_vel);
-            GpuFrames::pass(enc, &g.rhs, g.nf);
-        })?;
-        // Further iterations re-linearise at q0 + h v (Newton on the backward
-        // Euler residual, as the CPU's `newton_steps`; a fixed count here, the
-        // CPU also stops early on a small increment).
-        let mut iterations = r.iterations;
-        for it in 1..newton {
-            r = g.solver.solve_with(g, &params, false, |enc| {
-                if it == 1 {
-                    let vb = (g.nf * g.ndof * 4) as u64;
-                    enc.copy_buffer_to_buffer(&g.vel, 0, &g.vtrial, 0, vb);
-                }
-                GpuFrames::pass(enc, &g.accumulate, g.nf);
-                GpuFrames::pass(enc, &g.trial, g.nf);
-                linearise(enc, &g.lift_trial);
-                GpuFrames::pass(enc, &g.residual, g.nf);
-            })?;
-            iterations += r.iterations;
-        }
-        let mut enc = g.gpu.device.create_command_encoder(&Default::default());
-        if newton > 1 {
-            // v = v_trial + dv; back to q0; integrate with a zero increment.
-            GpuFrames::pass(&mut enc, &g.accumulate, g.nf);
-            enc.copy_buffer_to_buffer(&g.frames0, 0, &g.frames, 0, bytes);
-            enc.copy_buffer_to_buffer(&g.tq0, 0, &g.tq, 0, (g.nf * 32) as u64);
-            let vb = (g.nf * g.ndof * 4) as u64;
-            enc.copy_buffer_to_buffer(&g.vtrial, 0, &g.vel, 0, vb);
-            enc.clear_buffer(g.solver.solution(), 0, None);
-        }
-        GpuFrames::pass(&mut enc, &g.integrate, g.nf);
-        for (_, gs) in &self.meshes {
-            if let Some(s) = gs {
-                s.encode(self, &mut enc);
-            }
-        }
-        g.gpu.queue.submit([enc.finish()]);
-        self.gpu_ahead = true;
-        r.iterations = iterations;
-        let cg = super::linalg::CgReport {
-            iterations: r.iterations,
-            relative_residual: r.residual,
-            converged: r.converged,
-        };
-        Ok(StepReport {
-            cg,
-            elastic_energy: f64::NAN,
-            kinetic_energy: f64::NAN,
-            seconds: t0.elapsed().as_secs_f64(),
-        })
-    }
-
-    /// Whether GPU steps ran since the last [`Self::sync`] (host state stale).
-    pub fn gpu_state_ahead(&self) -> bool {
-        self.gpu_ahead
-    }
-
-    /// Reads the GPU state (frame transforms, velocities, and the elastic
-    /// energy of the last force pass) back into [`Self::state`],
-    /// [`Self::velocity`] and [`Self::elastic_energy`]; a no-op on the CPU
-    /// path or when nothing ran on the GPU since the last sync. After it the
-    /// host state may be read or edited (it is uploaded before the next GPU
-    /// pass); between GPU steps the host state is stale and edits are lost. Per-sample host diagnostics (`max_strain`,
-    /// `deformation_gradients`) stay those of the last CPU force evaluation.
-    pub fn sync(&mut self) -> Result<()> {
-        if self.gpu.is_none() || !self.gpu_ahead {
-            return Ok(());
-        }
-        let g = self.gpu_ref()?;
-        let a = read::<f32>(&g.gpu, &g.frames, g.nf * g.nd)?;
-        let v = read::<f32>(&g.gpu, &g.vel, g.nf * g.ndof)?;
-        let rigid = self.params.frame_type == FrameType::Rigid;
-        let tq = if rigid {
-            read::<[f32; 4]>(&g.gpu, &g.tq, 2 * g.nf)?
-        } else {
-            Vec::new()
-        };
-        let e = g.energy()?;
-        if v.iter().chain(&a).any(|x| !x.is_finite()) {
-            return Err(Error::Model("frame velocities became non-finite".into()));
-        }
-        for (dst, src) in self.state.a.iter_mut().zip(&a) {
-            *dst = *src as f64;
-        }
-        for (dst, src) in self.velocity.iter_mut().zip(&v) {
-            *dst = *src as f64;
-        }
-        if rigid {
-            for i in 0..self.state.len() {
-                let (t, q) = (tq[2 * i], tq[2 * i + 1]);
-                self.state.t[i] = DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64);
-                self.state.rot[i] =
-                    DQuat::from_xyzw(q[0] as f64, q[1] as f64, q[2] as f64, q[3] as f64)
-                        .normalize();
-            }
-        }
-        self.last_energy = e;
-        self.gpu_ahead = false;
-        Ok(())
     }
 }

@@ -16,6 +16,7 @@ pub mod basis;
 pub mod dual_quat;
 pub mod dynamics;
 pub mod gpu;
+pub mod gpu_euler;
 pub mod integration;
 pub mod linalg;
 pub mod mapping;
