@@ -1,12 +1,15 @@
 //! Skinning of mesh vertices on the GPU (`shaders/frames/skin.wgsl`, §5.6.2):
 //! per-vertex weights are taken once at rest ([`FrameModel::skin_weights`]),
 //! then every step each vertex is `Σ w_j A_j y_j*`. CPU twin:
-//! [`FrameModel::skin_cpu`]. Linear blending only on the GPU.
+//! [`FrameModel::skin_cpu`]. Dual-quaternion models use the `skin_dq` entry
+//! (blend of the frames' unit dual quaternions, eq. 5.2-5.3). A mesh
+//! attached to a GPU model reads the model's GPU frame buffer directly, so
+//! GPU steps skin it without any transfer.
 
 use super::model::{FrameModel, SkinWeights};
 use crate::error::{Error, Result};
 use crate::gpu::buffer::{read, storage, storage_zeroed, uniform, write};
-use crate::gpu::kernel::{bind, dispatch, grid_1d, KernelSource};
+use crate::gpu::kernel::{bind, bind_at, dispatch, grid_1d, KernelSource};
 use crate::gpu::{Exec, Gpu};
 use std::sync::Arc;
 
@@ -26,19 +29,29 @@ struct SkinParams {
 pub struct GpuSkin {
     gpu: Arc<Gpu>,
     n: usize,
-    frames: wgpu::Buffer,
+    /// Own frame buffer (written from the host state), or `None` when bound
+    /// to the model's GPU frames.
+    frames: Option<wgpu::Buffer>,
+    /// Dual-quaternion skinning (frames as `t`, quaternion pairs).
+    dq: bool,
     out: wgpu::Buffer,
     pipe: Arc<wgpu::ComputePipeline>,
     bg: wgpu::BindGroup,
 }
 
 impl GpuSkin {
+    /// Skins from the model's host state (uploaded at each [`Self::encode`]).
     pub fn new(gpu: Arc<Gpu>, m: &FrameModel, sw: &SkinWeights) -> Result<Self> {
-        if m.params.blending != super::Blending::Linear {
-            return Err(Error::Model(
-                "GPU skinning supports linear blending only".into(),
-            ));
-        }
+        Self::build(gpu, m, sw, None)
+    }
+
+    fn build(
+        gpu: Arc<Gpu>,
+        m: &FrameModel,
+        sw: &SkinWeights,
+        bound: Option<&wgpu::Buffer>,
+    ) -> Result<Self> {
+        let dq = m.params.blending == super::Blending::DualQuaternion;
         let n = sw.rest.len();
         let k = sw
             .influences
@@ -77,28 +90,70 @@ impl GpuSkin {
                 pad: 0,
             },
         );
-        let frames = storage_zeroed(&gpu, "skin frames", m.state.a.len() * 4);
+        let own = match bound {
+            Some(_) => None,
+            None if dq => Some(storage_zeroed(&gpu, "skin frames t q", m.state.len() * 32)),
+            None => Some(storage_zeroed(&gpu, "skin frames", m.state.a.len() * 4)),
+        };
+        let frames = bound.or(own.as_ref()).expect("one of the two");
         let fr = storage(&gpu, "skin frame rest", &frest);
         let rb = storage(&gpu, "skin rest", &rest);
         let sb = storage(&gpu, "skin slots", &slot);
         let wb = storage(&gpu, "skin weights", &wt);
         let out = storage_zeroed(&gpu, "skin out", n * 16);
-        let pipe = gpu.pipeline(&SKIN, "skin")?;
-        let bg = bind(&gpu, &pipe, 0, &[&prm, &frames, &fr, &rb, &sb, &wb, &out]);
+        let (pipe, bg) = if dq {
+            let pipe = gpu.pipeline(&SKIN, "skin_dq")?;
+            let bg = bind_at(
+                &gpu,
+                &pipe,
+                0,
+                &[
+                    (0, &prm),
+                    (2, &fr),
+                    (3, &rb),
+                    (4, &sb),
+                    (5, &wb),
+                    (6, &out),
+                    (7, frames),
+                ],
+            );
+            (pipe, bg)
+        } else {
+            let pipe = gpu.pipeline(&SKIN, "skin")?;
+            let bg = bind(&gpu, &pipe, 0, &[&prm, frames, &fr, &rb, &sb, &wb, &out]);
+            (pipe, bg)
+        };
         Ok(GpuSkin {
             gpu,
             n,
-            frames,
+            dq,
+            frames: own,
             out,
             pipe,
             bg,
         })
     }
 
-    /// Encodes the skinning pass for the model's current frames.
+    /// Encodes the skinning pass for the model's current frames (host state
+    /// for an own buffer, else the model's GPU frames).
     pub fn encode(&self, m: &FrameModel, enc: &mut wgpu::CommandEncoder) {
-        let a32: Vec<f32> = m.state.a.iter().map(|v| *v as f32).collect();
-        write(&self.gpu, &self.frames, &a32);
+        if let Some(f) = &self.frames {
+            if self.dq {
+                let tq: Vec<[f32; 4]> = (0..m.state.len())
+                    .flat_map(|i| {
+                        let (t, q) = (m.state.t[i], m.state.rot[i]);
+                        [
+                            [t.x as f32, t.y as f32, t.z as f32, 0.0],
+                            [q.x as f32, q.y as f32, q.z as f32, q.w as f32],
+                        ]
+                    })
+                    .collect();
+                write(&self.gpu, f, &tq);
+            } else {
+                let a32: Vec<f32> = m.state.a.iter().map(|v| *v as f32).collect();
+                write(&self.gpu, f, &a32);
+            }
+        }
         dispatch(
             enc,
             &self.pipe,
@@ -137,12 +192,19 @@ impl FrameModel {
     /// fused pass, no readback). Returns the mesh id.
     pub fn attach_mesh(&mut self, vertices: &[[f32; 3]]) -> Result<usize> {
         let sw = self.skin_weights(vertices)?;
-        let gs = match self.exec() {
-            Exec::Gpu(g) if self.params.blending == super::Blending::Linear => {
-                Some(GpuSkin::new(g.clone(), self, &sw)?)
+        let gs = match (self.exec(), &self.gpu) {
+            (Exec::Gpu(g), Some(gf)) => {
+                let src = match self.params.blending {
+                    super::Blending::Linear => &gf.frames,
+                    super::Blending::DualQuaternion => &gf.tq,
+                };
+                Some(GpuSkin::build(g.clone(), self, &sw, Some(src))?)
             }
             _ => None,
         };
+        if gs.is_some() {
+            self.push_state()?;
+        }
         if let Some(g) = &gs {
             let mut enc = g.gpu.device.create_command_encoder(&Default::default());
             g.encode(self, &mut enc);
