@@ -357,7 +357,12 @@ impl Simulation for FrameSim {
         // The step reports the elastic energy of the state it started from; the
         // total must use the current state's, or it lags the kinetic and
         // potential terms by one step and seems to gain energy while oscillating.
-        let (_, elastic) = self.model.forces();
+        // On the GPU: one force pass at the current state (and a small readback).
+        let elastic = if self.model.gpu.is_some() {
+            self.model.forces_gpu()?.1
+        } else {
+            self.model.forces().1
+        };
         self.elastic = elastic;
         Ok(self.model.kinetic_energy() + elastic + pot)
     }
