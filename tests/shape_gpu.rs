@@ -164,57 +164,82 @@ fn relax_kernel_matches_cpu_twin_pass_by_pass() {
     }
 }
 
-/// Order 1, one frame: the Jacobi fixed point is the fast-marching solution, so
-/// they agree to f32 rounding in the mean (2e-5); a few voxels where two upwind
-/// neighbours of very different compliance tie in f32 pick the other one for
-/// the mean slowness c̄: 1e-2 max. Several frames with k-slot labels: fast marching
-/// updates a label only from neighbours that finally hold it, while the Jacobi
-/// sweeps also keep values from labels a neighbour held transiently (valid upper
-/// bounds, closer to the unrestricted distance): they differ near cell borders,
-/// checked in the mean. Order 2 (one frame) agrees to a few percent where the
-/// Jacobi sees second-order stencils that FMM's accepted set did not have yet.
+/// Slot-by-slot comparison of two sorted k-slot fields: labels equal and
+/// distances within `tol` (relative), except where two labels' values lie
+/// within `tol` of each other (their order may swap) or where the support's
+/// last slot is a graph near-tie (the CPU's and GPU's support may keep a
+/// different label there, `support_ties`). Returns (max rel. diff, mean, swaps).
+fn compare_slots(
+    gpu: &distance::DistanceField,
+    cpu: &distance::DistanceField,
+    tol: f64,
+) -> (f64, f64, usize) {
+    let k = cpu.k;
+    let n = cpu.distance.len() / k;
+    let (mut worst, mut mean, mut cnt, mut swaps) = (0.0f64, 0.0f64, 0usize, 0usize);
+    for i in 0..n {
+        for s in 0..k {
+            let (dg, dc) = (gpu.distance[i * k + s], cpu.distance[i * k + s]);
+            let (lg, lc) = (gpu.cell[i * k + s], cpu.cell[i * k + s]);
+            if lc == NONE || lg == NONE {
+                assert_eq!(lg, lc, "voxel {i} slot {s}: reachability gpu {dg} cpu {dc}");
+                continue;
+            }
+            let e = (dg as f64 - dc as f64).abs() / (dc as f64).max(1e-30);
+            worst = worst.max(e);
+            mean += e;
+            cnt += 1;
+            assert!(
+                e <= tol,
+                "voxel {i} slot {s}: gpu {dg} ({lg}) cpu {dc} ({lc})"
+            );
+            if lg != lc {
+                // Same distance, other label: a swap of near-equal values, or the
+                // CPU keeps the GPU's label at a near-equal value elsewhere.
+                let o = cpu.of(i, lg);
+                assert!(
+                    o.is_none_or(|o| close(o, dg, tol)),
+                    "voxel {i} slot {s}: label {lg} vs {lc} not a near-tie"
+                );
+                swaps += 1;
+            }
+        }
+    }
+    (worst, mean / cnt.max(1) as f64, swaps)
+}
+
+/// Fast marching with several frames: the GPU's Jacobi passes and the CPU heap
+/// compute the same per-label eikonal distances on the same graph supports
+/// (definition in `distance::fmm`), slot by slot, on a heterogeneous 1e6-contrast
+/// map with holes and a cut-off slab, 7 frames, orders 1 and 2, k = 1, 2, 4.
+/// Measured (lavapipe and llvmpipe): max 5e-7 first order, 3e-6 second order.
+/// Tolerance 1e-4 relative: the CPU runs in f64, the GPU in f32; each update
+/// rounds to ~1e-7 relative and a value depends on a chain of up to ~100 updates,
+/// and the second-order stencil `(4a₁ − a₂)/3` amplifies the rounding of its
+/// inputs by ~2 per step along the chain it uses (measured max 2e-6 .. 3e-5).
+/// No algorithmic slack: a label-competition difference (the previous
+/// definition) showed up as 9.6e-2 here.
 #[test]
 fn eikonal_matches_fmm() {
     let Some(gpu) = gpu() else { return };
-    let g = map([27, 23, 19], 5);
+    let exec = Exec::Gpu(Arc::clone(&gpu.gpu));
+    let g = map([29, 23, 19], 5);
     let c = lame::compute_cpu(&g).compliance;
-    for (order, nf, k, max_tol, mean_tol) in [
-        (1u32, 1usize, 1usize, 1e-2, 2e-5),
-        (2, 1, 1, 5e-2, 5e-3),
-        (1, 4, 1, 1.0, 1e-2),
-        (1, 4, 2, 1.0, 1e-2),
-    ] {
-        let frames = frames_in(&g, nf, 6);
+    let frames = frames_in(&g, 7, 6);
+    for (order, k) in [(1u32, 2usize), (2, 1), (2, 4)] {
         let p = DistanceParams {
             method: Method::FastMarching { order },
             ..Default::default()
         };
         let src = distance::sources(&g, &c, &frames, &p).unwrap();
         let cpu = fmm::fmm_cpu(&g, &c, &src, k, order);
-        let f =
-            distance::from_sources(&Exec::Gpu(Arc::clone(&gpu.gpu)), &g, &c, &src, k, &p).unwrap();
+        let f = distance::from_sources(&exec, &g, &c, &src, k, &p).unwrap();
         assert!(f.converged);
-        let (dg, dc) = (f.nearest(), cpu.nearest());
-        let (mut worst, mut mean, mut cnt) = (0.0f64, 0.0f64, 0usize);
-        for i in 0..g.len() {
-            if dc[i].is_infinite() || dg[i].is_infinite() {
-                assert_eq!(
-                    dc[i].is_infinite(),
-                    dg[i].is_infinite(),
-                    "voxel {i} reachability"
-                );
-                continue;
-            }
-            let e = (dg[i] as f64 - dc[i] as f64).abs() / (dc[i] as f64).max(1e-12);
-            worst = worst.max(e);
-            mean += e;
-            cnt += 1;
-        }
-        mean /= cnt as f64;
-        eprintln!("eikonal order {order}, {nf} frames, k={k}: {} passes, rel. diff vs FMM mean {mean:.2e} max {worst:.2e}", f.passes);
-        assert!(
-            worst <= max_tol && mean <= mean_tol,
-            "order {order} frames {nf}: mean {mean} max {worst}"
+        let (worst, mean, swaps) = compare_slots(&f, &cpu, 1e-4);
+        eprintln!(
+            "eikonal order {order}, {} frames, k={k}: {} passes, rel. diff vs FMM mean {mean:.1e} max {worst:.1e}, {swaps} near-tie swaps",
+            frames.len(),
+            f.passes
         );
     }
 }
@@ -333,10 +358,8 @@ fn seeds_match_cpu() {
 /// frame distance (the fastest path, k = 1, many frames so the relaxation needs
 /// few passes) on 43×41×33 (58k voxels) by default and on 101×103×97 (1.01M)
 /// with `VOXFRAME_BIG_TESTS=1` (too slow for the shared 2-core CI on the software
-/// adapters: ~2 s per pass); the k = 4 weight pipeline on 25×23×19 (11k). The fast-marching weights are
-/// compared on a 2-frame bar only: with several frames the k-slot eikonal label
-/// competition differs between FMM and Jacobi near cell borders (see
-/// `eikonal_matches_fmm`), which moves weights there.
+/// adapters: ~2 s per pass); the k = 4 weight pipeline on 25×23×19 (11k), graph
+/// and second-order fast marching (9 frames), and fast marching on a 2-frame bar.
 #[test]
 fn pipeline_matches_cpu() {
     let Some(gpu) = gpu() else { return };
@@ -361,7 +384,10 @@ fn pipeline_matches_cpu() {
     let g = map([25, 23, 19], 13);
     let c = lame::compute_cpu(&g).compliance;
     let frames = frames_in(&g, 9, 14);
-    for (method, sub) in [(Method::Dijkstra, 1u32)] {
+    for (method, sub) in [
+        (Method::Dijkstra, 1u32),
+        (Method::FastMarching { order: 2 }, 1),
+    ] {
         let sp = ShapeParams {
             subdivisions: sub,
             distance: DistanceParams {
@@ -379,7 +405,7 @@ fn pipeline_matches_cpu() {
         let ties = if method == Method::Dijkstra {
             compare_nearest(&g, &b.distance, &a.distance, DTOL)
         } else {
-            0
+            compare_slots(&b.distance, &a.distance, 1e-4).2
         };
         // Weights are continuous functions of the distances (relative error ≤ tol)
         // except where a near-tie flips an isosurface side or a 4th/5th-frame slot:

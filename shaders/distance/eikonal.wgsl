@@ -1,13 +1,21 @@
-// One Jacobi pass of the k-nearest eikonal distance |∇d| = c (6-neighbour
-// upwind stencil, first or second order = P.order). Each thread owns its voxel:
-// for every label seen in its own or its 6 neighbours' lists (from `src`) it
-// solves the local upwind quadratic with the neighbours' values of that label and
-// keeps the k smallest in `dst`. Slots whose label has bit 31 set are frozen
-// sources (exact Euclidean initialisation near the frames).
+// Per-label eikonal distance |∇d| = c on fixed label supports (6-neighbour
+// upwind stencil, first or second order = P.order); the rule and why it is
+// well-defined are in src/distance/fmm.rs. State per slot: (bitcast value,
+// label), label NONE = no slot, bit 31 of the label = frozen source; a value
+// >= BIG is unknown.
+// Entry `main`: one Jacobi pass T = U(T) (replace): every non-frozen slot of
+//   voxel i recomputes its label's value from its 6 (order 2: 12) axis
+//   neighbours' values of the same label in `src`, writes `dst`. `counter[0]`
+//   gets +1 per workgroup where a value changed.
+// Entry `support`: initial state from a support field (`src`, labels only) and
+//   a source state (`seeds`, same slot count): slot label kept, value = the
+//   source's (frozen) when the source state holds that label, else unknown.
+// Entry `truncate`: slots sorted by (value, label), unknown dropped, the first
+//   P.a of the P.k slots written to `dst` (P.a slots per voxel).
 
 struct Params {
     nx: u32, ny: u32, nz: u32, k: u32,
-    n: u32, order: u32, _p0: u32, _p1: u32,
+    n: u32, order: u32, a: u32, _p1: u32,
     h: f32, _f0: f32, _f1: f32, _f2: f32,
 }
 
@@ -15,45 +23,22 @@ const NONE: u32 = 0xffffffffu;
 const FROZEN: u32 = 0x80000000u;
 const MAXK: u32 = 8u;
 const BIG: f32 = 3.0e38;
+const SETTLED: f32 = 1e-6;
 
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read> comp: array<f32>;
 @group(0) @binding(2) var<storage, read> src: array<vec2<u32>>;
 @group(0) @binding(3) var<storage, read_write> dst: array<vec2<u32>>;
 @group(0) @binding(4) var<storage, read_write> counter: array<atomic<u32>>;
+@group(0) @binding(5) var<storage, read> seeds: array<vec2<u32>>;
 
+var<workgroup> wg_changed: atomic<u32>;
 var<private> kd: array<f32, 8>;
 var<private> kl: array<u32, 8>;
-var<workgroup> wg_changed: atomic<u32>;
 
-fn better(d: f32, l: u32, d2: f32, l2: u32) -> bool {
-    return d < d2 || (d == d2 && (l & ~FROZEN) < (l2 & ~FROZEN));
-}
-
-fn insert(d: f32, l: u32, k: u32) -> bool {
-    var pos = k;
-    for (var s = 0u; s < k; s++) {
-        if (kl[s] != NONE && (kl[s] & ~FROZEN) == l) { pos = s; break; }
-    }
-    if (pos < k) {
-        if ((kl[pos] & FROZEN) != 0u || !better(d, l, kd[pos], kl[pos])) { return false; }
-    } else {
-        if (kl[k - 1u] != NONE && !better(d, l, kd[k - 1u], kl[k - 1u])) { return false; }
-        pos = k - 1u;
-    }
-    kd[pos] = d;
-    kl[pos] = l;
-    loop {
-        if (pos == 0u) { break; }
-        let q = pos - 1u;
-        if (!(kl[q] == NONE || better(d, l, kd[q], kl[q]))) { break; }
-        kd[pos] = kd[q];
-        kl[pos] = kl[q];
-        kd[q] = d;
-        kl[q] = l;
-        pos = q;
-    }
-    return true;
+fn lab(l: u32) -> u32 {
+    if (l == NONE) { return NONE; }
+    return l & ~FROZEN;
 }
 
 // Value of label l at voxel j in src (BIG if absent or empty voxel).
@@ -61,18 +46,17 @@ fn value(j: u32, l: u32) -> f32 {
     if (!(comp[j] > 0.0)) { return BIG; }
     for (var s = 0u; s < P.k; s++) {
         let e = src[j * P.k + s];
-        if (e.y == NONE) { break; }
-        if ((e.y & ~FROZEN) == l) { return bitcast<f32>(e.x); }
+        if (lab(e.y) == l) { return bitcast<f32>(e.x); }
     }
     return BIG;
 }
 
-fn coord_ok(x: i32, y: i32, z: i32) -> bool {
-    return x >= 0 && y >= 0 && z >= 0 && x < i32(P.nx) && y < i32(P.ny) && z < i32(P.nz);
+fn coord_ok(p: vec3<i32>) -> bool {
+    return p.x >= 0 && p.y >= 0 && p.z >= 0 && p.x < i32(P.nx) && p.y < i32(P.ny) && p.z < i32(P.nz);
 }
 
-fn idx(x: i32, y: i32, z: i32) -> u32 {
-    return u32(x) + P.nx * (u32(y) + P.ny * u32(z));
+fn idx(p: vec3<i32>) -> u32 {
+    return u32(p.x) + P.nx * (u32(p.y) + P.ny * u32(p.z));
 }
 
 // Second order only where the compliance is smooth along the stencil (1%).
@@ -80,78 +64,109 @@ fn smooth3(a: f32, b: f32, c: f32) -> bool {
     return max(max(a, b), c) <= 1.01 * min(min(a, b), c);
 }
 
-// Upwind update of label l at voxel (x,y,z) with slowness c.
-fn solve(x: i32, y: i32, z: i32, c: f32, l: u32) -> f32 {
-    var tb: array<f32, 3>;
-    var ta: array<f32, 3>;
-    var tc: array<f32, 3>;
-    let r0 = c * P.h;
-    for (var a = 0; a < 3; a++) {
-        tb[a] = BIG;
-        ta[a] = 1.0;
-        tc[a] = c;
-        for (var sg = -1; sg <= 1; sg += 2) {
-            var o = vec3<i32>(0, 0, 0);
-            o[a] = sg;
-            let p1 = vec3<i32>(x, y, z) + o;
-            if (!coord_ok(p1.x, p1.y, p1.z)) { continue; }
-            let a1 = value(idx(p1.x, p1.y, p1.z), l);
-            if (a1 >= BIG) { continue; }
-            var cb = a1;
-            var ca = 1.0;
-            if (P.order >= 2u) {
-                let p2 = p1 + o;
-                if (coord_ok(p2.x, p2.y, p2.z) && smooth3(c, comp[idx(p1.x, p1.y, p1.z)], comp[idx(p2.x, p2.y, p2.z)])) {
-                    let a2 = value(idx(p2.x, p2.y, p2.z), l);
-                    if (a2 <= a1) {
-                        cb = (4.0 * a1 - a2) / 3.0;
-                        ca = 1.5;
-                    }
-                }
-            }
-            if (cb + r0 / ca < tb[a] + r0 / ta[a]) {
-                tb[a] = cb;
-                ta[a] = ca;
-                tc[a] = comp[idx(p1.x, p1.y, p1.z)];
-            }
-        }
-    }
-    // Sort the three terms by b.
-    for (var p = 0; p < 2; p++) {
-        for (var q = 0; q < 2 - p; q++) {
-            if (tb[q] > tb[q + 1]) {
-                let t0 = tb[q]; tb[q] = tb[q + 1]; tb[q + 1] = t0;
-                let t1 = ta[q]; ta[q] = ta[q + 1]; ta[q + 1] = t1;
-                let t2 = tc[q]; tc[q] = tc[q + 1]; tc[q + 1] = t2;
-            }
-        }
-    }
-    // Mean slowness of the voxel and its nearest upwind neighbour (trapezoid rule).
-    let rhs = 0.5 * (c + tc[0]) * P.h;
-    // Solve for t - tb[0] (shifted) to avoid cancellation when t >> rhs.
+// Solves sum w²(T − b)² = rhs² over the sorted terms (shifted by b0);
+// returns T − b0. Discriminant by Lagrange's identity (no cancellation when
+// the weights differ by 1e6, see fmm.rs).
+fn solve_sorted(tb: array<f32, 3>, tw: array<f32, 3>, rhs: f32) -> f32 {
     let b0 = tb[0];
-    if (b0 >= BIG) { return BIG; }
     var t = BIG;
     var sa = 0.0;
     var sb = 0.0;
-    var sc = 0.0;
-    for (var m = 0; m < 3; m++) {
-        if (tb[m] >= BIG) { break; }
-        let bm = tb[m] - b0;
+    var ss = 0.0;
+    for (var q = 0; q < 3; q++) {
+        if (tb[q] >= BIG) { break; }
+        let bm = tb[q] - b0;
         if (bm >= t) { break; }
-        let w = ta[m] * ta[m];
+        let w = tw[q] * tw[q];
+        var pair = 0.0;
+        for (var r = 0; r < q; r++) {
+            let d = bm - (tb[r] - b0);
+            pair += tw[r] * tw[r] * d * d;
+        }
         let a2 = sa + w;
         let b2 = sb + w * bm;
-        let c2 = sc + w * bm * bm;
-        let disc = b2 * b2 - a2 * (c2 - rhs * rhs);
+        let s2 = ss + w * pair;
+        let disc = a2 * rhs * rhs - s2;
         if (disc < 0.0) { break; }
         t = (b2 + sqrt(disc)) / a2;
         sa = a2;
         sb = b2;
-        sc = c2;
+        ss = s2;
     }
-    t = b0 + t;
     return t;
+}
+
+var<private> cb: array<f32, 6>;
+var<private> cw: array<f32, 6>;
+var<private> cn: array<u32, 3>;
+
+// Adds candidate (b, w) to axis a unless dominated (fmm::add_candidate).
+fn add_candidate(a: u32, b: f32, w: f32) {
+    let s = 2u * a;
+    if (cn[a] == 1u) {
+        if (cb[s] <= b && cw[s] >= w) { return; }
+        if (b <= cb[s] && w >= cw[s]) { cb[s] = b; cw[s] = w; return; }
+    }
+    cb[s + cn[a]] = b;
+    cw[s + cn[a]] = w;
+    cn[a] += 1u;
+}
+
+// Upwind update of label l at voxel p with compliance c (fmm::update in f32).
+fn solve(p: vec3<i32>, c: f32, l: u32) -> f32 {
+    for (var a = 0u; a < 3u; a++) {
+        cn[a] = 0u;
+        cb[2u * a] = BIG;
+        cw[2u * a] = 0.0;
+        for (var sg = -1; sg <= 1; sg += 2) {
+            var o = vec3<i32>(0, 0, 0);
+            o[a] = sg;
+            let p1 = p + o;
+            if (!coord_ok(p1)) { continue; }
+            let j = idx(p1);
+            let a1 = value(j, l);
+            if (a1 >= BIG) { continue; }
+            var b = a1;
+            var al = 1.0;
+            if (P.order >= 2u) {
+                let p2 = p1 + o;
+                if (coord_ok(p2) && smooth3(c, comp[j], comp[idx(p2)])) {
+                    let a2 = value(idx(p2), l);
+                    if (a2 <= a1) {
+                        b = (4.0 * a1 - a2) / 3.0;
+                        al = 1.5;
+                    }
+                }
+            }
+            add_candidate(a, b, al / (0.5 * (c + comp[j])));
+        }
+    }
+    var best = BIG;
+    for (var i0 = 0u; i0 < max(cn[0], 1u); i0++) {
+        for (var i1 = 0u; i1 < max(cn[1], 1u); i1++) {
+            for (var i2 = 0u; i2 < max(cn[2], 1u); i2++) {
+                var tb = array<f32, 3>(cb[i0], cb[2u + i1], cb[4u + i2]);
+                var tw = array<f32, 3>(cw[i0], cw[2u + i1], cw[4u + i2]);
+                // Sort the three terms by b (stable).
+                for (var q = 0; q < 2; q++) {
+                    for (var r = 0; r < 2 - q; r++) {
+                        if (tb[r] > tb[r + 1]) {
+                            let t0 = tb[r]; tb[r] = tb[r + 1]; tb[r + 1] = t0;
+                            let t1 = tw[r]; tw[r] = tw[r + 1]; tw[r + 1] = t1;
+                        }
+                    }
+                }
+                if (tb[0] < BIG) {
+                    best = min(best, tb[0] + solve_sorted(tb, tw, P.h));
+                }
+            }
+        }
+    }
+    return best;
+}
+
+fn item(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return gid.x + gid.y * nwg.x * 256u;
 }
 
 @compute @workgroup_size(256)
@@ -162,61 +177,93 @@ fn main(
 ) {
     if (lid == 0u) { atomicStore(&wg_changed, 0u); }
     workgroupBarrier();
-    let i = gid.x + gid.y * nwg.x * 256u;
+    let i = item(gid, nwg);
     var changed = false;
     if (i < P.n) {
         let k = P.k;
-        for (var s = 0u; s < MAXK; s++) {
-            if (s < k) {
-                let e = src[i * k + s];
-                kd[s] = bitcast<f32>(e.x);
-                kl[s] = e.y;
-            }
-        }
         let ci = comp[i];
-        if (ci > 0.0) {
-            let x = i32(i % P.nx);
-            let y = i32((i / P.nx) % P.ny);
-            let z = i32(i / (P.nx * P.ny));
-            // Candidate labels: the 6 neighbours' lists (own labels are in them
-            // whenever they can improve).
-            for (var nb = 0; nb < 6; nb++) {
-                var o = vec3<i32>(0, 0, 0);
-                o[nb / 2] = select(-1, 1, (nb % 2) == 1);
-                let q = vec3<i32>(x, y, z) + o;
-                if (!coord_ok(q.x, q.y, q.z)) { continue; }
-                let j = idx(q.x, q.y, q.z);
-                if (!(comp[j] > 0.0)) { continue; }
-                for (var s = 0u; s < k; s++) {
-                    let e = src[j * k + s];
-                    if (e.y == NONE) { break; }
-                    let l = e.y & ~FROZEN;
-                    // Skip labels already tried from an earlier neighbour.
-                    var seen = false;
-                    for (var pb = 0; pb < nb; pb++) {
-                        var o2 = vec3<i32>(0, 0, 0);
-                        o2[pb / 2] = select(-1, 1, (pb % 2) == 1);
-                        let q2 = vec3<i32>(x, y, z) + o2;
-                        if (coord_ok(q2.x, q2.y, q2.z) && value(idx(q2.x, q2.y, q2.z), l) < BIG) {
-                            seen = true;
-                            break;
-                        }
-                    }
-                    if (seen) { continue; }
-                    let t = solve(x, y, z, ci, l);
-                    if (t < BIG && insert(t, l, k)) { changed = true; }
+        let p = vec3<i32>(i32(i % P.nx), i32((i / P.nx) % P.ny), i32(i / (P.nx * P.ny)));
+        for (var s = 0u; s < k; s++) {
+            var e = src[i * k + s];
+            if (e.y != NONE && (e.y & FROZEN) == 0u && ci > 0.0) {
+                let t = min(solve(p, ci, e.y), BIG);
+                let old = bitcast<f32>(e.x);
+                // Decreases always, increases only beyond rounding (SETTLED in
+                // eikonal.rs: rounding-level increases sustain limit cycles in f32).
+                if (t < old || t - old > SETTLED * old) {
+                    changed = true;
+                    e.x = bitcast<u32>(t);
                 }
             }
-        }
-        for (var s = 0u; s < MAXK; s++) {
-            if (s < k) {
-                dst[i * k + s] = vec2<u32>(bitcast<u32>(kd[s]), kl[s]);
-            }
+            dst[i * k + s] = e;
         }
     }
     if (changed) { atomicStore(&wg_changed, 1u); }
     workgroupBarrier();
     if (lid == 0u && atomicLoad(&wg_changed) != 0u) {
         atomicAdd(&counter[0], 1u);
+    }
+}
+
+@compute @workgroup_size(256)
+fn support(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = item(gid, nwg);
+    if (i >= P.n) { return; }
+    let k = P.k;
+    for (var s = 0u; s < k; s++) {
+        let l = lab(src[i * k + s].y);
+        var e = vec2<u32>(bitcast<u32>(BIG), l);
+        if (l != NONE) {
+            for (var t = 0u; t < k; t++) {
+                let q = seeds[i * k + t];
+                if (lab(q.y) == l) {
+                    e = vec2<u32>(q.x, l | FROZEN);
+                    break;
+                }
+            }
+        }
+        dst[i * k + s] = e;
+    }
+}
+
+fn better(d: f32, l: u32, d2: f32, l2: u32) -> bool {
+    return d < d2 || (d == d2 && l < l2);
+}
+
+@compute @workgroup_size(256)
+fn truncate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = item(gid, nwg);
+    if (i >= P.n) { return; }
+    let k = P.k;
+    var m = 0u;
+    for (var s = 0u; s < MAXK; s++) {
+        if (s >= k) { break; }
+        let e = src[i * k + s];
+        let d = bitcast<f32>(e.x);
+        let l = lab(e.y);
+        if (l == NONE || !(d < BIG)) { continue; }
+        // Insertion sort into kd/kl[0..m].
+        var pos = m;
+        kd[pos] = d;
+        kl[pos] = l;
+        loop {
+            if (pos == 0u) { break; }
+            let q = pos - 1u;
+            if (!better(d, l, kd[q], kl[q])) { break; }
+            kd[pos] = kd[q];
+            kl[pos] = kl[q];
+            kd[q] = d;
+            kl[q] = l;
+            pos = q;
+        }
+        m++;
+    }
+    for (var s = 0u; s < MAXK; s++) {
+        if (s >= P.a) { break; }
+        if (s < m) {
+            dst[i * P.a + s] = vec2<u32>(bitcast<u32>(kd[s]), kl[s]);
+        } else {
+            dst[i * P.a + s] = vec2<u32>(bitcast<u32>(3.4028235e38), NONE);
+        }
     }
 }

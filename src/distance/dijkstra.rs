@@ -28,14 +28,12 @@ impl PartialOrd for Entry {
     }
 }
 
-/// Per-voxel k best (tentative or final) labels, shared by Dijkstra and FMM.
+/// Per-voxel k best (tentative or final) labels of Dijkstra.
 pub(crate) struct Slots {
     pub k: usize,
     pub dist: Vec<f64>,
     pub label: Vec<u32>,
     pub done: Vec<bool>,
-    /// Frozen sources: their label's value at that voxel is not updated.
-    pub frozen: Vec<bool>,
 }
 
 impl Slots {
@@ -45,21 +43,13 @@ impl Slots {
             dist: vec![f64::INFINITY; n * k],
             label: vec![NONE; n * k],
             done: vec![false; n * k],
-            frozen: vec![false; n * k],
         }
-    }
-    /// Final distance of `label` at voxel `v`.
-    #[inline]
-    pub fn final_of(&self, v: usize, label: u32) -> Option<f64> {
-        (v * self.k..(v + 1) * self.k)
-            .find(|&s| self.label[s] == label && self.done[s])
-            .map(|s| self.dist[s])
     }
     /// Offers a tentative `(d, label)` at `v`; true if it should be pushed.
     pub fn offer(&mut self, v: usize, d: f64, label: u32) -> bool {
         let r = v * self.k..(v + 1) * self.k;
         if let Some(s) = r.clone().find(|&s| self.label[s] == label) {
-            if self.done[s] || self.frozen[s] || !(d < self.dist[s]) {
+            if self.done[s] || !(d < self.dist[s]) {
                 return false;
             }
             self.dist[s] = d;
@@ -89,24 +79,7 @@ impl Slots {
         }
         self.dist[w] = d;
         self.label[w] = label;
-        self.frozen[w] = false;
         true
-    }
-    /// Offers a source whose value stays fixed for its label.
-    pub fn offer_frozen(&mut self, v: usize, d: f64, label: u32) -> bool {
-        let r = v * self.k..(v + 1) * self.k;
-        if let Some(s) = r.clone().find(|&s| self.label[s] == label) {
-            if self.frozen[s] && self.dist[s] <= d {
-                return false;
-            }
-            self.frozen[s] = false;
-        }
-        let ok = self.offer(v, d, label);
-        if ok {
-            let s = r.clone().find(|&s| self.label[s] == label).unwrap();
-            self.frozen[s] = true;
-        }
-        ok
     }
     /// Accepts a popped entry if it is still current; true when accepted.
     pub fn accept(&mut self, e: &Entry) -> bool {

@@ -1,53 +1,106 @@
-//! Fast marching (heap-based) for the eikonal equation `|∇d| = c` on the
-//! 6-neighbour stencil, first or second order upwind, k nearest labels per voxel.
+//! Fast marching (heap-based, f64) for the eikonal equation `|∇d| = c` on the
+//! 6-neighbour stencil, first or second order upwind, on fixed label supports.
 //!
-//! First order solves `Σ_a max(T − a_a, 0)² = (c̄ h)²` (c̄: mean compliance of the
-//! voxel and its nearest upwind neighbour) over the axes whose upwind
-//! neighbour is known. Second order (Sethian) uses `(3T − 4a₁ + a₂)/2` on an axis
-//! whose two upwind voxels are known and monotone (`a₂ ≤ a₁`) and where the
-//! compliance is smooth along the stencil ([`smooth3`]), else first order.
-//! Source voxels (the exact Euclidean ball around each frame) are frozen.
+//! ## What a (voxel, frame) slot holds
+//! Multi-frame fast marching with k slots per voxel is ill-defined if the
+//! frames compete for the slots while they propagate: a label evicted from a
+//! voxel stops feeding its neighbours, so the result depends on the order of
+//! the updates (heap order on the CPU, Jacobi passes on the GPU). Here the
+//! competition is settled first, by a well-defined field, and the eikonal
+//! values are then solved per label without any competition:
+//! 1. **Support**: the labels of voxel `u` are fixed, `L(u)` (at most `k_s`
+//!    labels). For the frame field, `L(u)` = the `k_s = support_slots(k)`
+//!    nearest frames in the exact 26-neighbour graph metric (k-nearest
+//!    Dijkstra, GPU: relaxation; exact, see [`super::dijkstra`]), one more than
+//!    the slots kept so the eikonal order may differ from the graph order at the
+//!    k-th slot. For the isosurface levels of the Voronoi kernels, `L(u)` = the
+//!    labels of the frame field at `u`.
+//! 2. **Per-label eikonal**: label `l` lives on `S_l = {u : l ∈ L(u)}`; its value
+//!    is the discrete eikonal solution on `S_l` (neighbours outside `S_l` or
+//!    empty are unknown) with the sources of `l` frozen. Labels never interact,
+//!    so this is `F` independent single-source problems restricted to supports.
+//!    The value is the fixed point `T = U(T)` of the local update [`update`]
+//!    (replace, not min), which is causal (a value only depends on strictly
+//!    smaller ones), hence unique: this heap (each accepted voxel re-updates its
+//!    axis neighbours at distance 1 and 2, so a second-order stencil that
+//!    completes later is seen) and the GPU's Jacobi passes compute the same
+//!    numbers, up to f32 vs f64 rounding.
+//! 3. **Output**: the slots sorted by (value, label), unreached labels dropped,
+//!    the first `k` kept.
+//!
+//! ## The local update
+//! Each axis term is `w_a² (T − b_a)²` with `Σ = h²`: `b_a` the neighbour's
+//! value (second order, Sethian: `(4a₁ − a₂)/3` and `α = 1.5` where the next voxel
+//! on that side is known, monotone (`a₂ ≤ a₁`) and the compliance is smooth along
+//! the stencil, [`smooth3`]), `w_a = α / c̄_a` with `c̄_a` the mean compliance of
+//! the voxel and that neighbour: the trapezoid rule along each edge, exact in
+//! 1-D and equal to the usual `c_u` scheme in homogeneous material. T is the
+//! smallest solution over the choice of side per axis. First order this is
+//! monotone (T non-decreasing in every neighbour value) and causal, so the
+//! Jacobi iteration converges to the heap's result; with one slowness per
+//! voxel-neighbour pair instead of a value-dependent choice there is no f32/f64
+//! tie flip of the slowness.
 
-use super::dijkstra::{Entry, Slots};
+use super::dijkstra::{dijkstra_cpu, Entry};
 use super::graph::Lattice;
-use super::{DistanceField, Source};
+use super::relax::MAX_K;
+use super::{DistanceField, Source, NONE};
 use crate::voxel::VoxelGrid;
 use std::collections::BinaryHeap;
+
+/// Support slots for `k` kept slots: one spare label, at most [`MAX_K`].
+pub fn support_slots(k: usize) -> usize {
+    (k + 1).min(MAX_K)
+}
 
 /// Solves `Σ α_a² (T − b_a)² = rhs²` with the smallest upwind terms that stay
 /// below T (terms: (b, α)); `T = b₀ + rhs/α₀` with a single term.
 pub fn solve_local(terms: &mut [(f64, f64)], rhs: f64) -> f64 {
     terms.sort_by(|x, y| x.0.total_cmp(&y.0));
-    solve_sorted(terms, rhs)
+    solve_sorted(terms, rhs).0
 }
 
-fn solve_sorted(terms: &[(f64, f64)], rhs: f64) -> f64 {
+/// Sorted terms -> (T, number of active terms). The discriminant is
+/// `Σw² rhs² − Σ_{i<j} wᵢ²wⱼ²(bᵢ − bⱼ)²` (Lagrange's identity) rather than
+/// `b² − ac`: with stiff and soft neighbours the weights differ by up to 1e6 and
+/// the textbook form cancels catastrophically in f32 (the GPU's precision).
+fn solve_sorted(terms: &[(f64, f64)], rhs: f64) -> (f64, usize) {
     // Solve for τ = T − b₀ (shifted terms) to avoid cancellation when T ≫ rhs.
     let b0 = terms[0].0;
     if !b0.is_finite() {
-        return f64::INFINITY;
+        return (f64::INFINITY, 0);
     }
     let mut t = f64::INFINITY;
-    let (mut a, mut b, mut c) = (0.0, 0.0, 0.0);
-    for &(bm, am) in terms {
+    let mut m = 0;
+    let (mut a, mut b, mut s) = (0.0, 0.0, 0.0);
+    for (q, &(bm, am)) in terms.iter().enumerate() {
         let bm = bm - b0;
         if !bm.is_finite() || bm >= t {
             break;
         }
         let w = am * am;
-        let (a2, b2, c2) = (a + w, b + w * bm, c + w * bm * bm);
-        let disc = b2 * b2 - a2 * (c2 - rhs * rhs);
+        let pair: f64 = terms[..q]
+            .iter()
+            .map(|&(br, ar)| {
+                let d = bm - (br - b0);
+                ar * ar * d * d
+            })
+            .sum();
+        let (a2, b2, s2) = (a + w, b + w * bm, s + w * pair);
+        let disc = a2 * rhs * rhs - s2;
         if disc < 0.0 {
             break;
         }
         t = (b2 + disc.sqrt()) / a2;
-        (a, b, c) = (a2, b2, c2);
+        m += 1;
+        (a, b, s) = (a2, b2, s2);
     }
-    b0 + t
+    (b0 + t, m)
 }
 
-/// The upwind eikonal update of `label` at voxel `u` from the values `val(j)`
-/// (None = unknown) of its neighbours.
+/// The upwind eikonal update at voxel `u` from the values `val(j)` (None =
+/// unknown) of one label at its neighbours (rule in the module docs; the GPU's
+/// `solve` in `shaders/distance/eikonal.wgsl` is the same in f32).
 pub fn update(
     lat: &Lattice,
     u: usize,
@@ -58,42 +111,63 @@ pub fn update(
 ) -> f64 {
     let c_u = comp[u] as f64;
     let cu = lat.coords(u);
-    let mut terms = [(f64::INFINITY, 1.0); 3];
-    let mut cnb = [c_u; 3];
-    for (a, term) in terms.iter_mut().enumerate() {
+    // Per axis up to two candidates (b, w): w = α / c̄ with c̄ the mean
+    // compliance of the voxel and that neighbour (trapezoid along the edge).
+    let mut cand = [[(f64::INFINITY, 0.0); 2]; 3];
+    let mut cnt = [0usize; 3];
+    for a in 0..3 {
         for sgn in [-1i64, 1] {
             let mut o = [0i64; 3];
             o[a] = sgn;
             let Some(j) = lat.offset(cu, o) else { continue };
             let Some(a1) = val(j) else { continue };
-            let mut cand = (a1, 1.0);
+            let (mut b, mut al) = (a1, 1.0);
             if order >= 2 {
                 o[a] = 2 * sgn;
-                let j2 = lat.offset(cu, o);
-                if let Some(a2) = j2
+                if let Some(a2) = lat
+                    .offset(cu, o)
                     .filter(|&j2| smooth3(comp[u], comp[j], comp[j2]))
                     .and_then(&mut val)
                 {
                     if a2 <= a1 {
-                        cand = ((4.0 * a1 - a2) / 3.0, 1.5);
+                        b = (4.0 * a1 - a2) / 3.0;
+                        al = 1.5;
                     }
                 }
             }
-            // The smaller resulting T: compare by one-term solution b + rhs/α.
-            if cand.0 + c_u * h / cand.1 < term.0 + c_u * h / term.1 {
-                *term = cand;
-                cnb[a] = comp[j] as f64;
+            let w = al / (0.5 * (c_u + comp[j] as f64));
+            add_candidate(&mut cand[a], &mut cnt[a], b, w);
+        }
+    }
+    let mut best = f64::INFINITY;
+    for i0 in 0..cnt[0].max(1) {
+        for i1 in 0..cnt[1].max(1) {
+            for i2 in 0..cnt[2].max(1) {
+                let mut t = [cand[0][i0], cand[1][i1], cand[2][i2]];
+                t.sort_by(|x, y| x.0.total_cmp(&y.0));
+                best = best.min(solve_sorted(&t, h).0);
             }
         }
     }
-    // Slowness: mean of the voxel's and its nearest upwind neighbour's (the
-    // trapezoid rule of the graph metric, exact in 1-D for voxel-wise c).
-    let first = (0..3)
-        .min_by(|&x, &y| terms[x].0.total_cmp(&terms[y].0))
-        .unwrap();
-    let rhs = 0.5 * (c_u + cnb[first]) * h;
-    terms.sort_by(|x, y| x.0.total_cmp(&y.0));
-    solve_sorted(&terms, rhs)
+    best
+}
+
+/// Keeps the candidates of one axis that no other dominates (smaller or equal
+/// b and larger or equal w gives a smaller or equal T whatever the other axes).
+#[inline]
+fn add_candidate(c: &mut [(f64, f64); 2], n: &mut usize, b: f64, w: f64) {
+    if *n == 1 {
+        let (b0, w0) = c[0];
+        if b0 <= b && w0 >= w {
+            return;
+        }
+        if b <= b0 && w >= w0 {
+            c[0] = (b, w);
+            return;
+        }
+    }
+    c[*n] = (b, w);
+    *n += 1;
 }
 
 /// Second order only where the slowness is smooth along the stencil (within 1%):
@@ -106,7 +180,8 @@ pub fn smooth3(a: f32, b: f32, c: f32) -> bool {
     hi <= 1.01 * lo
 }
 
-/// Heap-based k-nearest fast marching (f64).
+/// k-nearest fast marching: graph support of `support_slots(k)` labels from
+/// the same `sources`, per-label eikonal on it, the `k` best kept.
 pub fn fmm_cpu(
     grid: &VoxelGrid,
     compliance: &[f32],
@@ -115,55 +190,131 @@ pub fn fmm_cpu(
     order: u32,
 ) -> DistanceField {
     let t0 = std::time::Instant::now();
+    let support = dijkstra_cpu(grid, compliance, sources, support_slots(k));
+    let mut f = fmm_support_cpu(grid, compliance, &support, sources, order);
+    f = truncate(&f, k);
+    f.seconds = t0.elapsed().as_secs_f64();
+    f
+}
+
+/// The per-label eikonal solution on the fixed supports `support.cell` (its
+/// distances are ignored): slot labels stay where they are, `sources` of a
+/// label outside a voxel's support are dropped. Output sorted, unreached
+/// labels removed, same slot count as `support`.
+pub fn fmm_support_cpu(
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    support: &DistanceField,
+    sources: &[Source],
+    order: u32,
+) -> DistanceField {
+    let t0 = std::time::Instant::now();
     let lat = Lattice::new(grid.dims);
     let h = grid.spacing;
-    let mut slots = Slots::new(grid.len(), k);
+    let k = support.k;
+    let label = &support.cell;
+    let n = grid.len();
+    let mut dist = vec![f64::INFINITY; n * k];
+    let mut done = vec![false; n * k];
+    let mut frozen = vec![false; n * k];
+    let slot = |v: usize, l: u32| (v * k..(v + 1) * k).find(|&s| label[s] == l);
     let mut heap = BinaryHeap::new();
-    // Sources are frozen for their label but still give way to a nearer label.
-    for s in sources {
-        if slots.offer_frozen(s.voxel as usize, s.dist as f64, s.label) {
+    // Sources merged per voxel into k slots by the shared rule (as the GPU's
+    // source state), then frozen where their label is in the support.
+    let seeds = super::relax::initial_state(n, k, None, sources);
+    for (s, e) in seeds.iter().enumerate() {
+        if e[1] == NONE {
+            continue;
+        }
+        let v = s / k;
+        if let Some(q) = slot(v, e[1]) {
+            let d = f32::from_bits(e[0]) as f64;
+            dist[q] = d;
+            frozen[q] = true;
             heap.push(Entry {
-                d: s.dist as f64,
-                label: s.label,
-                voxel: s.voxel,
+                d,
+                label: e[1],
+                voxel: v as u32,
             });
         }
     }
+    let reach = if order >= 2 { 2 } else { 1 };
     let mut pops = 0u64;
-    let relax_from = |v: usize, label: u32, slots: &mut Slots, heap: &mut BinaryHeap<Entry>| {
+    while let Some(e) = heap.pop() {
+        let v = e.voxel as usize;
+        let Some(q) = slot(v, e.label) else { continue };
+        if done[q] || dist[q] != e.d {
+            continue;
+        }
+        done[q] = true;
+        pops += 1;
         let cv = lat.coords(v);
         for a in 0..3 {
-            for sgn in [-1i64, 1] {
-                let mut o = [0i64; 3];
-                o[a] = sgn;
-                let Some(u) = lat.offset(cv, o) else { continue };
-                let cu = compliance[u] as f64;
-                if cu <= 0.0 || slots.final_of(u, label).is_some() {
-                    continue;
-                }
-                let t = update(&lat, u, compliance, h, order, |j| {
-                    if compliance[j] > 0.0 {
-                        slots.final_of(j, label)
-                    } else {
-                        None
+            for step in 1..=reach {
+                for sgn in [-1i64, 1] {
+                    let mut o = [0i64; 3];
+                    o[a] = sgn * step;
+                    let Some(u) = lat.offset(cv, o) else { continue };
+                    if !(compliance[u] > 0.0) {
+                        continue;
                     }
-                });
-                if t.is_finite() && slots.offer(u, t, label) {
-                    heap.push(Entry {
-                        d: t,
-                        label,
-                        voxel: u as u32,
+                    let Some(qu) = slot(u, e.label) else { continue };
+                    if done[qu] || frozen[qu] {
+                        continue;
+                    }
+                    let t = update(&lat, u, compliance, h, order, |j| {
+                        if compliance[j] > 0.0 {
+                            slot(j, e.label).filter(|&s| done[s]).map(|s| dist[s])
+                        } else {
+                            None
+                        }
                     });
+                    if t != dist[qu] {
+                        dist[qu] = t;
+                        if t.is_finite() {
+                            heap.push(Entry {
+                                d: t,
+                                label: e.label,
+                                voxel: u as u32,
+                            });
+                        }
+                    }
                 }
             }
         }
-    };
-    while let Some(e) = heap.pop() {
-        if !slots.accept(&e) {
-            continue;
-        }
-        pops += 1;
-        relax_from(e.voxel as usize, e.label, &mut slots, &mut heap);
     }
-    slots.into_field(pops, t0.elapsed().as_secs_f64())
+    let mut f = DistanceField::unreached(n, k);
+    for v in 0..n {
+        let mut idx: Vec<usize> = (v * k..(v + 1) * k)
+            .filter(|&s| label[s] != NONE && done[s])
+            .collect();
+        idx.sort_by(|&a, &b| dist[a].total_cmp(&dist[b]).then(label[a].cmp(&label[b])));
+        for (j, &s) in idx.iter().enumerate() {
+            f.distance[v * k + j] = dist[s] as f32;
+            f.cell[v * k + j] = label[s];
+        }
+    }
+    f.iterations = pops;
+    f.seconds = t0.elapsed().as_secs_f64();
+    f
+}
+
+/// The first `k` slots of a sorted field.
+pub fn truncate(f: &DistanceField, k: usize) -> DistanceField {
+    if f.k == k {
+        return f.clone();
+    }
+    let n = f.distance.len() / f.k.max(1);
+    let mut out = DistanceField::unreached(n, k);
+    for v in 0..n {
+        for s in 0..k.min(f.k) {
+            out.distance[v * k + s] = f.distance[v * f.k + s];
+            out.cell[v * k + s] = f.cell[v * f.k + s];
+        }
+    }
+    out.passes = f.passes;
+    out.iterations = f.iterations;
+    out.converged = f.converged;
+    out.seconds = f.seconds;
+    out
 }

@@ -240,7 +240,16 @@ pub fn voronoi_cpu(
     let mut iters = Vec::new();
     for _ in 0..params.subdivisions {
         let seeds = iso_seed::seeds_cpu(grid.dims, compliance, &f0, &levels);
-        let f = distance::from_sources(&Exec::Cpu, grid, compliance, &seeds, k, &params.distance)?;
+        // Fast marching: each frame's isosurface distance on the frame field's
+        // supports (the labels of `f0`), see `distance::fmm`.
+        let f = match params.distance.method {
+            distance::Method::FastMarching { order } => {
+                distance::fmm::fmm_support_cpu(grid, compliance, &f0, &seeds, order)
+            }
+            distance::Method::Dijkstra => {
+                distance::from_sources(&Exec::Cpu, grid, compliance, &seeds, k, &params.distance)?
+            }
+        };
         iters.push(f.iterations);
         levels.push(f);
     }

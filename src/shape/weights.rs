@@ -6,7 +6,7 @@
 
 use super::{iso_seed, ShapeParams, ShapeResult, Weights};
 use crate::distance::relax::{initial_state, iterate_buffers, unpack, GridParams};
-use crate::distance::{self, eikonal, relax, Method, NONE};
+use crate::distance::{self, eikonal, relax, Method};
 use crate::error::Result;
 use crate::gpu::{buffer, kernel, Gpu};
 use crate::voxel::VoxelGrid;
@@ -26,32 +26,36 @@ pub fn voronoi_gpu(
     let n = grid.len();
     let t0 = std::time::Instant::now();
     let src = distance::sources(grid, compliance, frames, &params.distance)?;
-    let (ksrc, frozen, order) = match params.distance.method {
-        Method::Dijkstra => (relax::SOURCE, false, 1),
-        Method::FastMarching { order } => (eikonal::SOURCE, true, order.clamp(1, 2)),
-    };
-    let mut uni = GridParams::new(grid, k);
-    uni.order = order;
     let cb = buffer::storage(gpu, "compliance", compliance);
-    let mut state = initial_state(n, k, None, &src);
-    if frozen {
-        for e in state.iter_mut() {
-            if e[1] != NONE {
-                e[1] |= eikonal::FROZEN;
-            }
+    let mut uni = GridParams::new(grid, k);
+    let fmm_order = match params.distance.method {
+        Method::Dijkstra => None,
+        Method::FastMarching { order } => Some(order.clamp(1, 2)),
+    };
+    let (f0, passes, converged) = match fmm_order {
+        None => {
+            let init = buffer::storage(gpu, "f0-init", &initial_state(n, k, None, &src));
+            iterate_buffers(gpu, &relax::SOURCE, &uni, &cb, &init, &params.distance)?
         }
-    }
-    let init = buffer::storage(gpu, "f0-init", &state);
-    let (f0, passes, converged) = iterate_buffers(gpu, &ksrc, &uni, &cb, &init, &params.distance)?;
-    drop(init);
+        Some(order) => {
+            uni.order = order;
+            let (f, p) =
+                eikonal::frame_field_buffers(gpu, grid, &cb, &src, k, order, &params.distance)?;
+            (f, p.support + p.eikonal, p.converged)
+        }
+    };
     gpu.wait()?;
     let t1 = std::time::Instant::now();
     let mut levels: Vec<wgpu::Buffer> = Vec::new();
     let mut iters = Vec::new();
     for _ in 0..params.subdivisions {
         let refs: Vec<&wgpu::Buffer> = levels.iter().collect();
-        let seeds = iso_seed::seeds_gpu(gpu, &uni, &cb, &f0, &refs, frozen)?;
-        let (f, p, _) = iterate_buffers(gpu, &ksrc, &uni, &cb, &seeds, &params.distance)?;
+        let seeds = iso_seed::seeds_gpu(gpu, &uni, &cb, &f0, &refs, false)?;
+        // Fast marching: each frame's isosurface distance on the supports of f0.
+        let (f, p, _) = match fmm_order {
+            None => iterate_buffers(gpu, &relax::SOURCE, &uni, &cb, &seeds, &params.distance)?,
+            Some(_) => eikonal::eikonal_buffers(gpu, &uni, &cb, &f0, &seeds, k, &params.distance)?,
+        };
         iters.push(p as u64);
         levels.push(f);
     }
