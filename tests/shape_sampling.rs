@@ -135,3 +135,49 @@ fn placement_on_gpu() {
     );
     assert!((ea - eb).abs() <= 1e-2 * ea);
 }
+
+/// The local nearest-frame updates of the CPU placement (insertion, moved
+/// frames) equal full Dijkstra runs exactly (same f64 values and labels).
+#[test]
+fn local_updates_equal_full_dijkstra() {
+    use voxframe::distance::{self, dijkstra, DistanceParams, Source};
+    use voxframe::sampling::local::Nearest;
+    let g = scene();
+    let c = lame::compute_cpu(&g).compliance;
+    let p = DistanceParams::default();
+    let mut frames = vec![g.centre(g.index(2, 2, 5)), g.centre(g.index(25, 5, 5))];
+    let src = |fr: &[[f64; 3]], base: u32| -> Vec<Source> {
+        distance::sources(&g, &c, fr, &p)
+            .unwrap()
+            .into_iter()
+            .map(|s| Source {
+                label: s.label + base,
+                ..s
+            })
+            .collect()
+    };
+    let mut st = Nearest::new(&g, &c, &src(&frames, 0));
+    // Insert two frames one at a time.
+    for v in [g.index(5, 20, 3), g.index(15, 3, 8)] {
+        frames.push(g.centre(v));
+        st.add(
+            &g,
+            &c,
+            &src(&frames[frames.len() - 1..], frames.len() as u32 - 1),
+        );
+    }
+    let full = dijkstra::dijkstra_cpu(&g, &c, &src(&frames, 0), 1);
+    assert_eq!(st.field().distance, full.distance, "after insertion");
+    assert_eq!(st.field().cell, full.cell, "after insertion");
+    // Move frames 1 and 3.
+    frames[1] = g.centre(g.index(20, 6, 2));
+    frames[3] = g.centre(g.index(12, 8, 9));
+    let mut moved = src(&frames[1..2], 1);
+    moved.extend(src(&frames[3..4], 3));
+    st.moved(&g, &c, &[1, 3], &moved);
+    let full = dijkstra::dijkstra_cpu(&g, &c, &src(&frames, 0), 1);
+    let f = st.field();
+    assert_eq!(f.cell, full.cell, "after moves");
+    assert_eq!(f.distance, full.distance, "after moves");
+    assert!(st.pops < g.len() as u64, "local: {} pops", st.pops);
+}

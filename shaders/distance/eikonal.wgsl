@@ -24,6 +24,7 @@ const FROZEN: u32 = 0x80000000u;
 const MAXK: u32 = 8u;
 const BIG: f32 = 3.0e38;
 const SETTLED: f32 = 1e-6;
+const RAMP: f32 = 0.25;
 
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read> comp: array<f32>;
@@ -128,17 +129,22 @@ fn solve(p: vec3<i32>, c: f32, l: u32) -> f32 {
             if (a1 >= BIG) { continue; }
             var b = a1;
             var al = 1.0;
+            let cbar = 0.5 * (c + comp[j]);
             if (P.order >= 2u) {
                 let p2 = p1 + o;
                 if (coord_ok(p2) && smooth3(c, comp[j], comp[idx(p2)])) {
                     let a2 = value(idx(p2), l);
-                    if (a2 <= a1) {
-                        b = (4.0 * a1 - a2) / 3.0;
-                        al = 1.5;
+                    if (a2 < BIG) {
+                        // Second order ramped in over a1 - a2 in [0, RAMP c̄ h] (fmm::RAMP).
+                        let th = clamp((a1 - a2) / (RAMP * cbar * P.h), 0.0, 1.0);
+                        if (th > 0.0) {
+                            al = 1.0 + 0.5 * th;
+                            b = ((1.0 + th) * a1 - 0.5 * th * a2) / al;
+                        }
                     }
                 }
             }
-            add_candidate(a, b, al / (0.5 * (c + comp[j])));
+            add_candidate(a, b, al / cbar);
         }
     }
     var best = BIG;

@@ -124,6 +124,9 @@ pub fn dijkstra_cpu(
     sources: &[Source],
     k: usize,
 ) -> DistanceField {
+    if k == 1 {
+        return nearest_cpu(grid, compliance, sources);
+    }
     let t0 = std::time::Instant::now();
     let lat = Lattice::new(grid.dims);
     let h = grid.spacing;
@@ -162,6 +165,83 @@ pub fn dijkstra_cpu(
         });
     }
     slots.into_field(pops, t0.elapsed().as_secs_f64())
+}
+
+/// [`dijkstra_cpu`] for `k = 1` (the placement's field): plain arrays instead
+/// of slot lists, same merge rule and tie-break, identical output.
+fn nearest_cpu(grid: &VoxelGrid, compliance: &[f32], sources: &[Source]) -> DistanceField {
+    let t0 = std::time::Instant::now();
+    let n = grid.len();
+    let mut field = DistanceField::unreached(n, 1);
+    let mut dist = vec![f64::INFINITY; n];
+    let mut label = vec![NONE; n];
+    let mut heap = BinaryHeap::new();
+    for s in sources {
+        let v = s.voxel as usize;
+        let d = s.dist as f64;
+        if label[v] == NONE || better(d, s.label, dist[v], label[v]) {
+            dist[v] = d;
+            label[v] = s.label;
+            heap.push(Entry {
+                d,
+                label: s.label,
+                voxel: s.voxel,
+            });
+        }
+    }
+    let pops = propagate_nearest(grid, compliance, &mut dist, &mut label, &mut heap);
+    for v in 0..n {
+        if label[v] != NONE {
+            field.distance[v] = dist[v] as f32;
+            field.cell[v] = label[v];
+        }
+    }
+    field.iterations = pops;
+    field.seconds = t0.elapsed().as_secs_f64();
+    field
+}
+
+/// Nearest-source Dijkstra from the entries in `heap` over `dist`/`label`
+/// (which hold the pushed values): a popped entry that no longer matches is
+/// stale; a voxel improves only if strictly better (ties: smaller label).
+/// Returns the pops. Used from scratch and for local updates (insertion, moved
+/// frames), where it stops wherever nothing improves.
+pub(crate) fn propagate_nearest(
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    dist: &mut [f64],
+    label: &mut [u32],
+    heap: &mut BinaryHeap<Entry>,
+) -> u64 {
+    let lat = Lattice::new(grid.dims);
+    let h = grid.spacing;
+    let hl = [0.0, h, h * 2f64.sqrt(), h * 3f64.sqrt()];
+    let mut pops = 0u64;
+    while let Some(e) = heap.pop() {
+        let v = e.voxel as usize;
+        if dist[v] != e.d || label[v] != e.label {
+            continue;
+        }
+        pops += 1;
+        let cv = compliance[v] as f64;
+        lat.for_26(v, |u, l2| {
+            let cu = compliance[u] as f64;
+            if cu <= 0.0 {
+                return;
+            }
+            let d = e.d + hl[l2 as usize] * 0.5 * (cv + cu);
+            if label[u] == NONE || better(d, e.label, dist[u], label[u]) {
+                dist[u] = d;
+                label[u] = e.label;
+                heap.push(Entry {
+                    d,
+                    label: e.label,
+                    voxel: u as u32,
+                });
+            }
+        });
+    }
+    pops
 }
 
 /// Nearest-source field `field` (k = 1) updated in place with `new` sources:

@@ -216,19 +216,24 @@ fn solve32(
                 continue;
             }
             let (mut b, mut al) = (a1, 1.0f32);
+            let cbar = 0.5 * (c + comp[j]);
             if order >= 2 {
                 o[a] = 2 * sg;
                 if let Some(j2) = lat.offset(p, o) {
                     if super::fmm::smooth3(c, comp[j], comp[j2]) {
                         let a2 = value(j2);
-                        if a2 <= a1 {
-                            b = (4.0 * a1 - a2) / 3.0;
-                            al = 1.5;
+                        if a2 < BIG {
+                            let th =
+                                ((a1 - a2) / (super::fmm::RAMP as f32 * cbar * h)).clamp(0.0, 1.0);
+                            if th > 0.0 {
+                                al = 1.0 + 0.5 * th;
+                                b = ((1.0 + th) * a1 - 0.5 * th * a2) / al;
+                            }
                         }
                     }
                 }
             }
-            let w = al / (0.5 * (c + comp[j]));
+            let w = al / cbar;
             if cn[a] == 1 {
                 if cb[a][0] <= b && cw[a][0] >= w {
                     continue;
@@ -401,6 +406,93 @@ mod tests {
             }
             eprintln!("order {order}: {passes} passes, max rel {worst:.2e}");
             assert!(worst < 1e-4);
+        }
+    }
+
+    /// The same for an isosurface level (frozen seeds on both sides of the cell
+    /// borders, on the frame field's supports): the case that exposed the hard
+    /// second-order switch (1.5e-3 before [`super::super::fmm::RAMP`]).
+    #[test]
+    fn jacobi_twin_levels_converge() {
+        let mut g = VoxelGrid::empty([25, 23, 19], 0.002, [0.0; 3]);
+        let mut r = 13u64;
+        let mut rnd = || {
+            r = r
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (r >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let blocks: Vec<f64> = (0..512).map(|_| 10f64.powf(3.0 + 6.0 * rnd())).collect();
+        for i in 0..g.len() {
+            let [x, y, z] = g.coords(i);
+            let e = blocks[(x / 7 % 8) + 8 * (y / 6 % 8) + 64 * (z / 5 % 8)];
+            g.set(
+                i,
+                Material {
+                    density: 1.0,
+                    young: e,
+                    poisson: 0.3,
+                },
+                1,
+            );
+        }
+        let c = lame::compute_cpu(&g).compliance;
+        let frames: Vec<[f64; 3]> = (0..9)
+            .map(|_| g.centre((rnd() * g.len() as f64) as usize))
+            .collect();
+        for order in [1, 2] {
+            let p = crate::distance::DistanceParams {
+                method: crate::distance::Method::FastMarching { order },
+                ..Default::default()
+            };
+            let src = crate::distance::sources(&g, &c, &frames, &p).unwrap();
+            let k = 4;
+            let f0 = fmm::fmm_cpu(&g, &c, &src, k, order);
+            let seeds = crate::shape::iso_seed::seeds_cpu(g.dims, &c, &f0, &[]);
+            let want = fmm::fmm_support_cpu(&g, &c, &f0, &seeds, order);
+            let st = relax::initial_state(g.len(), k, None, &seeds);
+            let mut a: Vec<[u32; 2]> = (0..g.len() * k)
+                .map(|s| {
+                    let l = f0.cell[s];
+                    match (0..k)
+                        .map(|t| st[s / k * k + t])
+                        .find(|q| q[1] == l && l != NONE)
+                    {
+                        Some(q) => [q[0], l | FROZEN],
+                        None => [BIG.to_bits(), l],
+                    }
+                })
+                .collect();
+            let mut b = a.clone();
+            let mut passes = 0;
+            let mut conv = true;
+            while eikonal_pass_cpu(&g, &c, k, order, &a, &mut b) {
+                std::mem::swap(&mut a, &mut b);
+                passes += 1;
+                if passes > 1500 {
+                    let ch: Vec<(usize, f32, f32)> = (0..a.len())
+                        .filter(|&s| a[s][0] != b[s][0])
+                        .map(|s| (s, f32::from_bits(a[s][0]), f32::from_bits(b[s][0])))
+                        .collect();
+                    eprintln!("{} changing, {:?}", ch.len(), &ch[..ch.len().min(4)]);
+                    conv = false;
+                    break;
+                }
+            }
+            let mut worst = 0.0f64;
+            for s in 0..a.len() {
+                let l = a[s][1];
+                if l == NONE {
+                    continue;
+                }
+                let v = f32::from_bits(a[s][0]);
+                if let Some(w) = want.of(s / k, l & !FROZEN) {
+                    let e = (v as f64 - w as f64).abs() / (w as f64).max(1e-30);
+                    worst = worst.max(e);
+                }
+            }
+            eprintln!("levels order {order}: {passes} passes conv {conv}, max rel {worst:.2e}");
+            assert!(conv && worst < 1e-4, "levels order {order}: {worst}");
         }
     }
 }

@@ -31,8 +31,9 @@
 //! ## The local update
 //! Each axis term is `w_a² (T − b_a)²` with `Σ = h²`: `b_a` the neighbour's
 //! value (second order, Sethian: `(4a₁ − a₂)/3` and `α = 1.5` where the next voxel
-//! on that side is known, monotone (`a₂ ≤ a₁`) and the compliance is smooth along
-//! the stencil, [`smooth3`]), `w_a = α / c̄_a` with `c̄_a` the mean compliance of
+//! on that side is known, monotone (`a₂ < a₁`, ramped in continuously, see
+//! [`RAMP`]) and the compliance is smooth along the stencil, [`smooth3`]),
+//! `w_a = α / c̄_a` with `c̄_a` the mean compliance of
 //! the voxel and that neighbour: the trapezoid rule along each edge, exact in
 //! 1-D and equal to the usual `c_u` scheme in homogeneous material. T is the
 //! smallest solution over the choice of side per axis. First order this is
@@ -122,6 +123,7 @@ pub fn update(
             let Some(j) = lat.offset(cu, o) else { continue };
             let Some(a1) = val(j) else { continue };
             let (mut b, mut al) = (a1, 1.0);
+            let cbar = 0.5 * (c_u + comp[j] as f64);
             if order >= 2 {
                 o[a] = 2 * sgn;
                 if let Some(a2) = lat
@@ -129,13 +131,14 @@ pub fn update(
                     .filter(|&j2| smooth3(comp[u], comp[j], comp[j2]))
                     .and_then(&mut val)
                 {
-                    if a2 <= a1 {
-                        b = (4.0 * a1 - a2) / 3.0;
-                        al = 1.5;
+                    let th = ((a1 - a2) / (RAMP * cbar * h)).clamp(0.0, 1.0);
+                    if th > 0.0 {
+                        al = 1.0 + 0.5 * th;
+                        b = ((1.0 + th) * a1 - 0.5 * th * a2) / al;
                     }
                 }
             }
-            let w = al / (0.5 * (c_u + comp[j] as f64));
+            let w = al / cbar;
             add_candidate(&mut cand[a], &mut cnt[a], b, w);
         }
     }
@@ -151,6 +154,13 @@ pub fn update(
     }
     best
 }
+
+/// Second order ramps in over `a₁ − a₂ ∈ [0, RAMP·c̄h]`: the difference
+/// `(1 + θ/2)T − (1 + θ)a₁ + (θ/2)a₂` is first order at θ = 0 and Sethian's
+/// `(3T − 4a₁ + a₂)/2` at θ = 1. A hard switch at `a₂ ≤ a₁` makes the update
+/// jump by a third of a step when `a₂ ≈ a₁` (fronts across the axis, common
+/// next to symmetric seeds), and f32 vs f64 rounding then picks different sides.
+pub const RAMP: f64 = 0.25;
 
 /// Keeps the candidates of one axis that no other dominates (smaller or equal
 /// b and larger or equal w gives a smaller or equal T whatever the other axes).
@@ -283,10 +293,13 @@ pub fn fmm_support_cpu(
             }
         }
     }
+    if order >= 2 {
+        pops += polish(grid, compliance, label, &frozen, &mut dist, order);
+    }
     let mut f = DistanceField::unreached(n, k);
     for v in 0..n {
         let mut idx: Vec<usize> = (v * k..(v + 1) * k)
-            .filter(|&s| label[s] != NONE && done[s])
+            .filter(|&s| label[s] != NONE && dist[s].is_finite())
             .collect();
         idx.sort_by(|&a, &b| dist[a].total_cmp(&dist[b]).then(label[a].cmp(&label[b])));
         for (j, &s) in idx.iter().enumerate() {
@@ -297,6 +310,74 @@ pub fn fmm_support_cpu(
     f.iterations = pops;
     f.seconds = t0.elapsed().as_secs_f64();
     f
+}
+
+/// Second order is not monotone: a stencil that completes late can lower a
+/// value below one the heap already accepted, so the heap's result is not
+/// exactly a fixed point of [`update`]. Worklist sweeps (replace, f64, every
+/// neighbour value known so far) take it to the fixed point `T = U(T)` that the
+/// GPU's Jacobi passes reach; a change of a slot requeues its axis neighbours at
+/// distance 1 and 2. Returns the updates done.
+fn polish(
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    label: &[u32],
+    frozen: &[bool],
+    dist: &mut [f64],
+    order: u32,
+) -> u64 {
+    let lat = Lattice::new(grid.dims);
+    let h = grid.spacing;
+    let n = grid.len();
+    let k = label.len() / n.max(1);
+    let slot = |v: usize, l: u32| (v * k..(v + 1) * k).find(|&s| label[s] == l);
+    let mut queue: std::collections::VecDeque<usize> = (0..n * k)
+        .filter(|&s| label[s] != NONE && !frozen[s] && compliance[s / k] > 0.0)
+        .collect();
+    let mut queued = vec![false; n * k];
+    for &s in &queue {
+        queued[s] = true;
+    }
+    let mut updates = 0u64;
+    let budget = 200 * (n * k) as u64;
+    while let Some(s) = queue.pop_front() {
+        queued[s] = false;
+        let (u, l) = (s / k, label[s]);
+        let t = update(&lat, u, compliance, h, order, |j| {
+            if compliance[j] > 0.0 {
+                slot(j, l).map(|q| dist[q]).filter(|d| d.is_finite())
+            } else {
+                None
+            }
+        });
+        let old = dist[s];
+        // Same hysteresis as the GPU: rounding-level increases are dropped.
+        if !(t < old || t - old > 1e-12 * old) {
+            continue;
+        }
+        dist[s] = t;
+        updates += 1;
+        if updates > budget {
+            break;
+        }
+        let cu = lat.coords(u);
+        for a in 0..3 {
+            for step in 1..=2i64 {
+                for sgn in [-1i64, 1] {
+                    let mut o = [0i64; 3];
+                    o[a] = sgn * step;
+                    let Some(v) = lat.offset(cu, o) else { continue };
+                    if let Some(q) = slot(v, l) {
+                        if !frozen[q] && !queued[q] && compliance[v] > 0.0 {
+                            queued[q] = true;
+                            queue.push_back(q);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    updates
 }
 
 /// The first `k` slots of a sorted field.

@@ -52,17 +52,46 @@ impl Lattice {
             Some((x + nx * (y + ny * z)) as usize)
         }
     }
-    /// Calls `f(j, len2)` for every in-grid 26-neighbour `j` of `i`.
+    /// Calls `f(j, len2)` for every in-grid 26-neighbour `j` of `i` (in the
+    /// order of [`offsets26`]; a plain table and one bounds check per axis:
+    /// this is the inner loop of every CPU propagation).
     #[inline]
     pub fn for_26(&self, i: usize, mut f: impl FnMut(usize, u32)) {
-        let c = self.coords(i);
-        for (o, l2) in offsets26() {
-            if let Some(j) = self.offset(c, o) {
-                f(j, l2);
+        let [nx, ny, nz] = self.dims;
+        let (x, y, z) = (i % nx, (i / nx) % ny, i / (nx * ny));
+        let ok = |c: usize, d: i8, n: usize| (d >= 0 || c > 0) && (d <= 0 || c + 1 < n);
+        let (sy, sz) = (nx as isize, (nx * ny) as isize);
+        for &(dx, dy, dz, l2) in OFFSETS26.iter() {
+            if ok(x, dx, nx) && ok(y, dy, ny) && ok(z, dz, nz) {
+                let j = i as isize + dx as isize + dy as isize * sy + dz as isize * sz;
+                f(j as usize, l2 as u32);
             }
         }
     }
 }
+
+/// The 26 offsets (x fastest, as [`offsets26`]) with their squared lengths.
+const OFFSETS26: [(i8, i8, i8, u8); 26] = {
+    let mut t = [(0i8, 0i8, 0i8, 0u8); 26];
+    let mut n = 0;
+    let mut z = -1i8;
+    while z <= 1 {
+        let mut y = -1i8;
+        while y <= 1 {
+            let mut x = -1i8;
+            while x <= 1 {
+                if !(x == 0 && y == 0 && z == 0) {
+                    t[n] = (x, y, z, (x.abs() + y.abs() + z.abs()) as u8);
+                    n += 1;
+                }
+                x += 1;
+            }
+            y += 1;
+        }
+        z += 1;
+    }
+    t
+};
 
 /// Edge cost between voxels of compliance `ci`, `cj` at squared step `len2` (voxels).
 #[inline]

@@ -6,8 +6,12 @@
 //!   multi-source Dijkstra in f64 ([`dijkstra`]). GPU: Jacobi-style Bellman-Ford
 //!   relaxation sweeps ([`relax`]) converging to the same graph distances.
 //! - [`Method::FastMarching`]: the eikonal equation `|∇d| = c` on the 6-neighbour
-//!   stencil, first or second order upwind. CPU: heap-based fast marching
-//!   ([`fmm`]); GPU: Jacobi eikonal updates to convergence ([`eikonal`]). Voxels
+//!   stencil, first or second order upwind. Each kept frame's value is its own
+//!   eikonal distance on a fixed *support* (the frames among the `k + 1` nearest
+//!   in the graph metric), so the frames never compete while they propagate and
+//!   the result does not depend on the update order (definition in [`fmm`]).
+//!   CPU: heap-based fast marching ([`fmm`]); GPU: Jacobi eikonal passes to the
+//!   same fixed point ([`eikonal`]); they agree to f32 rounding. Voxels
 //!   within `init_radius` voxels of a frame start from the exact Euclidean distance
 //!   (scaled by compliance), so the point-source error does not spread.
 //!
@@ -31,14 +35,16 @@
 //! |---|---|---|
 //! | graph, 26 neighbours (Dijkstra / GPU relax) | 8.11 % | 12.81 % |
 //! | fast marching, first order | 4.85 % | 12.63 % |
-//! | fast marching, second order | 0.42 % | 3.38 % |
+//! | fast marching, second order | 0.33 % | 2.30 % |
 //!
+//! (Second order was 0.42 % / 3.38 % with a hard switch to the second-order
+//! stencil; the continuous ramp, [`fmm::RAMP`], also gained accuracy.)
 //! The graph error does not shrink with refinement (it is a property of the
 //! stencil); fast marching's does. Second order falls back to first order where
 //! the compliance jumps along the stencil (the one-sided extrapolation would
-//! overshoot there), and both orders use the mean compliance of a voxel and its
-//! nearest upwind neighbour, so a 1-D bar gets the exact trapezoid integral like
-//! the graph.
+//! overshoot there), and both orders weight each axis term by the mean
+//! compliance of the voxel and that neighbour, so a 1-D bar gets the exact
+//! trapezoid integral like the graph.
 
 pub mod dijkstra;
 pub mod eikonal;
@@ -338,8 +344,11 @@ pub(crate) fn insert<T: Copy + PartialOrd + Into<f64>>(
 /// Adds `new` sources to a nearest-source field (`k = 1`) in place of a full
 /// recomputation (frame insertion). GPU graph metric: warm-started relaxation,
 /// which only runs while the new cell grows. Otherwise: the field of the new
-/// sources alone, merged by minimum (exact for nearest-source fields). CPU graph
-/// metric: Dijkstra from the new sources pruned where it does not improve.
+/// sources alone, merged by minimum (exact for the graph metric; for fast
+/// marching the new frame's distance is then unrestricted by the others'
+/// supports, an upper bound on nothing but close: fine for farthest-point
+/// insertion). CPU graph metric: Dijkstra from the new sources pruned where it
+/// does not improve.
 pub fn add_sources(
     exec: &Exec,
     grid: &VoxelGrid,

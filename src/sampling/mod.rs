@@ -24,9 +24,10 @@
 //! if E decreases; otherwise Lloyd stops. `lloyd_energy` lists E before the first
 //! and after each accepted iteration, so it is strictly decreasing.
 
+pub mod local;
 pub mod rigid;
 
-use crate::distance::{self, DistanceField, DistanceParams, Source};
+use crate::distance::{self, DistanceField, DistanceParams, Method, Source};
 use crate::error::{Error, Result};
 use crate::gpu::Exec;
 use crate::voxel::VoxelGrid;
@@ -213,7 +214,21 @@ pub fn place(
             FrameOrigin::Sampled,
         );
     }
-    let mut field = distance::compute(exec, grid, compliance, &pl.frames, 1, &dp)?;
+    // CPU graph metric: one f64 nearest-frame state updated locally (insertion:
+    // Dijkstra from the new frame pruned where it does not improve; Lloyd: only
+    // the cells of moved frames are recomputed), exact like a full run.
+    let mut local = match (exec, dp.method) {
+        (Exec::Cpu, Method::Dijkstra) => Some(local::Nearest::new(
+            grid,
+            compliance,
+            &distance::sources(grid, compliance, &pl.frames, &dp)?,
+        )),
+        _ => None,
+    };
+    let mut field = match &local {
+        Some(l) => l.field(),
+        None => distance::compute(exec, grid, compliance, &pl.frames, 1, &dp)?,
+    };
     pl.propagations += 1;
     while pl.frames.len() < params.frames {
         let d = field.nearest();
@@ -243,7 +258,13 @@ pub fn place(
                 ..s
             })
             .collect::<Vec<_>>();
-        field = distance::add_sources(exec, grid, compliance, &field, &src, &dp)?;
+        field = match &mut local {
+            Some(l) => {
+                l.add(grid, compliance, &src);
+                l.field()
+            }
+            None => distance::add_sources(exec, grid, compliance, &field, &src, &dp)?,
+        };
         pl.propagations += 1;
     }
     // Lloyd relaxation.
@@ -277,11 +298,35 @@ pub fn place(
         if !any {
             break;
         }
-        let nf = distance::compute(exec, grid, compliance, &moved.frames, 1, &dp)?;
+        let (nf, trial) = match &local {
+            Some(l) => {
+                let mut t = l.clone();
+                let labels: Vec<u32> = (0..pl.frames.len())
+                    .filter(|&f| moved.voxel[f] != pl.voxel[f])
+                    .map(|f| f as u32)
+                    .collect();
+                let mut src = Vec::new();
+                for &f in &labels {
+                    let fr = [moved.frames[f as usize]];
+                    for s in distance::sources(grid, compliance, &fr, &dp)? {
+                        src.push(Source { label: f, ..s });
+                    }
+                }
+                t.moved(grid, compliance, &labels, &src);
+                (t.field(), Some(t))
+            }
+            None => (
+                distance::compute(exec, grid, compliance, &moved.frames, 1, &dp)?,
+                None,
+            ),
+        };
         pl.propagations += 1;
         let e2 = energy(grid, &nf);
         if !(e2 < e) {
             break;
+        }
+        if trial.is_some() {
+            local = trial;
         }
         moved.lloyd_energy.push(e2);
         moved.propagations = pl.propagations;
