@@ -384,12 +384,15 @@ fn pipeline_matches_cpu() {
     let g = map([25, 23, 19], 13);
     let c = lame::compute_cpu(&g).compliance;
     let frames = frames_in(&g, 9, 14);
-    for (method, sub) in [
-        (Method::Dijkstra, 1u32),
-        (Method::FastMarching { order: 2 }, 1),
+    // Fast marching with k = 2 (support 3): with k = 4 (support 5) on this map
+    // the GPU needed 2048 eikonal passes (2 min on lavapipe) against 80.
+    for (method, sub, k) in [
+        (Method::Dijkstra, 1u32, 4usize),
+        (Method::FastMarching { order: 2 }, 1, 2),
     ] {
         let sp = ShapeParams {
             subdivisions: sub,
+            max_influences: k,
             distance: DistanceParams {
                 method,
                 ..Default::default()
@@ -421,7 +424,12 @@ fn pipeline_matches_cpu() {
                 }
             }
         }
-        eprintln!("{method:?} subdivisions {sub} weights 25x23x19: max |Δw| {worst:.1e}, {over} slots above 1e-3, gpu {tg:.2}s cpu {tc:.2}s, {ties} ties");
+        eprintln!("{method:?} subdivisions {sub} k={k} weights 25x23x19: max |Δw| {worst:.1e}, {over} slots above 1e-3, gpu {tg:.2}s cpu {tc:.2}s, {ties} ties");
+        if method != Method::Dijkstra {
+            // Same per-label fixed point on both (distances to 1e-4, see
+            // eikonal_matches_fmm): the weights follow to ~1e-5.
+            assert!(worst <= 1e-4, "fast-marching weights differ by {worst}");
+        }
         assert!(
             over * 1000 <= g.len(),
             "{over} slots differ by more than 1e-3"

@@ -28,6 +28,64 @@ impl PartialOrd for Entry {
     }
 }
 
+/// Monotone priority queue (radix heap on the bits of non-negative f64
+/// distances, which order like the values): Dijkstra only pushes keys at least
+/// the last popped one, so a push is O(1) and a pop amortised O(log range)
+/// instead of the binary heap's O(log n) sift on every operation (the heap was
+/// ~30% of the CPU weights' time at 0.6M voxels). Equal keys pop in any order;
+/// the slot merge rule (ties to the smaller label) makes the result independent
+/// of it.
+pub(crate) struct MonoQueue {
+    last: u64,
+    len: usize,
+    buckets: Vec<Vec<(u64, u32, u32)>>,
+}
+
+impl MonoQueue {
+    pub fn new() -> Self {
+        MonoQueue {
+            last: 0,
+            len: 0,
+            buckets: (0..65).map(|_| Vec::new()).collect(),
+        }
+    }
+    #[inline]
+    fn bucket(x: u64, last: u64) -> usize {
+        if x == last {
+            0
+        } else {
+            64 - (x ^ last).leading_zeros() as usize
+        }
+    }
+    /// Pushes `e` (`e.d >= 0`, not below the last popped distance).
+    #[inline]
+    pub fn push(&mut self, e: Entry) {
+        let key = e.d.to_bits();
+        debug_assert!(e.d >= 0.0 && key >= self.last);
+        self.buckets[Self::bucket(key, self.last)].push((key, e.label, e.voxel));
+        self.len += 1;
+    }
+    pub fn pop(&mut self) -> Option<Entry> {
+        if self.len == 0 {
+            return None;
+        }
+        if self.buckets[0].is_empty() {
+            let i = (1..65).find(|&i| !self.buckets[i].is_empty()).unwrap();
+            let b = std::mem::take(&mut self.buckets[i]);
+            self.last = b.iter().map(|x| x.0).min().unwrap();
+            for x in b {
+                self.buckets[Self::bucket(x.0, self.last)].push(x);
+            }
+        }
+        self.len -= 1;
+        self.buckets[0].pop().map(|(k, label, voxel)| Entry {
+            d: f64::from_bits(k),
+            label,
+            voxel,
+        })
+    }
+}
+
 /// Per-voxel k best (tentative or final) labels of Dijkstra.
 pub(crate) struct Slots {
     pub k: usize,
@@ -131,7 +189,7 @@ pub fn dijkstra_cpu(
     let lat = Lattice::new(grid.dims);
     let h = grid.spacing;
     let mut slots = Slots::new(grid.len(), k);
-    let mut heap = BinaryHeap::new();
+    let mut heap = MonoQueue::new();
     for s in sources {
         if slots.offer(s.voxel as usize, s.dist as f64, s.label) {
             heap.push(Entry {
@@ -175,7 +233,7 @@ fn nearest_cpu(grid: &VoxelGrid, compliance: &[f32], sources: &[Source]) -> Dist
     let mut field = DistanceField::unreached(n, 1);
     let mut dist = vec![f64::INFINITY; n];
     let mut label = vec![NONE; n];
-    let mut heap = BinaryHeap::new();
+    let mut heap = MonoQueue::new();
     for s in sources {
         let v = s.voxel as usize;
         let d = s.dist as f64;
@@ -211,7 +269,7 @@ pub(crate) fn propagate_nearest(
     compliance: &[f32],
     dist: &mut [f64],
     label: &mut [u32],
-    heap: &mut BinaryHeap<Entry>,
+    heap: &mut MonoQueue,
 ) -> u64 {
     let lat = Lattice::new(grid.dims);
     let h = grid.spacing;

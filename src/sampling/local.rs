@@ -11,11 +11,10 @@
 //! inside them the shortest path from any unmoved frame enters through that
 //! border. Cost: the cleared cells plus the region the new positions win.
 
-use crate::distance::dijkstra::{propagate_nearest, Entry};
+use crate::distance::dijkstra::{propagate_nearest, Entry, MonoQueue};
 use crate::distance::graph::Lattice;
 use crate::distance::{better, DistanceField, Source, NONE};
 use crate::voxel::VoxelGrid;
-use std::collections::BinaryHeap;
 
 /// f64 nearest-source state (k = 1).
 #[derive(Clone, Debug)]
@@ -41,7 +40,7 @@ impl Nearest {
 
     /// Adds sources (new frames): propagation pruned where nothing improves.
     pub fn add(&mut self, grid: &VoxelGrid, compliance: &[f32], sources: &[Source]) {
-        let mut heap = BinaryHeap::new();
+        let mut heap = MonoQueue::new();
         for s in sources {
             self.offer(s.voxel as usize, s.dist as f64, s.label, &mut heap);
         }
@@ -75,7 +74,7 @@ impl Nearest {
             }
         }
         let lat = Lattice::new(grid.dims);
-        let mut heap = BinaryHeap::new();
+        let mut heap = MonoQueue::new();
         let mut seeded = vec![false; n];
         for i in 0..n {
             if !cleared[i] || !(compliance[i] > 0.0) {
@@ -98,7 +97,7 @@ impl Nearest {
         self.pops = propagate_nearest(grid, compliance, &mut self.dist, &mut self.label, &mut heap);
     }
 
-    fn offer(&mut self, v: usize, d: f64, l: u32, heap: &mut BinaryHeap<Entry>) {
+    fn offer(&mut self, v: usize, d: f64, l: u32, heap: &mut MonoQueue) {
         if self.label[v] == NONE || better(d, l, self.dist[v], self.label[v]) {
             self.dist[v] = d;
             self.label[v] = l;
