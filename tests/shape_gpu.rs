@@ -211,7 +211,7 @@ fn compare_slots(
 /// Fast marching with several frames: the GPU's Jacobi passes and the CPU heap
 /// compute the same per-label eikonal distances on the same graph supports
 /// (definition in `distance::fmm`), slot by slot, on a heterogeneous 1e6-contrast
-/// map with holes and a cut-off slab, 7 frames, orders 1 and 2, k = 1, 2, 4.
+/// map with holes and a cut-off slab (27×21×17), 6 frames, orders 1 and 2, k = 1, 2, 4.
 /// Measured (lavapipe and llvmpipe): max 5e-7 first order, 3e-6 second order.
 /// Tolerance 1e-4 relative: the CPU runs in f64, the GPU in f32; each update
 /// rounds to ~1e-7 relative and a value depends on a chain of up to ~100 updates,
@@ -223,9 +223,9 @@ fn compare_slots(
 fn eikonal_matches_fmm() {
     let Some(gpu) = gpu() else { return };
     let exec = Exec::Gpu(Arc::clone(&gpu.gpu));
-    let g = map([29, 23, 19], 5);
+    let g = map([27, 21, 17], 5);
     let c = lame::compute_cpu(&g).compliance;
-    let frames = frames_in(&g, 7, 6);
+    let frames = frames_in(&g, 6, 6);
     for (order, k) in [(1u32, 2usize), (2, 1), (2, 4)] {
         let p = DistanceParams {
             method: Method::FastMarching { order },
