@@ -7,24 +7,30 @@
 //! `VOXFRAME_BENCH_GPU=0` the GPU rows, `VOXFRAME_BENCH_DIMS=nx,ny,nz` sets the size.
 //! The ellipsoid fills ~52% of its box (127×113×89 box: 0.67M material voxels).
 //!
-//! `cargo bench --bench shape [-- dragon]`
+//! `cargo bench --profile dev --bench shape [-- dragon]` (the dev profile
+//! reuses the prebuilt debug deps; `cargo bench` alone builds everything in
+//! release). CPU-only dragon run: `VOXFRAME_BENCH_GPU=0
+//! VOXFRAME_BENCH_DIMS=241,197,149 cargo bench --profile dev --bench shape`.
 //!
-//! Measured on the shared 2-core CI box, `--profile dev` (opt-level 1), no
-//! hardware GPU available (voxels/s counts every grid voxel):
+//! Measured on the shared 2-core CI box (load average ~7 from other jobs, so
+//! the times are noisy), `--profile dev` (opt-level 1), CPU rows, no hardware
+//! GPU (voxels/s counts every grid voxel). "before" = the previous session:
 //!
-//! | stage | backend | voxels | s | voxels/s |
+//! | stage | voxels | s (before) | s (now) | what changed |
 //! |---|---|---|---|---|
-//! | distance graph | cpu | 1.28M (127×113×89) | 1.21 | 1.06e6 |
-//! | distance fmm2 | cpu | 1.28M | 1.11 | 1.15e6 |
-//! | weights k=4 sub=1 | cpu | 1.28M | 23.2 | 5.5e4 |
-//! | placement (20 frames, 5 Lloyd) | cpu | 1.28M | 8.85 | 1.44e5 |
-//! | distance graph | lavapipe (Vulkan) | 152k (61×53×47) | 3.39 | 4.5e4 |
-//! | distance fmm2 | lavapipe (Vulkan) | 152k | 6.35 | 2.4e4 |
-//! | weights k=4 sub=1 | lavapipe (Vulkan) | 152k | 19.8 | 7.7e3 |
-//! | placement | lavapipe (Vulkan) | 152k | 30.5 | 5.0e3 |
-//! | distance graph | cpu | 7.07M (241×197×149, dragon) | 25.6 | 2.8e5 |
-//! | distance fmm2 | cpu | 7.07M | 24.4 | 2.9e5 |
-//! | weights k=4 sub=1 | cpu | 7.07M | 203 | 3.5e4 |
+//! | distance graph | 1.28M (127×113×89) | 1.21 | 0.27 | k = 1 Dijkstra on plain arrays, radix queue, table-driven 26-neighbour loop |
+//! | distance fmm2 | 1.28M | 1.11 | 5.23 | now well-defined: graph support (k + 1 slots) + per-label heap + 2nd-order polish |
+//! | weights k=4 sub=1 | 1.28M | 23.2 | 7.73 | radix queue, neighbour loop |
+//! | farthest point (20 frames) | 1.28M | – | 0.59 | local f64 state, pruned insertion |
+//! | placement (20 frames, 5 Lloyd) | 1.28M | 8.85 | 0.87 | + Lloyd recomputes only moved frames' cells |
+//! | distance graph | 7.07M (241×197×149, dragon) | 25.6 | 13.9 | |
+//! | distance fmm2 | 7.07M | 24.4 | 110 | (see above) |
+//! | weights k=4 sub=1 | 7.07M | 203 | 87.3 | distance 48.6 s, levels 37.3 s, kernels+gradients 1.3 s |
+//! | placement (20 frames, 5 Lloyd) | 7.07M | > 900 (did not finish) | 11.5 | 25 propagations |
+//!
+//! Earlier GPU rows (lavapipe, 152k voxels, 61×53×47): distance graph 3.39 s,
+//! distance fmm2 6.35 s (before the fixed-support definition), weights 19.8 s,
+//! placement 30.5 s.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -116,8 +122,10 @@ fn main() {
             lloyd_iterations: 5,
             ..Default::default()
         };
-        // Frames for the distance/weights rows: placed once on the fastest path.
-        let frames = sampling::place(
+        // Frames for the distance/weights rows: placed once on the fastest path
+        // (farthest point only, timed as its own row).
+        let t = Instant::now();
+        let fp = sampling::place(
             &Exec::Cpu,
             &g,
             &c,
@@ -126,8 +134,21 @@ fn main() {
                 ..sp.clone()
             },
         )
-        .unwrap()
-        .frames;
+        .unwrap();
+        if cpu_rows {
+            row(
+                "farthest point",
+                "cpu",
+                n,
+                t.elapsed().as_secs_f64(),
+                &format!(
+                    "{} frames, {} propagations",
+                    fp.frames.len(),
+                    fp.propagations
+                ),
+            );
+        }
+        let frames = fp.frames;
         for (name, exec) in &execs {
             for m in [Method::Dijkstra, Method::FastMarching { order: 2 }] {
                 let p = DistanceParams {

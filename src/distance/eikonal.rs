@@ -5,6 +5,14 @@
 //! from the graph relaxation ([`super::relax`]) with `support_slots(k)` slots,
 //! exactly as the CPU takes it from Dijkstra. Ping-pong passes with a change
 //! counter read once per `check_every` passes.
+//!
+//! Pass counts (lavapipe): 176–256 passes on 27×21×17 with 6 frames (support
+//! relaxation included); on one 25×23×19 map with 9 frames and k = 4 (support
+//! 5) the eikonal needed 2048 passes against 80 with k = 2: a slowly settling
+//! label at the edge of its support; the result still matched the CPU.
+//! Measured CPU cost (dev profile, shared 2-core box): the support Dijkstra plus
+//! the heap plus the second-order polish make fast marching ~8× the graph
+//! distance at 7M voxels (110 s vs 14 s).
 
 use super::fmm::support_slots;
 use super::relax::{initial_state, iterate_buffers, unpack, GridParams};
