@@ -23,10 +23,11 @@
 //! | weights k=4 sub=1 | 1.28M | 23.2 | 7.73 | radix queue, neighbour loop |
 //! | farthest point (20 frames) | 1.28M | – | 0.59 | local f64 state, pruned insertion |
 //! | placement (20 frames, 5 Lloyd) | 1.28M | 8.85 | 0.87 | + Lloyd recomputes only moved frames' cells |
-//! | distance graph | 7.07M (241×197×149, dragon) | 25.6 | 13.9 | |
-//! | distance fmm2 | 7.07M | 24.4 | 110 | (see above) |
-//! | weights k=4 sub=1 | 7.07M | 203 | 87.3 | distance 48.6 s, levels 37.3 s, kernels+gradients 1.3 s |
-//! | placement (20 frames, 5 Lloyd) | 7.07M | > 900 (did not finish) | 11.5 | 25 propagations |
+//! | farthest point (20 frames) | 7.07M (241×197×149, dragon) | – | 4.4 | |
+//! | distance graph | 7.07M | 25.6 | 5.3 (13.9 in a busier run) | |
+//! | distance fmm2 | 7.07M | 24.4 | 96 (110) | (see above) |
+//! | weights k=4 sub=1 | 7.07M | 203 | 88.6 (87.3) | distance 47.2 s, levels 40.4 s, kernels+gradients 1.0 s |
+//! | placement (20 frames, 5 Lloyd) | 7.07M | > 900 (did not finish) | 9.1 (11.5) | 25 propagations |
 //!
 //! Earlier GPU rows (lavapipe, 152k voxels, 61×53×47): distance graph 3.39 s,
 //! distance fmm2 6.35 s (before the fixed-support definition), weights 19.8 s,
