@@ -28,14 +28,70 @@ impl PartialOrd for Entry {
     }
 }
 
-/// Per-voxel k best (tentative or final) labels, shared by Dijkstra and FMM.
+/// Monotone priority queue (radix heap on the bits of non-negative f64
+/// distances, which order like the values): Dijkstra only pushes keys at least
+/// the last popped one, so a push is O(1) and a pop amortised O(log range)
+/// instead of the binary heap's O(log n) sift on every operation (the heap was
+/// ~30% of the CPU weights' time at 0.6M voxels). Equal keys pop in any order;
+/// the slot merge rule (ties to the smaller label) makes the result independent
+/// of it.
+pub(crate) struct MonoQueue {
+    last: u64,
+    len: usize,
+    buckets: Vec<Vec<(u64, u32, u32)>>,
+}
+
+impl MonoQueue {
+    pub fn new() -> Self {
+        MonoQueue {
+            last: 0,
+            len: 0,
+            buckets: (0..65).map(|_| Vec::new()).collect(),
+        }
+    }
+    #[inline]
+    fn bucket(x: u64, last: u64) -> usize {
+        if x == last {
+            0
+        } else {
+            64 - (x ^ last).leading_zeros() as usize
+        }
+    }
+    /// Pushes `e` (`e.d >= 0`, not below the last popped distance).
+    #[inline]
+    pub fn push(&mut self, e: Entry) {
+        let key = e.d.to_bits();
+        debug_assert!(e.d >= 0.0 && key >= self.last);
+        self.buckets[Self::bucket(key, self.last)].push((key, e.label, e.voxel));
+        self.len += 1;
+    }
+    pub fn pop(&mut self) -> Option<Entry> {
+        if self.len == 0 {
+            return None;
+        }
+        if self.buckets[0].is_empty() {
+            let i = (1..65).find(|&i| !self.buckets[i].is_empty()).unwrap();
+            let b = std::mem::take(&mut self.buckets[i]);
+            self.last = b.iter().map(|x| x.0).min().unwrap();
+            for x in b {
+                self.buckets[Self::bucket(x.0, self.last)].push(x);
+            }
+        }
+        self.len -= 1;
+        self.buckets[0].pop().map(|(k, label, voxel)| Entry {
+            d: f64::from_bits(k),
+            label,
+            voxel,
+        })
+    }
+}
+
+/// Per-voxel k best (tentative or final) labels of Dijkstra.
 pub(crate) struct Slots {
     pub k: usize,
     pub dist: Vec<f64>,
     pub label: Vec<u32>,
     pub done: Vec<bool>,
-    /// Frozen sources: their label's value at that voxel is not updated.
-    pub frozen: Vec<bool>,
 }
 
 impl Slots {
@@ -45,21 +101,13 @@ impl Slots {
             dist: vec![f64::INFINITY; n * k],
             label: vec![NONE; n * k],
             done: vec![false; n * k],
-            frozen: vec![false; n * k],
         }
-    }
-    /// Final distance of `label` at voxel `v`.
-    #[inline]
-    pub fn final_of(&self, v: usize, label: u32) -> Option<f64> {
-        (v * self.k..(v + 1) * self.k)
-            .find(|&s| self.label[s] == label && self.done[s])
-            .map(|s| self.dist[s])
     }
     /// Offers a tentative `(d, label)` at `v`; true if it should be pushed.
     pub fn offer(&mut self, v: usize, d: f64, label: u32) -> bool {
         let r = v * self.k..(v + 1) * self.k;
         if let Some(s) = r.clone().find(|&s| self.label[s] == label) {
-            if self.done[s] || self.frozen[s] || !(d < self.dist[s]) {
+            if self.done[s] || !(d < self.dist[s]) {
                 return false;
             }
             self.dist[s] = d;
@@ -89,24 +137,7 @@ impl Slots {
         }
         self.dist[w] = d;
         self.label[w] = label;
-        self.frozen[w] = false;
         true
-    }
-    /// Offers a source whose value stays fixed for its label.
-    pub fn offer_frozen(&mut self, v: usize, d: f64, label: u32) -> bool {
-        let r = v * self.k..(v + 1) * self.k;
-        if let Some(s) = r.clone().find(|&s| self.label[s] == label) {
-            if self.frozen[s] && self.dist[s] <= d {
-                return false;
-            }
-            self.frozen[s] = false;
-        }
-        let ok = self.offer(v, d, label);
-        if ok {
-            let s = r.clone().find(|&s| self.label[s] == label).unwrap();
-            self.frozen[s] = true;
-        }
-        ok
     }
     /// Accepts a popped entry if it is still current; true when accepted.
     pub fn accept(&mut self, e: &Entry) -> bool {
@@ -151,11 +182,14 @@ pub fn dijkstra_cpu(
     sources: &[Source],
     k: usize,
 ) -> DistanceField {
+    if k == 1 {
+        return nearest_cpu(grid, compliance, sources);
+    }
     let t0 = std::time::Instant::now();
     let lat = Lattice::new(grid.dims);
     let h = grid.spacing;
     let mut slots = Slots::new(grid.len(), k);
-    let mut heap = BinaryHeap::new();
+    let mut heap = MonoQueue::new();
     for s in sources {
         if slots.offer(s.voxel as usize, s.dist as f64, s.label) {
             heap.push(Entry {
@@ -189,6 +223,83 @@ pub fn dijkstra_cpu(
         });
     }
     slots.into_field(pops, t0.elapsed().as_secs_f64())
+}
+
+/// [`dijkstra_cpu`] for `k = 1` (the placement's field): plain arrays instead
+/// of slot lists, same merge rule and tie-break, identical output.
+fn nearest_cpu(grid: &VoxelGrid, compliance: &[f32], sources: &[Source]) -> DistanceField {
+    let t0 = std::time::Instant::now();
+    let n = grid.len();
+    let mut field = DistanceField::unreached(n, 1);
+    let mut dist = vec![f64::INFINITY; n];
+    let mut label = vec![NONE; n];
+    let mut heap = MonoQueue::new();
+    for s in sources {
+        let v = s.voxel as usize;
+        let d = s.dist as f64;
+        if label[v] == NONE || better(d, s.label, dist[v], label[v]) {
+            dist[v] = d;
+            label[v] = s.label;
+            heap.push(Entry {
+                d,
+                label: s.label,
+                voxel: s.voxel,
+            });
+        }
+    }
+    let pops = propagate_nearest(grid, compliance, &mut dist, &mut label, &mut heap);
+    for v in 0..n {
+        if label[v] != NONE {
+            field.distance[v] = dist[v] as f32;
+            field.cell[v] = label[v];
+        }
+    }
+    field.iterations = pops;
+    field.seconds = t0.elapsed().as_secs_f64();
+    field
+}
+
+/// Nearest-source Dijkstra from the entries in `heap` over `dist`/`label`
+/// (which hold the pushed values): a popped entry that no longer matches is
+/// stale; a voxel improves only if strictly better (ties: smaller label).
+/// Returns the pops. Used from scratch and for local updates (insertion, moved
+/// frames), where it stops wherever nothing improves.
+pub(crate) fn propagate_nearest(
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    dist: &mut [f64],
+    label: &mut [u32],
+    heap: &mut MonoQueue,
+) -> u64 {
+    let lat = Lattice::new(grid.dims);
+    let h = grid.spacing;
+    let hl = [0.0, h, h * 2f64.sqrt(), h * 3f64.sqrt()];
+    let mut pops = 0u64;
+    while let Some(e) = heap.pop() {
+        let v = e.voxel as usize;
+        if dist[v] != e.d || label[v] != e.label {
+            continue;
+        }
+        pops += 1;
+        let cv = compliance[v] as f64;
+        lat.for_26(v, |u, l2| {
+            let cu = compliance[u] as f64;
+            if cu <= 0.0 {
+                return;
+            }
+            let d = e.d + hl[l2 as usize] * 0.5 * (cv + cu);
+            if label[u] == NONE || better(d, e.label, dist[u], label[u]) {
+                dist[u] = d;
+                label[u] = e.label;
+                heap.push(Entry {
+                    d,
+                    label: e.label,
+                    voxel: u as u32,
+                });
+            }
+        });
+    }
+    pops
 }
 
 /// Nearest-source field `field` (k = 1) updated in place with `new` sources:
