@@ -5,7 +5,7 @@ mod frames_util;
 use frames_util::*;
 use glam::DVec3;
 use voxframe::frames::integration;
-use voxframe::frames::{FrameType, IntegrationCount};
+use voxframe::frames::{FrameType, IntegrationCount, WeightGradients};
 use voxframe::voxel::{Material, VoxelGrid};
 
 fn two_material_bar() -> VoxelGrid {
@@ -34,8 +34,15 @@ fn regions_split_to_count_with_exact_moments() {
     let xs = [0.0, 0.08, 0.23];
     let w = hats_along_x(&g, &xs, |_| 1.0);
     for n in [1usize, 2, 5, 11] {
-        let s =
-            integration::build(&g, &w, 3, FrameType::Affine, IntegrationCount::Count(n)).unwrap();
+        let s = integration::build(
+            &g,
+            &w,
+            3,
+            FrameType::Affine,
+            IntegrationCount::Count(n),
+            WeightGradients::Given,
+        )
+        .unwrap();
         // Hats give two frame sets ({0,1} and {1,2}): at least 2 points.
         assert_eq!(s.points.len(), n.max(2), "requested {n}");
         let vol: f64 = s.points.iter().map(|p| p.volume).sum();
@@ -85,7 +92,15 @@ fn regions_split_to_count_with_exact_moments() {
 fn material_is_compliance_averaged() {
     let g = two_material_bar();
     let w = hats_along_x(&g, &[0.0, 0.23], |_| 1.0);
-    let s = integration::build(&g, &w, 2, FrameType::Affine, IntegrationCount::Count(1)).unwrap();
+    let s = integration::build(
+        &g,
+        &w,
+        2,
+        FrameType::Affine,
+        IntegrationCount::Count(1),
+        WeightGradients::Given,
+    )
+    .unwrap();
     assert_eq!(s.points.len(), 1);
     let n_soft = 9.0 * 12.0;
     let n_hard = 14.0 * 12.0;

@@ -91,7 +91,7 @@ pub fn shapes(
     for w in &placement.warnings {
         eprintln!("voxframe: warning: {w}");
     }
-    let pins = scene
+    let mut pins: Vec<(PinRegion, u32)> = scene
         .pins
         .iter()
         .map(|p| {
@@ -102,6 +102,22 @@ pub fn shapes(
             (region, p.frame as u32)
         })
         .collect();
+    // A `[[fixed]]` region is held as a whole, like the clamped nodes of hexfem:
+    // its voxels are attached rigidly (weight 1) to the held frame placed in it.
+    // Holding only that frame would let the region's other voxels move with
+    // neighbouring frames, a softer clamp than the scene states. Added last, so
+    // it wins over user pins that overlap a fixed region.
+    for (k, r) in scene.fixed.iter().enumerate() {
+        let v: Vec<u32> = r.voxels(grid).into_iter().map(|i| i as u32).collect();
+        let frame = (0..placement.frames.len())
+            .find(|&f| placement.fixed[f] && v.contains(&placement.voxel[f]));
+        match frame {
+            Some(f) => pins.push((PinRegion::Voxels(v), f as u32)),
+            None => eprintln!(
+                "voxframe: warning: fixed[{k}] holds no held frame; its voxels are not pinned"
+            ),
+        }
+    }
     let params = ShapeParams {
         kind: match scene.shape.kind {
             scene::ShapeKind::Voronoi => shape::Kind::Voronoi,

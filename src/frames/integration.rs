@@ -30,7 +30,7 @@
 //! motion gives the same `F` at every sample to rounding.
 
 use super::linalg::sym_eigen;
-use super::{FrameType, IntegrationCount};
+use super::{FrameType, IntegrationCount, WeightGradients};
 use crate::error::{Error, Result};
 use crate::material::LawParams;
 use crate::shape::Weights;
@@ -101,6 +101,102 @@ pub fn voxel_influences(weights: &Weights, i: usize) -> Vec<(u32, f64, DVec3)> {
     v
 }
 
+/// Influences of material voxel `i` with gradients from `source`.
+pub fn influences(
+    grid: &VoxelGrid,
+    weights: &Weights,
+    i: usize,
+    source: WeightGradients,
+) -> Vec<(u32, f64, DVec3)> {
+    match source {
+        WeightGradients::FromWeights => consistent_influences(grid, weights, i),
+        WeightGradients::Given => voxel_influences(weights, i),
+    }
+}
+
+/// Influences of material voxel `i` with gradients taken from the weight
+/// values themselves: every frame that weighs on the voxel or on one of its
+/// six face neighbours (weight 0 where absent), each gradient the difference
+/// of the weight's values on the voxel's two faces along each axis, divided
+/// by `h` (by `h/2` against the voxel's own value where a neighbour is empty
+/// or outside, 0 when both are). A face value interpolates the two voxels'
+/// weights with their compliances, `(c_j w_i + c_i w_j)/(c_i + c_j)`, the
+/// value a field of continuous stress takes there (exact for weights linear in
+/// compliance distance, thesis eq. 4.3); in one material it is the midpoint and
+/// the gradient the central difference of [`crate::shape::gradient`].
+/// Renormalised like [`voxel_influences`].
+///
+/// Why not the stored gradients: (1) the weight maps keep only
+/// `max_influences` frames per voxel and the shape stage differentiates only
+/// those, so a frame entering at the next voxel had no gradient here and
+/// `F = Σ A_i G_i` missed part of the strain of the displayed field
+/// `Σ w_i A_i y*`: frames slid against each other almost for free and the
+/// error grew with the frame count; (2) a central difference across a
+/// material interface gives the stiff voxel the soft voxel's slope (a stiff
+/// voxel next to a soft one got several times its strain: too stiff).
+pub fn consistent_influences(
+    grid: &VoxelGrid,
+    weights: &Weights,
+    i: usize,
+) -> Vec<(u32, f64, DVec3)> {
+    let c = grid.coords(i);
+    let h = grid.spacing;
+    let neighbour = |a: usize, s: i64| -> Option<usize> {
+        let mut p = [c[0] as i64, c[1] as i64, c[2] as i64];
+        p[a] += s;
+        if p[a] < 0 || p[a] >= grid.dims[a] as i64 {
+            return None;
+        }
+        let j = grid.index(p[0] as usize, p[1] as usize, p[2] as usize);
+        grid.is_material(j).then_some(j)
+    };
+    let nb: Vec<[Option<usize>; 2]> = (0..3)
+        .map(|a| [neighbour(a, 1), neighbour(a, -1)])
+        .collect();
+    let own = voxel_influences(weights, i);
+    let w_at = |j: usize, f: u32| -> f64 {
+        let s: f64 = weights.of(j).map(|x| x.1 as f64).sum();
+        weights
+            .of(j)
+            .find(|x| x.0 == f)
+            .map_or(0.0, |x| x.1 as f64 / s.max(f64::MIN_POSITIVE))
+    };
+    let comp = |j: usize| 1.0 / (grid.young[j] as f64).max(f64::MIN_POSITIVE);
+    let mut frames: Vec<u32> = own.iter().map(|x| x.0).collect();
+    frames.extend(
+        nb.iter()
+            .flatten()
+            .flatten()
+            .flat_map(|&j| weights.of(j).filter(|s| s.1 > 0.0).map(|s| s.0)),
+    );
+    frames.sort_unstable();
+    frames.dedup();
+    let ci = comp(i);
+    let mut v: Vec<(u32, f64, DVec3)> = frames
+        .into_iter()
+        .map(|f| {
+            let wi = own.iter().find(|x| x.0 == f).map_or(0.0, |x| x.1);
+            let face = |j: usize| {
+                let cj = comp(j);
+                (cj * wi + ci * w_at(j, f)) / (ci + cj)
+            };
+            let mut g = DVec3::ZERO;
+            for a in 0..3 {
+                g[a] = match nb[a] {
+                    [Some(p), Some(m)] => (face(p) - face(m)) / h,
+                    [Some(p), None] => (face(p) - wi) / (0.5 * h),
+                    [None, Some(m)] => (wi - face(m)) / (0.5 * h),
+                    [None, None] => 0.0,
+                };
+            }
+            (f, wi, g)
+        })
+        .filter(|x| x.1 > 0.0 || x.2 != DVec3::ZERO)
+        .collect();
+    renormalise(&mut v);
+    v
+}
+
 fn renormalise(v: &mut [(u32, f64, DVec3)]) {
     let s: f64 = v.iter().map(|x| x.1).sum();
     if s > 0.0 {
@@ -151,6 +247,7 @@ pub fn build(
     frames: usize,
     _ty: FrameType,
     mode: IntegrationCount,
+    gradients: WeightGradients,
 ) -> Result<Samples> {
     check(grid, weights, frames)?;
     let mat: Vec<usize> = (0..grid.len()).filter(|&i| grid.density[i] > 0.0).collect();
@@ -159,8 +256,10 @@ pub fn build(
     }
     let h = grid.spacing;
     let vol = h * h * h;
-    let infl: Vec<Vec<(u32, f64, DVec3)>> =
-        mat.iter().map(|&i| voxel_influences(weights, i)).collect();
+    let infl: Vec<Vec<(u32, f64, DVec3)>> = mat
+        .iter()
+        .map(|&i| influences(grid, weights, i, gradients))
+        .collect();
     if let Some(k) = infl.iter().position(|v| v.is_empty()) {
         return Err(Error::Model(format!(
             "material voxel {} has no frame influence",

@@ -88,6 +88,21 @@ impl Default for IntegrationCount {
     }
 }
 
+/// Where the weight gradients `∇w` of the frame model come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WeightGradients {
+    /// Differences of the weight values on the voxel grid, over every frame of
+    /// the voxel and its face neighbours, with compliance-weighted face values
+    /// ([`integration::consistent_influences`]): the gradient of the field the
+    /// model skins with. Right for the shape stage's maps (which keep and
+    /// differentiate only `max_influences` frames per voxel).
+    #[default]
+    FromWeights,
+    /// The map's own gradients (e.g. exact gradients of analytic weights).
+    Given,
+}
+
 /// Parameters of the frame model.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
@@ -97,6 +112,8 @@ pub struct FrameParams {
     pub strain: StrainMeasure,
     pub law: Law,
     pub integration_points: IntegrationCount,
+    /// Source of `∇w`.
+    pub weight_gradients: WeightGradients,
     /// Extra volume term `k/2 (J−1)²` added to any law, as a multiple of the
     /// point's bulk modulus (0 = none).
     pub volume_factor: f64,
@@ -135,6 +152,7 @@ impl Default for FrameParams {
             strain: StrainMeasure::Corotational,
             law: Law::Hooke,
             integration_points: IntegrationCount::Count(10),
+            weight_gradients: WeightGradients::FromWeights,
             volume_factor: 0.0,
             mr_fraction: 0.3,
             dt: 1.0 / 60.0,

@@ -124,6 +124,7 @@ impl FrameModel {
             frames.len(),
             params.frame_type,
             params.integration_points,
+            params.weight_gradients,
         )?;
         for s in &mut samples.samples {
             s.law.mr_fraction = params.mr_fraction;
@@ -508,10 +509,11 @@ impl FrameModel {
             )));
         };
         let cv = DVec3::from_array(g.centre(i));
-        let mut v: Vec<(u32, f64)> = integration::voxel_influences(&self.weights, i)
-            .into_iter()
-            .map(|(f, w, gr)| (f, (w + gr.dot(x - cv)).max(0.0)))
-            .collect();
+        let mut v: Vec<(u32, f64)> =
+            integration::influences(&self.grid, &self.weights, i, self.params.weight_gradients)
+                .into_iter()
+                .map(|(f, w, gr)| (f, (w + gr.dot(x - cv)).max(0.0)))
+                .collect();
         let s: f64 = v.iter().map(|a| a.1).sum();
         if s <= 0.0 {
             return Err(Error::Model(format!("point {x:?} has no frame influence")));
