@@ -81,6 +81,8 @@ fn cg_matches_direct_solve() {
         }
         let direct = m.euler_direct();
         let v0 = m.velocity.clone();
+        // Compare the solve alone: the rotating update also turns the rate.
+        m.params.rotating_update = false;
         let state0 = m.state.clone();
         m.params.cg_tolerance = 1e-12;
         let rep = m.step().unwrap();
@@ -106,14 +108,38 @@ fn cg_matches_direct_solve() {
 /// held; gravity for 500 steps then removed. No NaN, energy bounded by the
 /// gravitational scale M g L, bone strain < 1e-3, and it comes to rest
 /// (kinetic energy down by 1e5 from its peak, tip back within 1 mm).
-/// Rigid frames: with affine frames and dt = 1/60 the linear update of a
-/// fast-rotating bone frame stretches it (strain ~6e-3 measured, energy
-/// grows past M g L even with 12 Newton iterations per step) — a known
-/// limitation, see the closing report.
+/// Rigid frames (3 Newton iterations per step).
 #[test]
 fn steak_is_stable_and_comes_to_rest() {
-    let (grid, mut m) = steak(IntegrationCount::Count(10), FrameType::Rigid);
-    m.params.newton_steps = 3;
+    steak_run(FrameType::Rigid, 3);
+}
+
+/// The same with affine frames and the thesis's single linearisation per
+/// step. The bone frame swings at ~6 rad/s: moved by the linear update
+/// `A + hV` it was stretched by ≈ (hω)²/2 per step (bone strain 1.8e-2,
+/// energy 250× M g L); with the rotating update (the default) it stays below
+/// 1e-6. Turning it off must break the bone-strain criterion (so the test can
+/// fail).
+#[test]
+fn steak_affine_is_stable_and_comes_to_rest() {
+    steak_run(FrameType::Affine, 1);
+    let (_, mut m) = steak(IntegrationCount::Count(10), FrameType::Affine);
+    m.params.rotating_update = false;
+    let mut bone: f64 = 0.0;
+    for _ in 0..20 {
+        m.step().unwrap();
+        bone = bone.max(m.max_strain(1e9));
+    }
+    eprintln!("affine steak, linear update: bone strain {bone:.2e} after 20 steps");
+    assert!(
+        bone > 1e-3,
+        "linear update no longer stretches the bone: {bone}"
+    );
+}
+
+fn steak_run(ty: FrameType, newton_steps: usize) {
+    let (grid, mut m) = steak(IntegrationCount::Count(10), ty);
+    m.params.newton_steps = newton_steps;
     let mass = m.mass.total();
     let scale = mass * 9.81 * grid.dims[0] as f64 * grid.spacing;
     let mut peak_ke: f64 = 0.0;
@@ -138,7 +164,7 @@ fn steak_is_stable_and_comes_to_rest() {
     }
     let tip = m.probe([0.235, 0.02, 0.03]).unwrap();
     eprintln!(
-        "steak: peak KE {peak_ke:.3e} J, peak KE+W {peak_e:.3e} J (scale {scale:.3e}), bone strain {bone:.2e}, final KE {last_ke:.3e}, mean CG {:.1}, tip {tip:?}",
+        "steak {ty:?}: peak KE {peak_ke:.3e} J, peak KE+W {peak_e:.3e} J (scale {scale:.3e}), bone strain {bone:.2e}, final KE {last_ke:.3e}, mean CG {:.1}, tip {tip:?}",
         iters as f64 / 1000.0
     );
     assert!(peak_e < scale, "energy {peak_e} exceeds M g L = {scale}");

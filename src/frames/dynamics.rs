@@ -158,7 +158,7 @@ impl FrameModel {
         for _ in 1..self.params.newton_steps.max(1) {
             // Residual g(v) = M(v − v0) − h (f(q0 + h v) + f_ext − αMv − βK_s v).
             self.state = q0.clone();
-            self.state.apply(&v, h);
+            self.advance(&v, h);
             let (f, _) = self.forces();
             let fext = self.external_forces(1.0);
             let mv = self.mass_product(&v);
@@ -209,9 +209,35 @@ impl FrameModel {
             return Err(Error::Model("frame velocities became non-finite".into()));
         }
         let v = self.velocity.clone();
-        self.state.apply(&v, self.params.dt);
+        let turns = self.advance(&v, self.params.dt);
+        // A spinning affine / quadratic frame keeps spinning: its rate turns
+        // with it (world rows of the non-translation columns).
+        let nd = self.params.frame_type.dofs();
+        let d = self.state.d();
+        if self.params.rotating_update && self.params.frame_type != super::FrameType::Rigid {
+            for (i, r) in turns.iter().enumerate() {
+                let vi = &mut self.velocity[i * nd..(i + 1) * nd];
+                for c in 1..d {
+                    let x = *r * glam::DVec3::new(vi[c], vi[d + c], vi[2 * d + c]);
+                    for row in 0..3 {
+                        vi[row * d + c] = x[row];
+                    }
+                }
+            }
+        }
         self.skin_attached();
         Ok(())
+    }
+
+    /// `q ← q + h v` for a time step: [`super::state::FrameState::apply_rotating`]
+    /// when `rotating_update` is set, the plain linear update otherwise.
+    pub(crate) fn advance(&mut self, v: &[f64], h: f64) -> Vec<glam::DMat3> {
+        if self.params.rotating_update {
+            self.state.apply_rotating(v, h)
+        } else {
+            self.state.apply(v, h);
+            vec![glam::DMat3::IDENTITY; self.state.len()]
+        }
     }
 
     /// Solves the implicit Euler system of the current state directly (dense

@@ -134,6 +134,10 @@ pub struct FrameParams {
     /// stretch that a linear update of affine frames gives to fast rotations
     /// (it matters for very stiff parts such as bone).
     pub newton_steps: usize,
+    /// Time steps move affine / quadratic frames with the rotational part of
+    /// their rate applied as an exact rotation, and turn the rate with it
+    /// ([`state::FrameState::apply_rotating`]); off: the linear update `A + hV`.
+    pub rotating_update: bool,
     /// CG relative residual tolerance and iteration cap.
     pub cg_tolerance: f64,
     pub cg_max_iterations: usize,
@@ -161,6 +165,7 @@ impl Default for FrameParams {
             gravity: [0.0, 0.0, -9.81],
             geometric_stiffness: false,
             newton_steps: 1,
+            rotating_update: true,
             cg_tolerance: 1e-8,
             cg_max_iterations: 500,
             static_tolerance: 1e-6,

@@ -118,6 +118,59 @@ impl FrameState {
         }
     }
 
+    /// `q ← q + s·dq` with the rotational part of affine / quadratic frames
+    /// applied as an exact rotation (rigid frames: [`Self::apply`]). For frame
+    /// `i` with linear part `L` and rate `V` (columns 1..d of `A`, of `dq`),
+    /// `Ω = skew(V_L L⁻¹)` is the spatial spin; the non-translation columns
+    /// become `A_c ← R A_c + s (V_c − Ω A_c)` with `R = exp(sΩ)` (Rodrigues).
+    /// A linear update `L + sΩL` of a spinning frame stretches it by
+    /// `≈ (sω)²/2` per step, which a very stiff part (bone) turns into large
+    /// spurious strain energy; the rotation does not. Returns each frame's `R`
+    /// (identity for rigid frames), so callers can turn velocities with it.
+    pub fn apply_rotating(&mut self, dq: &[f64], s: f64) -> Vec<DMat3> {
+        if self.ty == FrameType::Rigid {
+            self.apply(dq, s);
+            return vec![DMat3::IDENTITY; self.len()];
+        }
+        let d = self.d();
+        let n = 3 * d;
+        (0..self.len())
+            .map(|i| {
+                let a = &mut self.a[i * n..(i + 1) * n];
+                let v = &dq[i * n..(i + 1) * n];
+                let col = |m: &[f64], c: usize| DVec3::new(m[c], m[d + c], m[2 * d + c]);
+                let l = DMat3::from_cols(col(a, 1), col(a, 2), col(a, 3));
+                let vl = DMat3::from_cols(col(v, 1), col(v, 2), col(v, 3));
+                let det = l.determinant();
+                let (r, om) = if det.abs() > 1e-12 && det.is_finite() {
+                    let w = vl * l.inverse();
+                    let om = (w - w.transpose()) * 0.5;
+                    let axis = DVec3::new(om.y_axis.z, om.z_axis.x, om.x_axis.y);
+                    let th = axis.length() * s;
+                    let r = if th > 1e-300 {
+                        DMat3::from_axis_angle(axis / axis.length(), th)
+                    } else {
+                        DMat3::IDENTITY
+                    };
+                    (r, om)
+                } else {
+                    (DMat3::IDENTITY, DMat3::ZERO)
+                };
+                for row in 0..3 {
+                    a[row * d] += s * v[row * d];
+                }
+                for c in 1..d {
+                    let ac = col(a, c);
+                    let nc = r * ac + (col(v, c) - om * ac) * s;
+                    for row in 0..3 {
+                        a[row * d + c] = nc[row];
+                    }
+                }
+                r
+            })
+            .collect()
+    }
+
     /// Lifts a DOF vector of frame `i` to an A-form change.
     pub fn lift(&self, i: usize, dq: &[f64], out: &mut [f64]) {
         match self.ty {
