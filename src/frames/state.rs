@@ -120,8 +120,8 @@ impl FrameState {
 
     /// `q ← q + s·dq` with the rotational part of affine / quadratic frames
     /// applied as an exact rotation (rigid frames: [`Self::apply`]). For frame
-    /// `i` with linear part `L` and rate `V` (columns 1..d of `A`, of `dq`),
-    /// `Ω = skew(V_L L⁻¹)` is the spatial spin; the non-translation columns
+    /// `i` with linear part `L = QU` (polar) and rate `V` (columns 1..d of `A`,
+    /// of `dq`), `Ω = skew(V_L Qᵀ)` is the spatial spin; the non-translation columns
     /// become `A_c ← R A_c + s (V_c − Ω A_c)` with `R = exp(sΩ)` (Rodrigues).
     /// A linear update `L + sΩL` of a spinning frame stretches it by
     /// `≈ (sω)²/2` per step, which a very stiff part (bone) turns into large
@@ -141,9 +141,12 @@ impl FrameState {
                 let col = |m: &[f64], c: usize| DVec3::new(m[c], m[d + c], m[2 * d + c]);
                 let l = DMat3::from_cols(col(a, 1), col(a, 2), col(a, 3));
                 let vl = DMat3::from_cols(col(v, 1), col(v, 2), col(v, 3));
-                let det = l.determinant();
-                let (r, om) = if det.abs() > 1e-12 && det.is_finite() {
-                    let w = vl * l.inverse();
+                // Spin from the polar rotation Q of L: skew(V Qᵀ) is Ω for a
+                // rotating frame (V = ΩQ) and stays bounded when L nears
+                // singularity (an inverse of L would not).
+                let q = DMat3::from_quat(crate::material::polar::rotation(l, DQuat::IDENTITY));
+                let (r, om) = if l.is_finite() && vl.is_finite() {
+                    let w = vl * q.transpose();
                     let om = (w - w.transpose()) * 0.5;
                     let axis = DVec3::new(om.y_axis.z, om.z_axis.x, om.x_axis.y);
                     let th = axis.length() * s;
