@@ -28,6 +28,16 @@ fn timoshenko_tip() -> f64 {
 }
 
 fn cantilever_with(nframes: usize, ip: IntegrationCount, ty: FrameType, nu: f64) -> f64 {
+    cantilever_eas(nframes, ip, ty, nu, false)
+}
+
+fn cantilever_eas(
+    nframes: usize,
+    ip: IntegrationCount,
+    ty: FrameType,
+    nu: f64,
+    enhanced_strain: bool,
+) -> f64 {
     let h = 0.02;
     let mut grid = VoxelGrid::empty([40, 5, 5], h, [0.0, -0.05, -0.05]);
     for i in 0..grid.len() {
@@ -53,6 +63,7 @@ fn cantilever_with(nframes: usize, ip: IntegrationCount, ty: FrameType, nu: f64)
         integration_points: ip,
         static_tolerance: 1e-7,
         cg_tolerance: 1e-10,
+        enhanced_strain,
         ..Default::default()
     };
     let mut m = FrameModel::build(&Exec::Cpu, &grid, &w, &frames, &fixed, params).unwrap();
@@ -62,7 +73,7 @@ fn cantilever_with(nframes: usize, ip: IntegrationCount, ty: FrameType, nu: f64)
         "{nframes} frames: static solve not converged: {rep:?}"
     );
     let tip = m.probe([L, 0.0, 0.0]).unwrap();
-    eprintln!("{nframes} {ty:?} frames {ip:?} nu {nu}: tip dz = {:.6e} (newton {}, cg {}, rel res {:.1e})", tip[2], rep.newton_iterations, rep.cg_iterations, rep.relative_residual);
+    eprintln!("{nframes} {ty:?} frames {ip:?} nu {nu} eas {enhanced_strain}: tip dz = {:.6e} (newton {}, cg {}, rel res {:.1e})", tip[2], rep.newton_iterations, rep.cg_iterations, rep.relative_residual);
     -tip[2]
 }
 
@@ -222,4 +233,37 @@ fn bar_three_materials_exact_profile() {
             );
         }
     }
+}
+
+/// Poisson locking (ν = 0.3): affine frames with the enhanced assumed strain
+/// per integration point (transverse normal strains varying across the
+/// section, condensed per point) converge monotonically 2 → 3 → 5 → 9 and
+/// end within 10% of Timoshenko; without it the same points stay near the
+/// locked λ + 2μ beam (> 15% short), so the test can fail.
+#[test]
+fn cantilever_poisson_unlocked_by_enhanced_strain() {
+    let want = timoshenko_tip();
+    let ip = |n: usize| IntegrationCount::Count(4 * (n - 1));
+    let d: Vec<f64> = [2, 3, 5, 9]
+        .iter()
+        .map(|&n| cantilever_eas(n, ip(n), FrameType::Affine, NU, true))
+        .collect();
+    let locked = cantilever_eas(9, ip(9), FrameType::Affine, NU, false);
+    eprintln!(
+        "nu 0.3, Timoshenko {want:.4e}: EAS 2,3,5,9 frames {d:?}; 9 frames without EAS {locked:.4e}"
+    );
+    for k in 1..d.len() {
+        assert!(d[k] > d[k - 1], "not monotone: {d:?}");
+    }
+    let err = (d[3] - want).abs() / want;
+    assert!(
+        err < 0.10,
+        "EAS 9 frames {:.4e} vs {want:.4e} ({:.1}%)",
+        d[3],
+        err * 100.0
+    );
+    assert!(
+        locked < 0.85 * want,
+        "locking gone without EAS? {locked:.4e}"
+    );
 }

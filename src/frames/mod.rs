@@ -15,6 +15,7 @@
 pub mod basis;
 pub mod dual_quat;
 pub mod dynamics;
+pub mod enhanced;
 pub mod gpu;
 pub mod integration;
 pub mod linalg;
@@ -114,6 +115,10 @@ pub struct FrameParams {
     pub integration_points: IntegrationCount,
     /// Source of `∇w`.
     pub weight_gradients: WeightGradients,
+    /// Enhanced assumed strain per integration point against Poisson locking
+    /// ([`enhanced`]): points mode, corotational strain, Hooke law, linear
+    /// blending, no volume term or geometric stiffness, CPU only.
+    pub enhanced_strain: bool,
     /// Extra volume term `k/2 (J−1)²` added to any law, as a multiple of the
     /// point's bulk modulus (0 = none).
     pub volume_factor: f64,
@@ -157,6 +162,7 @@ impl Default for FrameParams {
             law: Law::Hooke,
             integration_points: IntegrationCount::Count(10),
             weight_gradients: WeightGradients::FromWeights,
+            enhanced_strain: false,
             volume_factor: 0.0,
             mr_fraction: 0.3,
             dt: 1.0 / 60.0,

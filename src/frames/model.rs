@@ -80,6 +80,7 @@ pub struct FrameModel {
     pub(crate) exec: Exec,
     pub(crate) gpu: Option<super::gpu::GpuFrames>,
     pub(crate) meshes: Vec<(SkinWeights, Option<super::skin::GpuSkin>)>,
+    pub(crate) enhanced: Option<super::enhanced::Enhanced>,
     grid: VoxelGrid,
     weights: Weights,
 }
@@ -141,6 +142,23 @@ impl FrameModel {
                     .collect()
             })
             .collect();
+        let enhanced = if params.enhanced_strain {
+            let ok = !samples.points.is_empty()
+                && params.strain == crate::material::StrainMeasure::Corotational
+                && params.law == crate::material::Law::Hooke
+                && params.blending == Blending::Linear
+                && params.volume_factor == 0.0
+                && !params.geometric_stiffness
+                && matches!(exec, Exec::Cpu);
+            if !ok {
+                return Err(Error::Model(
+                    "enhanced_strain needs integration points (not voxels), corotational strain, the Hooke law, linear blending, no volume term or geometric stiffness, and the CPU".into(),
+                ));
+            }
+            Some(super::enhanced::Enhanced::build(&samples))
+        } else {
+            None
+        };
         let mass = LumpedMass::build(grid, weights, &rest, params.frame_type);
         let n = frames.len() * params.frame_type.dofs();
         let ns = samples.samples.len();
@@ -159,6 +177,7 @@ impl FrameModel {
             exec: exec.clone(),
             gpu: None,
             meshes: Vec::new(),
+            enhanced,
             grid: grid.clone(),
             weights: weights.clone(),
             params,
@@ -217,12 +236,29 @@ impl FrameModel {
                 self.rot[si],
             );
             self.rot[si] = ps.strain.rot;
+            self.cache.push(ps);
+            if dq {
+                self.dq_df.push(dfs);
+            }
+        }
+        if let Some(en) = &self.enhanced {
+            let eps: Vec<DMat3> = self.cache.iter().map(|c| c.strain.eps).collect();
+            let et = en.relax(&self.samples, &eps);
+            for ((ps, s), e) in self.cache.iter_mut().zip(&self.samples.samples).zip(et) {
+                let full = ps.strain.eps + e;
+                ps.sigma = super::enhanced::Enhanced::stress(&s.law, full);
+                ps.energy = 0.5 * ddot(ps.sigma, full);
+                ps.piola = ps.strain.pull(ps.sigma);
+            }
+        }
+        for (si, s) in self.samples.samples.iter().enumerate() {
+            let ps = &self.cache[si];
             energy += s.volume * ps.energy;
             for (j, &(fr, _, _)) in s.influences.iter().enumerate() {
                 let fr = fr as usize;
                 if dq {
                     for k in 0..6 {
-                        f[fr * nd + k] -= s.volume * ddot(ps.piola, dfs[j][k]);
+                        f[fr * nd + k] -= s.volume * ddot(ps.piola, self.dq_df[si][j][k]);
                     }
                 } else {
                     fa.fill(0.0);
@@ -232,10 +268,6 @@ impl FrameModel {
                         f[fr * nd + k] += pr[k];
                     }
                 }
-            }
-            self.cache.push(ps);
-            if dq {
-                self.dq_df.push(dfs);
             }
         }
         (f, energy)
@@ -307,6 +339,19 @@ impl FrameModel {
     pub fn stiffness_product(&self, v: &[f64]) -> Vec<f64> {
         let mut out = vec![0.0; self.ndof()];
         let lifted = self.lift_all(v);
+        if let Some(en) = &self.enhanced {
+            // δε per sample, its condensed enhancement, then δP = R C(δε + δε̃).
+            let de: Vec<DMat3> = (0..self.samples.samples.len())
+                .map(|si| self.cache[si].strain.push(self.delta_f(si, v, &lifted)))
+                .collect();
+            let det = en.relax(&self.samples, &de);
+            for (si, s) in self.samples.samples.iter().enumerate() {
+                let ds = super::enhanced::Enhanced::stress(&s.law, de[si] + det[si]);
+                let dp = self.cache[si].strain.pull(ds);
+                self.scatter(si, dp, &mut out, None);
+            }
+            return out;
+        }
         for si in 0..self.samples.samples.len() {
             let df = self.delta_f(si, v, &lifted);
             let s = &self.samples.samples[si];

@@ -1,0 +1,165 @@
+//! Enhanced assumed strain (EAS) against Poisson locking of affine frames.
+//!
+//! Where blend weights vary along one direction `g` (a beam's axis), an
+//! affine blend keeps every cross-section affine: the transverse normal
+//! strains cannot vary across the section, while bending needs
+//! `ε_nn = −ν ε_gg` to vary linearly over it. The section then bends with
+//! `λ + 2μ` instead of `E` (1.35 E at ν = 0.3; 23% short of Timoshenko).
+//!
+//! Remedy (Simo-Rifai style incompatible strains, one set per frame-set
+//! region, i.e. per group of integration points that split one region): on
+//! the group's samples, the strain becomes `ε + ε̃` with
+//! `ε̃(d) = Σ α_ab (n_a ⊗ n_a)(n_b · d)`, `a, b ∈ {1, 2}`, `n_1, n_2 ⟂ g`
+//! (`g` the principal direction of `Σ_i ∇w_i ∇w_iᵀ` over the group) and `d`
+//! the sample's offset from the group's centroid: transverse normal strains
+//! varying linearly across the section. The four `α` are condensed per group,
+//! `α = −K_αα⁻¹ Σ_s V_s E(d_s) : C ε_s` (exact for the linear law on the
+//! corotational strain, which is why the option needs it).
+//!
+//! Properties: the modes have zero mean over the group's samples
+//! (`Σ V_s d_s = 0`: each point's six samples reproduce its centroid), so a constant strain gives `α = 0`: the patch test is
+//! untouched. The condensed energy is `min_α` of a positive quadratic, so it
+//! stays ≥ 0; the modes are normal strains transverse to `g` varying across
+//! `g`, which a blend whose weights vary along `g` never produces, so no
+//! compatible motion is relaxed to zero energy (tested: the stiffness stays
+//! positive definite on free DOFs).
+
+use super::integration::Samples;
+use super::linalg::sym_eigen;
+use crate::material::{ddot, LawParams};
+use glam::{DMat3, DVec3};
+
+/// Per-point condensation data.
+#[derive(Clone, Debug)]
+struct Point {
+    samples: Vec<usize>,
+    /// Modes `E_m(d_s)` per sample of the point.
+    modes: Vec<[DMat3; 4]>,
+    /// `K_αα⁻¹` (4×4 row-major).
+    kinv: Vec<f64>,
+}
+
+/// Enhanced-strain data of a model (points mode).
+#[derive(Clone, Debug, Default)]
+pub struct Enhanced {
+    points: Vec<Point>,
+    n: usize,
+}
+
+fn c_times(p: &LawParams, e: DMat3) -> DMat3 {
+    e * (2.0 * p.mu) + DMat3::IDENTITY * (p.lambda * (e.x_axis.x + e.y_axis.y + e.z_axis.z))
+}
+
+impl Enhanced {
+    /// Builds the modes of every integration point of `samples`.
+    pub fn build(samples: &Samples) -> Enhanced {
+        // Group the points that split one frame-set region (same fitted frame
+        // list): the enhanced field spans the whole region, e.g. a beam's
+        // whole cross-section, however the region was subdivided.
+        let mut groups: std::collections::BTreeMap<Vec<u32>, Vec<usize>> = Default::default();
+        for (k, p) in samples.points.iter().enumerate() {
+            let mut key: Vec<u32> = p.influences.iter().map(|x| x.0).collect();
+            key.sort_unstable();
+            groups.entry(key).or_default().push(k);
+        }
+        let mut per: Vec<Vec<usize>> = vec![Vec::new(); samples.points.len()];
+        for (s, smp) in samples.samples.iter().enumerate() {
+            if let Some(v) = per.get_mut(smp.owner as usize) {
+                v.push(s);
+            }
+        }
+        let points = groups
+            .into_values()
+            .map(|ks| {
+                let idx: Vec<usize> = ks.iter().flat_map(|&k| per[k].iter().copied()).collect();
+                let vol: f64 = ks.iter().map(|&k| samples.points[k].volume).sum();
+                let centroid = ks
+                    .iter()
+                    .map(|&k| samples.points[k].centroid * samples.points[k].volume)
+                    .sum::<DVec3>()
+                    / vol.max(f64::MIN_POSITIVE);
+                let mut g = DMat3::ZERO;
+                for &k in &ks {
+                    let p = &samples.points[k];
+                    for &(_, _, gr) in &p.influences {
+                        g += DMat3::from_cols(gr * gr.x, gr * gr.y, gr * gr.z) * p.volume;
+                    }
+                }
+                let (vals, vecs) = sym_eigen(g);
+                let k = (0..3)
+                    .max_by(|&a, &b| vals[a].total_cmp(&vals[b]))
+                    .unwrap_or(0);
+                let n: Vec<DVec3> = (0..3).filter(|&j| j != k).map(|j| vecs.col(j)).collect();
+                let modes: Vec<[DMat3; 4]> = idx
+                    .iter()
+                    .map(|&s| {
+                        let d = samples.samples[s].x - centroid;
+                        let mut m = [DMat3::ZERO; 4];
+                        for a in 0..2 {
+                            let nn = DMat3::from_cols(n[a] * n[a].x, n[a] * n[a].y, n[a] * n[a].z);
+                            for b in 0..2 {
+                                m[2 * a + b] = nn * n[b].dot(d);
+                            }
+                        }
+                        m
+                    })
+                    .collect();
+                let mut kaa = vec![0.0; 16];
+                for (j, &s) in idx.iter().enumerate() {
+                    let smp = &samples.samples[s];
+                    for a in 0..4 {
+                        let ca = c_times(&smp.law, modes[j][a]);
+                        for b in 0..4 {
+                            kaa[a * 4 + b] += smp.volume * ddot(ca, modes[j][b]);
+                        }
+                    }
+                }
+                let tr: f64 = (0..4)
+                    .map(|a| kaa[a * 5])
+                    .sum::<f64>()
+                    .max(f64::MIN_POSITIVE);
+                for a in 0..4 {
+                    kaa[a * 5] += 1e-12 * tr;
+                }
+                let kinv = super::linalg::invert(&kaa, 4).unwrap_or_else(|| vec![0.0; 16]);
+                Point {
+                    samples: idx,
+                    modes,
+                    kinv,
+                }
+            })
+            .collect();
+        Enhanced {
+            points,
+            n: samples.samples.len(),
+        }
+    }
+
+    /// The condensed enhanced strains `ε̃_s` for compatible strains `eps`
+    /// (one per sample; linear in `eps`, so it also maps `δε` to `δε̃`).
+    pub fn relax(&self, samples: &Samples, eps: &[DMat3]) -> Vec<DMat3> {
+        let mut out = vec![DMat3::ZERO; self.n];
+        for p in &self.points {
+            let mut r = [0.0; 4];
+            for (j, &s) in p.samples.iter().enumerate() {
+                let smp = &samples.samples[s];
+                let ce = c_times(&smp.law, eps[s]);
+                for (m, rm) in r.iter_mut().enumerate() {
+                    *rm += smp.volume * ddot(p.modes[j][m], ce);
+                }
+            }
+            let alpha: Vec<f64> = (0..4)
+                .map(|a| -(0..4).map(|b| p.kinv[a * 4 + b] * r[b]).sum::<f64>())
+                .collect();
+            for (j, &s) in p.samples.iter().enumerate() {
+                out[s] = (0..4).fold(DMat3::ZERO, |acc, m| acc + p.modes[j][m] * alpha[m]);
+            }
+        }
+        out
+    }
+
+    /// `C ε` of a sample's law (Hooke).
+    pub fn stress(p: &LawParams, e: DMat3) -> DMat3 {
+        c_times(p, e)
+    }
+}
