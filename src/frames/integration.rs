@@ -28,6 +28,17 @@
 //!
 //! Weights are renormalised in f64 (`Σw = 1`, `Σ∇w = 0`), so a uniform affine
 //! motion gives the same `F` at every sample to rounding.
+//!
+//! **Gradients.** By default ([`WeightGradients::FromWeights`]) `∇w` is
+//! recomputed from the weight values ([`consistent_influences`]): every frame
+//! of the voxel *and of its face neighbours* takes part, and face values are
+//! interpolated with the voxels' compliances. The map's own gradients (the
+//! shape stage differentiates only the `max_influences` frames a voxel keeps)
+//! left frames that enter at the next voxel without gradient: the model's
+//! energy was then not that of the field it skins, and the frame model got
+//! softer as frames were added (bench, three-material bar: 25% error with 4
+//! frames, 230% with 16; now 5% and 10%). [`WeightGradients::Given`] keeps
+//! the map's gradients (analytic test weights).
 
 use super::linalg::sym_eigen;
 use super::{FrameType, IntegrationCount, WeightGradients};
