@@ -15,6 +15,7 @@
 pub mod basis;
 pub mod dual_quat;
 pub mod dynamics;
+pub mod enhanced;
 pub mod gpu;
 pub mod gpu_euler;
 pub mod integration;
@@ -89,6 +90,21 @@ impl Default for IntegrationCount {
     }
 }
 
+/// Where the weight gradients `∇w` of the frame model come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WeightGradients {
+    /// Differences of the weight values on the voxel grid, over every frame of
+    /// the voxel and its face neighbours, with compliance-weighted face values
+    /// ([`integration::consistent_influences`]): the gradient of the field the
+    /// model skins with. Right for the shape stage's maps (which keep and
+    /// differentiate only `max_influences` frames per voxel).
+    #[default]
+    FromWeights,
+    /// The map's own gradients (e.g. exact gradients of analytic weights).
+    Given,
+}
+
 /// Parameters of the frame model.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
@@ -98,6 +114,12 @@ pub struct FrameParams {
     pub strain: StrainMeasure,
     pub law: Law,
     pub integration_points: IntegrationCount,
+    /// Source of `∇w`.
+    pub weight_gradients: WeightGradients,
+    /// Enhanced assumed strain per integration point against Poisson locking
+    /// ([`enhanced`]): points mode, corotational strain, Hooke law, linear
+    /// blending, no volume term or geometric stiffness, CPU only.
+    pub enhanced_strain: bool,
     /// Extra volume term `k/2 (J−1)²` added to any law, as a multiple of the
     /// point's bulk modulus (0 = none).
     pub volume_factor: f64,
@@ -118,6 +140,10 @@ pub struct FrameParams {
     /// stretch that a linear update of affine frames gives to fast rotations
     /// (it matters for very stiff parts such as bone).
     pub newton_steps: usize,
+    /// Time steps move affine / quadratic frames with the rotational part of
+    /// their rate applied as an exact rotation, and turn the rate with it
+    /// ([`state::FrameState::apply_rotating`]); off: the linear update `A + hV`.
+    pub rotating_update: bool,
     /// CG relative residual tolerance and iteration cap.
     pub cg_tolerance: f64,
     pub cg_max_iterations: usize,
@@ -136,6 +162,8 @@ impl Default for FrameParams {
             strain: StrainMeasure::Corotational,
             law: Law::Hooke,
             integration_points: IntegrationCount::Count(10),
+            weight_gradients: WeightGradients::FromWeights,
+            enhanced_strain: false,
             volume_factor: 0.0,
             mr_fraction: 0.3,
             dt: 1.0 / 60.0,
@@ -144,6 +172,7 @@ impl Default for FrameParams {
             gravity: [0.0, 0.0, -9.81],
             geometric_stiffness: false,
             newton_steps: 1,
+            rotating_update: true,
             cg_tolerance: 1e-8,
             cg_max_iterations: 500,
             static_tolerance: 1e-6,
