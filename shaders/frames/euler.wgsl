@@ -12,7 +12,9 @@
 // dual quaternions (point kernels already give DOF-form forces in the first 6
 // of each frame's 12 slots; external forces are A-form as for kind 1).
 
-struct Params { nf: u32, nd: u32, na: u32, kind: u32, h: f32, alpha: f32, beta: f32, cm: f32, ck: f32, pad0: u32, pad1: u32, pad2: u32 }
+// rotating: affine/quadratic frames take the spin of their rate as an exact
+// rotation (the CPU's FrameState::apply_rotating), 0 for the linear A + hV.
+struct Params { nf: u32, nd: u32, na: u32, kind: u32, h: f32, alpha: f32, beta: f32, cm: f32, ck: f32, rotating: u32, pad1: u32, pad2: u32 }
 
 @group(0) @binding(0) var<uniform> prm: Params;
 @group(0) @binding(1) var<storage, read_write> frames: array<f32>;
@@ -216,6 +218,20 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (hold) { return; }
     let h = prm.h;
     if (prm.kind == 0u) {
+        if (prm.rotating != 0u) {
+            var a: array<f32, 30>;
+            var v: array<f32, 30>;
+            for (var i = 0u; i < nd; i++) { a[i] = frames[f * prm.na + i]; v[i] = vel[f * nd + i]; }
+            let r = rotate_apply(&a, &v, nd / 3u, h);
+            for (var i = 0u; i < nd; i++) { frames[f * prm.na + i] = a[i]; }
+            // The rate of a spinning frame turns with it (non-translation columns).
+            let d = nd / 3u;
+            for (var c = 1u; c < d; c++) {
+                let x = r * vec3<f32>(v[c], v[d + c], v[2u * d + c]);
+                for (var row = 0u; row < 3u; row++) { vel[f * nd + row * d + c] = x[row]; }
+            }
+            return;
+        }
         for (var i = 0u; i < nd; i++) { frames[f * prm.na + i] += h * vel[f * nd + i]; }
         return;
     }
@@ -250,10 +266,69 @@ fn trial(@builtin(global_invocation_id) gid: vec3<u32>) {
     var s = prm.h;
     if (fixed[f] != 0u) { s = 0.0; }
     if (prm.kind == 0u) {
+        if (prm.rotating != 0u) {
+            var a: array<f32, 30>;
+            var v: array<f32, 30>;
+            for (var i = 0u; i < nd; i++) { a[i] = frames0[f * prm.na + i]; v[i] = vtrial[f * nd + i]; }
+            let r = rotate_apply(&a, &v, nd / 3u, s);
+            for (var i = 0u; i < nd; i++) { frames[f * prm.na + i] = a[i]; }
+            return;
+        }
         for (var i = 0u; i < nd; i++) { frames[f * prm.na + i] = frames0[f * prm.na + i] + s * vtrial[f * nd + i]; }
         return;
     }
     let t = tq0[2u * f].xyz + s * vec3<f32>(vtrial[f * 6u], vtrial[f * 6u + 1u], vtrial[f * 6u + 2u]);
     let w = 0.5 * s * vec3<f32>(vtrial[f * 6u + 3u], vtrial[f * 6u + 4u], vtrial[f * 6u + 5u]);
     set_rigid(f, t, tq0[2u * f + 1u], w);
+}
+
+// Polar rotation of l (Higham iteration; identity when l is singular or
+// inverted, where the CPU's robust polar differs only in degenerate cases).
+fn polar_rot(l: mat3x3<f32>) -> mat3x3<f32> {
+    var r = l;
+    for (var it = 0u; it < 16u; it++) {
+        let d = determinant(r);
+        if (!(d > 1e-20)) {
+            return mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
+        }
+        let it_m = mat3x3<f32>(cross(r[1], r[2]), cross(r[2], r[0]), cross(r[0], r[1])) * (1.0 / d);
+        r = (r + it_m) * 0.5;
+    }
+    return r;
+}
+
+// A-form a (3 rows of d) <- the rotating update with rate v over s (the CPU's
+// FrameState::apply_rotating): spin Ω = skew(V_L Qᵀ) with Q the polar rotation
+// of the linear part L, R = exp(sΩ); translation += s v_0, other columns
+// A_c <- R A_c + s (V_c - Ω A_c). Returns R.
+fn rotate_apply(a: ptr<function, array<f32, 30>>, v: ptr<function, array<f32, 30>>, d: u32, s: f32) -> mat3x3<f32> {
+    let l = mat3x3<f32>(
+        vec3<f32>((*a)[1u], (*a)[d + 1u], (*a)[2u * d + 1u]),
+        vec3<f32>((*a)[2u], (*a)[d + 2u], (*a)[2u * d + 2u]),
+        vec3<f32>((*a)[3u], (*a)[d + 3u], (*a)[2u * d + 3u]));
+    let vl = mat3x3<f32>(
+        vec3<f32>((*v)[1u], (*v)[d + 1u], (*v)[2u * d + 1u]),
+        vec3<f32>((*v)[2u], (*v)[d + 2u], (*v)[2u * d + 2u]),
+        vec3<f32>((*v)[3u], (*v)[d + 3u], (*v)[2u * d + 3u]));
+    let q = polar_rot(l);
+    let w = vl * transpose(q);
+    let om = (w - transpose(w)) * 0.5;
+    // Ω = skew(ω): ω = (Ω_zy, Ω_xz, Ω_yx); mat3x3 is column-major (m[col][row]).
+    let axis = vec3<f32>(om[1][2], om[2][0], om[0][1]);
+    let len = length(axis);
+    let th = len * s;
+    var r = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
+    if (th > 1e-30) {
+        let k = axis / len;
+        let kk = skew(k);
+        r = r + kk * sin(th) + (kk * kk) * (1.0 - cos(th));
+    }
+    for (var row = 0u; row < 3u; row++) { (*a)[row * d] = (*a)[row * d] + s * (*v)[row * d]; }
+    for (var c = 1u; c < d; c++) {
+        let ac = vec3<f32>((*a)[c], (*a)[d + c], (*a)[2u * d + c]);
+        let vc = vec3<f32>((*v)[c], (*v)[d + c], (*v)[2u * d + c]);
+        let nc = r * ac + (vc - om * ac) * s;
+        for (var row = 0u; row < 3u; row++) { (*a)[row * d + c] = nc[row]; }
+    }
+    return r;
 }

@@ -110,7 +110,8 @@ pub(super) struct EulerParams {
     pub(super) beta: f32,
     pub(super) cm: f32,
     pub(super) ck: f32,
-    pub(super) pad0: u32,
+    /// 1: rotating update of affine/quadratic frames (`FrameParams::rotating_update`).
+    pub(super) rotating: u32,
     pub(super) pad1: u32,
     pub(super) pad2: u32,
 }
@@ -446,7 +447,7 @@ impl GpuFrames {
             beta: 0.0,
             cm: 1.0,
             ck: 0.0,
-            pad0: 0,
+            rotating: 0,
             pad1: 0,
             pad2: 0,
         };

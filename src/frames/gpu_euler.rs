@@ -195,7 +195,7 @@ impl FrameModel {
             beta: b as f32,
             cm: cm as f32,
             ck: ck as f32,
-            pad0: 0,
+            rotating: (self.params.rotating_update && g.kind == 0) as u32,
             pad1: 0,
             pad2: 0,
         };
