@@ -218,6 +218,7 @@ pub fn params(scene: &Scene) -> FrameParams {
         static_tolerance: s.residual_tolerance,
         newton_iterations: s.newton_iterations as usize,
         load_steps: s.load_steps as usize,
+        enhanced_strain: m.enhanced_strain,
         ..Default::default()
     }
 }

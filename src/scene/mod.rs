@@ -59,7 +59,11 @@
 //!   | "dual_quaternion" (rigid frames only); `integration_points` = `20` or "voxels";
 //!   `strain` = `"green_lagrange"` | "corotational"; `law` = `"hooke"` | "svk" |
 //!   "neo_hookean" | "mooney_rivlin"; `levels` = `0` hexfem coarsenings (<= 12);
-//!   `budget_ms`, `target_error`, `volume_stiffness` (k of k/2 (J-1)²): optional.
+//!   `budget_ms`, `target_error`, `volume_stiffness` (k of k/2 (J-1)²): optional;
+//!   `enhanced_strain` = `false`: affine/quadratic frames relax the transverse normal strains
+//!   of each integration region (enhanced assumed strain, condensed per point), which removes
+//!   the Poisson locking of affine cross-sections (cantilever ν = 0.3: 26 % short without,
+//!   0.8 % with); CPU path, counted integration points, linear blending, corotational Hooke.
 //! - `[shape]`: `kind` = `"voronoi"` | "harmonic"; `subdivisions` = `1`; `max_influences`
 //!   = `4` (1..=16); `distance` = `"dijkstra"` | "fast_marching"; `lloyd_iterations` = `10`;
 //!   `rigid_ratio` = `100` (> 1): E above ratio × E_min is near-rigid.

@@ -315,6 +315,10 @@ pub struct ModelSpec {
     /// `k` of the volume term `k/2 (J-1)^2` (Pa).
     #[serde(deserialize_with = "de::opt_non_negative")]
     pub volume_stiffness: Option<f64>,
+    /// Frames: enhanced assumed strain against Poisson locking of affine
+    /// cross-sections (`frames::enhanced`); CPU, counted integration points,
+    /// linear blending, corotational Hooke only.
+    pub enhanced_strain: bool,
 }
 
 impl Default for ModelSpec {
@@ -331,6 +335,7 @@ impl Default for ModelSpec {
             budget_ms: None,
             target_error: None,
             volume_stiffness: None,
+            enhanced_strain: false,
         }
     }
 }
