@@ -61,6 +61,9 @@ pub struct Config {
     pub strain: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub law: Option<String>,
+    /// Frames: enhanced assumed strain (`[model] enhanced_strain`).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub enhanced: bool,
 }
 
 impl Config {
@@ -74,6 +77,7 @@ impl Config {
             blending: None,
             strain: None,
             law: None,
+            enhanced: false,
         }
     }
 
@@ -100,7 +104,14 @@ impl Config {
             blending: Some(snake(&format!("{blending:?}"))),
             strain: Some(snake(&format!("{strain:?}"))),
             law: Some(snake(&format!("{law:?}"))),
+            enhanced: false,
         }
+    }
+
+    /// The same configuration with enhanced assumed strain.
+    pub fn with_enhanced(mut self) -> Config {
+        self.enhanced = true;
+        self
     }
 
     /// A short label, e.g. `hexfem L2 gpu` or `frames-affine n8 ip40 linear corotational hooke cpu`.
@@ -120,6 +131,9 @@ impl Config {
             .flatten()
         {
             s += &format!(" {x}");
+        }
+        if self.enhanced {
+            s += " eas";
         }
         s += match self.backend {
             Backend::Cpu => " cpu",
@@ -177,6 +191,7 @@ impl Config {
                     Some(_) => StrainMeasure::GreenLagrange,
                     None => m.strain,
                 };
+                m.enhanced_strain = self.enhanced;
                 m.law = match self.law.as_deref() {
                     Some("svk") => MaterialLaw::Svk,
                     Some("neo_hookean") => MaterialLaw::NeoHookean,
@@ -246,6 +261,23 @@ pub fn frames_matrix(quick: bool, backends: &[Backend]) -> Vec<Config> {
                 MaterialLaw::Hooke,
                 b,
             ));
+        }
+        if b == Backend::Cpu {
+            // Enhanced assumed strain (CPU only): the Poisson-locking remedy.
+            for &n in counts {
+                out.push(
+                    Config::frames(
+                        FrameType::Affine,
+                        n,
+                        Count(6 * n),
+                        Blending::Linear,
+                        StrainMeasure::Corotational,
+                        MaterialLaw::Hooke,
+                        b,
+                    )
+                    .with_enhanced(),
+                );
+            }
         }
         out.push(Config::frames(
             FrameType::Quadratic,
