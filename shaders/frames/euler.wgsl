@@ -310,9 +310,14 @@ fn rotate_apply(a: ptr<function, array<f32, 30>>, v: ptr<function, array<f32, 30
         vec3<f32>((*v)[1u], (*v)[d + 1u], (*v)[2u * d + 1u]),
         vec3<f32>((*v)[2u], (*v)[d + 2u], (*v)[2u * d + 2u]),
         vec3<f32>((*v)[3u], (*v)[d + 3u], (*v)[2u * d + 3u]));
+    // As on the CPU: only a well-conditioned near-rotation spins (det L >=
+    // 0.5 (|L|_F / sqrt 3)^3); others keep the linear update.
+    let scale = (dot(l[0], l[0]) + dot(l[1], l[1]) + dot(l[2], l[2])) / 3.0;
+    let well = determinant(l) >= 0.5 * scale * sqrt(scale);
     let q = polar_rot(l);
     let w = vl * transpose(q);
-    let om = (w - transpose(w)) * 0.5;
+    var om = (w - transpose(w)) * 0.5;
+    if (!well) { om = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0)); }
     // Ω = skew(ω): ω = (Ω_zy, Ω_xz, Ω_yx); mat3x3 is column-major (m[col][row]).
     let axis = vec3<f32>(om[1][2], om[2][0], om[0][1]);
     let len = length(axis);

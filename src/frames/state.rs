@@ -128,6 +128,7 @@ impl FrameState {
     /// spurious strain energy; the rotation does not. Returns each frame's `R`
     /// (identity for rigid frames), so callers can turn velocities with it.
     pub fn apply_rotating(&mut self, dq: &[f64], s: f64) -> Vec<DMat3> {
+        const ROTATING_MIN_DET: f64 = 0.5;
         if self.ty == FrameType::Rigid {
             self.apply(dq, s);
             return vec![DMat3::IDENTITY; self.len()];
@@ -145,7 +146,17 @@ impl FrameState {
                 // rotating frame (V = ΩQ) and stays bounded when L nears
                 // singularity (an inverse of L would not).
                 let q = DMat3::from_quat(crate::material::polar::rotation(l, DQuat::IDENTITY));
-                let (r, om) = if l.is_finite() && vl.is_finite() {
+                // Only frames whose linear part is a well-conditioned near-rotation
+                // spin: a frame close to singular or inverted (thin regions of the
+                // steak) has an unstable polar rotation, and turning it by a spin
+                // taken from it diverged (demo steak, step 49). Those keep the
+                // linear update. The test: det L ≥ ROTATING_MIN_DET · (‖L‖_F/√3)³.
+                let scale = (l.x_axis.length_squared()
+                    + l.y_axis.length_squared()
+                    + l.z_axis.length_squared())
+                    / 3.0;
+                let well = l.determinant() >= ROTATING_MIN_DET * scale.powf(1.5);
+                let (r, om) = if well && l.is_finite() && vl.is_finite() {
                     let w = vl * q.transpose();
                     let om = (w - w.transpose()) * 0.5;
                     let axis = DVec3::new(om.y_axis.z, om.z_axis.x, om.x_axis.y);
