@@ -164,6 +164,46 @@ fn relax_kernel_matches_cpu_twin_pass_by_pass() {
     }
 }
 
+/// The tile-local k = 1 kernel (8×8×4 tiles relaxed in workgroup memory) reaches
+/// the same fixed point as the global Jacobi kernel: the update is monotone, so
+/// the order of relaxations does not matter. 37×29×15 cuts tiles in all three
+/// axes. Labels equal; distances within 1e-6 relative (FMA contraction may
+/// differ by an ulp per edge along a path). It must also need fewer passes.
+#[test]
+fn tiled_relax_matches_jacobi_kernel() {
+    let Some(gpu) = gpu() else { return };
+    let g = map([37, 29, 15], 5);
+    let c = lame::compute_cpu(&g).compliance;
+    let frames = frames_in(&g, 4, 6);
+    let p = DistanceParams {
+        check_every: 1,
+        ..Default::default()
+    };
+    let src = distance::sources(&g, &c, &frames, &p).unwrap();
+    let t = std::time::Instant::now();
+    let jac = relax::relax_gpu_jacobi(&gpu, &g, &c, &src, 1, &p).unwrap();
+    let tj = t.elapsed().as_secs_f64();
+    let t = std::time::Instant::now();
+    let til = relax::relax_gpu(&gpu, &g, &c, &src, 1, &p, None).unwrap();
+    let tt = t.elapsed().as_secs_f64();
+    assert!(jac.converged && til.converged);
+    let mut swaps = 0;
+    for i in 0..g.len() {
+        assert!(close(til.distance[i], jac.distance[i], 1e-6), "voxel {i}");
+        // A different cell only at an exact or 1-ulp tie of the two frames.
+        swaps += (til.cell[i] != jac.cell[i]) as usize;
+    }
+    assert!(swaps * 1000 < g.len(), "{swaps} cell swaps");
+    eprintln!(
+        "k=1 {:?}: jacobi {} passes {tj:.2}s, tiled {} passes {tt:.2}s, {swaps} tie swaps",
+        g.dims, jac.passes, til.passes
+    );
+    assert!(
+        til.passes * 2 < jac.passes,
+        "tiling must cut the pass count"
+    );
+}
+
 /// Slot-by-slot comparison of two sorted k-slot fields: labels equal and
 /// distances within `tol` (relative), except where two labels' values lie
 /// within `tol` of each other (their order may swap) or where the support's

@@ -123,6 +123,8 @@ pub(crate) fn unpack(state: &[[u32; 2]], k: usize) -> DistanceField {
 /// Runs ping-pong passes of `src`'s `main` (bindings: params, compliance, src,
 /// dst, counter) from the packed state in `init` until no workgroup changes;
 /// returns (final state buffer, passes, converged). Stays on the GPU.
+/// The nearest-only (k = 1) graph relaxation runs the tile-local `tiled` entry
+/// point instead (same fixed point, far fewer passes).
 pub fn iterate_buffers(
     gpu: &Gpu,
     src: &kernel::KernelSource,
@@ -131,7 +133,20 @@ pub fn iterate_buffers(
     init: &wgpu::Buffer,
     params: &DistanceParams,
 ) -> Result<(wgpu::Buffer, u32, bool)> {
-    let p = gpu.pipeline(src, "main")?;
+    let tiled = src.name == SOURCE.name && uni.k == 1;
+    iterate_entry(gpu, src, uni, compliance, init, params, tiled)
+}
+
+fn iterate_entry(
+    gpu: &Gpu,
+    src: &kernel::KernelSource,
+    uni: &GridParams,
+    compliance: &wgpu::Buffer,
+    init: &wgpu::Buffer,
+    params: &DistanceParams,
+    tiled: bool,
+) -> Result<(wgpu::Buffer, u32, bool)> {
+    let p = gpu.pipeline(src, if tiled { "tiled" } else { "main" })?;
     let ub = buffer::uniform(gpu, "distance-params", uni);
     let bytes = (uni.n as usize * uni.k as usize * 8).max(16);
     let a = buffer::storage_zeroed(gpu, "state-a", bytes);
@@ -145,8 +160,18 @@ pub fn iterate_buffers(
         kernel::bind(gpu, &p, 0, &[&ub, compliance, &a, &b, &counter]),
         kernel::bind(gpu, &p, 0, &[&ub, compliance, &b, &a, &counter]),
     ];
-    let grid = kernel::grid_1d(uni.n, 256);
-    let batch = params.check_every.max(1);
+    let grid = if tiled {
+        kernel::grid_1d(tile_count(uni) * 256, 256)
+    } else {
+        kernel::grid_1d(uni.n, 256)
+    };
+    // A tiled pass moves fronts a whole tile, so convergence comes in few
+    // passes: check at least every 4 so the batch does not dominate.
+    let batch = if tiled {
+        params.check_every.clamp(1, 4)
+    } else {
+        params.check_every.max(1)
+    };
     let (mut passes, mut cur, mut converged) = (0u32, 0usize, false);
     while passes < params.max_passes {
         let mut enc = gpu.device.create_command_encoder(&Default::default());
@@ -167,6 +192,14 @@ pub fn iterate_buffers(
     Ok((if cur == 0 { a } else { b }, passes, converged))
 }
 
+/// Tile shape of the `tiled` entry point (voxels; plus a 1-voxel halo).
+pub const TILE: [u32; 3] = [8, 8, 4];
+
+/// Number of tiles (workgroups) of one `tiled` pass.
+pub fn tile_count(uni: &GridParams) -> u32 {
+    uni.nx.div_ceil(TILE[0]) * uni.ny.div_ceil(TILE[1]) * uni.nz.div_ceil(TILE[2])
+}
+
 /// [`iterate_buffers`] from and to host memory.
 pub(crate) fn iterate(
     gpu: &Gpu,
@@ -180,6 +213,30 @@ pub(crate) fn iterate(
     let ib = buffer::storage(gpu, "state-init", state);
     let (out, passes, conv) = iterate_buffers(gpu, src, uni, &cb, &ib, params)?;
     Ok((buffer::read(gpu, &out, state.len())?, passes, conv))
+}
+
+/// [`relax_gpu`] with k = 1 forced onto the global Jacobi kernel (`main`), the
+/// reference the tiled kernel is tested against.
+pub fn relax_gpu_jacobi(
+    gpu: &Gpu,
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    sources: &[Source],
+    k: usize,
+    params: &DistanceParams,
+) -> Result<DistanceField> {
+    let t0 = std::time::Instant::now();
+    let state = initial_state(grid.len(), k, None, sources);
+    let uni = GridParams::new(grid, k);
+    let cb = buffer::storage(gpu, "compliance", compliance);
+    let ib = buffer::storage(gpu, "state-init", &state);
+    let (out, passes, converged) = iterate_entry(gpu, &SOURCE, &uni, &cb, &ib, params, false)?;
+    let mut f = unpack(&buffer::read(gpu, &out, state.len())?, k);
+    f.passes = passes;
+    f.iterations = passes as u64;
+    f.converged = converged;
+    f.seconds = t0.elapsed().as_secs_f64();
+    Ok(f)
 }
 
 /// GPU k-nearest graph distance; `init` warm-starts from a previous field (frame
