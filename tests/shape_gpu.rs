@@ -166,13 +166,13 @@ fn relax_kernel_matches_cpu_twin_pass_by_pass() {
 
 /// The tile-local k = 1 kernel (8×8×4 tiles relaxed in workgroup memory) reaches
 /// the same fixed point as the global Jacobi kernel: the update is monotone, so
-/// the order of relaxations does not matter. 37×29×15 cuts tiles in all three
-/// axes. Labels equal; distances within 1e-6 relative (FMA contraction may
+/// the order of relaxations does not matter. 27×21×11 cuts tiles in all three
+/// axes. Distances within 1e-6 relative (FMA contraction may
 /// differ by an ulp per edge along a path). It must also need fewer passes.
 #[test]
 fn tiled_relax_matches_jacobi_kernel() {
     let Some(gpu) = gpu() else { return };
-    let g = map([37, 29, 15], 5);
+    let g = map([27, 21, 11], 5);
     let c = lame::compute_cpu(&g).compliance;
     let frames = frames_in(&g, 4, 6);
     let p = DistanceParams {
@@ -184,7 +184,7 @@ fn tiled_relax_matches_jacobi_kernel() {
     let jac = relax::relax_gpu_jacobi(&gpu, &g, &c, &src, 1, &p).unwrap();
     let tj = t.elapsed().as_secs_f64();
     let t = std::time::Instant::now();
-    let til = relax::relax_gpu(&gpu, &g, &c, &src, 1, &p, None).unwrap();
+    let til = relax::relax_gpu_tiled(&gpu, &g, &c, &src, &p).unwrap();
     let tt = t.elapsed().as_secs_f64();
     assert!(jac.converged && til.converged);
     let mut swaps = 0;

@@ -135,7 +135,7 @@ const TZ: u32 = 4u;
 const HX: u32 = 10u; // TX + 2
 const HY: u32 = 10u; // TY + 2
 const HN: u32 = 600u; // HX * HY * (TZ + 2)
-const MAX_INNER: u32 = 32u;
+const MAX_INNER: u32 = 8u;
 
 var<workgroup> td: array<f32, 600>;
 var<workgroup> tl: array<u32, 600>;

@@ -124,7 +124,7 @@ pub(crate) fn unpack(state: &[[u32; 2]], k: usize) -> DistanceField {
 /// dst, counter) from the packed state in `init` until no workgroup changes;
 /// returns (final state buffer, passes, converged). Stays on the GPU.
 /// The nearest-only (k = 1) graph relaxation runs the tile-local `tiled` entry
-/// point instead (same fixed point, far fewer passes).
+/// point instead (same fixed point, far fewer passes), except on GL.
 pub fn iterate_buffers(
     gpu: &Gpu,
     src: &kernel::KernelSource,
@@ -133,7 +133,10 @@ pub fn iterate_buffers(
     init: &wgpu::Buffer,
     params: &DistanceParams,
 ) -> Result<(wgpu::Buffer, u32, bool)> {
-    let tiled = src.name == SOURCE.name && uni.k == 1;
+    // Not on GL: llvmpipe's GL compute runs the barrier loop ~25× slower per
+    // pass than lavapipe (measured 1.4 s vs 0.035 s per tiled pass at 16k
+    // voxels), which loses to the plain Jacobi passes there.
+    let tiled = src.name == SOURCE.name && uni.k == 1 && gpu.info.backend != wgpu::Backend::Gl;
     iterate_entry(gpu, src, uni, compliance, init, params, tiled)
 }
 
@@ -215,8 +218,20 @@ pub(crate) fn iterate(
     Ok((buffer::read(gpu, &out, state.len())?, passes, conv))
 }
 
-/// [`relax_gpu`] with k = 1 forced onto the global Jacobi kernel (`main`), the
-/// reference the tiled kernel is tested against.
+/// [`relax_gpu`] with k = 1 forced onto the tile-local kernel (`tiled`), on
+/// any backend.
+pub fn relax_gpu_tiled(
+    gpu: &Gpu,
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    sources: &[Source],
+    params: &DistanceParams,
+) -> Result<DistanceField> {
+    run_entry(gpu, grid, compliance, sources, 1, params, true)
+}
+
+/// [`relax_gpu`] forced onto the global Jacobi kernel (`main`), the reference
+/// the tiled kernel is tested against.
 pub fn relax_gpu_jacobi(
     gpu: &Gpu,
     grid: &VoxelGrid,
@@ -225,12 +240,24 @@ pub fn relax_gpu_jacobi(
     k: usize,
     params: &DistanceParams,
 ) -> Result<DistanceField> {
+    run_entry(gpu, grid, compliance, sources, k, params, false)
+}
+
+fn run_entry(
+    gpu: &Gpu,
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    sources: &[Source],
+    k: usize,
+    params: &DistanceParams,
+    tiled: bool,
+) -> Result<DistanceField> {
     let t0 = std::time::Instant::now();
     let state = initial_state(grid.len(), k, None, sources);
     let uni = GridParams::new(grid, k);
     let cb = buffer::storage(gpu, "compliance", compliance);
     let ib = buffer::storage(gpu, "state-init", &state);
-    let (out, passes, converged) = iterate_entry(gpu, &SOURCE, &uni, &cb, &ib, params, false)?;
+    let (out, passes, converged) = iterate_entry(gpu, &SOURCE, &uni, &cb, &ib, params, tiled)?;
     let mut f = unpack(&buffer::read(gpu, &out, state.len())?, k);
     f.passes = passes;
     f.iterations = passes as u64;
