@@ -172,6 +172,13 @@ fn relax_kernel_matches_cpu_twin_pass_by_pass() {
 #[test]
 fn tiled_relax_matches_jacobi_kernel() {
     let Some(gpu) = gpu() else { return };
+    // The default path does not tile on GL, and llvmpipe's GL compiler needs
+    // ~18 s (cold shader cache) for the tiled entry: there only on request.
+    if gpu.info.backend == wgpu::Backend::Gl
+        && std::env::var("VOXFRAME_BIG_TESTS").as_deref() != Ok("1")
+    {
+        return;
+    }
     let g = map([27, 21, 11], 5);
     let c = lame::compute_cpu(&g).compliance;
     let frames = frames_in(&g, 4, 6);
