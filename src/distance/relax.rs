@@ -25,6 +25,18 @@
 //! in-place variant converges in fewer passes but reads torn (distance, label)
 //! pairs without 64-bit atomics.
 //! [`relax_cpu`] is the kernel's CPU twin (f32, pass by pass, same merge rule).
+//!
+//! **Tiled nearest distance (k = 1).** The `tiled` entry point gives each
+//! workgroup an 8×8×4 tile ([`TILE`]) plus a 1-voxel halo in workgroup memory
+//! and repeats min-plus sweeps inside it (halo fixed, barriers between sweeps)
+//! until the tile settles, then writes the interior back; a global pass then
+//! only carries fronts across tile borders. The update is monotone and every
+//! value is a real path length, so the fixed point is the Jacobi one (tested
+//! against `main`). Measured on lavapipe (shared 2-core box): 43×41×33, 60
+//! frames: 64 passes 3.7 s -> 12 passes 0.8 s; 101×103×97, 150 frames: 28
+//! passes 31 s (the Jacobi kernel: ~2 s per pass). k > 1 keeps the global
+//! kernel: k lists of a 600-voxel halo tile outgrow 16 KiB of workgroup memory
+//! from k = 3 on.
 
 use super::{insert, DistanceField, DistanceParams, Source, NONE};
 use crate::error::Result;
@@ -124,7 +136,8 @@ pub(crate) fn unpack(state: &[[u32; 2]], k: usize) -> DistanceField {
 /// dst, counter) from the packed state in `init` until no workgroup changes;
 /// returns (final state buffer, passes, converged). Stays on the GPU.
 /// The nearest-only (k = 1) graph relaxation runs the tile-local `tiled` entry
-/// point instead (same fixed point, far fewer passes), except on GL.
+/// point instead (same fixed point, far fewer passes), on GL only from
+/// [`GL_TILE_MIN_VOXELS`].
 pub fn iterate_buffers(
     gpu: &Gpu,
     src: &kernel::KernelSource,
@@ -133,10 +146,12 @@ pub fn iterate_buffers(
     init: &wgpu::Buffer,
     params: &DistanceParams,
 ) -> Result<(wgpu::Buffer, u32, bool)> {
-    // Not on GL: llvmpipe's GL compute runs the barrier loop ~25× slower per
-    // pass than lavapipe (measured 1.4 s vs 0.035 s per tiled pass at 16k
-    // voxels), which loses to the plain Jacobi passes there.
-    let tiled = src.name == SOURCE.name && uni.k == 1 && gpu.info.backend != wgpu::Backend::Gl;
+    // On GL only for big maps: llvmpipe's GL compiler needs ~18 s (cold Mesa
+    // shader cache) for the tiled entry, more than the Jacobi passes cost on
+    // small maps (43×41×33: 64 passes, 12 s).
+    let big = uni.n as usize >= GL_TILE_MIN_VOXELS;
+    let tiled =
+        src.name == SOURCE.name && uni.k == 1 && (gpu.info.backend != wgpu::Backend::Gl || big);
     iterate_entry(gpu, src, uni, compliance, init, params, tiled)
 }
 
@@ -197,6 +212,9 @@ fn iterate_entry(
 
 /// Tile shape of the `tiled` entry point (voxels; plus a 1-voxel halo).
 pub const TILE: [u32; 3] = [8, 8, 4];
+
+/// Smallest map (voxels) for which the GL backend uses the tiled kernel.
+pub const GL_TILE_MIN_VOXELS: usize = 250_000;
 
 /// Number of tiles (workgroups) of one `tiled` pass.
 pub fn tile_count(uni: &GridParams) -> u32 {
