@@ -33,8 +33,9 @@
 //! only carries fronts across tile borders. The update is monotone and every
 //! value is a real path length, so the fixed point is the Jacobi one (tested
 //! against `main`). Measured on lavapipe (shared 2-core box): 43×41×33, 60
-//! frames: 64 passes 3.7 s -> 12 passes 0.8 s; 101×103×97, 150 frames: 28
-//! passes 31 s (the Jacobi kernel: ~2 s per pass). k > 1 keeps the global
+//! frames: 64 passes 3.7 s -> 12 passes 0.8 s; 101×103×97, 150 frames: 112
+//! passes 72 s -> 28 passes 31 s (llvmpipe GL: 326 s -> 140 s, cold shader
+//! cache). k > 1 keeps the global
 //! kernel: k lists of a 600-voxel halo tile outgrow 16 KiB of workgroup memory
 //! from k = 3 on.
 
