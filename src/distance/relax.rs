@@ -25,6 +25,19 @@
 //! in-place variant converges in fewer passes but reads torn (distance, label)
 //! pairs without 64-bit atomics.
 //! [`relax_cpu`] is the kernel's CPU twin (f32, pass by pass, same merge rule).
+//!
+//! **Tiled nearest distance (k = 1).** The `tiled` entry point gives each
+//! workgroup an 8×8×4 tile ([`TILE`]) plus a 1-voxel halo in workgroup memory
+//! and repeats min-plus sweeps inside it (halo fixed, barriers between sweeps)
+//! until the tile settles, then writes the interior back; a global pass then
+//! only carries fronts across tile borders. The update is monotone and every
+//! value is a real path length, so the fixed point is the Jacobi one (tested
+//! against `main`). Measured on lavapipe (shared 2-core box): 43×41×33, 60
+//! frames: 64 passes 3.7 s -> 12 passes 0.8 s; 101×103×97, 150 frames: 112
+//! passes 72 s -> 28 passes 31 s (llvmpipe GL: 326 s -> 140 s, cold shader
+//! cache). k > 1 keeps the global
+//! kernel: k lists of a 600-voxel halo tile outgrow 16 KiB of workgroup memory
+//! from k = 3 on.
 
 use super::{insert, DistanceField, DistanceParams, Source, NONE};
 use crate::error::Result;
@@ -123,6 +136,9 @@ pub(crate) fn unpack(state: &[[u32; 2]], k: usize) -> DistanceField {
 /// Runs ping-pong passes of `src`'s `main` (bindings: params, compliance, src,
 /// dst, counter) from the packed state in `init` until no workgroup changes;
 /// returns (final state buffer, passes, converged). Stays on the GPU.
+/// The nearest-only (k = 1) graph relaxation runs the tile-local `tiled` entry
+/// point instead (same fixed point, far fewer passes), on GL only from
+/// [`GL_TILE_MIN_VOXELS`].
 pub fn iterate_buffers(
     gpu: &Gpu,
     src: &kernel::KernelSource,
@@ -131,7 +147,25 @@ pub fn iterate_buffers(
     init: &wgpu::Buffer,
     params: &DistanceParams,
 ) -> Result<(wgpu::Buffer, u32, bool)> {
-    let p = gpu.pipeline(src, "main")?;
+    // On GL only for big maps: llvmpipe's GL compiler needs ~18 s (cold Mesa
+    // shader cache) for the tiled entry, more than the Jacobi passes cost on
+    // small maps (43×41×33: 64 passes, 12 s).
+    let big = uni.n as usize >= GL_TILE_MIN_VOXELS;
+    let tiled =
+        src.name == SOURCE.name && uni.k == 1 && (gpu.info.backend != wgpu::Backend::Gl || big);
+    iterate_entry(gpu, src, uni, compliance, init, params, tiled)
+}
+
+fn iterate_entry(
+    gpu: &Gpu,
+    src: &kernel::KernelSource,
+    uni: &GridParams,
+    compliance: &wgpu::Buffer,
+    init: &wgpu::Buffer,
+    params: &DistanceParams,
+    tiled: bool,
+) -> Result<(wgpu::Buffer, u32, bool)> {
+    let p = gpu.pipeline(src, if tiled { "tiled" } else { "main" })?;
     let ub = buffer::uniform(gpu, "distance-params", uni);
     let bytes = (uni.n as usize * uni.k as usize * 8).max(16);
     let a = buffer::storage_zeroed(gpu, "state-a", bytes);
@@ -145,8 +179,18 @@ pub fn iterate_buffers(
         kernel::bind(gpu, &p, 0, &[&ub, compliance, &a, &b, &counter]),
         kernel::bind(gpu, &p, 0, &[&ub, compliance, &b, &a, &counter]),
     ];
-    let grid = kernel::grid_1d(uni.n, 256);
-    let batch = params.check_every.max(1);
+    let grid = if tiled {
+        kernel::grid_1d(tile_count(uni) * 256, 256)
+    } else {
+        kernel::grid_1d(uni.n, 256)
+    };
+    // A tiled pass moves fronts a whole tile, so convergence comes in few
+    // passes: check at least every 4 so the batch does not dominate.
+    let batch = if tiled {
+        params.check_every.clamp(1, 4)
+    } else {
+        params.check_every.max(1)
+    };
     let (mut passes, mut cur, mut converged) = (0u32, 0usize, false);
     while passes < params.max_passes {
         let mut enc = gpu.device.create_command_encoder(&Default::default());
@@ -167,6 +211,17 @@ pub fn iterate_buffers(
     Ok((if cur == 0 { a } else { b }, passes, converged))
 }
 
+/// Tile shape of the `tiled` entry point (voxels; plus a 1-voxel halo).
+pub const TILE: [u32; 3] = [8, 8, 4];
+
+/// Smallest map (voxels) for which the GL backend uses the tiled kernel.
+pub const GL_TILE_MIN_VOXELS: usize = 250_000;
+
+/// Number of tiles (workgroups) of one `tiled` pass.
+pub fn tile_count(uni: &GridParams) -> u32 {
+    uni.nx.div_ceil(TILE[0]) * uni.ny.div_ceil(TILE[1]) * uni.nz.div_ceil(TILE[2])
+}
+
 /// [`iterate_buffers`] from and to host memory.
 pub(crate) fn iterate(
     gpu: &Gpu,
@@ -180,6 +235,54 @@ pub(crate) fn iterate(
     let ib = buffer::storage(gpu, "state-init", state);
     let (out, passes, conv) = iterate_buffers(gpu, src, uni, &cb, &ib, params)?;
     Ok((buffer::read(gpu, &out, state.len())?, passes, conv))
+}
+
+/// [`relax_gpu`] with k = 1 forced onto the tile-local kernel (`tiled`), on
+/// any backend.
+pub fn relax_gpu_tiled(
+    gpu: &Gpu,
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    sources: &[Source],
+    params: &DistanceParams,
+) -> Result<DistanceField> {
+    run_entry(gpu, grid, compliance, sources, 1, params, true)
+}
+
+/// [`relax_gpu`] forced onto the global Jacobi kernel (`main`), the reference
+/// the tiled kernel is tested against.
+pub fn relax_gpu_jacobi(
+    gpu: &Gpu,
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    sources: &[Source],
+    k: usize,
+    params: &DistanceParams,
+) -> Result<DistanceField> {
+    run_entry(gpu, grid, compliance, sources, k, params, false)
+}
+
+fn run_entry(
+    gpu: &Gpu,
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    sources: &[Source],
+    k: usize,
+    params: &DistanceParams,
+    tiled: bool,
+) -> Result<DistanceField> {
+    let t0 = std::time::Instant::now();
+    let state = initial_state(grid.len(), k, None, sources);
+    let uni = GridParams::new(grid, k);
+    let cb = buffer::storage(gpu, "compliance", compliance);
+    let ib = buffer::storage(gpu, "state-init", &state);
+    let (out, passes, converged) = iterate_entry(gpu, &SOURCE, &uni, &cb, &ib, params, tiled)?;
+    let mut f = unpack(&buffer::read(gpu, &out, state.len())?, k);
+    f.passes = passes;
+    f.iterations = passes as u64;
+    f.converged = converged;
+    f.seconds = t0.elapsed().as_secs_f64();
+    Ok(f)
 }
 
 /// GPU k-nearest graph distance; `init` warm-starts from a previous field (frame
