@@ -220,18 +220,28 @@ fn dynamic(m: &mut HexModel, steps: usize) -> Run {
         es.push(e);
     }
     run.energies = es.iter().take(8).chain(es.last()).copied().collect();
+    (run.growth, run.net) = energy_growth(&es);
+    run
+}
+
+/// `(growth, net)` of an energy history (the criterion in the module docs):
+/// the largest rise above the running minimum and `E_last − E_0`, both over the
+/// energy scale `max_k |E_k − E_0|`.
+pub fn energy_growth(es: &[f64]) -> (f64, f64) {
+    let Some(&e0) = es.first() else {
+        return (0.0, 0.0);
+    };
     let scale = es
         .iter()
-        .map(|e| (e - es[0]).abs())
+        .map(|e| (e - e0).abs())
         .fold(0.0, f64::max)
         .max(1e-300);
-    run.net = (es[es.len() - 1] - es[0]) / scale;
-    let mut lo = es[0];
-    for &e in &es {
-        run.growth = run.growth.max((e - lo) / scale);
+    let (mut growth, mut lo) = (0.0f64, e0);
+    for &e in es {
+        growth = growth.max((e - lo) / scale);
         lo = lo.min(e);
     }
-    run
+    (growth, (es[es.len() - 1] - e0) / scale)
 }
 
 fn max_norm(u: &[f64]) -> f64 {

@@ -104,17 +104,7 @@ fn run_case(
         }
         es.push(e);
     }
-    let scale = es
-        .iter()
-        .map(|e| (e - es[0]).abs())
-        .fold(0.0, f64::max)
-        .max(1e-300);
-    let net = (es[es.len() - 1] - es[0]) / scale;
-    let (mut growth, mut lo) = (0.0f64, es[0]);
-    for &e in &es {
-        growth = growth.max((e - lo) / scale);
-        lo = lo.min(e);
-    }
+    let (growth, net) = super::stability::energy_growth(&es);
     let recovery = match &sr {
         Ok(_) => {
             let (mut d, mut s) = (0.0f64, 0.0f64);

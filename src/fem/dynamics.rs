@@ -64,17 +64,8 @@ impl HexModel {
         p.cg.tolerance = self.step_cg_tolerance();
         let mut rep = HexStepReport::default();
         if let Some(g) = &self.gpu {
+            solve::implicit::euler_check(3 * self.node_count(), &self.u, &self.v, &p)?;
             let (h, a, b) = (p.dt, p.rayleigh_mass, p.rayleigh_stiffness);
-            if !(h > 0.0) || a < 0.0 || b < 0.0 {
-                return Err(Error::Model(
-                    "euler: dt must be > 0 and Rayleigh coefficients >= 0".into(),
-                ));
-            }
-            if p.newton_iterations == 0 || !(p.newton_tolerance >= 0.0) {
-                return Err(Error::Model(
-                    "euler: newton_iterations must be >= 1 and newton_tolerance >= 0".into(),
-                ));
-            }
             let cgp = gpu_cg(&p.cg);
             let mut prm = Params {
                 mode: 0,
@@ -192,14 +183,7 @@ impl HexModel {
         p: &solve::StaticParams,
     ) -> Result<HexStaticReport> {
         let n = 3 * self.node_count();
-        let free_norm = |f: &[f64], fixed: &[bool]| {
-            f.iter()
-                .zip(fixed)
-                .filter(|(_, &x)| !x)
-                .map(|(v, _)| v * v)
-                .sum::<f64>()
-                .sqrt()
-        };
+        let free_norm = solve::implicit::free_norm;
         let fext = free_norm(&self.fext, &self.fixed).max(f64::MIN_POSITIVE);
         let mut rep = HexStaticReport::default();
         let mut u = self.u.clone();

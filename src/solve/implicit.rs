@@ -173,7 +173,7 @@ pub struct StepResult {
     pub newton_residual: f64,
 }
 
-fn euler_check(n: usize, u: &[f64], v: &[f64], p: &EulerParams) -> Result<()> {
+pub(crate) fn euler_check(n: usize, u: &[f64], v: &[f64], p: &EulerParams) -> Result<()> {
     if u.len() != n || v.len() != n {
         return Err(Error::Model(format!(
             "euler: state sizes {} {} != {n}",
@@ -311,7 +311,7 @@ pub struct StaticResult {
     pub converged: bool,
 }
 
-fn free_norm(f: &[f64], fixed: &[bool]) -> f64 {
+pub(crate) fn free_norm(f: &[f64], fixed: &[bool]) -> f64 {
     f.iter()
         .zip(fixed)
         .filter(|(_, &x)| !x)
