@@ -9,35 +9,53 @@
 //! the last pass of each batch of `check_every` passes and reads it once per
 //! batch, so convergence costs one 4-byte readback per batch, not per pass.
 //!
-//! Why this and not an active list: the gather pass has no atomics on the data
-//! and no torn pairs, reads are coalesced along x, and the pass count is the hop
-//! diameter of the shortest-path forest, not the number of distinct distances.
-//! Measured (`tests/shape_gpu.rs`, llvmpipe/lavapipe on the shared 2-core CI box):
-//! 37×31×23 heterogeneous map (1e6 contrast), 6 frames: 81–96 passes (the
-//! counter is read every 16), 2.4 s (k = 1) and 3.4 s (k = 3) on Vulkan against
-//! 0.10 s for the CPU Dijkstra; 47×43×37 with 60 frames: 64 passes. The pass count
-//! scales with the cell radius in hops, so more frames make it cheaper, and frame
-//! insertion warm-starts from the previous field (only the new cell's region
-//! changes). On a software adapter a pass costs what a CPU sweep costs, so the
-//! heap wins there; the GPU path is for hardware adapters (not measured here: no
-//! device was available to this task). An active list would save work only while
-//! the front is thin, at the price of a compaction (scan) per pass; a Gauss-Seidel
-//! in-place variant converges in fewer passes but reads torn (distance, label)
-//! pairs without 64-bit atomics.
+//! Why Jacobi sweeps with tiles rather than a compacted active list: the
+//! gather pass has no atomics on the data and no torn pairs, reads are
+//! coalesced along x, and the pass count is the hop diameter of the
+//! shortest-path forest (divided by the tile width below), not the number of
+//! distinct distances. A compacted list would cost a scan per pass; the tile
+//! and voxel flags below skip settled regions without one. A Gauss-Seidel
+//! in-place variant reads torn (distance, label) pairs without 64-bit atomics.
+//! The first global kernel's figures (llvmpipe/lavapipe, 2-core box):
+//! 37×31×23 map (1e6 contrast), 6 frames: 81–96 passes, 2.4 s (k = 1) and
+//! 3.4 s (k = 3) against 0.10 s for the CPU Dijkstra. On a software adapter a
+//! pass costs what a CPU sweep costs, so the heap wins there; the GPU path is
+//! for hardware adapters.
 //! [`relax_cpu`] is the kernel's CPU twin (f32, pass by pass, same merge rule).
 //!
-//! **Tiled nearest distance (k = 1).** The `tiled` entry point gives each
-//! workgroup an 8×8×4 tile ([`TILE`]) plus a 1-voxel halo in workgroup memory
-//! and repeats min-plus sweeps inside it (halo fixed, barriers between sweeps)
-//! until the tile settles, then writes the interior back; a global pass then
-//! only carries fronts across tile borders. The update is monotone and every
-//! value is a real path length, so the fixed point is the Jacobi one (tested
-//! against `main`). Measured on lavapipe (shared 2-core box): 43×41×33, 60
-//! frames: 64 passes 3.7 s -> 12 passes 0.8 s; 101×103×97, 150 frames: 112
-//! passes 72 s -> 28 passes 31 s (llvmpipe GL: 326 s -> 140 s, cold shader
-//! cache). k > 1 keeps the global
-//! kernel: k lists of a 600-voxel halo tile outgrow 16 KiB of workgroup memory
-//! from k = 3 on.
+//! **Tiled passes with active tiles (k ≤ 4, the default path).** A workgroup
+//! owns a tile plus a 1-voxel halo in workgroup memory and repeats the same
+//! merge inside it (halo fixed, barriers between sweeps, up to 8 sweeps) until
+//! the tile settles, then writes the interior back; a global pass only carries
+//! fronts across tile borders. Entry `tiled1` (k = 1): 8×8×4 tiles of one
+//! (distance, label) each; entry `tiled` (2 ≤ k ≤ 4): 8×4×4 tiles whose halo
+//! holds k lists (11.5 KiB; WebGPU guarantees 16 KiB). The update is monotone
+//! and every value is a real path length, so the fixed point is the Jacobi one
+//! (tested against `main` for k = 1 and 4).
+//!
+//! On top of that, an active list at tile granularity (FIM-style, without
+//! compaction): per tile and per voxel a flag says "changed in the previous
+//! pass". A tile whose 27-tile neighbourhood did not change returns at once
+//! (both ping-pong buffers already hold its values); inside `tiled`, a voxel
+//! merges only if a neighbour changed in the previous sweep. A warm start
+//! (frame insertion, [`relax_gpu`] with `init`) flags only the new sources'
+//! tiles, so it costs the region that changes.
+//!
+//! Measured on lavapipe (2-core box; software timings, not GPU performance),
+//! `VOXFRAME_BENCH_CPU=0 VOXFRAME_BENCH_DIMS=61,53,47 cargo bench --profile dev
+//! --bench shape`, before (k = 1 tiles only, no active flags) → now:
+//! nearest distance 0.71 → 0.52 s; second-order fast marching 8.9 → 6.5 s
+//! (its graph support now tiles: 144 → 96 passes); k = 4 weights 12.0 → 10.2 s;
+//! placement (20 frames, 25 propagations) 6.9 → 4.7 s. On a 61×59×57 map with
+//! 1e6 contrast in 7×6×5-voxel blocks (30 frames), k = 4 took 104 Jacobi
+//! passes (24.8 s) against 32 tiled passes (31.6 s): on a software adapter a
+//! pass costs its arithmetic, and the tiles' inner sweeps redo it where fronts
+//! keep improving (long detours around stiff blocks); with 21×18×15 blocks,
+//! 132 passes (32.2 s) against 36 (25.1 s). On a hardware GPU a global pass
+//! costs a launch and a round trip through memory, so fewer passes should
+//! matter more (not measured: no device was lent). k > 4 keeps the global kernel.
+//! GL compiles the tiled entries slowly on a cold llvmpipe shader cache
+//! (~18 s), so GL tiles only from [`GL_TILE_MIN_VOXELS`].
 
 use super::{insert, DistanceField, DistanceParams, Source, NONE};
 use crate::error::Result;
@@ -147,15 +165,32 @@ pub fn iterate_buffers(
     init: &wgpu::Buffer,
     params: &DistanceParams,
 ) -> Result<(wgpu::Buffer, u32, bool)> {
+    iterate_seeded(gpu, src, uni, compliance, init, params, None)
+}
+
+/// [`iterate_buffers`] where `init` is a converged field except at the voxels
+/// `active` (new sources merged in): the tiled kernel then starts with only
+/// those voxels' tiles active, so a warm start costs the region that changes.
+pub fn iterate_seeded(
+    gpu: &Gpu,
+    src: &kernel::KernelSource,
+    uni: &GridParams,
+    compliance: &wgpu::Buffer,
+    init: &wgpu::Buffer,
+    params: &DistanceParams,
+    active: Option<&[u32]>,
+) -> Result<(wgpu::Buffer, u32, bool)> {
     // On GL only for big maps: llvmpipe's GL compiler needs ~18 s (cold Mesa
     // shader cache) for the tiled entry, more than the Jacobi passes cost on
     // small maps (43×41×33: 64 passes, 12 s).
     let big = uni.n as usize >= GL_TILE_MIN_VOXELS;
-    let tiled =
-        src.name == SOURCE.name && uni.k == 1 && (gpu.info.backend != wgpu::Backend::Gl || big);
-    iterate_entry(gpu, src, uni, compliance, init, params, tiled)
+    let tiled = src.name == SOURCE.name
+        && uni.k as usize <= TILE_MAX_K
+        && (gpu.info.backend != wgpu::Backend::Gl || big);
+    iterate_entry(gpu, src, uni, compliance, init, params, tiled, active)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn iterate_entry(
     gpu: &Gpu,
     src: &kernel::KernelSource,
@@ -164,8 +199,14 @@ fn iterate_entry(
     init: &wgpu::Buffer,
     params: &DistanceParams,
     tiled: bool,
+    active: Option<&[u32]>,
 ) -> Result<(wgpu::Buffer, u32, bool)> {
-    let p = gpu.pipeline(src, if tiled { "tiled" } else { "main" })?;
+    let entry = match (tiled, uni.k) {
+        (false, _) => "main",
+        (true, 1) => "tiled1",
+        (true, _) => "tiled",
+    };
+    let p = gpu.pipeline(src, entry)?;
     let ub = buffer::uniform(gpu, "distance-params", uni);
     let bytes = (uni.n as usize * uni.k as usize * 8).max(16);
     let a = buffer::storage_zeroed(gpu, "state-a", bytes);
@@ -175,12 +216,56 @@ fn iterate_entry(
     enc.copy_buffer_to_buffer(init, 0, &a, 0, bytes as u64);
     enc.copy_buffer_to_buffer(init, 0, &b, 0, bytes as u64);
     gpu.queue.submit([enc.finish()]);
-    let bg = [
-        kernel::bind(gpu, &p, 0, &[&ub, compliance, &a, &b, &counter]),
-        kernel::bind(gpu, &p, 0, &[&ub, compliance, &b, &a, &counter]),
-    ];
+    // Active tiles and voxels (tiled only): one flag per tile, then one per
+    // voxel. Pass `cur` reads `flags[cur]` (what the previous pass changed; all
+    // set before the first) and sets `flags[cur ^ 1]`, cleared just before.
+    let ntiles = tile_count(uni) as usize;
+    let nflags = ntiles + uni.n as usize;
+    let flags = if tiled {
+        let first = match active {
+            None => vec![1u32; nflags],
+            Some(voxels) => {
+                let mut f = vec![0u32; nflags];
+                for &v in voxels {
+                    f[ntiles + v as usize] = 1;
+                    f[tile_of(uni, v) as usize] = 1;
+                }
+                f
+            }
+        };
+        [
+            buffer::storage(gpu, "relax-flags-a", &first),
+            buffer::storage_zeroed(gpu, "relax-flags-b", nflags * 4),
+        ]
+    } else {
+        [
+            buffer::storage_zeroed(gpu, "unused", 4),
+            buffer::storage_zeroed(gpu, "unused", 4),
+        ]
+    };
+    let bg = if tiled {
+        [
+            kernel::bind(
+                gpu,
+                &p,
+                0,
+                &[&ub, compliance, &a, &b, &counter, &flags[0], &flags[1]],
+            ),
+            kernel::bind(
+                gpu,
+                &p,
+                0,
+                &[&ub, compliance, &b, &a, &counter, &flags[1], &flags[0]],
+            ),
+        ]
+    } else {
+        [
+            kernel::bind(gpu, &p, 0, &[&ub, compliance, &a, &b, &counter]),
+            kernel::bind(gpu, &p, 0, &[&ub, compliance, &b, &a, &counter]),
+        ]
+    };
     let grid = if tiled {
-        kernel::grid_1d(tile_count(uni) * 256, 256)
+        kernel::grid_1d(ntiles as u32, 1)
     } else {
         kernel::grid_1d(uni.n, 256)
     };
@@ -198,6 +283,9 @@ fn iterate_entry(
             if j + 1 == batch {
                 enc.clear_buffer(&counter, 0, None);
             }
+            if tiled {
+                enc.clear_buffer(&flags[cur ^ 1], 0, None);
+            }
             kernel::dispatch(&mut enc, &p, &[&bg[cur]], grid, None);
             cur ^= 1;
             passes += 1;
@@ -211,42 +299,53 @@ fn iterate_entry(
     Ok((if cur == 0 { a } else { b }, passes, converged))
 }
 
-/// Tile shape of the `tiled` entry point (voxels; plus a 1-voxel halo).
-pub const TILE: [u32; 3] = [8, 8, 4];
+/// Tile shape (voxels; plus a 1-voxel halo) of the `tiled1` entry (k = 1)
+/// and of the `tiled` entry (2 ≤ k ≤ 4, whose halo holds k lists).
+pub fn tile_shape(k: u32) -> [u32; 3] {
+    if k == 1 {
+        [8, 8, 4]
+    } else {
+        [8, 4, 4]
+    }
+}
+
+/// Largest k the `tiled` entry takes (its halo lists fill 11.5 KiB of
+/// workgroup memory at k = 4; WebGPU guarantees 16 KiB).
+pub const TILE_MAX_K: usize = 4;
 
 /// Smallest map (voxels) for which the GL backend uses the tiled kernel.
 pub const GL_TILE_MIN_VOXELS: usize = 250_000;
 
+/// Tile (workgroup) index of voxel `v` in a `tiled` pass.
+pub fn tile_of(uni: &GridParams, v: u32) -> u32 {
+    let t = tile_shape(uni.k);
+    let (x, y, z) = (v % uni.nx, (v / uni.nx) % uni.ny, v / (uni.nx * uni.ny));
+    let (ntx, nty) = (uni.nx.div_ceil(t[0]), uni.ny.div_ceil(t[1]));
+    x / t[0] + ntx * (y / t[1] + nty * (z / t[2]))
+}
+
 /// Number of tiles (workgroups) of one `tiled` pass.
 pub fn tile_count(uni: &GridParams) -> u32 {
-    uni.nx.div_ceil(TILE[0]) * uni.ny.div_ceil(TILE[1]) * uni.nz.div_ceil(TILE[2])
+    let t = tile_shape(uni.k);
+    uni.nx.div_ceil(t[0]) * uni.ny.div_ceil(t[1]) * uni.nz.div_ceil(t[2])
 }
 
-/// [`iterate_buffers`] from and to host memory.
-pub(crate) fn iterate(
-    gpu: &Gpu,
-    src: &kernel::KernelSource,
-    uni: &GridParams,
-    compliance: &[f32],
-    state: &[[u32; 2]],
-    params: &DistanceParams,
-) -> Result<(Vec<[u32; 2]>, u32, bool)> {
-    let cb = buffer::storage(gpu, "compliance", compliance);
-    let ib = buffer::storage(gpu, "state-init", state);
-    let (out, passes, conv) = iterate_buffers(gpu, src, uni, &cb, &ib, params)?;
-    Ok((buffer::read(gpu, &out, state.len())?, passes, conv))
-}
-
-/// [`relax_gpu`] with k = 1 forced onto the tile-local kernel (`tiled`), on
-/// any backend.
+/// [`relax_gpu`] forced onto the tile-local kernel (`tiled`, k ≤
+/// [`TILE_MAX_K`]), on any backend.
 pub fn relax_gpu_tiled(
     gpu: &Gpu,
     grid: &VoxelGrid,
     compliance: &[f32],
     sources: &[Source],
+    k: usize,
     params: &DistanceParams,
 ) -> Result<DistanceField> {
-    run_entry(gpu, grid, compliance, sources, 1, params, true)
+    if k > TILE_MAX_K {
+        return Err(crate::error::Error::Model(format!(
+            "tiled relaxation takes k <= {TILE_MAX_K}, got {k}"
+        )));
+    }
+    run_entry(gpu, grid, compliance, sources, k, params, true)
 }
 
 /// [`relax_gpu`] forced onto the global Jacobi kernel (`main`), the reference
@@ -276,7 +375,8 @@ fn run_entry(
     let uni = GridParams::new(grid, k);
     let cb = buffer::storage(gpu, "compliance", compliance);
     let ib = buffer::storage(gpu, "state-init", &state);
-    let (out, passes, converged) = iterate_entry(gpu, &SOURCE, &uni, &cb, &ib, params, tiled)?;
+    let (out, passes, converged) =
+        iterate_entry(gpu, &SOURCE, &uni, &cb, &ib, params, tiled, None)?;
     let mut f = unpack(&buffer::read(gpu, &out, state.len())?, k);
     f.passes = passes;
     f.iterations = passes as u64;
@@ -285,8 +385,9 @@ fn run_entry(
     Ok(f)
 }
 
-/// GPU k-nearest graph distance; `init` warm-starts from a previous field (frame
-/// insertion: only the region the new source improves changes).
+/// GPU k-nearest graph distance; `init` warm-starts from a previous *converged*
+/// field (frame insertion: only the region the new source improves changes,
+/// and the tiled kernel only visits the tiles around it).
 pub fn relax_gpu(
     gpu: &Gpu,
     grid: &VoxelGrid,
@@ -299,7 +400,13 @@ pub fn relax_gpu(
     let t0 = std::time::Instant::now();
     let state = initial_state(grid.len(), k, init, sources);
     let uni = GridParams::new(grid, k);
-    let (out, passes, converged) = iterate(gpu, &SOURCE, &uni, compliance, &state, params)?;
+    let cb = buffer::storage(gpu, "compliance", compliance);
+    let ib = buffer::storage(gpu, "state-init", &state);
+    // A warm start is converged except at the new sources.
+    let seeds: Vec<u32> = sources.iter().map(|s| s.voxel).collect();
+    let active = init.map(|_| seeds.as_slice());
+    let (out, passes, converged) = iterate_seeded(gpu, &SOURCE, &uni, &cb, &ib, params, active)?;
+    let out = buffer::read(gpu, &out, state.len())?;
     let mut f = unpack(&out, k);
     f.passes = passes;
     f.iterations = passes as u64;
