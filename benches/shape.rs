@@ -4,7 +4,9 @@
 //! point + 5 Lloyd iterations), on a heterogeneous ellipsoid of ~1M voxels, and
 //! at the thesis's dragon size (7M voxels, 20 frames) with `VOXFRAME_BENCH_DRAGON=1`
 //! or the argument `dragon`. `VOXFRAME_BENCH_CPU=0` skips the CPU rows,
-//! `VOXFRAME_BENCH_GPU=0` the GPU rows, `VOXFRAME_BENCH_DIMS=nx,ny,nz` sets the size.
+//! `VOXFRAME_BENCH_GPU=0` the GPU rows, `VOXFRAME_BENCH_DIMS=nx,ny,nz` sets the size,
+//! `VOXFRAME_BENCH_STAGES=graph,fmm2,weights,placement` picks the stages (all by
+//! default; a software adapter takes tens of minutes per stage at dragon size).
 //! The ellipsoid fills ~52% of its box (127×113×89 box: 0.67M material voxels).
 //!
 //! `cargo bench --profile dev --bench shape [-- dragon]` (the dev profile
@@ -150,8 +152,18 @@ fn main() {
             );
         }
         let frames = fp.frames;
+        let stages = std::env::var("VOXFRAME_BENCH_STAGES")
+            .unwrap_or_else(|_| "graph,fmm2,weights,placement".into());
+        let want = |s: &str| stages.split(',').any(|x| x.trim() == s);
         for (name, exec) in &execs {
             for m in [Method::Dijkstra, Method::FastMarching { order: 2 }] {
+                if !want(if m == Method::Dijkstra {
+                    "graph"
+                } else {
+                    "fmm2"
+                }) {
+                    continue;
+                }
                 let p = DistanceParams {
                     method: m,
                     ..Default::default()
@@ -179,18 +191,23 @@ fn main() {
                     ),
                 );
             }
-            let t = Instant::now();
-            let s = shape::compute(exec, &g, &c, &frames, &ShapeParams::default()).unwrap();
-            row(
-                "weights k=4 sub=1",
-                name,
-                n,
-                t.elapsed().as_secs_f64(),
-                &format!(
-                    "distance {:.2}s, levels {:.2}s, kernels+grad {:.2}s",
-                    s.seconds[0], s.seconds[1], s.seconds[2]
-                ),
-            );
+            if want("weights") {
+                let t = Instant::now();
+                let s = shape::compute(exec, &g, &c, &frames, &ShapeParams::default()).unwrap();
+                row(
+                    "weights k=4 sub=1",
+                    name,
+                    n,
+                    t.elapsed().as_secs_f64(),
+                    &format!(
+                        "distance {:.2}s, levels {:.2}s, kernels+grad {:.2}s",
+                        s.seconds[0], s.seconds[1], s.seconds[2]
+                    ),
+                );
+            }
+            if !want("placement") {
+                continue;
+            }
             let t = Instant::now();
             let pl = sampling::place(exec, &g, &c, &sp).unwrap();
             row(

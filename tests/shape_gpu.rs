@@ -442,11 +442,14 @@ fn pipeline_matches_cpu() {
     let g = map([25, 23, 19], 13);
     let c = lame::compute_cpu(&g).compliance;
     let frames = frames_in(&g, 9, 14);
-    // Fast marching with k = 2 (support 3): with k = 4 (support 5) on this map
-    // the GPU needed 2048 eikonal passes (2 min on lavapipe) against 80.
+    // Fast marching with k = 2 (support 3) and the default k = 4 (support 5):
+    // on this map k = 4 needs ~2100 eikonal passes (a slowly settling label at
+    // the edge of its support) against 80; with the per-voxel active flags
+    // that is 27 s on lavapipe (2 min before).
     for (method, sub, k) in [
         (Method::Dijkstra, 1u32, 4usize),
         (Method::FastMarching { order: 2 }, 1, 2),
+        (Method::FastMarching { order: 2 }, 1, 4),
     ] {
         let sp = ShapeParams {
             subdivisions: sub,

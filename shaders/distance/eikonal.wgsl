@@ -6,7 +6,8 @@
 // Entry `main`: one Jacobi pass T = U(T) (replace): every non-frozen slot of
 //   voxel i recomputes its label's value from its 6 (order 2: 12) axis
 //   neighbours' values of the same label in `src`, writes `dst`. `counter[0]`
-//   gets +1 per workgroup where a value changed.
+//   gets +1 per workgroup where a value changed. Only voxels near a change of
+//   the previous pass recompute (`flag_prev`).
 // Entry `support`: initial state from a support field (`src`, labels only) and
 //   a source state (`seeds`, same slot count): slot label kept, value = the
 //   source's (frozen) when the source state holds that label, else unknown.
@@ -31,7 +32,10 @@ const RAMP: f32 = 0.25;
 @group(0) @binding(2) var<storage, read> src: array<vec2<u32>>;
 @group(0) @binding(3) var<storage, read_write> dst: array<vec2<u32>>;
 @group(0) @binding(4) var<storage, read_write> counter: array<atomic<u32>>;
-@group(0) @binding(5) var<storage, read> seeds: array<vec2<u32>>;
+// Voxels changed in the previous pass / in this one (host clears `flag_cur`).
+@group(0) @binding(5) var<storage, read> flag_prev: array<u32>;
+@group(0) @binding(6) var<storage, read_write> flag_cur: array<u32>;
+@group(0) @binding(7) var<storage, read> seeds: array<vec2<u32>>;
 
 var<workgroup> wg_changed: atomic<u32>;
 var<private> kd: array<f32, 8>;
@@ -185,10 +189,27 @@ fn main(
     workgroupBarrier();
     let i = item(gid, nwg);
     var changed = false;
+    // Active voxels: U(T) at i reads T on the axis neighbours up to `order`
+    // away; if none of them nor i changed in the previous pass, U gives what
+    // it gave then, which both ping-pong buffers hold: skip.
+    var act = false;
+    var p = vec3<i32>(0, 0, 0);
     if (i < P.n) {
+        p = vec3<i32>(i32(i % P.nx), i32((i / P.nx) % P.ny), i32(i / (P.nx * P.ny)));
+        act = flag_prev[i] != 0u;
+        let reach = i32(max(P.order, 1u));
+        for (var a = 0u; a < 3u; a++) {
+            for (var r = -reach; r <= reach; r++) {
+                var o = vec3<i32>(0, 0, 0);
+                o[a] = r;
+                let q = p + o;
+                if (r != 0 && coord_ok(q) && flag_prev[idx(q)] != 0u) { act = true; }
+            }
+        }
+    }
+    if (act) {
         let k = P.k;
         let ci = comp[i];
-        let p = vec3<i32>(i32(i % P.nx), i32((i / P.nx) % P.ny), i32(i / (P.nx * P.ny)));
         for (var s = 0u; s < k; s++) {
             var e = src[i * k + s];
             if (e.y != NONE && (e.y & FROZEN) == 0u && ci > 0.0) {
@@ -203,6 +224,7 @@ fn main(
             }
             dst[i * k + s] = e;
         }
+        if (changed) { flag_cur[i] = 1u; }
     }
     if (changed) { atomicStore(&wg_changed, 1u); }
     workgroupBarrier();

@@ -3,7 +3,8 @@
 // neighbours' lists from `src`, writes its merged list to `dst`).
 // State per slot: (bitcast dist, label); label NONE = unused slot.
 // `counter[0]` gets +1 per workgroup that changed something (host clears it
-// before the pass it wants to check).
+// before the pass it wants to check). Voxels whose neighbourhood did not change
+// in the previous pass skip (`flag_prev`, see below).
 
 struct Params {
     nx: u32, ny: u32, nz: u32, k: u32,
@@ -19,6 +20,10 @@ const MAXK: u32 = 8u;
 @group(0) @binding(2) var<storage, read> src: array<vec2<u32>>;
 @group(0) @binding(3) var<storage, read_write> dst: array<vec2<u32>>;
 @group(0) @binding(4) var<storage, read_write> counter: array<atomic<u32>>;
+// Changed in the previous pass / in this one: tile flags (tiled entries),
+// then one flag per voxel. The host clears `flag_cur` before each pass.
+@group(0) @binding(5) var<storage, read> flag_prev: array<u32>;
+@group(0) @binding(6) var<storage, read_write> flag_cur: array<u32>;
 
 var<private> kd: array<f32, 8>;
 var<private> kl: array<u32, 8>;
@@ -68,7 +73,32 @@ fn main(
     workgroupBarrier();
     let i = gid.x + gid.y * nwg.x * 256u;
     var changed = false;
+    // Active voxels (flags after the tile flags, here none): a voxel none of
+    // whose 27-neighbourhood changed in the previous pass would reproduce its
+    // value, which both ping-pong buffers already hold: it skips the pass.
+    var act = false;
     if (i < P.n) {
+        let x = i32(i % P.nx);
+        let y = i32((i / P.nx) % P.ny);
+        let z = i32(i / (P.nx * P.ny));
+        for (var dz = -1; dz <= 1; dz++) {
+            for (var dy = -1; dy <= 1; dy++) {
+                for (var dx = -1; dx <= 1; dx++) {
+                    let xx = x + dx;
+                    let yy = y + dy;
+                    let zz = z + dz;
+                    if (xx < 0 || yy < 0 || zz < 0 || xx >= i32(P.nx) || yy >= i32(P.ny)
+                        || zz >= i32(P.nz)) {
+                        continue;
+                    }
+                    if (flag_prev[u32(xx) + P.nx * (u32(yy) + P.ny * u32(zz))] != 0u) {
+                        act = true;
+                    }
+                }
+            }
+        }
+    }
+    if (act) {
         let k = P.k;
         for (var s = 0u; s < MAXK; s++) {
             if (s < k) {
@@ -114,6 +144,7 @@ fn main(
                 dst[i * k + s] = vec2<u32>(bitcast<u32>(kd[s]), kl[s]);
             }
         }
+        if (changed) { flag_cur[i] = 1u; }
     }
     if (changed) { atomicStore(&wg_changed, 1u); }
     workgroupBarrier();
@@ -149,9 +180,6 @@ const HY: u32 = 6u; // TY + 2
 const HN: u32 = 360u; // HX * HY * (TZ + 2)
 const TK: u32 = 4u; // slots per halo voxel in workgroup memory
 const MAX_INNER: u32 = 8u;
-
-@group(0) @binding(5) var<storage, read> flag_prev: array<u32>;
-@group(0) @binding(6) var<storage, read_write> flag_cur: array<u32>;
 
 var<workgroup> ts: array<vec2<u32>, 1440>; // HN * TK
 var<workgroup> tc: array<f32, 360>;

@@ -4,7 +4,10 @@
 //! `T ← U(T)` (replace) to the fixed point instead of a heap. The support comes
 //! from the graph relaxation ([`super::relax`]) with `support_slots(k)` slots,
 //! exactly as the CPU takes it from Dijkstra. Ping-pong passes with a change
-//! counter read once per `check_every` passes.
+//! counter read once per `check_every` passes; a voxel recomputes only if it or
+//! an axis neighbour within the stencil changed in the previous pass (per-voxel
+//! flags, [`super::relax::iterate_buffers`]), so the long tail of a slowly
+//! settling label costs its own region, not the whole map.
 //!
 //! Pass counts (lavapipe): 176–256 passes on 27×21×17 with 6 frames (support
 //! relaxation included); on one 25×23×19 map with 9 frames and k = 4 (support
@@ -57,7 +60,7 @@ pub fn eikonal_buffers(
         gpu,
         &ps,
         0,
-        &[(0, &ub), (2, support), (3, &init), (5, seeds)],
+        &[(0, &ub), (2, support), (3, &init), (7, seeds)],
     );
     let grid = kernel::grid_1d(uni.n, 256);
     let mut enc = gpu.device.create_command_encoder(&Default::default());

@@ -216,54 +216,43 @@ fn iterate_entry(
     enc.copy_buffer_to_buffer(init, 0, &a, 0, bytes as u64);
     enc.copy_buffer_to_buffer(init, 0, &b, 0, bytes as u64);
     gpu.queue.submit([enc.finish()]);
-    // Active tiles and voxels (tiled only): one flag per tile, then one per
-    // voxel. Pass `cur` reads `flags[cur]` (what the previous pass changed; all
-    // set before the first) and sets `flags[cur ^ 1]`, cleared just before.
-    let ntiles = tile_count(uni) as usize;
+    // Active tiles and voxels: one flag per tile (tiled entries only), then
+    // one per voxel. Pass `cur` reads `flags[cur]` (what the previous pass
+    // changed; all set before the first, or only the new sources on a seeded
+    // warm start) and sets `flags[cur ^ 1]`, cleared just before.
+    let ntiles = if tiled { tile_count(uni) as usize } else { 0 };
     let nflags = ntiles + uni.n as usize;
-    let flags = if tiled {
-        let first = match active {
-            None => vec![1u32; nflags],
-            Some(voxels) => {
-                let mut f = vec![0u32; nflags];
-                for &v in voxels {
-                    f[ntiles + v as usize] = 1;
+    let first = match active {
+        None => vec![1u32; nflags],
+        Some(voxels) => {
+            let mut f = vec![0u32; nflags];
+            for &v in voxels {
+                f[ntiles + v as usize] = 1;
+                if tiled {
                     f[tile_of(uni, v) as usize] = 1;
                 }
-                f
             }
-        };
-        [
-            buffer::storage(gpu, "relax-flags-a", &first),
-            buffer::storage_zeroed(gpu, "relax-flags-b", nflags * 4),
-        ]
-    } else {
-        [
-            buffer::storage_zeroed(gpu, "unused", 4),
-            buffer::storage_zeroed(gpu, "unused", 4),
-        ]
+            f
+        }
     };
-    let bg = if tiled {
-        [
-            kernel::bind(
-                gpu,
-                &p,
-                0,
-                &[&ub, compliance, &a, &b, &counter, &flags[0], &flags[1]],
-            ),
-            kernel::bind(
-                gpu,
-                &p,
-                0,
-                &[&ub, compliance, &b, &a, &counter, &flags[1], &flags[0]],
-            ),
-        ]
-    } else {
-        [
-            kernel::bind(gpu, &p, 0, &[&ub, compliance, &a, &b, &counter]),
-            kernel::bind(gpu, &p, 0, &[&ub, compliance, &b, &a, &counter]),
-        ]
-    };
+    let flags = [
+        buffer::storage(gpu, "relax-flags-a", &first),
+        buffer::storage_zeroed(gpu, "relax-flags-b", nflags * 4),
+    ];
+    let bg = [
+        kernel::bind(
+            gpu,
+            &p,
+            0,
+            &[&ub, compliance, &a, &b, &counter, &flags[0], &flags[1]],
+        ),
+        kernel::bind(
+            gpu,
+            &p,
+            0,
+            &[&ub, compliance, &b, &a, &counter, &flags[1], &flags[0]],
+        ),
+    ];
     let grid = if tiled {
         kernel::grid_1d(ntiles as u32, 1)
     } else {
@@ -283,9 +272,7 @@ fn iterate_entry(
             if j + 1 == batch {
                 enc.clear_buffer(&counter, 0, None);
             }
-            if tiled {
-                enc.clear_buffer(&flags[cur ^ 1], 0, None);
-            }
+            enc.clear_buffer(&flags[cur ^ 1], 0, None);
             kernel::dispatch(&mut enc, &p, &[&bg[cur]], grid, None);
             cur ^= 1;
             passes += 1;
