@@ -31,9 +31,26 @@
 //! | weights k=4 sub=1 | 7.07M | 203 | 88.6 (87.3) | distance 47.2 s, levels 40.4 s, kernels+gradients 1.0 s |
 //! | placement (20 frames, 5 Lloyd) | 7.07M | > 900 (did not finish) | 9.1 (11.5) | 25 propagations |
 //!
-//! Earlier GPU rows (lavapipe, 152k voxels, 61×53×47): distance graph 3.39 s,
-//! distance fmm2 6.35 s (before the fixed-support definition), weights 19.8 s,
-//! placement 30.5 s.
+//! GPU rows, Vulkan lavapipe (llvmpipe, 2 cores; a software adapter, so these
+//! are not GPU performance), `VOXFRAME_BENCH_CPU=0`, after the tiled k ≤ 4
+//! relaxation with active tiles/voxels (third session):
+//!
+//! | stage | voxels | s | voxels/s | notes |
+//! |---|---|---|---|---|
+//! | distance graph | 152k (61×53×47) | 0.52 (was 0.71) | 2.9e5 | 12 passes |
+//! | distance fmm2 | 152k | 4.8 (was 8.9) | 3.2e4 | 96 passes (was 144) |
+//! | weights k=4 sub=1 | 152k | 10.2 (was 12.0) | 1.5e4 | |
+//! | placement | 152k | 4.7 (was 6.9) | 3.2e4 | 25 propagations |
+//! | distance graph | 1.28M | 6.5 | 2.0e5 | 20 passes |
+//! | distance fmm2 | 1.28M | 67.9 | 1.9e4 | 188 passes |
+//! | weights k=4 sub=1 | 1.28M | 142.6 | 9.0e3 | distance 81.4 s, levels 60.4 s |
+//! | placement | 1.28M | 68.3 | 1.9e4 | 25 propagations |
+//! | distance graph | 7.07M (dragon) | 55.1 | 1.3e5 | 28 passes |
+//! | placement | 7.07M | 483.5 | 1.5e4 | 25 propagations |
+//!
+//! The first session's GPU rows (lavapipe, 152k voxels): distance graph
+//! 3.39 s, distance fmm2 6.35 s (before the fixed-support definition),
+//! weights 19.8 s, placement 30.5 s.
 
 use std::sync::Arc;
 use std::time::Instant;

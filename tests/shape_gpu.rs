@@ -622,3 +622,48 @@ fn harmonic_matches_cpu() {
         a.harmonic_passes, b.harmonic_passes
     );
 }
+
+/// A map whose buffers exceed the adapter's storage binding limit (lavapipe:
+/// 128 MiB) is a one-line error before any GPU work, not a validation error
+/// followed by garbage weights (what the dragon-size bench hit at k = 4).
+#[test]
+fn oversized_map_is_a_clear_error() {
+    let Some(gpu) = gpu() else { return };
+    let max = gpu.limits.max_storage_buffer_binding_size as u64;
+    if max > 256 << 20 {
+        eprintln!(
+            "binding limit {} MiB: the map would be too big for a test",
+            max >> 20
+        );
+        return;
+    }
+    // max_influences = 8: 128 bytes of gradients per voxel.
+    let n = (max / 128 + 1) as usize;
+    let nx = 101;
+    let ny = 103;
+    let nz = n.div_ceil(nx * ny);
+    let mut g = VoxelGrid::empty([nx, ny, nz], 0.01, [0.0; 3]);
+    g.set(0, Material::default(), 1);
+    let c = lame::compute_cpu(&g).compliance;
+    let sp = ShapeParams {
+        max_influences: 8,
+        ..Default::default()
+    };
+    let e = shape::compute(
+        &Exec::Gpu(Arc::clone(&gpu.gpu)),
+        &g,
+        &c,
+        &[g.centre(0)],
+        &sp,
+    )
+    .err()
+    .expect("an oversized map must be refused");
+    let msg = e.to_string();
+    eprintln!("{msg}");
+    assert!(
+        msg.contains("storage buffer") && !msg.contains('\n'),
+        "{msg}"
+    );
+    // The CPU path takes the same map.
+    assert!(shape::compute(&Exec::Cpu, &g, &c, &[g.centre(0)], &sp).is_ok());
+}

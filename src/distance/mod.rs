@@ -229,6 +229,13 @@ pub fn from_sources(
     params: &DistanceParams,
 ) -> Result<DistanceField> {
     check(grid, compliance, sources, k)?;
+    if let Exec::Gpu(g) = exec {
+        let slots = match params.method {
+            Method::Dijkstra => k,
+            Method::FastMarching { .. } => fmm::support_slots(k),
+        };
+        g.check_binding((grid.len() * slots * 8) as u64, "the distance field")?;
+    }
     match (exec, params.method) {
         (Exec::Cpu, Method::Dijkstra) => Ok(dijkstra::dijkstra_cpu(grid, compliance, sources, k)),
         (Exec::Gpu(g), Method::Dijkstra) => {
@@ -363,6 +370,9 @@ pub fn add_sources(
         ));
     }
     check(grid, compliance, new, 1)?;
+    if let Exec::Gpu(g) = exec {
+        g.check_binding((grid.len() * 8) as u64, "the distance field")?;
+    }
     match (exec, params.method) {
         (Exec::Gpu(g), Method::Dijkstra) => {
             return relax::relax_gpu(g, grid, compliance, new, 1, params, Some(field));

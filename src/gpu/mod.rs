@@ -203,6 +203,22 @@ impl Gpu {
         summarize(&self.info)
     }
 
+    /// A clear error when a buffer of `bytes` cannot be bound as storage on
+    /// this adapter (lavapipe: 128 MiB), instead of a validation error and
+    /// garbage results. `what` names the buffer in the message.
+    pub fn check_binding(&self, bytes: u64, what: &str) -> Result<()> {
+        let max = self.limits.max_storage_buffer_binding_size as u64;
+        if bytes > max {
+            return Err(Error::Gpu(format!(
+                "{what}: a {} MiB storage buffer is needed and this adapter binds at most \
+                 {} MiB (use the CPU path, --backend cpu, or a smaller map)",
+                bytes.div_ceil(1 << 20),
+                max >> 20
+            )));
+        }
+        Ok(())
+    }
+
     /// Builds a compute pipeline once per `(name, entry)` and returns the cached one after.
     pub fn pipeline(
         &self,

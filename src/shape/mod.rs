@@ -205,6 +205,21 @@ pub fn compute(
     params: &ShapeParams,
 ) -> Result<ShapeResult> {
     check(params, frames)?;
+    if let Exec::Gpu(g) = exec {
+        let k = params.max_influences;
+        let slots = match params.distance.method {
+            distance::Method::Dijkstra => k,
+            distance::Method::FastMarching { .. } => distance::fmm::support_slots(k),
+        };
+        let n = grid.len() as u64;
+        // Largest bindings: the gradients (16 bytes per slot), the distance
+        // slots, the harmonic path's dense per-frame field.
+        g.check_binding(n * k as u64 * 16, "the weight gradients")?;
+        g.check_binding(n * slots as u64 * 8, "the distance field")?;
+        if params.kind == Kind::Harmonic {
+            g.check_binding(n * frames.len() as u64 * 4, "the harmonic weights")?;
+        }
+    }
     let pins = pin_map(grid, &params.pins, frames.len())?;
     let mut r = match exec {
         Exec::Cpu => voronoi_cpu(grid, compliance, frames, &pins, params)?,
