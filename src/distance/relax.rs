@@ -37,15 +37,18 @@
 //! compaction): per tile and per voxel a flag says "changed in the previous
 //! pass". A tile whose 27-tile neighbourhood did not change returns at once
 //! (both ping-pong buffers already hold its values); inside `tiled`, a voxel
-//! merges only if a neighbour changed in the previous sweep. A warm start
-//! (frame insertion, [`relax_gpu`] with `init`) flags only the new sources'
-//! tiles, so it costs the region that changes.
+//! merges only if a neighbour changed in the previous sweep. The global
+//! kernel (`main`: k > 4, and small maps on GL) keeps the per-voxel flags: a
+//! voxel whose 27-neighbourhood did not change skips the pass. A warm start
+//! (frame insertion, [`relax_gpu`] with `init`) flags only the new sources
+//! and their tiles, so it costs the region that changes.
 //!
 //! Measured on lavapipe (2-core box; software timings, not GPU performance),
 //! `VOXFRAME_BENCH_CPU=0 VOXFRAME_BENCH_DIMS=61,53,47 cargo bench --profile dev
 //! --bench shape`, before (k = 1 tiles only, no active flags) → now:
-//! nearest distance 0.71 → 0.52 s; second-order fast marching 8.9 → 6.5 s
-//! (its graph support now tiles: 144 → 96 passes); k = 4 weights 12.0 → 10.2 s;
+//! nearest distance 0.71 → 0.52 s; second-order fast marching 8.9 → 4.8 s
+//! (its graph support now tiles: 144 → 96 passes, and the eikonal passes skip
+//! settled voxels); k = 4 weights 12.0 → 10.2 s;
 //! placement (20 frames, 25 propagations) 6.9 → 4.7 s. On a 61×59×57 map with
 //! 1e6 contrast in 7×6×5-voxel blocks (30 frames), k = 4 took 104 Jacobi
 //! passes (24.8 s) against 32 tiled passes (31.6 s): on a software adapter a
@@ -55,7 +58,8 @@
 //! costs a launch and a round trip through memory, so fewer passes should
 //! matter more (not measured: no device was lent). k > 4 keeps the global kernel.
 //! GL compiles the tiled entries slowly on a cold llvmpipe shader cache
-//! (~18 s), so GL tiles only from [`GL_TILE_MIN_VOXELS`].
+//! (~20 s for `tiled1`, ~65 s for `tiled`), so GL tiles only from
+//! [`GL_TILE_MIN_VOXELS`].
 
 use super::{insert, DistanceField, DistanceParams, Source, NONE};
 use crate::error::Result;
