@@ -13,6 +13,10 @@ pub const SOURCE: kernel::KernelSource = crate::kernel_source!("shape", "iso_see
 /// Seeds of the next level's isosurfaces (CPU twin of `shaders/shape/iso_seed.wgsl`):
 /// a voxel-slot whose bracket difference `d_hi − d_lo` changes sign towards a
 /// 26-neighbour with the same label and bracket gets `|d_hi − d_lo|/2`.
+/// (Tried: the interpolated crossing `min_j |δ_i|/(|δ_i| + |δ_j|)·w_ij`, to
+/// make the seeds continuous in the distances. At exact ties both δ are f32
+/// noise and their ratio amplifies it: GPU-vs-CPU weights on 1M voxels had
+/// 24 889 slots off by more than 1e-3 instead of 3055. Reverted.)
 pub fn seeds_cpu(
     dims: [usize; 3],
     compliance: &[f32],
