@@ -45,8 +45,7 @@ fn insert(d: f32, l: u32, k: u32) -> bool {
     if (pos < k) {
         if (!better(d, l, kd[pos], kl[pos])) { return false; }
     } else {
-        if (kl[k - 1u] != NONE && !better(d, l, kd[k - 1u], kl[k - 1u])) { return false; }
-        pos = k - 1u;
+        pos = k - 1u; // the worst entry, beaten (checked above) or unused
     }
     kd[pos] = d;
     kl[pos] = l;

@@ -331,6 +331,25 @@ mod tests {
     use crate::distance::{dijkstra, fmm, relax, NONE};
     use crate::voxel::{lame, Material};
 
+    /// CPU twin of the `support` entry: the support's labels, frozen at the
+    /// sources' values where a source holds that label, unknown elsewhere.
+    fn support_state(support: &DistanceField, sources: &[Source]) -> Vec<[u32; 2]> {
+        let k = support.k;
+        let seeds = relax::initial_state(support.cell.len() / k, k, None, sources);
+        (0..support.cell.len())
+            .map(|s| {
+                let l = support.cell[s];
+                match (0..k)
+                    .map(|t| seeds[s / k * k + t])
+                    .find(|q| q[1] == l && l != NONE)
+                {
+                    Some(q) => [q[0], l | FROZEN],
+                    None => [BIG.to_bits(), l],
+                }
+            })
+            .collect()
+    }
+
     /// The f32 twin of the GPU pass, iterated to convergence, equals the f64
     /// heap on the same supports to f32 rounding (1e-4 relative; measured
     /// 5e-7 first order, 2e-6 second order), on a 1e6-contrast block map with
@@ -380,19 +399,7 @@ mod tests {
             let ks = 3;
             let sup = dijkstra::dijkstra_cpu(&g, &c, &src, ks);
             let want = fmm::fmm_support_cpu(&g, &c, &sup, &src, order);
-            let seeds = relax::initial_state(g.len(), ks, None, &src);
-            let mut a: Vec<[u32; 2]> = (0..g.len() * ks)
-                .map(|s| {
-                    let l = sup.cell[s];
-                    match (0..ks)
-                        .map(|t| seeds[s / ks * ks + t])
-                        .find(|q| q[1] == l && l != NONE)
-                    {
-                        Some(q) => [q[0], l | FROZEN],
-                        None => [BIG.to_bits(), l],
-                    }
-                })
-                .collect();
+            let mut a = support_state(&sup, &src);
             let mut b = a.clone();
             let mut passes = 0;
             while eikonal_pass_cpu(&g, &c, ks, order, &a, &mut b) {
@@ -461,19 +468,7 @@ mod tests {
             let f0 = fmm::fmm_cpu(&g, &c, &src, k, order);
             let seeds = crate::shape::iso_seed::seeds_cpu(g.dims, &c, &f0, &[]);
             let want = fmm::fmm_support_cpu(&g, &c, &f0, &seeds, order);
-            let st = relax::initial_state(g.len(), k, None, &seeds);
-            let mut a: Vec<[u32; 2]> = (0..g.len() * k)
-                .map(|s| {
-                    let l = f0.cell[s];
-                    match (0..k)
-                        .map(|t| st[s / k * k + t])
-                        .find(|q| q[1] == l && l != NONE)
-                    {
-                        Some(q) => [q[0], l | FROZEN],
-                        None => [BIG.to_bits(), l],
-                    }
-                })
-                .collect();
+            let mut a = support_state(&f0, &seeds);
             let mut b = a.clone();
             let mut passes = 0;
             let mut conv = true;

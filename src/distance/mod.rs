@@ -230,11 +230,7 @@ pub fn from_sources(
 ) -> Result<DistanceField> {
     check(grid, compliance, sources, k)?;
     if let Exec::Gpu(g) = exec {
-        let slots = match params.method {
-            Method::Dijkstra => k,
-            Method::FastMarching { .. } => fmm::support_slots(k),
-        };
-        g.check_binding((grid.len() * slots * 8) as u64, "the distance field")?;
+        check_gpu_binding(g, grid.len(), k, params)?;
     }
     match (exec, params.method) {
         (Exec::Cpu, Method::Dijkstra) => Ok(dijkstra::dijkstra_cpu(grid, compliance, sources, k)),
@@ -270,6 +266,21 @@ pub fn compute(
 ) -> Result<DistanceField> {
     let src = sources(grid, compliance, frames, params)?;
     from_sources(exec, grid, compliance, &src, k, params)
+}
+
+/// A clear error when the GPU state of a `k`-slot field over `n` voxels
+/// (fast marching: its `k + 1`-slot support) exceeds `gpu`'s storage binding.
+pub fn check_gpu_binding(
+    gpu: &crate::gpu::Gpu,
+    n: usize,
+    k: usize,
+    params: &DistanceParams,
+) -> Result<()> {
+    let slots = match params.method {
+        Method::Dijkstra => k,
+        Method::FastMarching { .. } => fmm::support_slots(k),
+    };
+    gpu.check_binding((n * slots * 8) as u64, "the distance field")
 }
 
 fn check(grid: &VoxelGrid, compliance: &[f32], sources: &[Source], k: usize) -> Result<()> {
@@ -371,7 +382,7 @@ pub fn add_sources(
     }
     check(grid, compliance, new, 1)?;
     if let Exec::Gpu(g) = exec {
-        g.check_binding((grid.len() * 8) as u64, "the distance field")?;
+        check_gpu_binding(g, grid.len(), 1, params)?;
     }
     match (exec, params.method) {
         (Exec::Gpu(g), Method::Dijkstra) => {

@@ -158,8 +158,8 @@ pub(crate) fn unpack(state: &[[u32; 2]], k: usize) -> DistanceField {
 /// Runs ping-pong passes of `src`'s `main` (bindings: params, compliance, src,
 /// dst, counter) from the packed state in `init` until no workgroup changes;
 /// returns (final state buffer, passes, converged). Stays on the GPU.
-/// The nearest-only (k = 1) graph relaxation runs the tile-local `tiled` entry
-/// point instead (same fixed point, far fewer passes), on GL only from
+/// The graph relaxation with k ≤ [`TILE_MAX_K`] runs the tile-local entries
+/// instead (same fixed point, far fewer passes), on GL only from
 /// [`GL_TILE_MIN_VOXELS`].
 pub fn iterate_buffers(
     gpu: &Gpu,
@@ -169,29 +169,18 @@ pub fn iterate_buffers(
     init: &wgpu::Buffer,
     params: &DistanceParams,
 ) -> Result<(wgpu::Buffer, u32, bool)> {
-    iterate_seeded(gpu, src, uni, compliance, init, params, None)
+    let tiled = use_tiles(gpu, src, uni);
+    iterate_entry(gpu, src, uni, compliance, init, params, tiled, None)
 }
 
-/// [`iterate_buffers`] where `init` is a converged field except at the voxels
-/// `active` (new sources merged in): the tiled kernel then starts with only
-/// those voxels' tiles active, so a warm start costs the region that changes.
-pub fn iterate_seeded(
-    gpu: &Gpu,
-    src: &kernel::KernelSource,
-    uni: &GridParams,
-    compliance: &wgpu::Buffer,
-    init: &wgpu::Buffer,
-    params: &DistanceParams,
-    active: Option<&[u32]>,
-) -> Result<(wgpu::Buffer, u32, bool)> {
-    // On GL only for big maps: llvmpipe's GL compiler needs ~18 s (cold Mesa
-    // shader cache) for the tiled entry, more than the Jacobi passes cost on
-    // small maps (43×41×33: 64 passes, 12 s).
-    let big = uni.n as usize >= GL_TILE_MIN_VOXELS;
-    let tiled = src.name == SOURCE.name
+/// Whether `src`'s passes on `uni` run the tile-local entries: graph
+/// relaxation with k ≤ [`TILE_MAX_K`]; on GL only for big maps (llvmpipe's GL
+/// compiler needs ~20–65 s on a cold Mesa shader cache for the tiled entries,
+/// more than the Jacobi passes cost on small maps: 43×41×33, 64 passes, 12 s).
+fn use_tiles(gpu: &Gpu, src: &kernel::KernelSource, uni: &GridParams) -> bool {
+    src.name == SOURCE.name
         && uni.k as usize <= TILE_MAX_K
-        && (gpu.info.backend != wgpu::Backend::Gl || big);
-    iterate_entry(gpu, src, uni, compliance, init, params, tiled, active)
+        && (gpu.info.backend != wgpu::Backend::Gl || uni.n as usize >= GL_TILE_MIN_VOXELS)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -336,7 +325,7 @@ pub fn relax_gpu_tiled(
             "tiled relaxation takes k <= {TILE_MAX_K}, got {k}"
         )));
     }
-    run_entry(gpu, grid, compliance, sources, k, params, true)
+    run(gpu, grid, compliance, sources, k, params, None, Some(true))
 }
 
 /// [`relax_gpu`] forced onto the global Jacobi kernel (`main`), the reference
@@ -349,31 +338,7 @@ pub fn relax_gpu_jacobi(
     k: usize,
     params: &DistanceParams,
 ) -> Result<DistanceField> {
-    run_entry(gpu, grid, compliance, sources, k, params, false)
-}
-
-fn run_entry(
-    gpu: &Gpu,
-    grid: &VoxelGrid,
-    compliance: &[f32],
-    sources: &[Source],
-    k: usize,
-    params: &DistanceParams,
-    tiled: bool,
-) -> Result<DistanceField> {
-    let t0 = std::time::Instant::now();
-    let state = initial_state(grid.len(), k, None, sources);
-    let uni = GridParams::new(grid, k);
-    let cb = buffer::storage(gpu, "compliance", compliance);
-    let ib = buffer::storage(gpu, "state-init", &state);
-    let (out, passes, converged) =
-        iterate_entry(gpu, &SOURCE, &uni, &cb, &ib, params, tiled, None)?;
-    let mut f = unpack(&buffer::read(gpu, &out, state.len())?, k);
-    f.passes = passes;
-    f.iterations = passes as u64;
-    f.converged = converged;
-    f.seconds = t0.elapsed().as_secs_f64();
-    Ok(f)
+    run(gpu, grid, compliance, sources, k, params, None, Some(false))
 }
 
 /// GPU k-nearest graph distance; `init` warm-starts from a previous *converged*
@@ -388,6 +353,23 @@ pub fn relax_gpu(
     params: &DistanceParams,
     init: Option<&DistanceField>,
 ) -> Result<DistanceField> {
+    run(gpu, grid, compliance, sources, k, params, init, None)
+}
+
+/// Host wrapper of the passes: state from `init` and `sources`, passes on the
+/// tiled (`Some(true)`), global (`Some(false)`) or automatic (`None`) entry,
+/// field and diagnostics read back.
+#[allow(clippy::too_many_arguments)]
+fn run(
+    gpu: &Gpu,
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    sources: &[Source],
+    k: usize,
+    params: &DistanceParams,
+    init: Option<&DistanceField>,
+    tiled: Option<bool>,
+) -> Result<DistanceField> {
     let t0 = std::time::Instant::now();
     let state = initial_state(grid.len(), k, init, sources);
     let uni = GridParams::new(grid, k);
@@ -396,9 +378,10 @@ pub fn relax_gpu(
     // A warm start is converged except at the new sources.
     let seeds: Vec<u32> = sources.iter().map(|s| s.voxel).collect();
     let active = init.map(|_| seeds.as_slice());
-    let (out, passes, converged) = iterate_seeded(gpu, &SOURCE, &uni, &cb, &ib, params, active)?;
-    let out = buffer::read(gpu, &out, state.len())?;
-    let mut f = unpack(&out, k);
+    let tiled = tiled.unwrap_or_else(|| use_tiles(gpu, &SOURCE, &uni));
+    let (out, passes, converged) =
+        iterate_entry(gpu, &SOURCE, &uni, &cb, &ib, params, tiled, active)?;
+    let mut f = unpack(&buffer::read(gpu, &out, state.len())?, k);
     f.passes = passes;
     f.iterations = passes as u64;
     f.converged = converged;

@@ -207,15 +207,11 @@ pub fn compute(
     check(params, frames)?;
     if let Exec::Gpu(g) = exec {
         let k = params.max_influences;
-        let slots = match params.distance.method {
-            distance::Method::Dijkstra => k,
-            distance::Method::FastMarching { .. } => distance::fmm::support_slots(k),
-        };
         let n = grid.len() as u64;
         // Largest bindings: the gradients (16 bytes per slot), the distance
         // slots, the harmonic path's dense per-frame field.
         g.check_binding(n * k as u64 * 16, "the weight gradients")?;
-        g.check_binding(n * slots as u64 * 8, "the distance field")?;
+        distance::check_gpu_binding(g, grid.len(), k, &params.distance)?;
         if params.kind == Kind::Harmonic {
             g.check_binding(n * frames.len() as u64 * 4, "the harmonic weights")?;
         }
