@@ -623,47 +623,109 @@ fn harmonic_matches_cpu() {
     );
 }
 
-/// A map whose buffers exceed the adapter's storage binding limit (lavapipe:
-/// 128 MiB) is a one-line error before any GPU work, not a validation error
-/// followed by garbage weights (what the dragon-size bench hit at k = 4).
+/// Z-slabs (`voxframe::gpu::slab`): on a device that binds at most 160 KiB per
+/// storage buffer, the per-voxel buffers of a 17×13×121 map split into 2
+/// (8 bytes per voxel) to 31 (64 bytes) slabs of z-planes, and every result equals the one-binding device's bit for
+/// bit (the slabs change which dispatch computes a voxel, not its arithmetic):
+/// graph distance on the tiled and the Jacobi kernels (k = 1 and 4), the
+/// default Voronoi weights and gradients, harmonic weights, frame placement
+/// (warm-started insertions), and fast marching (2 slabs of a shorter map).
 #[test]
-fn oversized_map_is_a_clear_error() {
+fn slabs_are_bit_identical_to_one_binding() {
     let Some(gpu) = gpu() else { return };
-    let max = gpu.limits.max_storage_buffer_binding_size as u64;
-    if max > 256 << 20 {
-        eprintln!(
-            "binding limit {} MiB: the map would be too big for a test",
-            max >> 20
-        );
-        return;
-    }
-    // max_influences = 8: 128 bytes of gradients per voxel.
-    let n = (max / 128 + 1) as usize;
-    let nx = 101;
-    let ny = 103;
-    let nz = n.div_ceil(nx * ny);
-    let mut g = VoxelGrid::empty([nx, ny, nz], 0.01, [0.0; 3]);
-    g.set(0, Material::default(), 1);
+    let lim = common::limited(&gpu, 160 << 10);
+    let (full, part) = (Exec::Gpu(Arc::clone(&gpu.gpu)), Exec::Gpu(Arc::clone(&lim)));
+    let g = map([17, 13, 121], 21);
     let c = lame::compute_cpu(&g).compliance;
+    let frames = frames_in(&g, 8, 22);
+    for (stride, at_least) in [(8u64, 2usize), (32, 4), (64, 8)] {
+        let n = lim.slabs(g.dims, stride, "test").unwrap().len();
+        eprintln!("{stride} bytes per voxel: {n} slabs");
+        assert!(n >= at_least, "{stride} bytes per voxel: {n} slabs");
+        assert_eq!(gpu.slabs(g.dims, stride, "test").unwrap().len(), 1);
+    }
+    let p = DistanceParams::default();
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let same_field = |a: &distance::DistanceField, b: &distance::DistanceField, what: &str| {
+        assert_eq!(bits(&a.distance), bits(&b.distance), "{what}: distances");
+        assert_eq!(a.cell, b.cell, "{what}: cells");
+        assert_eq!(a.passes, b.passes, "{what}: passes");
+    };
+    let src = distance::sources(&g, &c, &frames, &p).unwrap();
+    for k in [1, 4] {
+        let a = relax::relax_gpu_tiled(&gpu, &g, &c, &src, k, &p).unwrap();
+        let b = relax::relax_gpu_tiled(&lim, &g, &c, &src, k, &p).unwrap();
+        same_field(&a, &b, &format!("tiled k={k}"));
+        let a = relax::relax_gpu_jacobi(&gpu, &g, &c, &src, k, &p).unwrap();
+        let b = relax::relax_gpu_jacobi(&lim, &g, &c, &src, k, &p).unwrap();
+        same_field(&a, &b, &format!("jacobi k={k}"));
+    }
+    for (name, sp) in [
+        ("voronoi", ShapeParams::default()),
+        (
+            "harmonic",
+            ShapeParams {
+                kind: shape::Kind::Harmonic,
+                harmonic_tolerance: 1e-4,
+                ..Default::default()
+            },
+        ),
+    ] {
+        let a = shape::compute(&full, &g, &c, &frames, &sp).unwrap();
+        let b = shape::compute(&part, &g, &c, &frames, &sp).unwrap();
+        same_field(&a.distance, &b.distance, name);
+        assert_eq!(a.weights.frame, b.weights.frame, "{name}: weight frames");
+        assert_eq!(bits(&a.weights.weight), bits(&b.weights.weight), "{name}: weights");
+        let gb = |w: &shape::Weights| w.gradient.iter().flat_map(|g| bits(g)).collect::<Vec<_>>();
+        assert_eq!(gb(&a.weights), gb(&b.weights), "{name}: gradients");
+        assert_eq!(a.harmonic_passes, b.harmonic_passes, "{name}: harmonic passes");
+        eprintln!("{name}: identical ({} passes)", a.distance.passes);
+    }
+    // Fast marching on a shorter map (long paths make its eikonal tail slow):
+    // its support state (k = 2: 3 slots, 24 bytes) takes 2 slabs.
+    let gs = map([17, 13, 41], 23);
+    let cs = lame::compute_cpu(&gs).compliance;
+    assert_eq!(lim.slabs(gs.dims, 24, "test").unwrap().len(), 2);
     let sp = ShapeParams {
-        max_influences: 8,
+        max_influences: 2,
+        distance: DistanceParams {
+            method: Method::FastMarching { order: 2 },
+            ..Default::default()
+        },
         ..Default::default()
     };
-    let e = shape::compute(
-        &Exec::Gpu(Arc::clone(&gpu.gpu)),
-        &g,
-        &c,
-        &[g.centre(0)],
-        &sp,
-    )
-    .err()
-    .expect("an oversized map must be refused");
+    let fs = frames_in(&gs, 6, 24);
+    let a = shape::compute(&full, &gs, &cs, &fs, &sp).unwrap();
+    let b = shape::compute(&part, &gs, &cs, &fs, &sp).unwrap();
+    same_field(&a.distance, &b.distance, "fast marching");
+    assert_eq!(bits(&a.weights.weight), bits(&b.weights.weight), "fast marching: weights");
+    eprintln!("fast marching: identical ({} passes)", a.distance.passes);
+    let sp = voxframe::sampling::SamplingParams {
+        frames: 25,
+        lloyd_iterations: 3,
+        ..Default::default()
+    };
+    let a = voxframe::sampling::place(&full, &g, &c, &sp).unwrap();
+    let b = voxframe::sampling::place(&part, &g, &c, &sp).unwrap();
+    assert_eq!(a.voxel, b.voxel, "placement");
+}
+
+/// A map one of whose slabs cannot be bound (here: a device binding 64 KiB
+/// and one plane of 101×103 voxels, 64 bytes each) is a one-line error before any GPU work, not a
+/// validation error followed by garbage; the CPU path takes the same map.
+#[test]
+fn unsliceable_map_is_a_clear_error() {
+    let Some(gpu) = gpu() else { return };
+    let lim = common::limited(&gpu, 64 << 10);
+    let mut g = VoxelGrid::empty([101, 103, 1], 0.01, [0.0; 3]);
+    g.set(0, Material::default(), 1);
+    let c = lame::compute_cpu(&g).compliance;
+    let sp = ShapeParams::default();
+    let e = shape::compute(&Exec::Gpu(lim), &g, &c, &[g.centre(0)], &sp)
+        .err()
+        .expect("an unsliceable map must be refused");
     let msg = e.to_string();
     eprintln!("{msg}");
-    assert!(
-        msg.contains("storage buffer") && !msg.contains('\n'),
-        "{msg}"
-    );
-    // The CPU path takes the same map.
+    assert!(msg.contains("slab") && msg.contains("binds at most") && !msg.contains('\n'), "{msg}");
     assert!(shape::compute(&Exec::Cpu, &g, &c, &[g.centre(0)], &sp).is_ok());
 }

@@ -18,6 +18,10 @@ struct Params {
     nx: u32, ny: u32, nz: u32, k: u32,
     n: u32, order: u32, a: u32, _p1: u32,
     h: f32, _f0: f32, _f1: f32, _f2: f32,
+    // Z-slab of this dispatch (src/gpu/slab.rs): voxels of planes [z0, z1);
+    // src, dst and seeds are bound from voxel `base` on (2 halo planes: the
+    // second-order stencil). comp and the flags are whole.
+    base: u32, z0: u32, z1: u32, _q: u32,
 }
 
 const NONE: u32 = 0xffffffffu;
@@ -50,7 +54,7 @@ fn lab(l: u32) -> u32 {
 fn value(j: u32, l: u32) -> f32 {
     if (!(comp[j] > 0.0)) { return BIG; }
     for (var s = 0u; s < P.k; s++) {
-        let e = src[j * P.k + s];
+        let e = src[(j - P.base) * P.k + s];
         if (lab(e.y) == l) { return bitcast<f32>(e.x); }
     }
     return BIG;
@@ -176,7 +180,12 @@ fn solve(p: vec3<i32>, c: f32, l: u32) -> f32 {
 }
 
 fn item(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
-    return gid.x + gid.y * nwg.x * 256u;
+    return P.z0 * P.nx * P.ny + gid.x + gid.y * nwg.x * 256u;
+}
+
+// One past the slab's last voxel.
+fn last() -> u32 {
+    return P.z1 * P.nx * P.ny;
 }
 
 @compute @workgroup_size(256)
@@ -194,7 +203,7 @@ fn main(
     // it gave then, which both ping-pong buffers hold: skip.
     var act = false;
     var p = vec3<i32>(0, 0, 0);
-    if (i < P.n) {
+    if (i < last()) {
         p = vec3<i32>(i32(i % P.nx), i32((i / P.nx) % P.ny), i32(i / (P.nx * P.ny)));
         act = flag_prev[i] != 0u;
         let reach = i32(max(P.order, 1u));
@@ -211,7 +220,7 @@ fn main(
         let k = P.k;
         let ci = comp[i];
         for (var s = 0u; s < k; s++) {
-            var e = src[i * k + s];
+            var e = src[(i - P.base) * k + s];
             if (e.y != NONE && (e.y & FROZEN) == 0u && ci > 0.0) {
                 let t = min(solve(p, ci, e.y), BIG);
                 let old = bitcast<f32>(e.x);
@@ -222,7 +231,7 @@ fn main(
                     e.x = bitcast<u32>(t);
                 }
             }
-            dst[i * k + s] = e;
+            dst[(i - P.base) * k + s] = e;
         }
         if (changed) { flag_cur[i] = 1u; }
     }
@@ -236,21 +245,21 @@ fn main(
 @compute @workgroup_size(256)
 fn support(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = item(gid, nwg);
-    if (i >= P.n) { return; }
+    if (i >= last()) { return; }
     let k = P.k;
     for (var s = 0u; s < k; s++) {
-        let l = lab(src[i * k + s].y);
+        let l = lab(src[(i - P.base) * k + s].y);
         var e = vec2<u32>(bitcast<u32>(BIG), l);
         if (l != NONE) {
             for (var t = 0u; t < k; t++) {
-                let q = seeds[i * k + t];
+                let q = seeds[(i - P.base) * k + t];
                 if (lab(q.y) == l) {
                     e = vec2<u32>(q.x, l | FROZEN);
                     break;
                 }
             }
         }
-        dst[i * k + s] = e;
+        dst[(i - P.base) * k + s] = e;
     }
 }
 
@@ -261,12 +270,12 @@ fn better(d: f32, l: u32, d2: f32, l2: u32) -> bool {
 @compute @workgroup_size(256)
 fn truncate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = item(gid, nwg);
-    if (i >= P.n) { return; }
+    if (i >= last()) { return; }
     let k = P.k;
     var m = 0u;
     for (var s = 0u; s < MAXK; s++) {
         if (s >= k) { break; }
-        let e = src[i * k + s];
+        let e = src[(i - P.base) * k + s];
         let d = bitcast<f32>(e.x);
         let l = lab(e.y);
         if (l == NONE || !(d < BIG)) { continue; }
@@ -289,9 +298,9 @@ fn truncate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
     for (var s = 0u; s < MAXK; s++) {
         if (s >= P.a) { break; }
         if (s < m) {
-            dst[i * P.a + s] = vec2<u32>(bitcast<u32>(kd[s]), kl[s]);
+            dst[(i - P.base) * P.a + s] = vec2<u32>(bitcast<u32>(kd[s]), kl[s]);
         } else {
-            dst[i * P.a + s] = vec2<u32>(bitcast<u32>(3.4028235e38), NONE);
+            dst[(i - P.base) * P.a + s] = vec2<u32>(bitcast<u32>(3.4028235e38), NONE);
         }
     }
 }

@@ -10,6 +10,9 @@ struct Params {
     nx: u32, ny: u32, nz: u32, k: u32,
     n: u32, order: u32, _p0: u32, _p1: u32,
     h: f32, _f0: f32, _f1: f32, _f2: f32,
+    // Z-slab of this dispatch (src/gpu/slab.rs): planes [z0, z1); `src` and
+    // `dst` are bound from voxel `base` on. comp and the flags are whole.
+    base: u32, z0: u32, z1: u32, _q: u32,
 }
 
 const NONE: u32 = 0xffffffffu;
@@ -70,13 +73,13 @@ fn main(
 ) {
     if (lid == 0u) { atomicStore(&wg_changed, 0u); }
     workgroupBarrier();
-    let i = gid.x + gid.y * nwg.x * 256u;
+    let i = P.z0 * P.nx * P.ny + gid.x + gid.y * nwg.x * 256u;
     var changed = false;
     // Active voxels (flags after the tile flags, here none): a voxel none of
     // whose 27-neighbourhood changed in the previous pass would reproduce its
     // value, which both ping-pong buffers already hold: it skips the pass.
     var act = false;
-    if (i < P.n) {
+    if (i < P.z1 * P.nx * P.ny) {
         let x = i32(i % P.nx);
         let y = i32((i / P.nx) % P.ny);
         let z = i32(i / (P.nx * P.ny));
@@ -101,7 +104,7 @@ fn main(
         let k = P.k;
         for (var s = 0u; s < MAXK; s++) {
             if (s < k) {
-                let e = src[i * k + s];
+                let e = src[(i - P.base) * k + s];
                 kd[s] = bitcast<f32>(e.x);
                 kl[s] = e.y;
             }
@@ -130,7 +133,7 @@ fn main(
                         if (m == 3) { len = 1.7320508075688772; }
                         let w = P.h * len * (0.5 * (ci + cj));
                         for (var s = 0u; s < k; s++) {
-                            let e = src[j * k + s];
+                            let e = src[(j - P.base) * k + s];
                             if (e.y == NONE) { break; }
                             if (insert(bitcast<f32>(e.x) + w, e.y, k)) { changed = true; }
                         }
@@ -140,7 +143,7 @@ fn main(
         }
         for (var s = 0u; s < MAXK; s++) {
             if (s < k) {
-                dst[i * k + s] = vec2<u32>(bitcast<u32>(kd[s]), kl[s]);
+                dst[(i - P.base) * k + s] = vec2<u32>(bitcast<u32>(kd[s]), kl[s]);
             }
         }
         if (changed) { flag_cur[i] = 1u; }
@@ -215,10 +218,10 @@ fn tiled(
     let ntx = (P.nx + TX - 1u) / TX;
     let nty = (P.ny + TY - 1u) / TY;
     let ntz = (P.nz + TZ - 1u) / TZ;
-    let tile = wid.x + wid.y * nwg.x;
     let ntiles = ntx * nty * ntz;
+    let tile = (P.z0 / TZ) * ntx * nty + wid.x + wid.y * nwg.x;
     // Whole workgroups leave together (uniform), before any barrier.
-    if (tile >= ntiles) { return; }
+    if (tile >= min(ntiles, ((P.z1 + TZ - 1u) / TZ) * ntx * nty)) { return; }
     let tx = tile % ntx;
     let ty = (tile / ntx) % nty;
     let tz = tile / (ntx * nty);
@@ -246,7 +249,7 @@ fn tiled(
         tf[e] = f;
         for (var s = 0u; s < TK; s++) {
             var v = vec2<u32>(0x7f7fffffu, NONE);
-            if (inb && s < k) { v = src[j * k + s]; }
+            if (inb && s < k) { v = src[(j - P.base) * k + s]; }
             ts[e * TK + s] = v;
         }
     }
@@ -335,7 +338,7 @@ fn tiled(
     if (inside) {
         let i = u32(gx) + P.nx * (u32(gy) + P.ny * u32(gz));
         for (var s = 0u; s < MAXK; s++) {
-            if (s < k) { dst[i * k + s] = vec2<u32>(bitcast<u32>(kd[s]), kl[s]); }
+            if (s < k) { dst[(i - P.base) * k + s] = vec2<u32>(bitcast<u32>(kd[s]), kl[s]); }
         }
         if (any_moved) { flag_cur[ntiles + i] = 1u; }
     }
@@ -380,9 +383,9 @@ fn tiled1(
     let ntx = (P.nx + T1X - 1u) / T1X;
     let nty = (P.ny + T1Y - 1u) / T1Y;
     let ntz = (P.nz + T1Z - 1u) / T1Z;
-    let tile = wid.x + wid.y * nwg.x;
+    let tile = (P.z0 / T1Z) * ntx * nty + wid.x + wid.y * nwg.x;
     // Whole workgroups leave together (uniform), before any barrier.
-    if (tile >= ntx * nty * ntz) { return; }
+    if (tile >= min(ntx * nty * ntz, ((P.z1 + T1Z - 1u) / T1Z) * ntx * nty)) { return; }
     let tx = tile % ntx;
     let ty = (tile / ntx) % nty;
     let tz = tile / (ntx * nty);
@@ -401,7 +404,7 @@ fn tiled1(
         if (xx >= 0 && yy >= 0 && zz >= 0 && xx < i32(P.nx) && yy < i32(P.ny) && zz < i32(P.nz)) {
             let j = u32(xx) + P.nx * (u32(yy) + P.ny * u32(zz));
             c = comp[j];
-            let s = src[j];
+            let s = src[j - P.base];
             d = bitcast<f32>(s.x);
             l = s.y;
         }
@@ -465,7 +468,7 @@ fn tiled1(
     }
     if (inside) {
         let i = u32(gx) + P.nx * (u32(gy) + P.ny * u32(gz));
-        dst[i] = vec2<u32>(bitcast<u32>(bd), bl);
+        dst[i - P.base] = vec2<u32>(bitcast<u32>(bd), bl);
     }
     if (lid == 0u) { atomicStore(&wg_changed, 0u); }
     workgroupBarrier();

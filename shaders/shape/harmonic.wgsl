@@ -10,6 +10,9 @@ struct Params {
     nx: u32, ny: u32, nz: u32, k: u32,
     n: u32, frames: u32, _p0: u32, _p1: u32,
     h: f32, tol: f32, _f1: f32, _f2: f32,
+    // Z-slab of this dispatch (src/gpu/slab.rs): voxels of planes [z0, z1);
+    // the multi-slot per-voxel buffers are bound from voxel `base` on.
+    base: u32, z0: u32, z1: u32, _q: u32,
 }
 
 const NONE: u32 = 0xffffffffu;
@@ -32,15 +35,15 @@ fn jacobi(
 ) {
     if (lid == 0u) { atomicStore(&wg_changed, 0u); }
     workgroupBarrier();
-    let i = gid.x + gid.y * nwg.x * 256u;
+    let i = P.z0 * P.nx * P.ny + gid.x + gid.y * nwg.x * 256u;
     var changed = false;
-    if (i < P.n) {
+    if (i < P.z1 * P.nx * P.ny) {
         let F = P.frames;
         let d = dirichlet[i];
         if (!(comp[i] > 0.0)) {
-            for (var f = 0u; f < F; f++) { dst[i * F + f] = 0.0; }
+            for (var f = 0u; f < F; f++) { dst[(i - P.base) * F + f] = 0.0; }
         } else if (d != NONE) {
-            for (var f = 0u; f < F; f++) { dst[i * F + f] = select(0.0, 1.0, f == d); }
+            for (var f = 0u; f < F; f++) { dst[(i - P.base) * F + f] = select(0.0, 1.0, f == d); }
         } else {
             let c = vec3<i32>(i32(i % P.nx), i32((i / P.nx) % P.ny), i32(i / (P.nx * P.ny)));
             let dims = vec3<i32>(i32(P.nx), i32(P.ny), i32(P.nz));
@@ -57,14 +60,14 @@ fn jacobi(
                 if (comp[j] > 0.0) { nb[cnt] = j; cnt++; }
             }
             for (var f = 0u; f < F; f++) {
-                let old = src[i * F + f];
+                let old = src[(i - P.base) * F + f];
                 var v = old;
                 if (cnt > 0u) {
                     var s = 0.0;
-                    for (var t = 0u; t < cnt; t++) { s += src[nb[t] * F + f]; }
+                    for (var t = 0u; t < cnt; t++) { s += src[(nb[t] - P.base) * F + f]; }
                     v = s / f32(cnt);
                 }
-                dst[i * F + f] = v;
+                dst[(i - P.base) * F + f] = v;
                 if (abs(v - old) > P.tol) { changed = true; }
             }
         }
@@ -78,8 +81,8 @@ fn jacobi(
 
 @compute @workgroup_size(256)
 fn select_top(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = gid.x + gid.y * nwg.x * 256u;
-    if (i >= P.n) { return; }
+    let i = P.z0 * P.nx * P.ny + gid.x + gid.y * nwg.x * 256u;
+    if (i >= P.z1 * P.nx * P.ny) { return; }
     let F = P.frames;
     let k = P.k;
     var bw: array<f32, 8>;
@@ -87,7 +90,7 @@ fn select_top(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     for (var s = 0u; s < 8u; s++) { bw[s] = 0.0; bf[s] = NONE; }
     if (comp[i] > 0.0) {
         for (var f = 0u; f < F; f++) {
-            let v = src[i * F + f];
+            let v = src[(i - P.base) * F + f];
             if (!(v > 0.0) || (bf[k - 1u] != NONE && v <= bw[k - 1u])) { continue; }
             var pos = k - 1u;
             bw[pos] = v;
@@ -106,9 +109,9 @@ fn select_top(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     for (var s = 0u; s < k; s++) { sum += bw[s]; }
     for (var s = 0u; s < k; s++) {
         if (bf[s] != NONE && sum > 0.0) {
-            outw[i * k + s] = vec2<u32>(bf[s], bitcast<u32>(bw[s] / sum));
+            outw[(i - P.base) * k + s] = vec2<u32>(bf[s], bitcast<u32>(bw[s] / sum));
         } else {
-            outw[i * k + s] = vec2<u32>(NONE, 0u);
+            outw[(i - P.base) * k + s] = vec2<u32>(NONE, 0u);
         }
     }
 }

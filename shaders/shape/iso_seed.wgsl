@@ -9,6 +9,9 @@ struct Params {
     nx: u32, ny: u32, nz: u32, k: u32,
     n: u32, order: u32, a: u32, b: u32,
     h: f32, _f0: f32, _f1: f32, _f2: f32,
+    // Z-slab of this dispatch (src/gpu/slab.rs): voxels of planes [z0, z1);
+    // the multi-slot per-voxel buffers are bound from voxel `base` on.
+    base: u32, z0: u32, z1: u32, _q: u32,
 }
 
 const NONE: u32 = 0xffffffffu;
@@ -35,9 +38,9 @@ fn level_of(lv: u32, i: u32, f: u32) -> f32 {
     for (var s = 0u; s < P.k; s++) {
         var e: vec2<u32>;
         switch lv {
-            case 1u: { e = lv1[i * P.k + s]; }
-            case 2u: { e = lv2[i * P.k + s]; }
-            default: { e = lv3[i * P.k + s]; }
+            case 1u: { e = lv1[(i - P.base) * P.k + s]; }
+            case 2u: { e = lv2[(i - P.base) * P.k + s]; }
+            default: { e = lv3[(i - P.base) * P.k + s]; }
         }
         if (e.y == NONE) { break; }
         if (lab(e) == f) { return bitcast<f32>(e.x); }
@@ -47,12 +50,12 @@ fn level_of(lv: u32, i: u32, f: u32) -> f32 {
 
 // (delta, bracket id) of slot s at voxel i; delta = BIG if undefined.
 fn bracket(i: u32, s: u32) -> vec2<f32> {
-    let e = f0[i * P.k + s];
+    let e = f0[(i - P.base) * P.k + s];
     let f = lab(e);
     let df = bitcast<f32>(e.x);
     var dg = BIG;
     for (var t = 0u; t < P.k; t++) {
-        let g = f0[i * P.k + t];
+        let g = f0[(i - P.base) * P.k + t];
         if (g.y == NONE) { break; }
         if (lab(g) != f) { dg = bitcast<f32>(g.x); break; }
     }
@@ -91,8 +94,8 @@ fn main(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) nwg: vec3<u32>,
 ) {
-    let i = gid.x + gid.y * nwg.x * 256u;
-    if (i >= P.n) { return; }
+    let i = P.z0 * P.nx * P.ny + gid.x + gid.y * nwg.x * 256u;
+    if (i >= P.z1 * P.nx * P.ny) { return; }
     let k = P.k;
     for (var s = 0u; s < 8u; s++) { kd[s] = BIG; kl[s] = NONE; }
     if (comp[i] > 0.0) {
@@ -100,7 +103,7 @@ fn main(
         let y = i32((i / P.nx) % P.ny);
         let z = i32(i / (P.nx * P.ny));
         for (var s = 0u; s < k; s++) {
-            let f = lab(f0[i * k + s]);
+            let f = lab(f0[(i - P.base) * k + s]);
             if (f == NONE) { break; }
             let bi = bracket(i, s);
             if (bi.x >= BIG) { continue; }
@@ -116,7 +119,7 @@ fn main(
                         let j = u32(xx) + P.nx * (u32(yy) + P.ny * u32(zz));
                         if (!(comp[j] > 0.0)) { continue; }
                         for (var t = 0u; t < k; t++) {
-                            let g = lab(f0[j * k + t]);
+                            let g = lab(f0[(j - P.base) * k + t]);
                             if (g == NONE) { break; }
                             if (g != f) { continue; }
                             let bj = bracket(j, t);
@@ -137,7 +140,7 @@ fn main(
             var l = kl[s];
             var d = kd[s];
             if (l != NONE) { l = l | flag; } else { d = 3.4028234e38; }
-            out[i * k + s] = vec2<u32>(bitcast<u32>(d), l);
+            out[(i - P.base) * k + s] = vec2<u32>(bitcast<u32>(d), l);
         }
     }
 }

@@ -10,6 +10,9 @@ struct Params {
     nx: u32, ny: u32, nz: u32, k: u32,
     n: u32, order: u32, a: u32, b: u32,
     h: f32, _f0: f32, _f1: f32, _f2: f32,
+    // Z-slab of this dispatch (src/gpu/slab.rs): voxels of planes [z0, z1);
+    // the multi-slot per-voxel buffers are bound from voxel `base` on.
+    base: u32, z0: u32, z1: u32, _q: u32,
 }
 
 const NONE: u32 = 0xffffffffu;
@@ -38,10 +41,10 @@ fn level_of(lv: u32, i: u32, f: u32) -> f32 {
     for (var s = 0u; s < P.k; s++) {
         var e: vec2<u32>;
         switch lv {
-            case 1u: { e = lv1[i * P.k + s]; }
-            case 2u: { e = lv2[i * P.k + s]; }
-            case 3u: { e = lv3[i * P.k + s]; }
-            default: { e = lv4[i * P.k + s]; }
+            case 1u: { e = lv1[(i - P.base) * P.k + s]; }
+            case 2u: { e = lv2[(i - P.base) * P.k + s]; }
+            case 3u: { e = lv3[(i - P.base) * P.k + s]; }
+            default: { e = lv4[(i - P.base) * P.k + s]; }
         }
         if (e.y == NONE) { break; }
         if (lab(e) == f) { return bitcast<f32>(e.x); }
@@ -60,22 +63,22 @@ fn interpolate(lo: f32, dlo: f32, hi: f32, dhi: f32) -> f32 {
 }
 
 fn item(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
-    return gid.x + gid.y * nwg.x * 256u;
+    return P.z0 * P.nx * P.ny + gid.x + gid.y * nwg.x * 256u;
 }
 
 @compute @workgroup_size(256)
 fn kernel(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = item(gid, nwg);
-    if (i >= P.n) { return; }
+    if (i >= P.z1 * P.nx * P.ny) { return; }
     let k = P.k;
     for (var s = 0u; s < k; s++) {
-        let e = f0[i * k + s];
+        let e = f0[(i - P.base) * k + s];
         let f = lab(e);
-        if (f == NONE) { kern[i * k + s] = 0.0; continue; }
+        if (f == NONE) { kern[(i - P.base) * k + s] = 0.0; continue; }
         let df = bitcast<f32>(e.x);
         var dg = BIG;
         for (var t = 0u; t < k; t++) {
-            let g = f0[i * k + t];
+            let g = f0[(i - P.base) * k + t];
             if (g.y == NONE) { break; }
             if (lab(g) != f) { dg = bitcast<f32>(g.x); break; }
         }
@@ -104,29 +107,29 @@ fn kernel(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
         } else {
             v = interpolate(lo, dlo, hi, dhi);
         }
-        kern[i * k + s] = clamp(v, 0.0, 1.0);
+        kern[(i - P.base) * k + s] = clamp(v, 0.0, 1.0);
     }
 }
 
 @compute @workgroup_size(256)
 fn normalize(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = item(gid, nwg);
-    if (i >= P.n) { return; }
+    if (i >= P.z1 * P.nx * P.ny) { return; }
     let k = P.k;
-    for (var s = 0u; s < k; s++) { weights[i * k + s] = vec2<u32>(NONE, 0u); }
+    for (var s = 0u; s < k; s++) { weights[(i - P.base) * k + s] = vec2<u32>(NONE, 0u); }
     if (pins[i] != NONE) {
-        weights[i * k] = vec2<u32>(pins[i], bitcast<u32>(1.0));
+        weights[(i - P.base) * k] = vec2<u32>(pins[i], bitcast<u32>(1.0));
         return;
     }
     var sum = 0.0;
-    for (var s = 0u; s < k; s++) { sum += kern[i * k + s]; }
+    for (var s = 0u; s < k; s++) { sum += kern[(i - P.base) * k + s]; }
     if (!(sum > 0.0)) { return; }
     var t = 0u;
     for (var s = 0u; s < k; s++) {
-        let v = kern[i * k + s];
-        let f = lab(f0[i * k + s]);
+        let v = kern[(i - P.base) * k + s];
+        let f = lab(f0[(i - P.base) * k + s]);
         if (f != NONE && v > 0.0) {
-            weights[i * k + t] = vec2<u32>(f, bitcast<u32>(v / sum));
+            weights[(i - P.base) * k + t] = vec2<u32>(f, bitcast<u32>(v / sum));
             t++;
         }
     }
@@ -134,7 +137,7 @@ fn normalize(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
 
 fn weight_of(j: u32, f: u32) -> f32 {
     for (var s = 0u; s < P.k; s++) {
-        let e = weights[j * P.k + s];
+        let e = weights[(j - P.base) * P.k + s];
         if (e.x == f) { return bitcast<f32>(e.y); }
     }
     return 0.0;
@@ -143,12 +146,12 @@ fn weight_of(j: u32, f: u32) -> f32 {
 @compute @workgroup_size(256)
 fn gradient(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = item(gid, nwg);
-    if (i >= P.n) { return; }
+    if (i >= P.z1 * P.nx * P.ny) { return; }
     let k = P.k;
     let c = vec3<i32>(i32(i % P.nx), i32((i / P.nx) % P.ny), i32(i / (P.nx * P.ny)));
     let dims = vec3<i32>(i32(P.nx), i32(P.ny), i32(P.nz));
     for (var s = 0u; s < k; s++) {
-        let e = weights[i * k + s];
+        let e = weights[(i - P.base) * k + s];
         var g = vec4<f32>(0.0);
         if (e.x != NONE && comp[i] > 0.0) {
             let wi = bitcast<f32>(e.y);
@@ -176,6 +179,6 @@ fn gradient(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
                 g[a] = d;
             }
         }
-        grad[i * k + s] = g;
+        grad[(i - P.base) * k + s] = g;
     }
 }

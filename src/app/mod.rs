@@ -51,7 +51,7 @@ pub fn info() -> Result<()> {
     match crate::gpu::Gpu::new() {
         Ok(g) => {
             println!(
-                "chosen: {} ({}){}; timestamps={} f64={} subgroups={}; max storage buffer {} MiB, {} storage buffers/stage",
+                "chosen: {} ({}){}; timestamps={} f64={} subgroups={}; max storage binding {} MiB, max buffer {} MiB, {} storage buffers/stage",
                 g.info.name,
                 g.backend_name(),
                 if g.is_software() { ", software" } else { "" },
@@ -59,6 +59,7 @@ pub fn info() -> Result<()> {
                 g.caps.f64,
                 g.caps.subgroups,
                 g.limits.max_storage_buffer_binding_size >> 20,
+                g.limits.max_buffer_size >> 20,
                 g.limits.max_storage_buffers_per_shader_stage
             );
             Ok(())

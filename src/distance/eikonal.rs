@@ -18,7 +18,8 @@
 //! distance at 7M voxels (110 s vs 14 s).
 
 use super::fmm::support_slots;
-use super::relax::{initial_state, iterate_buffers, unpack, GridParams};
+use super::relax::{encode_slabs, initial_state, iterate_buffers, unpack, GridParams};
+use crate::gpu::kernel::Slot;
 use super::{DistanceField, DistanceParams, Source};
 use crate::error::Result;
 use crate::gpu::{buffer, kernel, Gpu};
@@ -53,29 +54,44 @@ pub fn eikonal_buffers(
 ) -> Result<(wgpu::Buffer, u32, bool)> {
     let n = uni.n as usize;
     let ks = uni.k as usize;
-    let ub = buffer::uniform(gpu, "eikonal-params", uni);
+    let dims = [uni.nx as usize, uni.ny as usize, uni.nz as usize];
+    // The support state is the widest per-voxel buffer (`ks` ≥ `k_out` slots).
+    let stride = ks as u64 * 8;
+    let slabs = gpu.slabs(dims, stride, "the eikonal state")?;
     let init = buffer::storage_zeroed(gpu, "eikonal-init", (n * ks * 8).max(16));
     let ps = gpu.pipeline(&SOURCE, "support")?;
-    let bs = kernel::bind_at(
-        gpu,
-        &ps,
-        0,
-        &[(0, &ub), (2, support), (3, &init), (7, seeds)],
-    );
-    let grid = kernel::grid_1d(uni.n, 256);
     let mut enc = gpu.device.create_command_encoder(&Default::default());
-    kernel::dispatch(&mut enc, &ps, &[&bs], grid, None);
+    encode_slabs(
+        gpu,
+        &mut enc,
+        &ps,
+        uni,
+        &slabs,
+        &[
+            (2, Slot::Voxels(support, stride)),
+            (3, Slot::Voxels(&init, stride)),
+            (7, Slot::Voxels(seeds, stride)),
+        ],
+    );
     gpu.queue.submit([enc.finish()]);
     let (state, passes, converged) = iterate_buffers(gpu, &SOURCE, uni, compliance, &init, params)?;
     drop(init);
     let mut u = *uni;
     u.a = k_out as u32;
-    let ut = buffer::uniform(gpu, "truncate-params", &u);
     let out = buffer::storage_zeroed(gpu, "eikonal-out", (n * k_out * 8).max(16));
     let pt = gpu.pipeline(&SOURCE, "truncate")?;
-    let bt = kernel::bind_at(gpu, &pt, 0, &[(0, &ut), (2, &state), (3, &out)]);
     let mut enc = gpu.device.create_command_encoder(&Default::default());
-    kernel::dispatch(&mut enc, &pt, &[&bt], grid, None);
+    encode_slabs(
+        gpu,
+        &mut enc,
+        &pt,
+        &u,
+        &slabs,
+        &[
+            (2, Slot::Voxels(&state, stride)),
+            (3, Slot::Voxels(&out, k_out as u64 * 8)),
+        ],
+    );
     gpu.queue.submit([enc.finish()]);
     Ok((out, passes, converged))
 }

@@ -230,7 +230,7 @@ pub fn from_sources(
 ) -> Result<DistanceField> {
     check(grid, compliance, sources, k)?;
     if let Exec::Gpu(g) = exec {
-        check_gpu_binding(g, grid.len(), k, params)?;
+        check_gpu_binding(g, grid, k, params)?;
     }
     match (exec, params.method) {
         (Exec::Cpu, Method::Dijkstra) => Ok(dijkstra::dijkstra_cpu(grid, compliance, sources, k)),
@@ -268,11 +268,12 @@ pub fn compute(
     from_sources(exec, grid, compliance, &src, k, params)
 }
 
-/// A clear error when the GPU state of a `k`-slot field over `n` voxels
-/// (fast marching: its `k + 1`-slot support) exceeds `gpu`'s storage binding.
+/// A clear error, before any work, when the GPU state of a `k`-slot field on
+/// `grid` (fast marching: its `k + 1`-slot support) cannot be allocated or
+/// cut into z-slabs that fit `gpu`'s storage bindings ([`crate::gpu::slab`]).
 pub fn check_gpu_binding(
     gpu: &crate::gpu::Gpu,
-    n: usize,
+    grid: &VoxelGrid,
     k: usize,
     params: &DistanceParams,
 ) -> Result<()> {
@@ -280,7 +281,7 @@ pub fn check_gpu_binding(
         Method::Dijkstra => k,
         Method::FastMarching { .. } => fmm::support_slots(k),
     };
-    gpu.check_binding((n * slots * 8) as u64, "the distance field")
+    gpu.slabs(grid.dims, slots as u64 * 8, "the distance field").map(|_| ())
 }
 
 fn check(grid: &VoxelGrid, compliance: &[f32], sources: &[Source], k: usize) -> Result<()> {
@@ -382,7 +383,7 @@ pub fn add_sources(
     }
     check(grid, compliance, new, 1)?;
     if let Exec::Gpu(g) = exec {
-        check_gpu_binding(g, grid.len(), 1, params)?;
+        check_gpu_binding(g, grid, 1, params)?;
     }
     match (exec, params.method) {
         (Exec::Gpu(g), Method::Dijkstra) => {

@@ -57,12 +57,20 @@
 //! 132 passes (32.2 s) against 36 (25.1 s). On a hardware GPU a global pass
 //! costs a launch and a round trip through memory, so fewer passes should
 //! matter more (not measured: no device was lent). k > 4 keeps the global kernel.
+//!
+//! **Maps larger than one storage binding** (the dragon at k = 4: 226 MiB of
+//! state against lavapipe's 128 MiB) run each pass as one dispatch per z-slab
+//! ([`crate::gpu::slab`]), binding a sub-range of the state with a 2-plane
+//! halo; slab borders fall on tile borders, so the result is bit-identical.
+//!
 //! GL compiles the tiled entries slowly on a cold llvmpipe shader cache
 //! (~20 s for `tiled1`, ~65 s for `tiled`), so GL tiles only from
 //! [`GL_TILE_MIN_VOXELS`].
 
 use super::{insert, DistanceField, DistanceParams, Source, NONE};
 use crate::error::Result;
+use crate::gpu::kernel::Slot;
+use crate::gpu::slab::Slab;
 use crate::gpu::{buffer, kernel, Gpu};
 use crate::voxel::VoxelGrid;
 
@@ -71,7 +79,9 @@ pub const SOURCE: kernel::KernelSource = crate::kernel_source!("distance", "rela
 /// Largest slot count the kernels take.
 pub const MAX_K: usize = 8;
 
-/// Uniform shared by the distance and shape kernels (48 bytes).
+/// Uniform shared by the distance and shape kernels (64 bytes); the last row
+/// is the dispatch's z-slab ([`crate::gpu::slab`]): owned planes `[z0, z1)`,
+/// sliced bindings starting at voxel `base`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct GridParams {
@@ -87,6 +97,10 @@ pub struct GridParams {
     pub f0: f32,
     pub f1: f32,
     pub f2: f32,
+    pub base: u32,
+    pub z0: u32,
+    pub z1: u32,
+    pub _pad: u32,
 }
 
 impl GridParams {
@@ -98,9 +112,52 @@ impl GridParams {
             k: k as u32,
             n: grid.len() as u32,
             h: grid.spacing as f32,
+            z1: grid.dims[2] as u32,
             ..Default::default()
         }
     }
+
+    /// Grid dims as the slab planner takes them.
+    pub fn dims(&self) -> [u32; 3] {
+        [self.nx, self.ny, self.nz]
+    }
+
+    /// This uniform for one slab's dispatches.
+    pub fn for_slab(&self, s: &Slab) -> Self {
+        GridParams {
+            base: s.base,
+            z0: s.z0,
+            z1: s.z1,
+            ..*self
+        }
+    }
+}
+
+/// Records a per-voxel entry `p` once per slab of `slabs`: binding 0 is `uni`
+/// for that slab, the rest are `slots` (sliced ones bound to the slab's range).
+pub fn encode_slabs(
+    gpu: &Gpu,
+    enc: &mut wgpu::CommandEncoder,
+    p: &wgpu::ComputePipeline,
+    uni: &GridParams,
+    slabs: &[Slab],
+    slots: &[(u32, Slot)],
+) {
+    let ubs = slab_uniforms(gpu, uni, slabs);
+    for (s, ub) in slabs.iter().zip(&ubs) {
+        let mut all = vec![(0, Slot::Whole(ub))];
+        all.extend_from_slice(slots);
+        let bg = kernel::bind_slab(gpu, p, 0, &all, s);
+        kernel::dispatch(enc, p, &[&bg], kernel::grid_1d(s.voxels(uni.dims()), 256), None);
+    }
+}
+
+/// One uniform buffer per slab: `uni` with each slab's range.
+pub fn slab_uniforms(gpu: &Gpu, uni: &GridParams, slabs: &[Slab]) -> Vec<wgpu::Buffer> {
+    slabs
+        .iter()
+        .map(|s| buffer::uniform(gpu, "slab-params", &uni.for_slab(s)))
+        .collect()
 }
 
 /// Initial packed state: `init` (warm start) or empty, with `sources` merged in.
@@ -200,7 +257,11 @@ fn iterate_entry(
         (true, _) => "tiled",
     };
     let p = gpu.pipeline(src, entry)?;
-    let ub = buffer::uniform(gpu, "distance-params", uni);
+    // Slab borders on tile borders: a tile never straddles two slabs.
+    debug_assert_eq!(tile_shape(uni.k)[2], crate::gpu::slab::PLANES);
+    let stride = uni.k as u64 * 8;
+    let slabs = gpu.slabs([uni.nx as usize, uni.ny as usize, uni.nz as usize], stride, "the distance field")?;
+    let ubs = slab_uniforms(gpu, uni, &slabs);
     let bytes = (uni.n as usize * uni.k as usize * 8).max(16);
     let a = buffer::storage_zeroed(gpu, "state-a", bytes);
     let b = buffer::storage_zeroed(gpu, "state-b", bytes);
@@ -232,25 +293,39 @@ fn iterate_entry(
         buffer::storage(gpu, "relax-flags-a", &first),
         buffer::storage_zeroed(gpu, "relax-flags-b", nflags * 4),
     ];
-    let bg = [
-        kernel::bind(
+    // Per slab, the two ping-pong directions.
+    let bind = |s: usize, from: &wgpu::Buffer, to: &wgpu::Buffer, fp: usize| {
+        kernel::bind_slab(
             gpu,
             &p,
             0,
-            &[&ub, compliance, &a, &b, &counter, &flags[0], &flags[1]],
-        ),
-        kernel::bind(
-            gpu,
-            &p,
-            0,
-            &[&ub, compliance, &b, &a, &counter, &flags[1], &flags[0]],
-        ),
-    ];
-    let grid = if tiled {
-        kernel::grid_1d(ntiles as u32, 1)
-    } else {
-        kernel::grid_1d(uni.n, 256)
+            &[
+                (0, Slot::Whole(&ubs[s])),
+                (1, Slot::Whole(compliance)),
+                (2, Slot::Voxels(from, stride)),
+                (3, Slot::Voxels(to, stride)),
+                (4, Slot::Whole(&counter)),
+                (5, Slot::Whole(&flags[fp])),
+                (6, Slot::Whole(&flags[fp ^ 1])),
+            ],
+            &slabs[s],
+        )
     };
+    let bg: [Vec<wgpu::BindGroup>; 2] = [
+        (0..slabs.len()).map(|s| bind(s, &a, &b, 0)).collect(),
+        (0..slabs.len()).map(|s| bind(s, &b, &a, 1)).collect(),
+    ];
+    let per_plane = if tiled { tile_count(uni) / uni.nz.div_ceil(tile_shape(uni.k)[2]) } else { 0 };
+    let grids: Vec<[u32; 3]> = slabs
+        .iter()
+        .map(|s| {
+            if tiled {
+                kernel::grid_1d(s.tiles(per_plane), 1)
+            } else {
+                kernel::grid_1d(s.voxels(uni.dims()), 256)
+            }
+        })
+        .collect();
     // A tiled pass moves fronts a whole tile, so convergence comes in few
     // passes: check at least every 4 so the batch does not dominate.
     let batch = if tiled {
@@ -266,7 +341,9 @@ fn iterate_entry(
                 enc.clear_buffer(&counter, 0, None);
             }
             enc.clear_buffer(&flags[cur ^ 1], 0, None);
-            kernel::dispatch(&mut enc, &p, &[&bg[cur]], grid, None);
+            for (g, grid) in bg[cur].iter().zip(&grids) {
+                kernel::dispatch(&mut enc, &p, &[g], *grid, None);
+            }
             cur ^= 1;
             passes += 1;
         }

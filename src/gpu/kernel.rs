@@ -90,6 +90,58 @@ pub fn bind_at(
     })
 }
 
+/// One binding of [`bind_slab`].
+#[derive(Clone, Copy)]
+pub enum Slot<'a> {
+    /// The whole buffer (uniforms, counters, 4-byte per-voxel buffers).
+    Whole(&'a wgpu::Buffer),
+    /// The slab's range of a per-voxel buffer of this many bytes per voxel.
+    Voxels(&'a wgpu::Buffer, u64),
+}
+
+/// A bind group of `(binding, slot)` pairs for one z-slab ([`super::slab`]).
+pub fn bind_slab(
+    gpu: &Gpu,
+    pipeline: &wgpu::ComputePipeline,
+    group: u32,
+    slots: &[(u32, Slot)],
+    slab: &super::slab::Slab,
+) -> wgpu::BindGroup {
+    let layout = pipeline.get_bind_group_layout(group);
+    let entries: Vec<wgpu::BindGroupEntry> = slots
+        .iter()
+        .map(|(k, s)| {
+            let resource = match s {
+                Slot::Whole(b) => b.as_entire_binding(),
+                Slot::Voxels(b, stride) => {
+                    let (off, len) = slab.bytes(*stride);
+                    // Tiny maps round their buffers up (16 bytes); never past the end.
+                    let len = len.min(b.size().saturating_sub(off));
+                    match std::num::NonZeroU64::new(len) {
+                        Some(size) if off > 0 || len < b.size() => {
+                            wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                                buffer: b,
+                                offset: off,
+                                size: Some(size),
+                            })
+                        }
+                        _ => b.as_entire_binding(),
+                    }
+                }
+            };
+            wgpu::BindGroupEntry {
+                binding: *k,
+                resource,
+            }
+        })
+        .collect();
+    gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &layout,
+        entries: &entries,
+    })
+}
+
 /// Records one compute pass with one dispatch into `enc`; timed if `timer` is given
 /// and the adapter has timestamps.
 pub fn dispatch(

@@ -15,6 +15,7 @@
 
 pub mod buffer;
 pub mod kernel;
+pub mod slab;
 pub mod timing;
 
 use crate::error::{Error, Result};
@@ -96,6 +97,13 @@ fn summarize(i: &wgpu::AdapterInfo) -> AdapterSummary {
 impl Gpu {
     /// Picks an adapter (see module docs) and creates a device on it.
     pub fn new() -> Result<Self> {
+        Self::with_binding_limit(None)
+    }
+
+    /// [`Gpu::new`] whose device binds at most `max_binding` bytes per storage
+    /// buffer (capped at the adapter's own limit): wgpu then enforces it, so
+    /// tests run the z-slab path ([`slab`]) on small maps.
+    pub fn with_binding_limit(max_binding: Option<u64>) -> Result<Self> {
         let inst = instance();
         let mut adapters = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()));
         if let Ok(want) = std::env::var("WGPU_ADAPTER_NAME") {
@@ -114,7 +122,7 @@ impl Gpu {
         let mut last_err =
             String::from("no adapter found (install mesa-vulkan-drivers for lavapipe)");
         for adapter in adapters {
-            match Self::open(&adapter) {
+            match Self::open(&adapter, max_binding) {
                 Ok(g) => return Ok(g),
                 Err(e) => last_err = e.to_string(),
             }
@@ -122,7 +130,7 @@ impl Gpu {
         Err(Error::Gpu(last_err))
     }
 
-    fn open(adapter: &wgpu::Adapter) -> Result<Self> {
+    fn open(adapter: &wgpu::Adapter, max_binding: Option<u64>) -> Result<Self> {
         let info = adapter.get_info();
         let feats = adapter.features();
         let mut want = wgpu::Features::empty();
@@ -140,7 +148,10 @@ impl Gpu {
         let mut limits = wgpu::Limits::downlevel_defaults();
         limits.max_storage_buffers_per_shader_stage =
             alim.max_storage_buffers_per_shader_stage.min(16);
-        limits.max_storage_buffer_binding_size = alim.max_storage_buffer_binding_size;
+        limits.max_storage_buffer_binding_size = match max_binding {
+            Some(m) => alim.max_storage_buffer_binding_size.min(m),
+            None => alim.max_storage_buffer_binding_size,
+        };
         limits.max_buffer_size = alim.max_buffer_size;
         limits.max_compute_workgroup_storage_size =
             alim.max_compute_workgroup_storage_size.min(32768);
@@ -207,16 +218,47 @@ impl Gpu {
     /// this adapter (lavapipe: 128 MiB), instead of a validation error and
     /// garbage results. `what` names the buffer in the message.
     pub fn check_binding(&self, bytes: u64, what: &str) -> Result<()> {
-        let max = self.limits.max_storage_buffer_binding_size as u64;
+        let max = self.limits.max_storage_buffer_binding_size;
         if bytes > max {
             return Err(Error::Gpu(format!(
-                "{what}: a {} MiB storage buffer is needed and this adapter binds at most \
-                 {} MiB (use the CPU path, --backend cpu, or a smaller map)",
-                bytes.div_ceil(1 << 20),
-                max >> 20
+                "{what}: a {} storage buffer is needed and this adapter binds at most \
+                 {} (use the CPU path, --backend cpu, or a smaller map)",
+                size(bytes),
+                size(max)
             )));
         }
         Ok(())
+    }
+
+    /// Z-slabs ([`slab::plan`]) for a stage over a `dims` grid whose sliced
+    /// per-voxel buffers take at most `stride` bytes per voxel; a one-line
+    /// error (naming `what`) when the buffers or one slab cannot be had here.
+    pub fn slabs(&self, dims: [usize; 3], stride: u64, what: &str) -> Result<Vec<slab::Slab>> {
+        let n = (dims[0] * dims[1] * dims[2]) as u64;
+        let max_buf = self.limits.max_buffer_size;
+        if n * stride > max_buf {
+            return Err(Error::Gpu(format!(
+                "{what}: a {} buffer is needed and this adapter allocates at most {} \
+                 (use the CPU path, --backend cpu, or a smaller map)",
+                size(n * stride),
+                size(max_buf)
+            )));
+        }
+        // The 4-byte per-voxel buffers (compliance, flags, pins) are bound whole.
+        self.check_binding(n * 4, "the per-voxel flags")?;
+        let d = [dims[0] as u32, dims[1] as u32, dims[2] as u32];
+        slab::plan(
+            d,
+            stride,
+            self.limits.max_storage_buffer_binding_size,
+            self.limits.min_storage_buffer_offset_alignment as u64,
+        )
+        .map_err(|e| {
+            Error::Gpu(format!(
+                "{what}: {e}, and this adapter binds at most {} (use the CPU path, --backend cpu)",
+                size(self.limits.max_storage_buffer_binding_size)
+            ))
+        })
     }
 
     /// Builds a compute pipeline once per `(name, entry)` and returns the cached one after.
@@ -260,6 +302,15 @@ impl Gpu {
             .poll(wgpu::PollType::wait_indefinitely())
             .map(|_| ())
             .map_err(|e| Error::Gpu(format!("poll: {e}")))
+    }
+}
+
+/// `bytes` in MiB (rounded up), or KiB below 1 MiB.
+fn size(bytes: u64) -> String {
+    if bytes >= 1 << 20 {
+        format!("{} MiB", bytes.div_ceil(1 << 20))
+    } else {
+        format!("{} KiB", bytes.div_ceil(1 << 10))
     }
 }
 

@@ -8,7 +8,8 @@
 //! The CPU twin runs the same f32 Jacobi passes.
 
 use super::{gradient, ShapeParams, Weights};
-use crate::distance::relax::GridParams;
+use crate::distance::relax::{encode_slabs, slab_uniforms, GridParams};
+use crate::gpu::kernel::Slot;
 use crate::distance::{frame_voxel, graph::Lattice, NONE};
 use crate::error::Result;
 use crate::gpu::{buffer, kernel, Exec, Gpu};
@@ -177,7 +178,10 @@ fn harmonic_gpu(
     let mut u = GridParams::new(grid, k);
     u.order = nf as u32;
     u.f0 = params.harmonic_tolerance;
-    let ub = buffer::uniform(gpu, "harmonic-params", &u);
+    // The dense per-frame fields (4 bytes per frame and voxel) are sliced.
+    let stride = (nf as u64 * 4).max(k as u64 * 8);
+    let slabs = gpu.slabs(grid.dims, stride, "the harmonic weights")?;
+    let ubs = slab_uniforms(gpu, &u, &slabs);
     let cb = buffer::storage(gpu, "compliance", compliance);
     let db = buffer::storage(gpu, "dirichlet", dir);
     let a = buffer::storage(gpu, "harm-a", x0);
@@ -185,35 +189,31 @@ fn harmonic_gpu(
     let counter = buffer::storage_zeroed(gpu, "changed", 4);
     let out = buffer::storage_zeroed(gpu, "harm-weights", n * k * 8);
     let ps = gpu.pipeline(&SOURCE, "jacobi")?;
-    let bg = [
-        kernel::bind_at(
+    let fs = nf as u64 * 4;
+    let bind = |s: usize, from: &wgpu::Buffer, to: &wgpu::Buffer| {
+        kernel::bind_slab(
             gpu,
             &ps,
             0,
             &[
-                (0, &ub),
-                (1, &cb),
-                (2, &db),
-                (3, &a),
-                (4, &b),
-                (5, &counter),
+                (0, Slot::Whole(&ubs[s])),
+                (1, Slot::Whole(&cb)),
+                (2, Slot::Whole(&db)),
+                (3, Slot::Voxels(from, fs)),
+                (4, Slot::Voxels(to, fs)),
+                (5, Slot::Whole(&counter)),
             ],
-        ),
-        kernel::bind_at(
-            gpu,
-            &ps,
-            0,
-            &[
-                (0, &ub),
-                (1, &cb),
-                (2, &db),
-                (3, &b),
-                (4, &a),
-                (5, &counter),
-            ],
-        ),
+            &slabs[s],
+        )
+    };
+    let bg: [Vec<wgpu::BindGroup>; 2] = [
+        (0..slabs.len()).map(|s| bind(s, &a, &b)).collect(),
+        (0..slabs.len()).map(|s| bind(s, &b, &a)).collect(),
     ];
-    let grid1 = kernel::grid_1d(n as u32, 256);
+    let grids: Vec<[u32; 3]> = slabs
+        .iter()
+        .map(|s| kernel::grid_1d(s.voxels(u.dims()), 256))
+        .collect();
     let batch = params.distance.check_every.max(1) * 4;
     let (mut passes, mut cur) = (0u32, 0usize);
     while passes < params.harmonic_max_passes {
@@ -222,7 +222,9 @@ fn harmonic_gpu(
             if j + 1 == batch {
                 enc.clear_buffer(&counter, 0, None);
             }
-            kernel::dispatch(&mut enc, &ps, &[&bg[cur]], grid1, None);
+            for (g, grid) in bg[cur].iter().zip(&grids) {
+                kernel::dispatch(&mut enc, &ps, &[g], *grid, None);
+            }
             cur ^= 1;
             passes += 1;
         }
@@ -233,9 +235,19 @@ fn harmonic_gpu(
     }
     let fin = if cur == 0 { &a } else { &b };
     let psel = gpu.pipeline(&SOURCE, "select_top")?;
-    let bsel = kernel::bind_at(gpu, &psel, 0, &[(0, &ub), (1, &cb), (3, fin), (6, &out)]);
     let mut enc = gpu.device.create_command_encoder(&Default::default());
-    kernel::dispatch(&mut enc, &psel, &[&bsel], grid1, None);
+    encode_slabs(
+        gpu,
+        &mut enc,
+        &psel,
+        &u,
+        &slabs,
+        &[
+            (1, Slot::Whole(&cb)),
+            (3, Slot::Voxels(fin, fs)),
+            (6, Slot::Voxels(&out, k as u64 * 8)),
+        ],
+    );
     gpu.queue.submit([enc.finish()]);
     let wv: Vec<[u32; 2]> = buffer::read(gpu, &out, n * k)?;
     let mut w = Weights {

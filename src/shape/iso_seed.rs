@@ -3,7 +3,8 @@
 
 use super::voronoi::bracket;
 use crate::distance::graph::Lattice;
-use crate::distance::relax::GridParams;
+use crate::distance::relax::{encode_slabs, GridParams};
+use crate::gpu::kernel::Slot;
 use crate::distance::{DistanceField, Source, NONE};
 use crate::error::Result;
 use crate::gpu::{buffer, kernel, Gpu};
@@ -91,12 +92,28 @@ pub fn seeds_gpu(
     let mut u = *uni;
     u.order = levels.len() as u32;
     u.a = frozen as u32;
-    let ub = buffer::uniform(gpu, "seed-params", &u);
+    let stride = uni.k as u64 * 8;
+    let dims = [uni.nx as usize, uni.ny as usize, uni.nz as usize];
+    let slabs = gpu.slabs(dims, stride, "the isosurface seeds")?;
     let out = buffer::storage_zeroed(gpu, "seeds", uni.n as usize * uni.k as usize * 8);
     let l = |j: usize| levels.get(j).copied().unwrap_or(f0);
-    let bg = kernel::bind(gpu, &p, 0, &[&ub, compliance, f0, l(0), l(1), l(2), &out]);
+    let v = |b| Slot::Voxels(b, stride);
     let mut enc = gpu.device.create_command_encoder(&Default::default());
-    kernel::dispatch(&mut enc, &p, &[&bg], kernel::grid_1d(uni.n, 256), None);
+    encode_slabs(
+        gpu,
+        &mut enc,
+        &p,
+        &u,
+        &slabs,
+        &[
+            (1, Slot::Whole(compliance)),
+            (2, v(f0)),
+            (3, v(l(0))),
+            (4, v(l(1))),
+            (5, v(l(2))),
+            (6, v(&out)),
+        ],
+    );
     gpu.queue.submit([enc.finish()]);
     Ok(out)
 }

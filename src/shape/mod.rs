@@ -206,14 +206,14 @@ pub fn compute(
 ) -> Result<ShapeResult> {
     check(params, frames)?;
     if let Exec::Gpu(g) = exec {
+        // Widest per-voxel buffers, refused up front if they cannot be had
+        // or sliced into z-slabs: the gradients (16 bytes per slot), the
+        // distance slots, the harmonic path's dense per-frame field.
         let k = params.max_influences;
-        let n = grid.len() as u64;
-        // Largest bindings: the gradients (16 bytes per slot), the distance
-        // slots, the harmonic path's dense per-frame field.
-        g.check_binding(n * k as u64 * 16, "the weight gradients")?;
-        distance::check_gpu_binding(g, grid.len(), k, &params.distance)?;
+        g.slabs(grid.dims, k as u64 * 16, "the weight gradients")?;
+        distance::check_gpu_binding(g, grid, k, &params.distance)?;
         if params.kind == Kind::Harmonic {
-            g.check_binding(n * frames.len() as u64 * 4, "the harmonic weights")?;
+            g.slabs(grid.dims, frames.len() as u64 * 4, "the harmonic weights")?;
         }
     }
     let pins = pin_map(grid, &params.pins, frames.len())?;

@@ -5,7 +5,9 @@
 //! stages; the frame field, weights and gradients are read back once at the end.
 
 use super::{iso_seed, ShapeParams, ShapeResult, Weights};
-use crate::distance::relax::{initial_state, iterate_buffers, unpack, GridParams};
+use crate::distance::relax::{encode_slabs, initial_state, iterate_buffers, unpack, GridParams};
+use crate::gpu::kernel::Slot;
+use crate::gpu::slab::Slab;
 use crate::distance::{self, eikonal, relax, Method};
 use crate::error::Result;
 use crate::gpu::{buffer, kernel, Gpu};
@@ -63,18 +65,16 @@ pub fn voronoi_gpu(
     let t2 = std::time::Instant::now();
     let mut u = uni;
     u.order = params.subdivisions;
-    let ub = buffer::uniform(gpu, "weights-params", &u);
     let kern = buffer::storage_zeroed(gpu, "kernel", n * k * 4);
     let pb = buffer::storage(gpu, "pins", pins);
     let wb = buffer::storage_zeroed(gpu, "weights", n * k * 8);
     let gb = buffer::storage_zeroed(gpu, "gradient", n * k * 16);
     let lv = |j: usize| levels.get(j).unwrap_or(&f0);
-    let pg = gpu.pipeline(&SOURCE, "gradient")?;
-    let bgr = kernel::bind_at(gpu, &pg, 0, &[(0, &ub), (8, &wb), (9, &gb), (10, &cb)]);
+    let slabs = gpu.slabs(grid.dims, k as u64 * 16, "the weight gradients")?;
     let mut enc = gpu.device.create_command_encoder(&Default::default());
     let lvs = [lv(0), lv(1), lv(2), lv(3)];
-    encode_kernel_normalize(gpu, &mut enc, n, &ub, &f0, lvs, &pb, &kern, &wb)?;
-    kernel::dispatch(&mut enc, &pg, &[&bgr], kernel::grid_1d(n as u32, 256), None);
+    encode_kernel_normalize(gpu, &mut enc, &u, &slabs, &f0, lvs, &pb, &kern, &wb)?;
+    encode_gradient(gpu, &mut enc, &u, &slabs, &cb, &wb, &gb)?;
     gpu.queue.submit([enc.finish()]);
     let wv: Vec<[u32; 2]> = buffer::read(gpu, &wb, n * k)?;
     let gv: Vec<[f32; 4]> = buffer::read(gpu, &gb, n * k)?;
@@ -114,7 +114,6 @@ pub fn gradient_gpu(
     let n = grid.len();
     let k = w.k;
     let uni = GridParams::new(grid, k);
-    let ub = buffer::uniform(gpu, "gradient-params", &uni);
     let packed: Vec<[u32; 2]> = w
         .frame
         .iter()
@@ -124,10 +123,9 @@ pub fn gradient_gpu(
     let wb = buffer::storage(gpu, "weights", &packed);
     let cb = buffer::storage(gpu, "compliance", compliance);
     let gb = buffer::storage_zeroed(gpu, "gradient", n * k * 16);
-    let pg = gpu.pipeline(&SOURCE, "gradient")?;
-    let bg = kernel::bind_at(gpu, &pg, 0, &[(0, &ub), (8, &wb), (9, &gb), (10, &cb)]);
+    let slabs = gpu.slabs(grid.dims, k as u64 * 16, "the weight gradients")?;
     let mut enc = gpu.device.create_command_encoder(&Default::default());
-    kernel::dispatch(&mut enc, &pg, &[&bg], kernel::grid_1d(n as u32, 256), None);
+    encode_gradient(gpu, &mut enc, &uni, &slabs, &cb, &wb, &gb)?;
     gpu.queue.submit([enc.finish()]);
     let gv: Vec<[f32; 4]> = buffer::read(gpu, &gb, n * k)?;
     w.gradient = gv.iter().map(|g| [g[0], g[1], g[2]]).collect();
@@ -147,7 +145,6 @@ pub fn weights_from_fields_gpu(
     let k = f0.k;
     let mut u = GridParams::new(grid, k);
     u.order = levels.len() as u32;
-    let ub = buffer::uniform(gpu, "weights-params", &u);
     let pack = |f: &distance::DistanceField| {
         buffer::storage(gpu, "field", &relax::pack(&f.distance, &f.cell))
     };
@@ -157,9 +154,10 @@ pub fn weights_from_fields_gpu(
     let kern = buffer::storage_zeroed(gpu, "kernel", n * k * 4);
     let pb = buffer::storage(gpu, "pins", pins);
     let wb = buffer::storage_zeroed(gpu, "weights", n * k * 8);
+    let slabs = gpu.slabs(grid.dims, k as u64 * 8, "the weights")?;
     let mut enc = gpu.device.create_command_encoder(&Default::default());
     let lvs = [lv(0), lv(1), lv(2), lv(3)];
-    encode_kernel_normalize(gpu, &mut enc, n, &ub, &fb, lvs, &pb, &kern, &wb)?;
+    encode_kernel_normalize(gpu, &mut enc, &u, &slabs, &fb, lvs, &pb, &kern, &wb)?;
     gpu.queue.submit([enc.finish()]);
     let wv: Vec<[u32; 2]> = buffer::read(gpu, &wb, n * k)?;
     Ok(Weights {
@@ -170,14 +168,14 @@ pub fn weights_from_fields_gpu(
     })
 }
 
-/// Records the kernel-evaluation and normalisation passes over `n` voxels: the
+/// Records the kernel-evaluation and normalisation passes, once per slab: the
 /// one place both the pipeline and the host-field entry point bind them.
 #[allow(clippy::too_many_arguments)]
 fn encode_kernel_normalize(
     gpu: &Gpu,
     enc: &mut wgpu::CommandEncoder,
-    n: usize,
-    ub: &wgpu::Buffer,
+    uni: &GridParams,
+    slabs: &[Slab],
     f0: &wgpu::Buffer,
     levels: [&wgpu::Buffer; 4],
     pins: &wgpu::Buffer,
@@ -186,28 +184,43 @@ fn encode_kernel_normalize(
 ) -> Result<()> {
     let pk = gpu.pipeline(&SOURCE, "kernel")?;
     let pn = gpu.pipeline(&SOURCE, "normalize")?;
-    let bk = kernel::bind_at(
-        gpu,
-        &pk,
-        0,
-        &[
-            (0, ub),
-            (1, f0),
-            (2, levels[0]),
-            (3, levels[1]),
-            (4, levels[2]),
-            (5, levels[3]),
-            (6, kern),
-        ],
-    );
-    let bn = kernel::bind_at(
-        gpu,
-        &pn,
-        0,
-        &[(0, ub), (1, f0), (6, kern), (7, pins), (8, weights)],
-    );
-    let grid = kernel::grid_1d(n as u32, 256);
-    kernel::dispatch(enc, &pk, &[&bk], grid, None);
-    kernel::dispatch(enc, &pn, &[&bn], grid, None);
+    let st = uni.k as u64 * 8;
+    let v = |b| Slot::Voxels(b, st);
+    let slots = [
+        (1, v(f0)),
+        (2, v(levels[0])),
+        (3, v(levels[1])),
+        (4, v(levels[2])),
+        (5, v(levels[3])),
+        (6, Slot::Voxels(kern, uni.k as u64 * 4)),
+    ];
+    encode_slabs(gpu, enc, &pk, uni, slabs, &slots);
+    let slots = [
+        (1, v(f0)),
+        (6, Slot::Voxels(kern, uni.k as u64 * 4)),
+        (7, Slot::Whole(pins)),
+        (8, v(weights)),
+    ];
+    encode_slabs(gpu, enc, &pn, uni, slabs, &slots);
+    Ok(())
+}
+
+/// Records the central-difference gradients of `weights` into `grad`, once per slab.
+fn encode_gradient(
+    gpu: &Gpu,
+    enc: &mut wgpu::CommandEncoder,
+    uni: &GridParams,
+    slabs: &[Slab],
+    compliance: &wgpu::Buffer,
+    weights: &wgpu::Buffer,
+    grad: &wgpu::Buffer,
+) -> Result<()> {
+    let pg = gpu.pipeline(&SOURCE, "gradient")?;
+    let slots = [
+        (8, Slot::Voxels(weights, uni.k as u64 * 8)),
+        (9, Slot::Voxels(grad, uni.k as u64 * 16)),
+        (10, Slot::Whole(compliance)),
+    ];
+    encode_slabs(gpu, enc, &pg, uni, slabs, &slots);
     Ok(())
 }

@@ -58,3 +58,13 @@ impl Rng {
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
 }
+
+/// A second device on the test adapter that binds at most `bytes` per storage
+/// buffer, so small maps take the z-slab path (`voxframe::gpu::slab`). Taken
+/// while holding `t`, so the test keeps its turn.
+pub fn limited(t: &TestGpu, bytes: u64) -> Arc<Gpu> {
+    let g = Gpu::with_binding_limit(Some(bytes)).expect("a binding-limited device");
+    assert_eq!(g.info.name, t.gpu.info.name, "same adapter");
+    assert_eq!(g.limits.max_storage_buffer_binding_size, bytes);
+    Arc::new(g)
+}
