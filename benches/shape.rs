@@ -47,6 +47,15 @@
 //! | placement | 1.28M | 68.3 | 1.9e4 | 25 propagations |
 //! | distance graph | 7.07M (dragon) | 55.1 | 1.3e5 | 28 passes |
 //! | placement | 7.07M | 483.5 | 1.5e4 | 25 propagations |
+//! | weights k=4 sub=1 | 7.07M | 1657.7 | 4.3e3 | fourth session, z-slabs: distance 951.8 s, levels 701.6 s, kernels+gradients 3.0 s |
+//!
+//! At dragon size the k = 4 state (226 MiB) and the gradients (432 MiB)
+//! exceed lavapipe's 128 MiB storage binding; the stages bind them in z-slabs
+//! (`voxframe::gpu::slab`: 2 slabs for the state, 4 for the gradients), which
+//! is bit-identical to one binding (`tests/shape_gpu.rs`). Before the slabs
+//! this row was refused with a one-line error. Command:
+//! `VOXFRAME_BENCH_CPU=0 VOXFRAME_BENCH_DIMS=241,197,149
+//! VOXFRAME_BENCH_STAGES=weights cargo bench --profile dev --bench shape`.
 //!
 //! The first session's GPU rows (lavapipe, 152k voxels): distance graph
 //! 3.39 s, distance fmm2 6.35 s (before the fixed-support definition),
