@@ -122,7 +122,7 @@ mod tests {
         for &(dims, stride, max) in &[
             ([37u32, 29, 41], 64u64, 1u64 << 20),
             ([101, 103, 97], 32, 4 << 20),
-            ([7, 5, 300], 40, 1 << 12),
+            ([7, 5, 300], 40, 1 << 14),
         ] {
             let s = plan(dims, stride, max, 256).unwrap();
             assert!(s.len() > 1, "{dims:?}");
