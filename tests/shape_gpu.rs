@@ -675,10 +675,17 @@ fn slabs_are_bit_identical_to_one_binding() {
         let b = shape::compute(&part, &g, &c, &frames, &sp).unwrap();
         same_field(&a.distance, &b.distance, name);
         assert_eq!(a.weights.frame, b.weights.frame, "{name}: weight frames");
-        assert_eq!(bits(&a.weights.weight), bits(&b.weights.weight), "{name}: weights");
+        assert_eq!(
+            bits(&a.weights.weight),
+            bits(&b.weights.weight),
+            "{name}: weights"
+        );
         let gb = |w: &shape::Weights| w.gradient.iter().flat_map(|g| bits(g)).collect::<Vec<_>>();
         assert_eq!(gb(&a.weights), gb(&b.weights), "{name}: gradients");
-        assert_eq!(a.harmonic_passes, b.harmonic_passes, "{name}: harmonic passes");
+        assert_eq!(
+            a.harmonic_passes, b.harmonic_passes,
+            "{name}: harmonic passes"
+        );
         eprintln!("{name}: identical ({} passes)", a.distance.passes);
     }
     // Fast marching on a shorter map (long paths make its eikonal tail slow):
@@ -698,7 +705,11 @@ fn slabs_are_bit_identical_to_one_binding() {
     let a = shape::compute(&full, &gs, &cs, &fs, &sp).unwrap();
     let b = shape::compute(&part, &gs, &cs, &fs, &sp).unwrap();
     same_field(&a.distance, &b.distance, "fast marching");
-    assert_eq!(bits(&a.weights.weight), bits(&b.weights.weight), "fast marching: weights");
+    assert_eq!(
+        bits(&a.weights.weight),
+        bits(&b.weights.weight),
+        "fast marching: weights"
+    );
     eprintln!("fast marching: identical ({} passes)", a.distance.passes);
     let sp = voxframe::sampling::SamplingParams {
         frames: 25,
@@ -726,6 +737,9 @@ fn unsliceable_map_is_a_clear_error() {
         .expect("an unsliceable map must be refused");
     let msg = e.to_string();
     eprintln!("{msg}");
-    assert!(msg.contains("slab") && msg.contains("binds at most") && !msg.contains('\n'), "{msg}");
+    assert!(
+        msg.contains("slab") && msg.contains("binds at most") && !msg.contains('\n'),
+        "{msg}"
+    );
     assert!(shape::compute(&Exec::Cpu, &g, &c, &[g.centre(0)], &sp).is_ok());
 }

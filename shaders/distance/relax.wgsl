@@ -78,11 +78,11 @@ fn main(
     // Active voxels (flags after the tile flags, here none): a voxel none of
     // whose 27-neighbourhood changed in the previous pass would reproduce its
     // value, which both ping-pong buffers already hold: it skips the pass.
+    let x = i32(i % P.nx);
+    let y = i32((i / P.nx) % P.ny);
+    let z = i32(i / (P.nx * P.ny));
     var act = false;
     if (i < P.z1 * P.nx * P.ny) {
-        let x = i32(i % P.nx);
-        let y = i32((i / P.nx) % P.ny);
-        let z = i32(i / (P.nx * P.ny));
         for (var dz = -1; dz <= 1; dz++) {
             for (var dy = -1; dy <= 1; dy++) {
                 for (var dx = -1; dx <= 1; dx++) {
@@ -111,9 +111,6 @@ fn main(
         }
         let ci = comp[i];
         if (ci > 0.0) {
-            let x = i32(i % P.nx);
-            let y = i32((i / P.nx) % P.ny);
-            let z = i32(i / (P.nx * P.ny));
             for (var dz = -1; dz <= 1; dz++) {
                 for (var dy = -1; dy <= 1; dy++) {
                     for (var dx = -1; dx <= 1; dx++) {

@@ -19,9 +19,9 @@
 
 use super::fmm::support_slots;
 use super::relax::{encode_slabs, initial_state, iterate_buffers, unpack, GridParams};
-use crate::gpu::kernel::Slot;
 use super::{DistanceField, DistanceParams, Source};
 use crate::error::Result;
+use crate::gpu::kernel::Slot;
 use crate::gpu::{buffer, kernel, Gpu};
 use crate::voxel::VoxelGrid;
 
@@ -54,10 +54,9 @@ pub fn eikonal_buffers(
 ) -> Result<(wgpu::Buffer, u32, bool)> {
     let n = uni.n as usize;
     let ks = uni.k as usize;
-    let dims = [uni.nx as usize, uni.ny as usize, uni.nz as usize];
     // The support state is the widest per-voxel buffer (`ks` ≥ `k_out` slots).
     let stride = ks as u64 * 8;
-    let slabs = gpu.slabs(dims, stride, "the eikonal state")?;
+    let slabs = gpu.slabs(uni.dims(), stride, "the eikonal state")?;
     let init = buffer::storage_zeroed(gpu, "eikonal-init", (n * ks * 8).max(16));
     let ps = gpu.pipeline(&SOURCE, "support")?;
     let mut enc = gpu.device.create_command_encoder(&Default::default());

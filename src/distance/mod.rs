@@ -281,7 +281,8 @@ pub fn check_gpu_binding(
         Method::Dijkstra => k,
         Method::FastMarching { .. } => fmm::support_slots(k),
     };
-    gpu.slabs(grid.dims, slots as u64 * 8, "the distance field").map(|_| ())
+    gpu.slabs(grid.dims, slots as u64 * 8, "the distance field")
+        .map(|_| ())
 }
 
 fn check(grid: &VoxelGrid, compliance: &[f32], sources: &[Source], k: usize) -> Result<()> {

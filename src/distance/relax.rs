@@ -117,9 +117,9 @@ impl GridParams {
         }
     }
 
-    /// Grid dims as the slab planner takes them.
-    pub fn dims(&self) -> [u32; 3] {
-        [self.nx, self.ny, self.nz]
+    /// Grid dims (for the slab planner and slab dispatch sizes).
+    pub fn dims(&self) -> [usize; 3] {
+        [self.nx as usize, self.ny as usize, self.nz as usize]
     }
 
     /// This uniform for one slab's dispatches.
@@ -148,7 +148,13 @@ pub fn encode_slabs(
         let mut all = vec![(0, Slot::Whole(ub))];
         all.extend_from_slice(slots);
         let bg = kernel::bind_slab(gpu, p, 0, &all, s);
-        kernel::dispatch(enc, p, &[&bg], kernel::grid_1d(s.voxels(uni.dims()), 256), None);
+        kernel::dispatch(
+            enc,
+            p,
+            &[&bg],
+            kernel::grid_1d(s.voxels(uni.dims()), 256),
+            None,
+        );
     }
 }
 
@@ -260,7 +266,7 @@ fn iterate_entry(
     // Slab borders on tile borders: a tile never straddles two slabs.
     debug_assert_eq!(tile_shape(uni.k)[2], crate::gpu::slab::PLANES);
     let stride = uni.k as u64 * 8;
-    let slabs = gpu.slabs([uni.nx as usize, uni.ny as usize, uni.nz as usize], stride, "the distance field")?;
+    let slabs = gpu.slabs(uni.dims(), stride, "the distance field")?;
     let ubs = slab_uniforms(gpu, uni, &slabs);
     let bytes = (uni.n as usize * uni.k as usize * 8).max(16);
     let a = buffer::storage_zeroed(gpu, "state-a", bytes);
@@ -315,12 +321,11 @@ fn iterate_entry(
         (0..slabs.len()).map(|s| bind(s, &a, &b, 0)).collect(),
         (0..slabs.len()).map(|s| bind(s, &b, &a, 1)).collect(),
     ];
-    let per_plane = if tiled { tile_count(uni) / uni.nz.div_ceil(tile_shape(uni.k)[2]) } else { 0 };
     let grids: Vec<[u32; 3]> = slabs
         .iter()
         .map(|s| {
             if tiled {
-                kernel::grid_1d(s.tiles(per_plane), 1)
+                kernel::grid_1d(s.tiles(tiles_per_plane(uni)), 1)
             } else {
                 kernel::grid_1d(s.voxels(uni.dims()), 256)
             }
@@ -381,10 +386,15 @@ pub fn tile_of(uni: &GridParams, v: u32) -> u32 {
     x / t[0] + ntx * (y / t[1] + nty * (z / t[2]))
 }
 
+/// Tiles per plane of tiles (a slab's dispatch covers whole tile planes).
+pub fn tiles_per_plane(uni: &GridParams) -> u32 {
+    let t = tile_shape(uni.k);
+    uni.nx.div_ceil(t[0]) * uni.ny.div_ceil(t[1])
+}
+
 /// Number of tiles (workgroups) of one `tiled` pass.
 pub fn tile_count(uni: &GridParams) -> u32 {
-    let t = tile_shape(uni.k);
-    uni.nx.div_ceil(t[0]) * uni.ny.div_ceil(t[1]) * uni.nz.div_ceil(t[2])
+    tiles_per_plane(uni) * uni.nz.div_ceil(tile_shape(uni.k)[2])
 }
 
 /// [`relax_gpu`] forced onto the tile-local kernel (`tiled`, k ≤

@@ -55,8 +55,8 @@ impl Slab {
     }
 
     /// Voxels of the owned planes (the items of a per-voxel dispatch).
-    pub fn voxels(&self, dims: [u32; 3]) -> u32 {
-        (self.z1 - self.z0) * dims[0] * dims[1]
+    pub fn voxels(&self, dims: [usize; 3]) -> u32 {
+        (self.z1 - self.z0) * (dims[0] * dims[1]) as u32
     }
 
     /// Tiles of depth [`PLANES`] over the owned planes, with `per_plane` tiles per tile plane.
@@ -66,14 +66,22 @@ impl Slab {
 
     /// Byte offset and size of the slab's range of a buffer of `stride` bytes per voxel.
     pub fn bytes(&self, stride: u64) -> (u64, u64) {
-        (self.base as u64 * stride, (self.end - self.base) as u64 * stride)
+        (
+            self.base as u64 * stride,
+            (self.end - self.base) as u64 * stride,
+        )
     }
 }
 
 /// Slabs of a `dims` grid whose per-voxel buffers take at most `stride` bytes
 /// per voxel, for bindings of at most `max_binding` bytes starting at multiples
 /// of `align` bytes. One slab when the whole buffer fits.
-pub fn plan(dims: [u32; 3], stride: u64, max_binding: u64, align: u64) -> Result<Vec<Slab>, String> {
+pub fn plan(
+    dims: [u32; 3],
+    stride: u64,
+    max_binding: u64,
+    align: u64,
+) -> Result<Vec<Slab>, String> {
     let nxy = dims[0] as u64 * dims[1] as u64;
     let n = nxy * dims[2] as u64;
     if n * stride <= max_binding {
@@ -144,7 +152,10 @@ mod tests {
 
     #[test]
     fn one_slab_when_it_fits_and_an_error_when_a_slab_cannot() {
-        assert_eq!(plan([10, 10, 10], 64, 64_000, 256).unwrap(), vec![Slab::whole([10, 10, 10])]);
+        assert_eq!(
+            plan([10, 10, 10], 64, 64_000, 256).unwrap(),
+            vec![Slab::whole([10, 10, 10])]
+        );
         let e = plan([1000, 1000, 10], 64, 128 << 20, 256).unwrap_err();
         assert!(e.contains("1000×1000"), "{e}");
     }

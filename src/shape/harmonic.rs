@@ -9,9 +9,9 @@
 
 use super::{gradient, ShapeParams, Weights};
 use crate::distance::relax::{encode_slabs, slab_uniforms, GridParams};
-use crate::gpu::kernel::Slot;
 use crate::distance::{frame_voxel, graph::Lattice, NONE};
 use crate::error::Result;
+use crate::gpu::kernel::Slot;
 use crate::gpu::{buffer, kernel, Exec, Gpu};
 use crate::voxel::VoxelGrid;
 

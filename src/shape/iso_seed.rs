@@ -4,9 +4,9 @@
 use super::voronoi::bracket;
 use crate::distance::graph::Lattice;
 use crate::distance::relax::{encode_slabs, GridParams};
-use crate::gpu::kernel::Slot;
 use crate::distance::{DistanceField, Source, NONE};
 use crate::error::Result;
+use crate::gpu::kernel::Slot;
 use crate::gpu::{buffer, kernel, Gpu};
 
 pub const SOURCE: kernel::KernelSource = crate::kernel_source!("shape", "iso_seed");
@@ -93,8 +93,7 @@ pub fn seeds_gpu(
     u.order = levels.len() as u32;
     u.a = frozen as u32;
     let stride = uni.k as u64 * 8;
-    let dims = [uni.nx as usize, uni.ny as usize, uni.nz as usize];
-    let slabs = gpu.slabs(dims, stride, "the isosurface seeds")?;
+    let slabs = gpu.slabs(uni.dims(), stride, "the isosurface seeds")?;
     let out = buffer::storage_zeroed(gpu, "seeds", uni.n as usize * uni.k as usize * 8);
     let l = |j: usize| levels.get(j).copied().unwrap_or(f0);
     let v = |b| Slot::Voxels(b, stride);

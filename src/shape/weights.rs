@@ -6,10 +6,10 @@
 
 use super::{iso_seed, ShapeParams, ShapeResult, Weights};
 use crate::distance::relax::{encode_slabs, initial_state, iterate_buffers, unpack, GridParams};
-use crate::gpu::kernel::Slot;
-use crate::gpu::slab::Slab;
 use crate::distance::{self, eikonal, relax, Method};
 use crate::error::Result;
+use crate::gpu::kernel::Slot;
+use crate::gpu::slab::Slab;
 use crate::gpu::{buffer, kernel, Gpu};
 use crate::voxel::VoxelGrid;
 
