@@ -106,6 +106,7 @@ fn main() -> ExitCode {
                 every,
                 png,
                 maps: None,
+                backend_reason: None,
             },
         ),
         Cmd::Prepare {

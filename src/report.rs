@@ -19,6 +19,9 @@ pub struct BackendReport {
     pub api: String,
     /// True for lavapipe/llvmpipe: timings are not GPU performance.
     pub software: bool,
+    /// Why this backend was chosen (`--backend`, auto's rule, the environment).
+    #[serde(default)]
+    pub reason: String,
 }
 
 #[derive(Clone, Debug, Default, Serialize)]

@@ -65,7 +65,10 @@ fn check(level: u32, d: [usize; 3], law: Law) {
         u[3 * k + 1] = s * x[0] + co * x[1] - x[1] + 1e-3 * (rng.next_f64() - 0.5);
         u[3 * k + 2] = 1e-3 * (rng.next_f64() - 0.5);
     }
-    let (fc, fg) = (c.force_at(&u).unwrap(), q.force_at(&u).unwrap());
+    let (fc, fg) = (
+        c.set_state_and_linearise(&u).unwrap(),
+        q.set_state_and_linearise(&u).unwrap(),
+    );
     let ef = rel(&fg, &fc);
     let v: Vec<f64> = (0..n).map(|_| rng.next_f64() - 0.5).collect();
     let (kc, kg) = (

@@ -232,7 +232,6 @@ pub struct FrameSim {
     mass: f64,
     gravity: [f64; 3],
     loads: Vec<([f64; 3], [f64; 3])>,
-    elastic: f64,
 }
 
 impl FrameSim {
@@ -289,7 +288,6 @@ impl FrameSim {
             mass,
             gravity: scene.solver.gravity,
             loads,
-            elastic: 0.0,
         })
     }
 }
@@ -317,10 +315,6 @@ impl Simulation for FrameSim {
         Ok(match mode {
             SolverMode::Dynamic => {
                 let r = self.model.step()?;
-                // GPU steps leave the energy to `sync` (no readback per step).
-                if r.elastic_energy.is_finite() {
-                    self.elastic = r.elastic_energy;
-                }
                 StepInfo {
                     cg_iterations: r.cg.iterations,
                     residual: r.cg.relative_residual,
@@ -330,7 +324,6 @@ impl Simulation for FrameSim {
             }
             SolverMode::Static => {
                 let r = self.model.solve_static()?;
-                self.elastic = r.elastic_energy;
                 StepInfo {
                     cg_iterations: r.cg_iterations,
                     residual: r.relative_residual,
@@ -343,7 +336,6 @@ impl Simulation for FrameSim {
     fn sync(&mut self) -> Result<()> {
         if self.model.gpu_state_ahead() {
             self.model.sync()?;
-            self.elastic = self.model.elastic_energy();
         }
         Ok(())
     }
@@ -356,7 +348,7 @@ impl Simulation for FrameSim {
             .mesh_positions(self.mesh)
             .unwrap_or_else(|_| rest.to_vec())
     }
-    fn energy(&mut self) -> Result<f64> {
+    fn energy(&self) -> Result<f64> {
         let x = self.model.skin_cpu(&self.com);
         let n = x.len().max(1) as f64;
         let mut du = [0.0; 3];
@@ -371,16 +363,9 @@ impl Simulation for FrameSim {
                 pot -= (0..3).map(|a| f[a] * d[a]).sum::<f64>();
             }
         }
-        // The step reports the elastic energy of the state it started from; the
-        // total must use the current state's, or it lags the kinetic and
-        // potential terms by one step and seems to gain energy while oscillating.
-        // On the GPU: one force pass at the current state (and a small readback).
-        let elastic = if self.model.gpu.is_some() {
-            self.model.forces_gpu()?.1
-        } else {
-            self.model.forces().1
-        };
-        self.elastic = elastic;
-        Ok(self.model.kinetic_energy() + elastic + pot)
+        // The current state's elastic energy, recomputed on the host in f64
+        // (after `sync`): the step's own figure is that of the state it started
+        // from and lags the kinetic and potential terms by one step.
+        Ok(self.model.kinetic_energy() + self.model.strain_energy() + pot)
     }
 }

@@ -192,17 +192,10 @@ impl Simulation for HexSim {
             })
             .collect()
     }
-    fn energy(&mut self) -> Result<f64> {
-        // Kinetic + potential of the constant loads + elastic, the last as
-        // -½ u·f_el(u): exact for linear elasticity, first order for corotational.
-        let u = self.model.u.clone();
-        let f = self.model.force_at(&u)?;
-        let (m, fext) = (self.model.mass_per_dof(), self.model.external_force());
-        let mut e = 0.0;
-        for i in 0..u.len() {
-            let fel = f[i] - fext[i];
-            e += 0.5 * m[i] * self.model.v[i] * self.model.v[i] - u[i] * fext[i] - 0.5 * u[i] * fel;
-        }
-        Ok(e)
+    fn energy(&self) -> Result<f64> {
+        // A query on the host state (after `sync`), exact for both laws; it
+        // never touches the GPU state (it once wrote (u, 0) there, so every GPU
+        // dynamic run restarted from rest after each step).
+        Ok(self.model.energy())
     }
 }

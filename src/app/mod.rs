@@ -34,9 +34,12 @@ pub struct RunOptions {
     pub png: bool,
     /// Also write what `prepare` writes, into this subfolder of the output.
     pub maps: Option<String>,
+    /// Why the backend was chosen ([`crate::gpu::Chosen::reason`]), for report.json.
+    pub backend_reason: Option<String>,
 }
 
-/// `voxframe info`: every adapter, then the one `Gpu::new` picks.
+/// `voxframe info`: every adapter, what `--backend auto` runs on and why, and
+/// the adapter `--backend gpu` takes.
 pub fn info() -> Result<()> {
     let list = crate::gpu::list_adapters();
     if list.is_empty() {
@@ -48,10 +51,14 @@ pub fn info() -> Result<()> {
             a.name, a.backend, a.device_type, a.driver
         );
     }
+    match Exec::choose(BackendChoice::Auto) {
+        Ok(c) => println!("--backend auto runs on: {}", c.reason),
+        Err(e) => println!("--backend auto: {e}"),
+    }
     match crate::gpu::Gpu::new() {
         Ok(g) => {
             println!(
-                "chosen: {} ({}){}; timestamps={} f64={} subgroups={}; max storage binding {} MiB, max buffer {} MiB, {} storage buffers/stage",
+                "--backend gpu takes: {} ({}){}; timestamps={} f64={} subgroups={}; max storage binding {} MiB, max buffer {} MiB, {} storage buffers/stage",
                 g.info.name,
                 g.backend_name(),
                 if g.is_software() { ", software" } else { "" },
@@ -65,7 +72,7 @@ pub fn info() -> Result<()> {
             Ok(())
         }
         Err(e) => {
-            println!("chosen: none ({e}); stages run on the CPU path");
+            println!("--backend gpu: none ({e}); stages run on the CPU path");
             Ok(())
         }
     }
@@ -78,12 +85,14 @@ fn backend_report(exec: &Exec) -> BackendReport {
             adapter: "cpu reference".into(),
             api: String::new(),
             software: false,
+            reason: String::new(),
         },
         Exec::Gpu(g) => BackendReport {
             kind: "gpu".into(),
             adapter: g.info.name.clone(),
             api: g.backend_name(),
             software: g.is_software(),
+            reason: String::new(),
         },
     }
 }
@@ -319,6 +328,9 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     };
     let scene = auto.as_ref().map(|a| &a.0).unwrap_or(scene);
     let mut p = init(scene, exec)?;
+    if let Some(r) = &opts.backend_reason {
+        p.report.backend.reason = r.clone();
+    }
     if let Some((_, r)) = &auto {
         p.report.put("auto_model", r);
     }
@@ -340,6 +352,8 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     let every = opts.every.unwrap_or(scene.solver.every as usize);
     let mut times = Vec::with_capacity(steps);
     let mut infos = Vec::with_capacity(steps);
+    // Probe displacements after every step (host state, already synced).
+    let mut traj: Vec<Vec<[f64; 3]>> = vec![Vec::with_capacity(steps); scene.probes.len()];
     let bar = p.stages.progress(steps as u64, "steps");
     for k in 0..steps {
         let t = Instant::now();
@@ -356,6 +370,9 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
             )));
         }
         p.report.energy.push(e);
+        for (t, pr) in traj.iter_mut().zip(&scene.probes) {
+            t.push(sim.displacement(pr.point).unwrap_or([f64::NAN; 3]));
+        }
         if every > 0 && (k + 1) % every == 0 && k + 1 < steps {
             let mut m = p.surface.visual.clone();
             m.positions = sim.deform(&rest);
@@ -400,31 +417,49 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
         }),
     );
     p.report.put("model", sim.extra());
+    let named: serde_json::Map<String, serde_json::Value> = scene
+        .probes
+        .iter()
+        .zip(traj)
+        .map(|(pr, t)| (pr.name.clone(), serde_json::json!(t)))
+        .collect();
+    p.report.put("probe_trajectory", named);
     p.report.write(dir)?;
     Ok(p.report)
 }
 
 pub fn prepare_file(scene: &Path, dir: &Path, backend: BackendChoice) -> Result<()> {
     let scene = Scene::from_file(scene)?;
-    let exec = Exec::from_choice(backend)?;
-    let r = prepare(&scene, dir, &exec)?;
+    let chosen = Exec::choose(backend)?;
+    let mut r = prepare(&scene, dir, &chosen.exec)?;
+    r.backend.reason = chosen.reason.clone();
+    r.write(dir)?;
     println!(
-        "prepared '{}': {} material voxels -> {}",
+        "prepared '{}' on {} ({}): {} material voxels -> {}",
         r.scene,
+        r.backend.adapter,
+        chosen.reason,
         r.counts.voxels,
         dir.display()
     );
     Ok(())
 }
 
-pub fn run_file(scene: &Path, dir: &Path, backend: BackendChoice, opts: RunOptions) -> Result<()> {
+pub fn run_file(
+    scene: &Path,
+    dir: &Path,
+    backend: BackendChoice,
+    mut opts: RunOptions,
+) -> Result<()> {
     let scene = Scene::from_file(scene)?;
-    let exec = Exec::from_choice(backend)?;
-    let r = run(&scene, dir, &exec, &opts)?;
+    let chosen = Exec::choose(backend)?;
+    opts.backend_reason = Some(chosen.reason.clone());
+    let r = run(&scene, dir, &chosen.exec, &opts)?;
     println!(
-        "ran '{}' on {}: {} material voxels -> {}",
+        "ran '{}' on {} ({}): {} material voxels -> {}",
         r.scene,
         r.backend.adapter,
+        chosen.reason,
         r.counts.voxels,
         dir.join("report.json").display()
     );
@@ -435,18 +470,20 @@ pub fn run_file(scene: &Path, dir: &Path, backend: BackendChoice, opts: RunOptio
 /// fields in `DIR/maps` and pictures of the rest and final states.
 pub fn demo(dir: &Path, backend: BackendChoice, steps: Option<usize>) -> Result<()> {
     let scene = Scene::from_str(DEMO_SCENE, "<embedded steak.toml>")?;
-    let exec = Exec::from_choice(backend)?;
+    let chosen = Exec::choose(backend)?;
     let opts = RunOptions {
         steps,
         every: None,
         png: true,
         maps: Some("maps".into()),
+        backend_reason: Some(chosen.reason.clone()),
     };
-    let r = run(&scene, dir, &exec, &opts)?;
+    let r = run(&scene, dir, &chosen.exec, &opts)?;
     println!(
-        "demo '{}' on {}: {} voxels, {} frames, {} integration points, {} steps at {:.2} ms/step -> {}",
+        "demo '{}' on {} ({}): {} voxels, {} frames, {} integration points, {} steps at {:.2} ms/step -> {}",
         r.scene,
         r.backend.adapter,
+        chosen.reason,
         r.counts.voxels,
         r.counts.frames,
         r.counts.integration_points,

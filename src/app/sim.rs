@@ -30,6 +30,7 @@ pub trait Simulation {
     fn inspect(&self, _dir: &std::path::Path, _grid: &crate::voxel::VoxelGrid) -> Result<()> {
         Ok(())
     }
-    /// Total energy: kinetic + elastic + potential of gravity and loads (after `sync`).
-    fn energy(&mut self) -> Result<f64>;
+    /// Total energy: kinetic + elastic + potential of gravity and loads, of the
+    /// host state (after `sync`). A query: it changes nothing (`&self`).
+    fn energy(&self) -> Result<f64>;
 }

@@ -163,14 +163,20 @@ fn executors(choices: &[BackendChoice]) -> Result<Vec<(Backend, Exec)>> {
     for c in choices {
         let b = match c {
             BackendChoice::Cpu => Some((Backend::Cpu, Exec::Cpu)),
-            BackendChoice::Gpu | BackendChoice::Auto => {
+            BackendChoice::Gpu => {
                 if gpu.is_none() {
-                    match Gpu::new() {
-                        Ok(g) => gpu = Some(Arc::new(g)),
-                        Err(e) if *c == BackendChoice::Gpu => return Err(e),
-                        Err(e) => {
-                            eprintln!("voxframe bench: no GPU adapter ({e}); CPU only");
-                        }
+                    gpu = Some(Arc::new(Gpu::new()?));
+                }
+                gpu.clone().map(|g| (Backend::Gpu, Exec::Gpu(g)))
+            }
+            // The same rule as `run`: a hardware adapter, or a software one only
+            // when WGPU_BACKEND / WGPU_ADAPTER_NAME names it.
+            BackendChoice::Auto => {
+                if gpu.is_none() {
+                    let c = Exec::choose(BackendChoice::Auto)?;
+                    match c.exec {
+                        Exec::Gpu(g) => gpu = Some(g),
+                        Exec::Cpu => eprintln!("voxframe bench: {}; CPU rows only", c.reason),
                     }
                 }
                 gpu.clone().map(|g| (Backend::Gpu, Exec::Gpu(g)))

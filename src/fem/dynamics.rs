@@ -255,9 +255,12 @@ impl HexModel {
 }
 
 impl HexModel {
-    /// Total force (elastic + gravity + loads) at displacement `u`, zero at fixed
-    /// DOFs; re-linearises (rotations). GPU path: the `rhs` kernel in static mode.
-    pub fn force_at(&mut self, u: &[f64]) -> Result<Vec<f64>> {
+    /// Changes the simulation: sets the state to displacement `u` at rest
+    /// (`v = 0`, host and GPU alike), re-linearises there (rotations) and returns
+    /// the total force (elastic + gravity + loads), zero at fixed DOFs. GPU path:
+    /// the `rhs` kernel in static mode. For the energy of the current state,
+    /// a query, see [`HexModel::energy`].
+    pub fn set_state_and_linearise(&mut self, u: &[f64]) -> Result<Vec<f64>> {
         let n = 3 * self.node_count();
         if u.len() != n {
             return Err(Error::Model(format!(
@@ -265,8 +268,10 @@ impl HexModel {
                 u.len()
             )));
         }
+        self.u.copy_from_slice(u);
+        self.v.iter_mut().for_each(|x| *x = 0.0);
         if let Some(g) = &self.gpu {
-            g.write_state(u, &vec![0.0; n]);
+            g.write_state(u, &self.v);
             g.set_params(&Params {
                 mode: 1,
                 s_f: 1.0,
@@ -290,7 +295,7 @@ impl HexModel {
         Ok(f)
     }
 
-    /// `K̂ v = −(∂f/∂u) v` at the last linearisation ([`Self::force_at`]), zero at
+    /// `K̂ v = −(∂f/∂u) v` at the last linearisation ([`Self::set_state_and_linearise`]), zero at
     /// fixed DOFs (and `v` taken as zero there). GPU path: the `apply` kernel.
     pub fn stiffness_product(&mut self, v: &[f64]) -> Result<Vec<f64>> {
         let n = 3 * self.node_count();

@@ -539,6 +539,47 @@ impl HexModel {
         }
     }
 
+    /// Elastic energy at displacement `u`, in f64 on the host; a query (no
+    /// rotation cache or GPU state is touched). Corotational: `½ wᵀ K w` with
+    /// `w = Rᵀx − X` per element, the potential whose gradient (rotation held)
+    /// is the corotational force; St Venant-Kirchhoff: `∫ μ E:E + λ/2 tr(E)²`.
+    pub fn elastic_energy(&self, u: &[f64]) -> f64 {
+        match self.params.law {
+            Law::Corotational => (0..self.element_count())
+                .map(|e| {
+                    let x = self.local_positions(e, u);
+                    let r = hex::polar_rotation(&hex::centre_gradient(&x, self.size));
+                    let mut w = [0.0; 24];
+                    for k in 0..8 {
+                        let c = hex::corner(k);
+                        for a in 0..3 {
+                            w[3 * k + a] = r[a] * x[k][0] + r[3 + a] * x[k][1] + r[6 + a] * x[k][2]
+                                - c[a] * self.size;
+                        }
+                    }
+                    let k = &self.matrices.stiffness[e * 576..(e + 1) * 576];
+                    let kw: f64 = (0..24)
+                        .map(|i| w[i] * (0..24).map(|j| k[i * 24 + j] * w[j]).sum::<f64>())
+                        .sum();
+                    0.5 * kw
+                })
+                .sum(),
+            Law::StVenantKirchhoff => super::stvk::energy(self, u),
+        }
+    }
+
+    /// Total energy of the host state `(u, v)`: kinetic + elastic + potential of
+    /// gravity and loads (`−u·f_ext`). A query: on the GPU path call
+    /// [`Self::sync`] first so that `u`, `v` are current.
+    pub fn energy(&self) -> f64 {
+        let m = &self.mass;
+        let mut e = self.elastic_energy(&self.u);
+        for i in 0..self.u.len() {
+            e += 0.5 * m[i] * self.v[i] * self.v[i] - self.u[i] * self.fext[i];
+        }
+        e
+    }
+
     /// Elastic force at displacement `u` (re-linearises).
     pub(crate) fn elastic_force(&mut self, u: &[f64], f: &mut [f64]) {
         match self.params.law {

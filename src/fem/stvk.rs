@@ -84,6 +84,25 @@ pub fn force(model: &HexModel, u: &[f64], f: &mut [f64]) {
     }
 }
 
+/// Elastic energy `Σ_g w_g h³ (μ E:E + λ/2 tr(E)²)` at `u` (the potential of [`force`]).
+pub fn energy(model: &HexModel, u: &[f64]) -> f64 {
+    let h = model.size;
+    let mut w = 0.0;
+    for e in 0..model.element_count() {
+        let v = model.topology().elements[e].voxels[0] as usize;
+        let (l, m) = (model.material.lambda[v], model.material.mu[v]);
+        let x = nodal(model, e, u);
+        for gp in hex::gauss_points() {
+            let fm = gradient(&x, &hex::gradients(gp), h, true);
+            let g = green_strain(&fm);
+            let tr = g[0] + g[4] + g[8];
+            let ee: f64 = g.iter().map(|a| a * a).sum();
+            w += 0.125 * h * h * h * (m * ee + 0.5 * l * tr * tr);
+        }
+    }
+    w
+}
+
 /// Adds `(∂f/∂u)(u) · dv` into `out`.
 pub fn df(model: &HexModel, u: &[f64], dv: &[f64], out: &mut [f64]) {
     let h = model.size;

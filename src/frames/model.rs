@@ -223,44 +223,14 @@ impl FrameModel {
         let mut f = vec![0.0; self.ndof()];
         let mut energy = 0.0;
         let dq = self.params.blending == Blending::DualQuaternion;
-        self.cache.clear();
-        self.dq_df.clear();
+        let (cache, dq_df) = self.sample_stresses(dq);
+        for (r, ps) in self.rot.iter_mut().zip(&cache) {
+            *r = ps.strain.rot;
+        }
+        self.cache = cache;
+        self.dq_df = dq_df;
         let mut fa = vec![0.0; 3 * d];
         let mut pr = vec![0.0; nd];
-        for (si, s) in self.samples.samples.iter().enumerate() {
-            let (fm, dfs) = if dq {
-                let (fm, dfs) = dual_quat::deformation(&self.state, s.x, &s.influences);
-                (fm, dfs)
-            } else {
-                let mut fm = DMat3::ZERO;
-                for (j, &(fr, _, _)) in s.influences.iter().enumerate() {
-                    fm += mapping::a_times_g(self.state.a_of(fr as usize), &self.g[si][j], d);
-                }
-                (fm, Vec::new())
-            };
-            let ps = point_stress(
-                self.params.strain,
-                self.params.law,
-                &s.law,
-                fm,
-                self.rot[si],
-            );
-            self.rot[si] = ps.strain.rot;
-            self.cache.push(ps);
-            if dq {
-                self.dq_df.push(dfs);
-            }
-        }
-        if let Some(en) = &self.enhanced {
-            let eps: Vec<DMat3> = self.cache.iter().map(|c| c.strain.eps).collect();
-            let et = en.relax(&self.samples, &eps);
-            for ((ps, s), e) in self.cache.iter_mut().zip(&self.samples.samples).zip(et) {
-                let full = ps.strain.eps + e;
-                ps.sigma = super::enhanced::Enhanced::stress(&s.law, full);
-                ps.energy = 0.5 * ddot(ps.sigma, full);
-                ps.piola = ps.strain.pull(ps.sigma);
-            }
-        }
         for (si, s) in self.samples.samples.iter().enumerate() {
             let ps = &self.cache[si];
             energy += s.volume * ps.energy;
@@ -282,6 +252,64 @@ impl FrameModel {
         }
         self.last_energy = energy;
         (f, energy)
+    }
+
+    /// Elastic energy W at the current host state, recomputed; a query (no
+    /// tangent cache or rotation warm start is touched, unlike [`Self::forces`]).
+    /// After GPU steps call [`Self::sync`] first.
+    pub fn strain_energy(&self) -> f64 {
+        let (cache, _) = self.sample_stresses(false);
+        self.samples
+            .samples
+            .iter()
+            .zip(&cache)
+            .map(|(s, ps)| s.volume * ps.energy)
+            .sum()
+    }
+
+    /// `F → ε → σ → P` at every sample (enhanced strain relaxed), and with
+    /// `dq_derivatives` the dual-quaternion `∂F/∂q` per influence.
+    fn sample_stresses(
+        &self,
+        dq_derivatives: bool,
+    ) -> (Vec<crate::material::PointStress>, Vec<Vec<[DMat3; 6]>>) {
+        let dq = self.params.blending == Blending::DualQuaternion;
+        let d = self.state.d();
+        let mut cache = Vec::with_capacity(self.samples.samples.len());
+        let mut dq_df = Vec::new();
+        for (si, s) in self.samples.samples.iter().enumerate() {
+            let fm = if dq {
+                let (fm, dfs) = dual_quat::deformation(&self.state, s.x, &s.influences);
+                if dq_derivatives {
+                    dq_df.push(dfs);
+                }
+                fm
+            } else {
+                let mut fm = DMat3::ZERO;
+                for (j, &(fr, _, _)) in s.influences.iter().enumerate() {
+                    fm += mapping::a_times_g(self.state.a_of(fr as usize), &self.g[si][j], d);
+                }
+                fm
+            };
+            cache.push(point_stress(
+                self.params.strain,
+                self.params.law,
+                &s.law,
+                fm,
+                self.rot[si],
+            ));
+        }
+        if let Some(en) = &self.enhanced {
+            let eps: Vec<DMat3> = cache.iter().map(|c| c.strain.eps).collect();
+            let et = en.relax(&self.samples, &eps);
+            for ((ps, s), e) in cache.iter_mut().zip(&self.samples.samples).zip(et) {
+                let full = ps.strain.eps + e;
+                ps.sigma = super::enhanced::Enhanced::stress(&s.law, full);
+                ps.energy = 0.5 * ddot(ps.sigma, full);
+                ps.piola = ps.strain.pull(ps.sigma);
+            }
+        }
+        (cache, dq_df)
     }
 
     /// `δF` at sample `si` for a DOF direction `v` (all frames).

@@ -47,6 +47,8 @@ pub struct AdapterSummary {
     pub backend: String,
     pub device_type: String,
     pub driver: String,
+    /// A rasteriser on the CPU (lavapipe, llvmpipe, ...).
+    pub software: bool,
 }
 
 fn instance() -> wgpu::Instance {
@@ -85,12 +87,23 @@ pub fn list_adapters() -> Vec<AdapterSummary> {
         .collect()
 }
 
+/// lavapipe, llvmpipe, SwiftShader, WARP: rasterisers on the CPU, slower here
+/// than the plain Rust path.
+pub fn is_software_adapter(i: &wgpu::AdapterInfo) -> bool {
+    let n = i.name.to_lowercase();
+    i.device_type == wgpu::DeviceType::Cpu
+        || ["llvmpipe", "lavapipe", "swiftshader", "warp"]
+            .iter()
+            .any(|s| n.contains(s))
+}
+
 fn summarize(i: &wgpu::AdapterInfo) -> AdapterSummary {
     AdapterSummary {
         name: i.name.clone(),
         backend: format!("{:?}", i.backend),
         device_type: format!("{:?}", i.device_type),
         driver: format!("{} {}", i.driver, i.driver_info).trim().to_string(),
+        software: is_software_adapter(i),
     }
 }
 
@@ -104,6 +117,15 @@ impl Gpu {
     /// buffer (capped at the adapter's own limit): wgpu then enforces it, so
     /// tests run the z-slab path ([`slab`]) on small maps.
     pub fn with_binding_limit(max_binding: Option<u64>) -> Result<Self> {
+        Self::pick(max_binding, false)
+    }
+
+    /// [`Gpu::new`] restricted to hardware adapters (what `--backend auto` takes).
+    pub fn hardware() -> Result<Self> {
+        Self::pick(None, true)
+    }
+
+    fn pick(max_binding: Option<u64>, hardware_only: bool) -> Result<Self> {
         let inst = instance();
         let mut adapters = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()));
         if let Ok(want) = std::env::var("WGPU_ADAPTER_NAME") {
@@ -113,6 +135,12 @@ impl Gpu {
                 return Err(Error::Gpu(format!(
                     "no adapter matches WGPU_ADAPTER_NAME={want}"
                 )));
+            }
+        }
+        if hardware_only {
+            adapters.retain(|a| !is_software_adapter(&a.get_info()));
+            if adapters.is_empty() {
+                return Err(Error::Gpu("no hardware adapter".into()));
             }
         }
         adapters.sort_by_key(|a| {
@@ -205,9 +233,7 @@ impl Gpu {
 
     /// True on CPU-emulated adapters (lavapipe, llvmpipe): their timings are not GPU timings.
     pub fn is_software(&self) -> bool {
-        self.info.device_type == wgpu::DeviceType::Cpu
-            || self.info.name.to_lowercase().contains("llvmpipe")
-            || self.info.name.to_lowercase().contains("lavapipe")
+        is_software_adapter(&self.info)
     }
 
     pub fn summary(&self) -> AdapterSummary {
@@ -348,27 +374,82 @@ pub enum Exec {
 )]
 #[serde(rename_all = "lowercase")]
 pub enum BackendChoice {
-    /// GPU when an adapter exists, else CPU (with a warning).
+    /// A hardware adapter when one exists, else the CPU path (see [`Exec::choose`]).
     #[default]
     Auto,
     Gpu,
     Cpu,
 }
 
+/// The executor a [`BackendChoice`] resolved to, and why (for report.json and
+/// the one-line summary).
+pub struct Chosen {
+    pub exec: Exec,
+    pub reason: String,
+}
+
+/// True when the environment names an adapter or backend (`WGPU_ADAPTER_NAME`,
+/// `WGPU_BACKEND`): then `auto` takes what it names, software or not.
+fn adapter_named_by_env() -> Option<String> {
+    ["WGPU_ADAPTER_NAME", "WGPU_BACKEND"]
+        .into_iter()
+        .find_map(|k| match std::env::var(k) {
+            Ok(v) if !v.trim().is_empty() => Some(format!("{k}={v}")),
+            _ => None,
+        })
+}
+
 impl Exec {
-    /// Resolves a choice: `Gpu` fails without an adapter, `Auto` falls back to the CPU.
-    pub fn from_choice(c: BackendChoice) -> Result<Exec> {
+    /// Resolves a choice: `Gpu` takes the best adapter, software ones included,
+    /// and fails without one; `Cpu` is the plain Rust path; `Auto` takes a
+    /// hardware adapter (discrete or integrated), else the CPU path, since a
+    /// software rasteriser (lavapipe, llvmpipe) is 3-1000x slower than it. A
+    /// software adapter is used by `Auto` only when `WGPU_ADAPTER_NAME` or
+    /// `WGPU_BACKEND` names it.
+    ///
+    /// ```no_run
+    /// use voxframe::gpu::{BackendChoice, Exec};
+    /// let c = Exec::choose(BackendChoice::Auto).unwrap();
+    /// println!("{}", c.reason);
+    /// ```
+    pub fn choose(c: BackendChoice) -> Result<Chosen> {
+        let gpu = |g: Gpu, why: String| Chosen {
+            reason: format!("{why}: {} ({})", g.info.name, g.backend_name()),
+            exec: Exec::Gpu(Arc::new(g)),
+        };
         match c {
-            BackendChoice::Cpu => Ok(Exec::Cpu),
-            BackendChoice::Gpu => Ok(Exec::Gpu(Arc::new(Gpu::new()?))),
-            BackendChoice::Auto => match Gpu::new() {
-                Ok(g) => Ok(Exec::Gpu(Arc::new(g))),
-                Err(e) => {
-                    eprintln!("voxframe: warning: {e}; running on the CPU path");
-                    Ok(Exec::Cpu)
+            BackendChoice::Cpu => Ok(Chosen {
+                exec: Exec::Cpu,
+                reason: "--backend cpu".into(),
+            }),
+            BackendChoice::Gpu => Ok(gpu(Gpu::new()?, "--backend gpu".into())),
+            BackendChoice::Auto => {
+                let found = match adapter_named_by_env() {
+                    Some(env) => Gpu::new().map(|g| (g, format!("auto, {env}"))),
+                    None => Gpu::hardware().map(|g| (g, "auto, hardware adapter".into())),
+                };
+                match found {
+                    Ok((g, why)) => Ok(gpu(g, why)),
+                    Err(e) => {
+                        let software = list_adapters().iter().any(|a| a.software);
+                        let reason = if software && adapter_named_by_env().is_none() {
+                            "auto: no hardware adapter, only software ones (the CPU path is faster; --backend gpu uses them)".to_string()
+                        } else {
+                            format!("auto: {e}")
+                        };
+                        Ok(Chosen {
+                            exec: Exec::Cpu,
+                            reason,
+                        })
+                    }
                 }
-            },
+            }
         }
+    }
+
+    /// [`Exec::choose`] without the reason.
+    pub fn from_choice(c: BackendChoice) -> Result<Exec> {
+        Ok(Self::choose(c)?.exec)
     }
     pub fn gpu(&self) -> Option<&Arc<Gpu>> {
         match self {

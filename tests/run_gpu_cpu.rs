@@ -1,0 +1,156 @@
+//! Whole runs through `app::run`, GPU against CPU, for every model in dynamic
+//! and static mode. A per-kernel test cannot catch a state bug: the hexfem
+//! energy query once wrote `(u, 0)` into the GPU state, so every GPU dynamic run
+//! restarted from rest after each step while each kernel still matched its twin.
+
+mod common;
+
+use voxframe::app::{run, RunOptions};
+use voxframe::gpu::Exec;
+use voxframe::report::Report;
+use voxframe::scene::Scene;
+
+/// A 0.2 m cantilever, 10 × 3 × 3 voxels of 2 cm, clamped at x = 0, under gravity.
+fn beam(model: &str, mode: &str) -> Scene {
+    let text = format!(
+        r#"
+name = "beam"
+[volume]
+shape = "box"
+size = [0.2, 0.06, 0.06]
+voxel = 0.02
+[material]
+young = 2e5
+poisson = 0.3
+density = 1000.0
+[model]
+{model}
+[solver]
+mode = "{mode}"
+dt = 0.01
+steps = 50
+gravity = [0.0, -9.81, 0.0]
+rayleigh_mass = 0.05
+rayleigh_stiffness = 0.0
+[[fixed]]
+box = [[-0.01, -0.01, -0.01], [0.02, 0.07, 0.07]]
+[[probe]]
+name = "tip"
+point = [0.19, 0.03, 0.03]
+[[probe]]
+name = "mid"
+point = [0.11, 0.03, 0.03]
+"#
+    );
+    Scene::from_str(&text, "<beam>").unwrap()
+}
+
+fn trajectory(r: &Report, probe: &str) -> Vec<[f64; 3]> {
+    serde_json::from_value(r.extra["probe_trajectory"][probe].clone()).unwrap()
+}
+
+/// Runs `scene` on both paths; returns the largest probe difference over the
+/// trajectory relative to the motion's scale (largest displacement seen).
+fn compare(scene: &Scene, tag: &str) -> f64 {
+    let Some(gpu) = common::gpu() else {
+        return 0.0;
+    };
+    let base = std::env::temp_dir().join(format!("voxframe-run-gpu-cpu-{tag}"));
+    let opts = RunOptions::default();
+    let rc = run(scene, &base.join("cpu"), &Exec::Cpu, &opts).unwrap();
+    let rg = run(scene, &base.join("gpu"), &Exec::Gpu(gpu.gpu.clone()), &opts).unwrap();
+    let (mut diff, mut scale) = (0.0f64, 0.0f64);
+    for probe in ["tip", "mid"] {
+        let (tc, tg) = (trajectory(&rc, probe), trajectory(&rg, probe));
+        assert_eq!(tc.len(), tg.len());
+        for (c, g) in tc.iter().zip(&tg) {
+            for a in 0..3 {
+                scale = scale.max(c[a].abs());
+                diff = diff.max((c[a] - g[a]).abs());
+            }
+        }
+    }
+    assert!(scale > 1e-4, "{tag}: nothing moved (scale {scale:.2e} m)");
+    let e = diff / scale;
+    eprintln!(
+        "{tag}: {} steps, motion scale {scale:.3e} m, max probe diff {diff:.3e} m ({e:.2e}); energy cpu {:.4e} gpu {:.4e}",
+        rc.energy.len(),
+        rc.energy.last().unwrap(),
+        rg.energy.last().unwrap()
+    );
+    e
+}
+
+/// A dynamic run must oscillate: the tip passes its static deflection and comes
+/// back (a run that loses its velocity every step only creeps down).
+fn assert_oscillates(scene: &Scene, tag: &str) {
+    let r = run(
+        scene,
+        &std::env::temp_dir().join(format!("voxframe-run-osc-{tag}")),
+        &Exec::Cpu,
+        &RunOptions::default(),
+    )
+    .unwrap();
+    let y: Vec<f64> = trajectory(&r, "tip").iter().map(|d| d[1]).collect();
+    let min = y.iter().cloned().fold(f64::INFINITY, f64::min);
+    let rebound = y
+        .iter()
+        .skip_while(|&&v| v > min)
+        .cloned()
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        rebound - min > 0.2 * min.abs(),
+        "{tag}: no rebound ({min:.3e} -> {rebound:.3e})"
+    );
+}
+
+// Tolerance: the GPU solves in f32 (CG floor 1e-5 relative), the CPU in f64;
+// over 50 steps the trajectories agree to ~1e-5–1e-4 of the motion. 1e-3 is
+// the issue's bound and far below the 100 % a lost velocity causes.
+const TOL: f64 = 1e-3;
+
+#[test]
+fn hexfem_dynamic_level0_matches() {
+    let s = beam(r#"kind = "hexfem""#, "dynamic");
+    assert_oscillates(&s, "hex0");
+    let e = compare(&s, "hex0-dyn");
+    assert!(e < TOL, "hexfem level 0 dynamic: {e:.2e}");
+}
+
+#[test]
+fn hexfem_dynamic_level1_matches() {
+    let s = beam(
+        "kind = \"hexfem\"\nlevels = 1\nstrain = \"corotational\"",
+        "dynamic",
+    );
+    let e = compare(&s, "hex1-dyn");
+    assert!(e < TOL, "hexfem level 1 dynamic: {e:.2e}");
+}
+
+#[test]
+fn hexfem_static_matches() {
+    let s = beam(r#"kind = "hexfem""#, "static");
+    let e = compare(&s, "hex0-static");
+    assert!(e < TOL, "hexfem static: {e:.2e}");
+}
+
+#[test]
+fn frames_dynamic_matches() {
+    let s = beam(
+        "kind = \"frames\"\nframes = 4\nframe_type = \"affine\"\nintegration_points = 24\nstrain = \"corotational\"",
+        "dynamic",
+    );
+    assert_oscillates(&s, "frames");
+    let e = compare(&s, "frames-dyn");
+    assert!(e < TOL, "frames dynamic: {e:.2e}");
+}
+
+#[test]
+fn frames_static_matches() {
+    let s = beam(
+        "kind = \"frames\"\nframes = 4\nframe_type = \"affine\"\nintegration_points = 24\nstrain = \"corotational\"",
+        "static",
+    );
+    let e = compare(&s, "frames-static");
+    assert!(e < TOL, "frames static: {e:.2e}");
+}
