@@ -154,3 +154,43 @@ fn frames_static_matches() {
     let e = compare(&s, "frames-static");
     assert!(e < TOL, "frames static: {e:.2e}");
 }
+
+/// A fixed CG budget is a valid setting (SOFA's benchmarks run exactly 25 CG
+/// iterations per step): `cg_tolerance = 0` with `cg_iterations = N` runs N
+/// iterations per step on both paths, and a step that stops at its budget is a
+/// warning in report.json, never a failed run.
+#[test]
+fn fixed_cg_budget_runs_exactly_n_iterations() {
+    let text = |model: &str| {
+        let s = beam(model, "dynamic");
+        let mut s = s;
+        s.solver.steps = 5;
+        s.solver.cg_iterations = 7;
+        s.solver.cg_tolerance = 0.0;
+        // One linear solve per step, as SOFA's benchmark (hexfem defaults to
+        // up to 4 Newton iterations, each with its own budget).
+        s.solver.step_newton_iterations = 1;
+        s
+    };
+    let hex = text(r#"kind = "hexfem""#);
+    let frames = text("kind = \"frames\"\nframes = 4\nframe_type = \"affine\"\nintegration_points = 24\nstrain = \"corotational\"");
+    let gpu = common::gpu();
+    let mut execs = vec![("cpu", Exec::Cpu)];
+    if let Some(g) = &gpu {
+        execs.push(("gpu", Exec::Gpu(g.gpu.clone())));
+    }
+    for (tag, scene) in [("hex", &hex), ("frames", &frames)] {
+        for (b, exec) in &execs {
+            let dir = std::env::temp_dir().join(format!("voxframe-budget-{tag}-{b}"));
+            let r = run(scene, &dir, exec, &RunOptions::default()).unwrap();
+            let cg: Vec<usize> =
+                serde_json::from_value(r.extra["solver"]["cg_iterations"].clone()).unwrap();
+            eprintln!("{tag} on {b}: cg iterations per step {cg:?}");
+            assert_eq!(cg.len(), 5);
+            assert!(cg.iter().all(|&n| n == 7), "{tag} on {b}: {cg:?}");
+            let w = r.extra["solver"]["warnings"].as_array().unwrap();
+            assert_eq!(w.len(), 1, "{tag} on {b}: {w:?}");
+            assert!(w[0].as_str().unwrap().contains("CG budget"));
+        }
+    }
+}

@@ -76,7 +76,12 @@ pub fn params(scene: &Scene, grid: &VoxelGrid) -> Result<HexParams> {
             dt: s.dt,
             rayleigh_mass: s.rayleigh_mass,
             rayleigh_stiffness: s.rayleigh_stiffness,
-            cg: cg.clone(),
+            // A dynamic step that stops at its CG budget is reported (run loop
+            // warning), never a failed run.
+            cg: CgParams {
+                require_convergence: false,
+                ..cg.clone()
+            },
             newton_iterations: s.step_newton_iterations as usize,
             newton_tolerance: s.step_newton_tolerance,
         },

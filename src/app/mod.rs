@@ -404,6 +404,19 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     p.report.timings_ms.init = p.stages.times.clone();
     p.report.set_step_times(&times);
     let cg: Vec<usize> = infos.iter().map(|i| i.cg_iterations).collect();
+    let mut warnings = Vec::new();
+    let capped: Vec<&sim::StepInfo> = infos.iter().filter(|i| !i.converged).collect();
+    if mode == SolverMode::Dynamic && !capped.is_empty() {
+        let worst = capped.iter().map(|i| i.residual).fold(0.0, f64::max);
+        let w = format!(
+            "{} of {steps} steps stopped at their CG budget (cg_iterations = {}, cg_tolerance = {:e}); largest relative residual {worst:.3e}",
+            capped.len(),
+            scene.solver.cg_iterations,
+            scene.solver.cg_tolerance
+        );
+        eprintln!("voxframe: warning: {w}");
+        warnings.push(w);
+    }
     p.report.put(
         "solver",
         serde_json::json!({
@@ -414,6 +427,7 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
             "residuals": infos.iter().map(|i| i.residual).collect::<Vec<_>>(),
             "newton_iterations": infos.iter().map(|i| i.newton_iterations).collect::<Vec<_>>(),
             "all_converged": infos.iter().all(|i| i.converged),
+            "warnings": warnings,
         }),
     );
     p.report.put("model", sim.extra());

@@ -11,9 +11,15 @@ use crate::solve::{self, CgParams, CgResult};
 /// tolerance is the caller's.)
 pub const GPU_CG_FLOOR: f64 = 1e-5;
 
+/// Tolerance 0 is a fixed budget (exactly `max_iterations`, as SOFA's
+/// benchmarks run) and stays 0.
 fn gpu_cg(p: &CgParams) -> CgParams {
     CgParams {
-        tolerance: p.tolerance.max(GPU_CG_FLOOR),
+        tolerance: if p.tolerance == 0.0 {
+            0.0
+        } else {
+            p.tolerance.max(GPU_CG_FLOOR)
+        },
         ..p.clone()
     }
 }
@@ -43,8 +49,13 @@ pub struct HexStaticReport {
 impl HexModel {
     /// The CG tolerance a dynamic step uses: `euler.cg.tolerance / sqrt(contrast)`,
     /// at least 1e-13 (see [`Self::step`]; the GPU floors it at [`GPU_CG_FLOOR`]).
+    /// A tolerance of 0 is a fixed CG budget and stays 0.
     pub fn step_cg_tolerance(&self) -> f64 {
-        (self.params.euler.cg.tolerance / self.contrast.sqrt()).max(1e-13)
+        let t = self.params.euler.cg.tolerance;
+        if t == 0.0 {
+            return 0.0;
+        }
+        (t / self.contrast.sqrt()).max(1e-13)
     }
 
     /// One implicit Euler step (eq. 5.5) with `params.euler`, with up to

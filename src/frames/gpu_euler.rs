@@ -249,7 +249,11 @@ impl FrameModel {
         let g = self.gpu_ref()?;
         let params = crate::solve::CgParams {
             max_iterations: self.params.cg_max_iterations,
-            tolerance: self.params.cg_tolerance.max(1e-5),
+            // f32 floor; 0 is a fixed budget (exactly cg_max_iterations).
+            tolerance: match self.params.cg_tolerance {
+                0.0 => 0.0,
+                t => t.max(1e-5),
+            },
             check_every: 8,
             require_convergence: false,
         };
