@@ -194,3 +194,33 @@ fn fixed_cg_budget_runs_exactly_n_iterations() {
         }
     }
 }
+
+/// report.json counts what the GPU path costs per step; the CPU path records no
+/// GPU work at all, and a GPU step dispatches kernels and reads back the state.
+#[test]
+fn report_counts_gpu_work_per_step() {
+    let s = beam(r#"kind = "hexfem""#, "dynamic");
+    let mut s = s;
+    s.solver.steps = 4;
+    let dir = std::env::temp_dir().join("voxframe-counters");
+    let rc = run(&s, &dir.join("cpu"), &Exec::Cpu, &RunOptions::default()).unwrap();
+    let g = &rc.extra["gpu"];
+    assert_eq!(g["dispatches_per_step"].as_f64(), Some(0.0), "{g}");
+    assert_eq!(g["readbacks_per_step"].as_f64(), Some(0.0), "{g}");
+    assert!(rc.extra["memory"]["peak_resident_bytes"].as_u64().unwrap() > 1 << 20);
+    let Some(gpu) = common::gpu() else { return };
+    let rg = run(
+        &s,
+        &dir.join("gpu"),
+        &Exec::Gpu(gpu.gpu.clone()),
+        &RunOptions::default(),
+    )
+    .unwrap();
+    let g = &rg.extra["gpu"];
+    eprintln!("hexfem gpu counters: {g}");
+    assert!(g["dispatches_per_step"].as_f64().unwrap() >= 3.0, "{g}");
+    // At least the state readback the run loop asks for each step.
+    assert!(g["readbacks_per_step"].as_f64().unwrap() >= 1.0, "{g}");
+    assert!(g["bytes_read_per_step"].as_f64().unwrap() > 0.0, "{g}");
+    assert!(g["buffer_bytes_allocated"].as_u64().unwrap() > 0, "{g}");
+}

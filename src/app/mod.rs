@@ -355,6 +355,7 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     // Probe displacements after every step (host state, already synced).
     let mut traj: Vec<Vec<[f64; 3]>> = vec![Vec::with_capacity(steps); scene.probes.len()];
     let bar = p.stages.progress(steps as u64, "steps");
+    let steps_start = crate::gpu::counters::snapshot();
     for k in 0..steps {
         let t = Instant::now();
         let info = sim.step(mode)?;
@@ -381,6 +382,7 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
         bar.inc(1);
     }
     bar.finish_and_clear();
+    let spent = crate::gpu::counters::snapshot().since(&steps_start);
     let mut fin = p.surface.visual.clone();
     fin.positions = sim.deform(&rest);
     write_surface(dir, "surface_final", &fin)?;
@@ -431,6 +433,22 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
         }),
     );
     p.report.put("model", sim.extra());
+    // What the GPU path cost the host per step (the run loop's own readbacks for
+    // the energy and probes included), and the process's memory.
+    let per = |x: u64| x as f64 / steps.max(1) as f64;
+    p.report.put(
+        "gpu",
+        serde_json::json!({
+            "dispatches_per_step": per(spent.dispatches),
+            "readbacks_per_step": per(spent.readbacks),
+            "bytes_read_per_step": per(spent.bytes_read),
+            "buffer_bytes_allocated": crate::gpu::counters::snapshot().bytes_allocated,
+        }),
+    );
+    p.report.put(
+        "memory",
+        serde_json::json!({ "peak_resident_bytes": crate::gpu::counters::peak_resident_bytes() }),
+    );
     let named: serde_json::Map<String, serde_json::Value> = scene
         .probes
         .iter()

@@ -3,7 +3,7 @@
 //! Readback copies into a `MAP_READ` staging buffer, maps it and waits; callers
 //! read back only what the user asked for, never inside a per-step loop.
 
-use super::Gpu;
+use super::{counters, Gpu};
 use crate::error::{Error, Result};
 use wgpu::util::DeviceExt;
 
@@ -18,6 +18,7 @@ const MIN_BYTES: usize = 16;
 /// A storage buffer initialised with `data`.
 pub fn storage<T: bytemuck::Pod>(gpu: &Gpu, label: &str, data: &[T]) -> wgpu::Buffer {
     let bytes: &[u8] = bytemuck::cast_slice(data);
+    counters::allocated(bytes.len().max(MIN_BYTES) as u64);
     if bytes.len() < MIN_BYTES {
         let mut padded = bytes.to_vec();
         padded.resize(MIN_BYTES, 0);
@@ -39,9 +40,11 @@ pub fn storage<T: bytemuck::Pod>(gpu: &Gpu, label: &str, data: &[T]) -> wgpu::Bu
 
 /// A zero-filled storage buffer of `bytes` bytes (rounded up to 16).
 pub fn storage_zeroed(gpu: &Gpu, label: &str, bytes: usize) -> wgpu::Buffer {
+    let size = bytes.max(MIN_BYTES).next_multiple_of(4) as u64;
+    counters::allocated(size);
     gpu.device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
-        size: bytes.max(MIN_BYTES).next_multiple_of(4) as u64,
+        size,
         usage: STORAGE,
         mapped_at_creation: false,
     })
@@ -51,6 +54,7 @@ pub fn storage_zeroed(gpu: &Gpu, label: &str, bytes: usize) -> wgpu::Buffer {
 pub fn uniform<T: bytemuck::Pod>(gpu: &Gpu, label: &str, value: &T) -> wgpu::Buffer {
     let mut bytes = bytemuck::bytes_of(value).to_vec();
     bytes.resize(bytes.len().max(MIN_BYTES).next_multiple_of(16), 0);
+    counters::allocated(bytes.len() as u64);
     gpu.device
         .create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some(label),
@@ -79,17 +83,27 @@ pub fn read<T: bytemuck::Pod>(gpu: &Gpu, buf: &wgpu::Buffer, count: usize) -> Re
         )));
     }
     let size = bytes.next_multiple_of(4);
-    let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("staging"),
-        size,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
+    // Reuse the last staging buffer when it is large enough (readbacks are
+    // blocking, so one at a time per device; a concurrent one makes its own).
+    let cached = gpu
+        .staging
+        .lock()
+        .ok()
+        .and_then(|mut s| s.take())
+        .filter(|b| b.size() >= size);
+    let staging = cached.unwrap_or_else(|| {
+        gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("staging"),
+            size: size.next_power_of_two().max(256),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
     });
     let mut enc = gpu.device.create_command_encoder(&Default::default());
     enc.copy_buffer_to_buffer(buf, 0, &staging, 0, size);
     gpu.queue.submit([enc.finish()]);
     let (tx, rx) = std::sync::mpsc::channel();
-    staging.map_async(wgpu::MapMode::Read, .., move |r| {
+    staging.map_async(wgpu::MapMode::Read, ..size, move |r| {
         let _ = tx.send(r);
     });
     gpu.wait()?;
@@ -98,11 +112,15 @@ pub fn read<T: bytemuck::Pod>(gpu: &Gpu, buf: &wgpu::Buffer, count: usize) -> Re
         .map_err(|e| Error::Gpu(format!("map: {e}")))?;
     let out = {
         let view = staging
-            .get_mapped_range(..)
+            .get_mapped_range(..size)
             .map_err(|e| Error::Gpu(format!("map: {e}")))?;
         bytemuck::pod_collect_to_vec::<u8, T>(&view[..bytes as usize])
     };
     staging.unmap();
+    if let Ok(mut s) = gpu.staging.lock() {
+        *s = Some(staging);
+    }
+    counters::read_back(bytes);
     Ok(out)
 }
 
@@ -116,6 +134,7 @@ pub fn with_usage<T: bytemuck::Pod>(
 ) -> wgpu::Buffer {
     let mut bytes = bytemuck::cast_slice::<T, u8>(data).to_vec();
     bytes.resize(bytes.len().max(MIN_BYTES).next_multiple_of(4), 0);
+    counters::allocated(bytes.len() as u64);
     gpu.device
         .create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some(label),

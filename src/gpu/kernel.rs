@@ -161,6 +161,7 @@ pub fn dispatch(
         pass.set_bind_group(i as u32, *g, &[]);
     }
     pass.dispatch_workgroups(grid[0], grid[1], grid[2]);
+    super::counters::dispatched();
 }
 
 /// Convenience: build-or-fetch the pipeline, bind `buffers` as group 0, dispatch

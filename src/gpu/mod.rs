@@ -14,6 +14,7 @@
 //! ```
 
 pub mod buffer;
+pub mod counters;
 pub mod kernel;
 pub mod slab;
 pub mod timing;
@@ -38,6 +39,8 @@ pub struct Gpu {
     pub limits: wgpu::Limits,
     pub caps: Capabilities,
     pipelines: Mutex<HashMap<String, Arc<wgpu::ComputePipeline>>>,
+    /// The readback staging buffer, reused while large enough.
+    pub(crate) staging: Mutex<Option<wgpu::Buffer>>,
 }
 
 /// One adapter as `voxframe info` lists it.
@@ -223,6 +226,7 @@ impl Gpu {
             info,
             caps,
             pipelines: Mutex::new(HashMap::new()),
+            staging: Mutex::new(None),
         }
     }
 
