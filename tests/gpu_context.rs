@@ -33,9 +33,48 @@ fn from_device_wraps_an_embedders_device() {
         .find(|a| a.get_info().name == ours.info.name)
         .expect("same adapter");
     let info = adapter.get_info();
+    // Default limits (8 storage buffers per stage) are too few for voxframe's
+    // kernels: refused with one line naming the limit.
     let (device, queue) = pollster::block_on(adapter.request_device(&Default::default())).unwrap();
+    let e = Gpu::from_device(device, queue, info.clone())
+        .err()
+        .expect("refused");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("max_storage_buffers_per_shader_stage") && !msg.contains('\n'),
+        "{msg}"
+    );
+    // With the documented limits it is taken, and the application's own
+    // uncaptured-error handler stays in place.
+    let desc = wgpu::DeviceDescriptor {
+        required_limits: voxframe::gpu::required_limits(&adapter.limits(), None),
+        ..Default::default()
+    };
+    let (device, queue) = pollster::block_on(adapter.request_device(&desc)).unwrap();
+    let seen = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let s2 = seen.clone();
+    device.on_uncaptured_error(std::sync::Arc::new(move |_e: wgpu::Error| {
+        s2.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    }));
     drop(ours);
-    let gpu = Gpu::from_device(device, queue, info);
+    let gpu = Gpu::from_device(device, queue, info).unwrap();
+    // A deliberate validation error (a binding past the buffer) reaches the
+    // application's handler, not voxframe's.
+    let small = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: 4,
+        usage: wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    enc.copy_buffer_to_buffer(&small, 0, &small, 0, 64);
+    gpu.queue.submit([enc.finish()]);
+    gpu.wait().unwrap();
+    assert!(
+        seen.load(std::sync::atomic::Ordering::SeqCst) >= 1,
+        "handler replaced"
+    );
+    assert!(gpu.take_error().is_none());
     let x: Vec<f32> = (0..777).map(|i| i as f32).collect();
     let b = buffer::storage(&gpu, "x", &x);
     let r = Reduce::new(&gpu, &b, 777, Op::Max)

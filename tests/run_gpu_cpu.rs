@@ -224,3 +224,49 @@ fn report_counts_gpu_work_per_step() {
     assert!(g["bytes_read_per_step"].as_f64().unwrap() > 0.0, "{g}");
     assert!(g["buffer_bytes_allocated"].as_u64().unwrap() > 0, "{g}");
 }
+
+/// A step that fails mid-run ends it with one line and a partial report, and
+/// leaves the report.json of an earlier run as it was. A lost GPU device is such
+/// a failure (forced here with `Device::destroy`), never a hang; so is a static
+/// solve that cannot converge.
+#[test]
+fn a_failed_step_writes_a_partial_report() {
+    let dir = std::env::temp_dir().join("voxframe-partial");
+    let _ = std::fs::remove_dir_all(&dir);
+    let ok = beam(r#"kind = "hexfem""#, "static");
+    run(&ok, &dir, &Exec::Cpu, &RunOptions::default()).unwrap();
+    let before = std::fs::read(dir.join("report.json")).unwrap();
+    let mut bad = ok.clone();
+    bad.solver.newton_iterations = 1;
+    bad.solver.residual_tolerance = 1e-15;
+    let e = run(&bad, &dir, &Exec::Cpu, &RunOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(!e.contains('\n') && e.contains("partial report"), "{e}");
+    let partial: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.partial.json")).unwrap()).unwrap();
+    assert_eq!(partial["steps_completed"], 0);
+    assert!(
+        partial["error"].as_str().unwrap().contains("Newton"),
+        "{partial}"
+    );
+    assert_eq!(std::fs::read(dir.join("report.json")).unwrap(), before);
+
+    let Some(gpu) = common::gpu() else { return };
+    // A device of our own to destroy (not the shared test device).
+    let lost = std::sync::Arc::new(voxframe::gpu::Gpu::new().unwrap());
+    drop(gpu);
+    let scene = beam(r#"kind = "hexfem""#, "dynamic");
+    let exec = Exec::Gpu(lost.clone());
+    let mut p = voxframe::app::init(&scene, &exec).unwrap();
+    let rest = p.surface.visual.positions.clone();
+    let mut sim = voxframe::app::build_model(&scene, &exec, &mut p, &rest).unwrap();
+    sim.step(scene.solver.mode).unwrap();
+    lost.device.destroy();
+    let r = sim.step(scene.solver.mode).and_then(|_| sim.sync());
+    let e = r
+        .err()
+        .expect("a step on a destroyed device fails")
+        .to_string();
+    assert!(!e.contains('\n'), "{e}");
+}

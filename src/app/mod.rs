@@ -358,18 +358,29 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     let steps_start = crate::gpu::counters::snapshot();
     for k in 0..steps {
         let t = Instant::now();
-        let info = sim.step(mode)?;
+        // A failed step (solver, divergence, a GPU error or a lost device) ends
+        // the run with one line, after writing what was done so far.
+        let stepped = sim.step(mode).and_then(|info| {
+            sim.sync()?;
+            if let Some(e) = exec.gpu().and_then(|g| g.take_error()) {
+                return Err(Error::Gpu(format!("error during step {}: {e}", k + 1)));
+            }
+            // The report asks for the energy of every step: one state readback each.
+            let e = sim.energy()?;
+            if !e.is_finite() {
+                return Err(Error::Model(format!(
+                    "the simulation diverged at step {} (energy {e})",
+                    k + 1
+                )));
+            }
+            Ok((info, e))
+        });
+        let (info, e) = match stepped {
+            Ok(x) => x,
+            Err(err) => return Err(write_partial(&mut p.report, dir, k, &times, err)),
+        };
         times.push(t.elapsed().as_secs_f64() * 1e3);
         infos.push(info);
-        // The report asks for the energy of every step: one state readback each.
-        sim.sync()?;
-        let e = sim.energy()?;
-        if !e.is_finite() {
-            return Err(Error::Model(format!(
-                "the simulation diverged at step {} (energy {e})",
-                k + 1
-            )));
-        }
         p.report.energy.push(e);
         for (t, pr) in traj.iter_mut().zip(&scene.probes) {
             t.push(sim.displacement(pr.point).unwrap_or([f64::NAN; 3]));
@@ -458,6 +469,28 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     p.report.put("probe_trajectory", named);
     p.report.write(dir)?;
     Ok(p.report)
+}
+
+/// Writes `DIR/report.partial.json` for a run that failed at step `k` (0-based):
+/// what ran until then and the error. `report.json` of an earlier run is left
+/// as it was. Returns the error, with the partial report named.
+fn write_partial(report: &mut Report, dir: &Path, k: usize, times: &[f64], err: Error) -> Error {
+    report.set_step_times(times);
+    report.put("error", err.to_string());
+    report.put("steps_completed", k);
+    let path = dir.join("report.partial.json");
+    let note = match serde_json::to_vec_pretty(&*report)
+        .map_err(|e| e.to_string())
+        .and_then(|b| std::fs::write(&path, b).map_err(|e| e.to_string()))
+    {
+        Ok(()) => format!("partial report: {}", path.display()),
+        Err(w) => format!("partial report not written: {w}"),
+    };
+    match err {
+        Error::Gpu(m) => Error::Gpu(format!("{m} ({note})")),
+        Error::Model(m) => Error::Model(format!("{m} ({note})")),
+        other => Error::Model(format!("{other} ({note})")),
+    }
 }
 
 pub fn prepare_file(scene: &Path, dir: &Path, backend: BackendChoice) -> Result<()> {

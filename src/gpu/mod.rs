@@ -41,6 +41,8 @@ pub struct Gpu {
     pipelines: Mutex<HashMap<String, Arc<wgpu::ComputePipeline>>>,
     /// The readback staging buffer, reused while large enough.
     pub(crate) staging: Mutex<Option<wgpu::Buffer>>,
+    /// First uncaptured error (see [`Gpu::take_error`]).
+    errors: Arc<Mutex<Option<String>>>,
 }
 
 /// One adapter as `voxframe info` lists it.
@@ -88,6 +90,50 @@ pub fn list_adapters() -> Vec<AdapterSummary> {
         .into_iter()
         .map(|a| summarize(&a.get_info()))
         .collect()
+}
+
+/// The least a device must allow for every voxframe kernel to run: the most
+/// storage buffers one kernel binds (15, `shaders/frames/euler.wgsl`), 256
+/// invocations and 16 KiB of memory per workgroup (the tiled distance
+/// kernels), 65535 workgroups per dimension, 4 bind groups. Storage-binding
+/// and buffer sizes are the adapter's own: larger maps bind in z-slabs.
+pub fn minimum_limits() -> wgpu::Limits {
+    let mut l = wgpu::Limits::downlevel_defaults();
+    l.max_storage_buffers_per_shader_stage = 15;
+    l.max_compute_invocations_per_workgroup = 256;
+    l.max_compute_workgroup_size_x = 256;
+    l.max_compute_workgroup_storage_size = 16384;
+    l.max_compute_workgroups_per_dimension = 65535;
+    l.max_bind_groups = 4;
+    l
+}
+
+/// The limits voxframe asks for when it creates a device on an adapter with
+/// limits `adapter` (what an embedding application should request too): the
+/// adapter's own storage-binding and buffer sizes (capped at `max_binding`
+/// when given), up to 16 storage buffers per stage, and [`minimum_limits`]
+/// elsewhere.
+pub fn required_limits(adapter: &wgpu::Limits, max_binding: Option<u64>) -> wgpu::Limits {
+    let alim = adapter;
+    let mut limits = wgpu::Limits::downlevel_defaults();
+    limits.max_storage_buffers_per_shader_stage = alim.max_storage_buffers_per_shader_stage.min(16);
+    limits.max_storage_buffer_binding_size = match max_binding {
+        Some(m) => alim.max_storage_buffer_binding_size.min(m),
+        None => alim.max_storage_buffer_binding_size,
+    };
+    limits.max_buffer_size = alim.max_buffer_size;
+    limits.max_compute_workgroup_storage_size = alim.max_compute_workgroup_storage_size.min(32768);
+    limits.max_compute_invocations_per_workgroup =
+        alim.max_compute_invocations_per_workgroup.min(256);
+    limits.max_compute_workgroup_size_x = alim.max_compute_workgroup_size_x.min(256);
+    limits.max_compute_workgroup_size_y = alim.max_compute_workgroup_size_y.min(256);
+    limits.max_compute_workgroups_per_dimension =
+        alim.max_compute_workgroups_per_dimension.min(65535);
+    limits.max_texture_dimension_2d = alim.max_texture_dimension_2d.min(8192);
+    limits.max_storage_textures_per_shader_stage =
+        alim.max_storage_textures_per_shader_stage.min(4);
+    limits.max_bind_groups = alim.max_bind_groups.min(4);
+    limits
 }
 
 /// lavapipe, llvmpipe, SwiftShader, WARP: rasterisers on the CPU, slower here
@@ -174,28 +220,7 @@ impl Gpu {
                 want |= f;
             }
         }
-        // Ask for the adapter's own storage limits (up to what we use), default otherwise.
-        let alim = adapter.limits();
-        let mut limits = wgpu::Limits::downlevel_defaults();
-        limits.max_storage_buffers_per_shader_stage =
-            alim.max_storage_buffers_per_shader_stage.min(16);
-        limits.max_storage_buffer_binding_size = match max_binding {
-            Some(m) => alim.max_storage_buffer_binding_size.min(m),
-            None => alim.max_storage_buffer_binding_size,
-        };
-        limits.max_buffer_size = alim.max_buffer_size;
-        limits.max_compute_workgroup_storage_size =
-            alim.max_compute_workgroup_storage_size.min(32768);
-        limits.max_compute_invocations_per_workgroup =
-            alim.max_compute_invocations_per_workgroup.min(256);
-        limits.max_compute_workgroup_size_x = alim.max_compute_workgroup_size_x.min(256);
-        limits.max_compute_workgroup_size_y = alim.max_compute_workgroup_size_y.min(256);
-        limits.max_compute_workgroups_per_dimension =
-            alim.max_compute_workgroups_per_dimension.min(65535);
-        limits.max_texture_dimension_2d = alim.max_texture_dimension_2d.min(8192);
-        limits.max_storage_textures_per_shader_stage =
-            alim.max_storage_textures_per_shader_stage.min(4);
-        limits.max_bind_groups = alim.max_bind_groups.min(4);
+        let limits = required_limits(&adapter.limits(), max_binding);
         let desc = wgpu::DeviceDescriptor {
             label: Some("voxframe"),
             required_features: want,
@@ -204,30 +229,81 @@ impl Gpu {
         };
         let (device, queue) = pollster::block_on(adapter.request_device(&desc))
             .map_err(|e| Error::Gpu(format!("{}: {e}", info.name)))?;
-        Ok(Self::from_device(device, queue, info))
+        // Our own device: its errors are ours to catch. The first one is kept
+        // for `take_error`, so a run ends with one line instead of going on.
+        let errors: Arc<Mutex<Option<String>>> = Arc::default();
+        let slot = errors.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            let msg = one_line(&e);
+            eprintln!("voxframe: gpu error: {msg}");
+            if let Ok(mut s) = slot.lock() {
+                s.get_or_insert(msg);
+            }
+        }));
+        let mut g = Self::from_device(device, queue, info)?;
+        g.errors = errors;
+        Ok(g)
     }
 
     /// Wraps an embedding application's device and queue. `info` describes the
-    /// adapter they came from (`adapter.get_info()`); features are read from the device.
-    pub fn from_device(device: wgpu::Device, queue: wgpu::Queue, info: wgpu::AdapterInfo) -> Self {
+    /// adapter they came from (`adapter.get_info()`); features are read from the
+    /// device. The application's error handling is left alone (no uncaptured-
+    /// error handler is installed; [`Gpu::take_error`] then reports nothing).
+    ///
+    /// The device must have been created with at least [`required_limits`]
+    /// (15 storage buffers per stage, 256 invocations per workgroup, 16 KiB of
+    /// workgroup memory, ...); one that lacks them is refused with one line.
+    /// Optional features (`TIMESTAMP_QUERY`, `SHADER_F64`, `SUBGROUP`) are used
+    /// when the device has them.
+    ///
+    /// ```no_run
+    /// # let adapter: wgpu::Adapter = unimplemented!();
+    /// let desc = wgpu::DeviceDescriptor {
+    ///     required_limits: voxframe::gpu::required_limits(&adapter.limits(), None),
+    ///     ..Default::default()
+    /// };
+    /// let (device, queue) = pollster::block_on(adapter.request_device(&desc)).unwrap();
+    /// let gpu = voxframe::gpu::Gpu::from_device(device, queue, adapter.get_info()).unwrap();
+    /// ```
+    pub fn from_device(
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        info: wgpu::AdapterInfo,
+    ) -> Result<Self> {
+        let have = device.limits();
+        let mut fails = Vec::new();
+        minimum_limits().check_limits_with_fail_fn(&have, false, |name, need, got| {
+            fails.push(format!("{name} {got} < {need}"));
+        });
+        if !fails.is_empty() {
+            return Err(Error::Gpu(format!(
+                "{}: the device lacks limits voxframe needs: {} (create it with voxframe::gpu::required_limits)",
+                info.name,
+                fails.join(", ")
+            )));
+        }
         let f = device.features();
         let caps = Capabilities {
             timestamps: f.contains(wgpu::Features::TIMESTAMP_QUERY),
             f64: f.contains(wgpu::Features::SHADER_F64),
             subgroups: f.contains(wgpu::Features::SUBGROUP),
         };
-        device.on_uncaptured_error(Arc::new(|e: wgpu::Error| {
-            eprintln!("voxframe: gpu error: {}", one_line(&e));
-        }));
-        Gpu {
-            limits: device.limits(),
+        Ok(Gpu {
+            limits: have,
             device,
             queue,
             info,
             caps,
             pipelines: Mutex::new(HashMap::new()),
             staging: Mutex::new(None),
-        }
+            errors: Arc::default(),
+        })
+    }
+
+    /// The first uncaptured GPU error since the last call (validation, out of
+    /// memory, device lost), on devices voxframe created itself.
+    pub fn take_error(&self) -> Option<String> {
+        self.errors.lock().ok().and_then(|mut s| s.take())
     }
 
     /// "Vulkan", "Gl", ...
