@@ -270,3 +270,18 @@ fn a_failed_step_writes_a_partial_report() {
         .to_string();
     assert!(!e.contains('\n'), "{e}");
 }
+
+/// A scene whose GPU buffers exceed what the adapter binds is refused with one
+/// line before any step runs (here: a device that binds at most 4 KiB).
+#[test]
+fn buffers_past_the_adapters_limits_are_one_line() {
+    let Some(gpu) = common::gpu() else { return };
+    let small = common::limited(&gpu, 4096);
+    let scene = beam(r#"kind = "hexfem""#, "dynamic");
+    let dir = std::env::temp_dir().join("voxframe-limits");
+    let e = run(&scene, &dir, &Exec::Gpu(small), &RunOptions::default())
+        .unwrap_err()
+        .to_string();
+    eprintln!("{e}");
+    assert!(e.starts_with("gpu: ") && !e.contains('\n'), "{e}");
+}

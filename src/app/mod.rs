@@ -337,6 +337,13 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     check_probes(scene, &p.grid)?;
     let rest = p.surface.visual.positions.clone();
     let mut sim = build_model(scene, exec, &mut p, &rest)?;
+    // Buffers or bindings past the adapter's limits are refused by wgpu at
+    // creation (nothing is allocated): one line here, before any step.
+    if let Some(e) = exec.gpu().and_then(|g| g.take_error()) {
+        return Err(Error::Gpu(format!(
+            "building the model: {e} (a smaller scene, or --backend cpu)"
+        )));
+    }
     ensure_dir(dir)?;
     write_surface(dir, "surface_rest", &p.surface.visual)?;
     if let Some(maps) = &opts.maps {

@@ -105,6 +105,10 @@ pub fn minimum_limits() -> wgpu::Limits {
     l.max_compute_workgroup_storage_size = 16384;
     l.max_compute_workgroups_per_dimension = 65535;
     l.max_bind_groups = 4;
+    // Sizes are checked where buffers are made: large maps bind in z-slabs
+    // (`slab`) and the rest fail with one line (`Gpu::check_binding`).
+    l.max_storage_buffer_binding_size = 1024;
+    l.max_buffer_size = 1024;
     l
 }
 
