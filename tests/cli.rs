@@ -162,5 +162,7 @@ point = [0.115, 0.015, 0.015]
 fn info_lists_adapters() {
     let o = bin().arg("info").output().unwrap();
     assert!(o.status.success());
-    assert!(String::from_utf8_lossy(&o.stdout).contains("chosen:"));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("--backend auto runs on:"), "{out}");
+    assert!(out.contains("--backend gpu"), "{out}");
 }
