@@ -43,11 +43,18 @@ point = [0.13, 0.03, 0.02]
     Scene::from_str(&text, "<det>").unwrap()
 }
 
-/// Drops wall-clock fields (any key naming a time) so the rest can be compared.
+/// Drops wall-clock fields (any key naming a time) and the process's memory
+/// peak (it grows with whatever the process ran before) so the rest can be
+/// compared.
 fn strip_times(v: &mut Value) {
     match v {
         Value::Object(m) => {
-            m.retain(|k, _| !(k.contains("timing") || k.contains("seconds") || k.ends_with("_ms")));
+            m.retain(|k, _| {
+                !(k.contains("timing")
+                    || k.contains("seconds")
+                    || k.ends_with("_ms")
+                    || k == "memory")
+            });
             m.values_mut().for_each(strip_times);
         }
         Value::Array(a) => a.iter_mut().for_each(strip_times),
