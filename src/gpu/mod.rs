@@ -261,13 +261,14 @@ impl Gpu {
     /// when the device has them.
     ///
     /// ```no_run
-    /// # let adapter: wgpu::Adapter = unimplemented!();
-    /// let desc = wgpu::DeviceDescriptor {
-    ///     required_limits: voxframe::gpu::required_limits(&adapter.limits(), None),
-    ///     ..Default::default()
-    /// };
-    /// let (device, queue) = pollster::block_on(adapter.request_device(&desc)).unwrap();
-    /// let gpu = voxframe::gpu::Gpu::from_device(device, queue, adapter.get_info()).unwrap();
+    /// fn wrap(adapter: &wgpu::Adapter) -> voxframe::error::Result<voxframe::gpu::Gpu> {
+    ///     let desc = wgpu::DeviceDescriptor {
+    ///         required_limits: voxframe::gpu::required_limits(&adapter.limits(), None),
+    ///         ..Default::default()
+    ///     };
+    ///     let (device, queue) = pollster::block_on(adapter.request_device(&desc)).unwrap();
+    ///     voxframe::gpu::Gpu::from_device(device, queue, adapter.get_info())
+    /// }
     /// ```
     pub fn from_device(
         device: wgpu::Device,
