@@ -343,6 +343,9 @@ impl Simulation for FrameSim {
         let x = self.model.probe(p).ok()?;
         Some([0, 1, 2].map(|a| x[a] - p[a]))
     }
+    fn surface_vertices(&self) -> Option<&wgpu::Buffer> {
+        self.model.mesh_vertex_buffer(self.mesh)
+    }
     fn deform(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]> {
         self.model
             .mesh_positions(self.mesh)

@@ -26,6 +26,14 @@ pub trait Simulation {
     fn displacement(&self, p: [f64; 3]) -> Option<[f64; 3]>;
     /// Deformed positions of surface vertices given at rest (after `sync`).
     fn deform(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]>;
+    /// On the GPU path, the buffer the deformed surface (the mesh given to
+    /// the model at build, same vertex order) lives in: `n × vec4<f32>`, xyz
+    /// then an unused w, stride 16, with `VERTEX` usage, so a render pass
+    /// draws it with no copy. `None` on the CPU path, or where the model
+    /// deforms the surface on the host (hexfem; use [`Self::deform`]).
+    fn surface_vertices(&self) -> Option<&wgpu::Buffer> {
+        None
+    }
     /// Writes the model's own fields for inspection (frames: distance, cells, weights).
     fn inspect(&self, _dir: &std::path::Path, _grid: &crate::voxel::VoxelGrid) -> Result<()> {
         Ok(())

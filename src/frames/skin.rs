@@ -100,7 +100,14 @@ impl GpuSkin {
         let rb = storage(&gpu, "skin rest", &rest);
         let sb = storage(&gpu, "skin slots", &slot);
         let wb = storage(&gpu, "skin weights", &wt);
-        let out = storage_zeroed(&gpu, "skin out", n * 16);
+        // Also a vertex buffer: an embedding renderer draws it in place
+        // (`Simulation::surface_vertices`).
+        let out = crate::gpu::buffer::storage_zeroed_with(
+            &gpu,
+            "skin out",
+            n * 16,
+            wgpu::BufferUsages::VERTEX,
+        );
         let (pipe, bg) = if dq {
             let pipe = gpu.pipeline(&SKIN, "skin_dq")?;
             let bg = bind_at(
@@ -212,6 +219,13 @@ impl FrameModel {
         }
         self.meshes.push((sw, gs));
         Ok(self.meshes.len() - 1)
+    }
+
+    /// The GPU buffer holding attached mesh `id`'s skinned vertices, updated
+    /// at the end of every GPU step: `n × vec4<f32>` (xyz, w unused), stride
+    /// 16 bytes, usable as a vertex buffer. `None` on the CPU path.
+    pub fn mesh_vertex_buffer(&self, id: usize) -> Option<&wgpu::Buffer> {
+        self.meshes.get(id)?.1.as_ref().map(|g| &g.out)
     }
 
     /// Current vertex positions of attached mesh `id` (reads back on the GPU).

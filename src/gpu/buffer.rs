@@ -50,6 +50,24 @@ pub fn storage_zeroed(gpu: &Gpu, label: &str, bytes: usize) -> wgpu::Buffer {
     })
 }
 
+/// [`storage_zeroed`] also usable as `extra` (e.g. `VERTEX`, so that a render
+/// pass draws a kernel's output without a copy).
+pub fn storage_zeroed_with(
+    gpu: &Gpu,
+    label: &str,
+    bytes: usize,
+    extra: wgpu::BufferUsages,
+) -> wgpu::Buffer {
+    let size = bytes.max(MIN_BYTES).next_multiple_of(4) as u64;
+    counters::allocated(size);
+    gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size,
+        usage: STORAGE | extra,
+        mapped_at_creation: false,
+    })
+}
+
 /// A uniform buffer holding one `T` (T must respect WGSL uniform layout).
 pub fn uniform<T: bytemuck::Pod>(gpu: &Gpu, label: &str, value: &T) -> wgpu::Buffer {
     let mut bytes = bytemuck::bytes_of(value).to_vec();
