@@ -16,6 +16,7 @@ pub mod error;
 pub mod fem;
 pub mod frames;
 pub mod gpu;
+pub mod io;
 pub mod material;
 pub mod mesh;
 pub mod prim;

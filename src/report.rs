@@ -98,6 +98,6 @@ impl Report {
     pub fn write(&self, dir: &Path) -> Result<()> {
         let path = dir.join("report.json");
         let text = serde_json::to_string_pretty(self).map_err(|e| Error::io(&path, e))?;
-        std::fs::write(&path, text).map_err(|e| Error::io(&path, e))
+        crate::io::write_bytes(&path, text.as_bytes())
     }
 }

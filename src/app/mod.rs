@@ -97,9 +97,7 @@ fn backend_report(exec: &Exec) -> BackendReport {
     }
 }
 
-fn ensure_dir(dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
-}
+use crate::io::ensure_dir;
 
 /// What the init stages produce, shared by `prepare` and `run`.
 pub struct Prepared {
@@ -244,6 +242,7 @@ pub fn write_pictures(dir: &Path, stem: &str, exec: &Exec, mesh: &TriMesh) -> Re
 
 /// `voxframe prepare`: init stages, maps and fields written to `dir`.
 pub fn prepare(scene: &Scene, dir: &Path, exec: &Exec) -> Result<Report> {
+    crate::io::protect(scene.input_files());
     let mut p = init(scene, exec)?;
     let shapes = match scene.model.kind {
         ModelKind::Frames => Some(frames::shapes(
@@ -327,6 +326,7 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
         None
     };
     let scene = auto.as_ref().map(|a| &a.0).unwrap_or(scene);
+    crate::io::protect(scene.input_files());
     let mut p = init(scene, exec)?;
     if let Some(r) = &opts.backend_reason {
         p.report.backend.reason = r.clone();

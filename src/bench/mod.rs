@@ -263,7 +263,7 @@ fn nan_entry(scene: &str, cfg: &Config, why: String) -> Entry {
 /// (and `stability.json` with `stability`) into `opts.out`.
 pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     let t0 = std::time::Instant::now();
-    std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
+    crate::io::ensure_dir(&opts.out)?;
     let execs = executors(&opts.backends)?;
     let adapter = adapter_line(&execs);
     let timing = if opts.quick {
@@ -430,9 +430,9 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
 fn write(opts: &BenchOptions, r: &BenchReport) -> Result<()> {
     let p = opts.out.join("bench.json");
     let text = serde_json::to_string_pretty(r).map_err(|e| Error::io(&p, e))?;
-    std::fs::write(&p, text).map_err(|e| Error::io(&p, e))?;
+    crate::io::write_bytes(&p, text.as_bytes())?;
     let p = opts.out.join("bench.md");
-    std::fs::write(&p, markdown(r)).map_err(|e| Error::io(&p, e))?;
+    crate::io::write_bytes(&p, markdown(r).as_bytes())?;
     plot::write(&opts.out.join("speed_vs_error.png"), &r.entries, &r.adapter)
 }
 

@@ -4,13 +4,7 @@
 
 use super::TriMesh;
 use crate::error::{Error, Result};
-use std::io::Write;
 use std::path::Path;
-
-fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>> {
-    let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-    Ok(std::io::BufWriter::new(f))
-}
 
 fn check(mesh: &TriMesh) -> Result<()> {
     let nv = mesh.positions.len();
@@ -31,16 +25,16 @@ fn check(mesh: &TriMesh) -> Result<()> {
 /// Writes a Wavefront OBJ (`v x y z`, `f a b c`, 1-based).
 pub fn write_obj(path: &Path, mesh: &TriMesh) -> Result<()> {
     check(mesh)?;
-    let mut w = create(path)?;
-    let io = |e| Error::io(path, e);
-    writeln!(w, "# voxframe marching-cubes surface").map_err(io)?;
-    for p in &mesh.positions {
-        writeln!(w, "v {} {} {}", p[0], p[1], p[2]).map_err(io)?;
-    }
-    for t in &mesh.triangles {
-        writeln!(w, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1).map_err(io)?;
-    }
-    w.flush().map_err(io)
+    crate::io::write_atomic(path, |w| {
+        writeln!(w, "# voxframe marching-cubes surface")?;
+        for p in &mesh.positions {
+            writeln!(w, "v {} {} {}", p[0], p[1], p[2])?;
+        }
+        for t in &mesh.triangles {
+            writeln!(w, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1)?;
+        }
+        Ok(())
+    })
 }
 
 /// Writes an ASCII PLY with `x y z label [scalar]` per vertex.
@@ -55,8 +49,6 @@ pub fn write_ply(path: &Path, mesh: &TriMesh, scalar: Option<&[f32]>) -> Result<
             )));
         }
     }
-    let mut w = create(path)?;
-    let io = |e| Error::io(path, e);
     let mut head = format!(
         "ply\nformat ascii 1.0\ncomment voxframe marching-cubes surface\nelement vertex {nv}\n\
          property float x\nproperty float y\nproperty float z\nproperty uint label\n"
@@ -68,17 +60,18 @@ pub fn write_ply(path: &Path, mesh: &TriMesh, scalar: Option<&[f32]>) -> Result<
         "element face {}\nproperty list uchar uint vertex_indices\nend_header\n",
         mesh.triangles.len()
     ));
-    w.write_all(head.as_bytes()).map_err(io)?;
-    for (i, p) in mesh.positions.iter().enumerate() {
-        let l = mesh.labels.get(i).copied().unwrap_or(0);
-        match scalar {
-            Some(s) => writeln!(w, "{} {} {} {l} {}", p[0], p[1], p[2], s[i]),
-            None => writeln!(w, "{} {} {} {l}", p[0], p[1], p[2]),
+    crate::io::write_atomic(path, |w| {
+        w.write_all(head.as_bytes())?;
+        for (i, p) in mesh.positions.iter().enumerate() {
+            let l = mesh.labels.get(i).copied().unwrap_or(0);
+            match scalar {
+                Some(s) => writeln!(w, "{} {} {} {l} {}", p[0], p[1], p[2], s[i]),
+                None => writeln!(w, "{} {} {} {l}", p[0], p[1], p[2]),
+            }?;
         }
-        .map_err(io)?;
-    }
-    for t in &mesh.triangles {
-        writeln!(w, "3 {} {} {}", t[0], t[1], t[2]).map_err(io)?;
-    }
-    w.flush().map_err(io)
+        for t in &mesh.triangles {
+            writeln!(w, "3 {} {} {}", t[0], t[1], t[2])?;
+        }
+        Ok(())
+    })
 }

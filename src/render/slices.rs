@@ -23,13 +23,14 @@ pub fn colormap(t: f64) -> [u8; 3] {
 
 /// Writes an RGB PNG.
 pub fn write_rgb(path: &Path, w: usize, h: usize, rgb: &[u8]) -> Result<()> {
-    let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w as u32, h as u32);
+    let mut bytes = Vec::new();
+    let mut enc = png::Encoder::new(&mut bytes, w as u32, h as u32);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
     let mut wr = enc.write_header().map_err(|e| Error::io(path, e))?;
     wr.write_image_data(rgb).map_err(|e| Error::io(path, e))?;
-    Ok(())
+    wr.finish().map_err(|e| Error::io(path, e))?;
+    crate::io::write_bytes(path, &bytes)
 }
 
 /// Writes the middle slice along each axis of `data` as `<stem>_{x,y,z}.png`,

@@ -223,6 +223,30 @@ impl Scene {
         Ok(scene)
     }
 
+    /// Every file the scene reads: the scene file itself (when it is one), the
+    /// MetaImage header and its data file, meshes, the surface file. Runs
+    /// register them with [`crate::io::protect`] so no output replaces them.
+    pub fn input_files(&self) -> Vec<PathBuf> {
+        let mut out = vec![PathBuf::from(&self.file)];
+        if let (VolumeShape::File, Some(f)) = (self.volume.shape, &self.volume.file) {
+            let h = self.resolve(f);
+            if let Ok(crate::voxel::mhd_read::MetaHeader {
+                data_file: crate::voxel::mhd_read::DataFile::File(d),
+                ..
+            }) = crate::voxel::mhd_read::read_header(&h)
+            {
+                out.push(d);
+            }
+            out.push(h);
+        }
+        if self.volume.shape == VolumeShape::Meshes {
+            out.extend(self.volume.mesh.iter().map(|m| self.resolve(&m.path)));
+        }
+        out.extend(self.surface.file.iter().map(|f| self.resolve(f)));
+        out.retain(|p| p.is_file());
+        out
+    }
+
     /// `p` relative to the scene file's directory (unchanged when absolute).
     pub fn resolve(&self, p: &Path) -> PathBuf {
         if p.is_absolute() {

@@ -39,13 +39,17 @@ pub fn write<T: MetElement>(
         )));
     }
     let raw = path.with_extension("raw");
-    let raw_name = raw.file_name().unwrap().to_string_lossy().to_string();
+    let raw_name = raw
+        .file_name()
+        .ok_or_else(|| Error::io(path, "not a file name"))?
+        .to_string_lossy()
+        .to_string();
     let header = format!(
         "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = False\nCompressedData = False\n\
          DimSize = {} {} {}\nElementSpacing = {} {} {}\nOffset = {} {} {}\nElementType = {}\nElementDataFile = {}\n",
         dims[0], dims[1], dims[2], spacing[0], spacing[1], spacing[2], origin[0], origin[1], origin[2], T::MET, raw_name
     );
-    std::fs::write(&raw, bytemuck::cast_slice::<T, u8>(data)).map_err(|e| Error::io(&raw, e))?;
-    std::fs::write(path, header).map_err(|e| Error::io(path, e))?;
-    Ok(())
+    // Data first, header last: a header never points at missing or stale data.
+    crate::io::write_bytes(&raw, bytemuck::cast_slice::<T, u8>(data))?;
+    crate::io::write_bytes(path, header.as_bytes())
 }

@@ -1,0 +1,194 @@
+//! Outputs that never corrupt (issue 18, item 3), by injecting faults that work
+//! even as root (where a read-only mode does not stop writes): a regular file
+//! where DIR should be, a directory in place of an output file, a path under a
+//! regular file, an output that would replace an input, and a run killed
+//! between steps. Each fault gives one line of error and leaves what was there.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_voxframe"));
+    c.env("VOXFRAME_ALLOW_NO_GPU", "1");
+    c
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("voxframe-out-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A tiny hexfem beam; `steps` dynamic steps, a surface every step.
+fn scene(steps: usize, extra: &str) -> String {
+    format!(
+        "name = \"tiny\"\n[volume]\nshape = \"box\"\nsize = [0.04, 0.02, 0.02]\nvoxel = 0.01\n\
+         [model]\nkind = \"hexfem\"\n[solver]\nmode = \"dynamic\"\nsteps = {steps}\nevery = 1\n\
+         [[fixed]]\nbox = [[0.0, 0.0, 0.0], [0.01, 0.02, 0.02]]\n[[probe]]\nname = \"tip\"\n\
+         point = [0.035, 0.01, 0.01]\n{extra}"
+    )
+}
+
+/// Runs `voxframe run SCENE --out OUT --backend cpu`: (success, stderr).
+fn run(scene: &Path, out: &Path) -> (bool, String) {
+    let o = bin()
+        .args(["run", scene.to_str().unwrap(), "--out"])
+        .arg(out)
+        .args(["--backend", "cpu"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr)
+        .lines()
+        .filter(|l| !l.contains("XDG_RUNTIME_DIR"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    (o.status.success(), err)
+}
+
+fn one_line_error(err: &str, what: &str) {
+    assert_eq!(err.lines().count(), 1, "{what}: not one line: {err}");
+    assert!(err.starts_with("voxframe: error: "), "{what}: {err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("internal"),
+        "{what}: {err}"
+    );
+}
+
+/// Names in `dir` that are not hidden temporaries.
+fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn file_where_dir_should_be_is_one_line() {
+    let d = tmp("file-dir");
+    std::fs::write(d.join("s.toml"), scene(2, "")).unwrap();
+    let out = d.join("out");
+    std::fs::write(&out, "precious").unwrap();
+    let (ok, err) = run(&d.join("s.toml"), &out);
+    assert!(!ok);
+    one_line_error(&err, "file as DIR");
+    assert!(err.contains("out"), "{err}");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "precious");
+    // A DIR under a regular file.
+    let (ok, err) = run(&d.join("s.toml"), &out.join("sub"));
+    assert!(!ok);
+    one_line_error(&err, "DIR under a file");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "precious");
+}
+
+#[test]
+fn directory_in_place_of_report_keeps_everything_else() {
+    let d = tmp("dir-report");
+    std::fs::write(d.join("s.toml"), scene(2, "")).unwrap();
+    let out = d.join("out");
+    std::fs::create_dir_all(out.join("report.json")).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let (ok, err) = run(&d.join("s.toml"), &out);
+    assert!(!ok);
+    one_line_error(&err, "dir as report.json");
+    assert!(err.contains("report.json"), "{err}");
+    assert!(out.join("report.json").is_dir());
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    // No temporary file is left behind by the failed write.
+    assert!(
+        !listing(&out).iter().any(|n| n.ends_with(".tmp")),
+        "{:?}",
+        listing(&out)
+    );
+}
+
+#[test]
+fn inputs_are_never_written() {
+    let d = tmp("inputs");
+    // The surface file is named like an output and lives in DIR.
+    let mesh = "v 0 0 0\nv 0.04 0 0\nv 0 0.02 0\nv 0 0 0.02\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+    std::fs::write(d.join("surface_rest.obj"), mesh).unwrap();
+    let text = scene(1, "[surface]\nfile = \"surface_rest.obj\"\n");
+    std::fs::write(d.join("s.toml"), &text).unwrap();
+    let (ok, err) = run(&d.join("s.toml"), &d);
+    assert!(!ok, "an input was replaced");
+    one_line_error(&err, "input as output");
+    assert!(
+        err.contains("surface_rest.obj") && err.contains("input"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(d.join("surface_rest.obj")).unwrap(),
+        mesh
+    );
+    assert_eq!(std::fs::read_to_string(d.join("s.toml")).unwrap(), text);
+}
+
+#[test]
+fn missing_parents_are_created() {
+    let d = tmp("parents");
+    std::fs::write(d.join("s.toml"), scene(1, "")).unwrap();
+    let out = d.join("a").join("b").join("out");
+    let (ok, err) = run(&d.join("s.toml"), &out);
+    assert!(ok, "{err}");
+    assert!(out.join("report.json").is_file());
+}
+
+/// Parses an OBJ completely: every face index names an existing vertex.
+fn obj_is_complete(path: &Path) -> bool {
+    let text = std::fs::read_to_string(path).unwrap();
+    let m = voxframe::mesh::load::parse_obj(&text, "x").unwrap();
+    !m.triangles.is_empty() && text.ends_with('\n')
+}
+
+#[test]
+fn killed_run_leaves_previous_outputs_intact() {
+    let d = tmp("kill");
+    let out = d.join("out");
+    std::fs::write(d.join("short.toml"), scene(2, "")).unwrap();
+    let (ok, err) = run(&d.join("short.toml"), &out);
+    assert!(ok, "{err}");
+    let report = std::fs::read(out.join("report.json")).unwrap();
+    let rest = std::fs::read(out.join("surface_rest.obj")).unwrap();
+    // Many steps, a surface each: kill it once it is writing step surfaces.
+    std::fs::write(d.join("long.toml"), scene(100_000, "")).unwrap();
+    let mut child = bin()
+        .args(["run", d.join("long.toml").to_str().unwrap(), "--out"])
+        .arg(&out)
+        .args(["--backend", "cpu"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    while !out.join("surface_00003.obj").exists() {
+        assert!(
+            t.elapsed() < Duration::from_secs(120),
+            "the long run never stepped"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the long run ended early"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert_eq!(std::fs::read(out.join("report.json")).unwrap(), report);
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(r["energy"].as_array().unwrap().len(), 2);
+    // The same scene, so the same rest surface; every surface there is whole.
+    assert_eq!(std::fs::read(out.join("surface_rest.obj")).unwrap(), rest);
+    for n in listing(&out) {
+        if n.ends_with(".obj") && !n.starts_with('.') {
+            assert!(obj_is_complete(&out.join(&n)), "{n} is partial");
+        }
+    }
+}
