@@ -143,7 +143,8 @@ impl Scene {
                 path.display(), s[0], s[1], s[2]
             )));
         }
-        let dims = h.dims.map(|d| d + 2);
+        // Saturating: a DimSize near usize::MAX must reach the budget check, not overflow.
+        let dims = h.dims.map(|d| d.saturating_add(2));
         self.check_budget(dims, key)?;
         let img = mhd_read::read(&path).map_err(wrap)?;
         let sp = s[0];

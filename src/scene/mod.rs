@@ -164,7 +164,11 @@ impl Scene {
             let line = locate::line_of(text, &key)
                 .or_else(|| inner.span().map(|s| locate::line_of_offset(text, s.start)))
                 .unwrap_or(1);
-            let key = if key == "." { "(toml)".into() } else { key };
+            let key = if key == "." {
+                "(toml)".into()
+            } else {
+                printable(&key)
+            };
             Error::Scene {
                 file: file.to_string(),
                 line,
@@ -261,10 +265,25 @@ impl Scene {
         Error::Scene {
             file: self.file.clone(),
             line: locate::line_of(&self.source, key).unwrap_or(1),
-            key: key.to_string(),
+            key: printable(key),
             msg: one_line(&msg.to_string()),
         }
     }
+}
+
+/// A key as written in the file, with control characters (a quoted TOML key
+/// may hold a line break) escaped so the error stays on one line.
+fn printable(key: &str) -> String {
+    key.chars()
+        .flat_map(|c| {
+            let esc: Vec<char> = if c.is_control() {
+                c.escape_default().collect()
+            } else {
+                vec![c]
+            };
+            esc
+        })
+        .collect()
 }
 
 fn one_line(s: &str) -> String {

@@ -264,7 +264,7 @@ pub fn read(path: &Path) -> Result<MetaImage> {
         DataFile::File(p) => {
             let len = std::fs::metadata(p).map_err(|e| Error::io(p, e))?.len();
             // Check the size before reading, so a wrong header cannot allocate wildly.
-            let want = need as u64 + h.header_size.max(0) as u64;
+            let want = (need as u64).saturating_add(h.header_size.max(0) as u64);
             if len < want {
                 return Err(bad(
                     p,
