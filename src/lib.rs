@@ -28,5 +28,6 @@ pub mod shape;
 pub mod solve;
 pub mod stages;
 pub mod voxel;
+pub mod vtk;
 
 pub use error::{Error, Result};

@@ -34,6 +34,9 @@ enum Cmd {
         /// Write PNG renders of the rest and final states.
         #[arg(long)]
         png: bool,
+        /// Also write VTK files for ParaView: maps.vti, surface_<step>.vtp, mesh_<step>.vtu, series.pvd.
+        #[arg(long)]
+        vtk: bool,
     },
     /// Build the voxel maps and each stage's fields, write them as .mhd/.raw and PNG slices.
     Prepare {
@@ -42,6 +45,9 @@ enum Cmd {
         out: PathBuf,
         #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
         backend: BackendChoice,
+        /// Also write maps.vti, surface_00000.vtp and series.pvd for ParaView.
+        #[arg(long)]
+        vtk: bool,
     },
     /// Run the embedded default scene (a T-bone steak) end to end.
     Demo {
@@ -97,6 +103,7 @@ fn main() -> ExitCode {
             steps,
             every,
             png,
+            vtk,
         } => voxframe::app::run_file(
             &scene,
             &out,
@@ -107,13 +114,15 @@ fn main() -> ExitCode {
                 png,
                 maps: None,
                 backend_reason: None,
+                vtk,
             },
         ),
         Cmd::Prepare {
             scene,
             out,
             backend,
-        } => voxframe::app::prepare_file(&scene, &out, backend),
+            vtk,
+        } => voxframe::app::prepare_file(&scene, &out, backend, vtk),
         Cmd::Bench {
             quick,
             out,

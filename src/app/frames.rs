@@ -29,6 +29,15 @@ impl Shapes {
             &self.placement.frames,
         )
     }
+    /// The same fields as [`Shapes::write`], in memory (for `maps.vti`).
+    pub fn fields(&self, grid: &VoxelGrid) -> Result<Vec<(String, Vec<f32>)>> {
+        shape::inspection_fields(
+            grid,
+            &self.shape.distance,
+            &self.shape.weights,
+            &self.placement.frames,
+        )
+    }
     /// `[{"position": [..], "fixed": bool}]` in report order.
     pub fn frames_json(&self) -> serde_json::Value {
         let p = &self.placement;
@@ -310,6 +319,9 @@ impl Simulation for FrameSim {
     }
     fn inspect(&self, dir: &std::path::Path, grid: &VoxelGrid) -> Result<()> {
         self.shapes.write(dir, grid)
+    }
+    fn fields(&self, grid: &VoxelGrid) -> Result<Vec<(String, Vec<f32>)>> {
+        self.shapes.fields(grid)
     }
     fn step(&mut self, mode: SolverMode) -> Result<StepInfo> {
         Ok(match mode {

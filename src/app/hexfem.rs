@@ -170,6 +170,9 @@ impl Simulation for HexSim {
     fn sync(&mut self) -> Result<()> {
         self.model.sync()
     }
+    fn hex_model(&self) -> Option<&crate::fem::model::HexModel> {
+        Some(&self.model)
+    }
     fn displacement(&self, p: [f64; 3]) -> Option<[f64; 3]> {
         self.model.probe(p)
     }

@@ -36,6 +36,9 @@ pub struct RunOptions {
     pub maps: Option<String>,
     /// Why the backend was chosen ([`crate::gpu::Chosen::reason`]), for report.json.
     pub backend_reason: Option<String>,
+    /// Also write VTK files for ParaView (`maps.vti`, `surface_<step>.vtp`,
+    /// hexfem `mesh_<step>.vtu`, `series.pvd`; see [`crate::vtk`]).
+    pub vtk: bool,
 }
 
 /// `voxframe info`: every adapter, what `--backend auto` runs on and why, and
@@ -200,6 +203,27 @@ pub fn write_maps(dir: &Path, g: &VoxelGrid, field: &lame::LameField) -> Result<
     Ok(())
 }
 
+/// `maps.vti`: every voxel map of [`write_maps`] and the model's own fields.
+pub fn write_vti(
+    dir: &Path,
+    g: &VoxelGrid,
+    field: &lame::LameField,
+    extra: &[(String, Vec<f32>)],
+) -> Result<()> {
+    let label_f: Vec<f32> = g.label.iter().map(|&l| l as f32).collect();
+    let mut fields: Vec<(&str, &[f32])> = vec![
+        ("density", &g.density),
+        ("young", &g.young),
+        ("poisson", &g.poisson),
+        ("label", &label_f),
+        ("lambda", &field.lambda),
+        ("mu", &field.mu),
+        ("compliance", &field.compliance),
+    ];
+    fields.extend(extra.iter().map(|(n, v)| (n.as_str(), v.as_slice())));
+    crate::vtk::write_vti(&dir.join("maps.vti"), g.dims, g.spacing, g.origin, &fields)
+}
+
 /// Writes `<stem>.obj` and `<stem>.ply` (with per-vertex labels).
 pub fn write_surface(dir: &Path, stem: &str, mesh: &TriMesh) -> Result<()> {
     write_obj(&dir.join(format!("{stem}.obj")), mesh)?;
@@ -242,6 +266,11 @@ pub fn write_pictures(dir: &Path, stem: &str, exec: &Exec, mesh: &TriMesh) -> Re
 
 /// `voxframe prepare`: init stages, maps and fields written to `dir`.
 pub fn prepare(scene: &Scene, dir: &Path, exec: &Exec) -> Result<Report> {
+    prepare_with(scene, dir, exec, false)
+}
+
+/// [`prepare`], with `vtk`: also `maps.vti`, the rest `surface_00000.vtp` and `series.pvd`.
+pub fn prepare_with(scene: &Scene, dir: &Path, exec: &Exec, vtk: bool) -> Result<Report> {
     crate::io::protect(scene.input_files());
     let mut p = init(scene, exec)?;
     let shapes = match scene.model.kind {
@@ -265,6 +294,15 @@ pub fn prepare(scene: &Scene, dir: &Path, exec: &Exec) -> Result<Report> {
         p.report.counts.frames = sh.placement.frames.len();
         p.report.put("frames", sh.frames_json());
         p.report.put("lloyd_energy", &sh.placement.lloyd_energy);
+    }
+    if vtk {
+        let extra = match &shapes {
+            Some(sh) => sh.fields(&p.grid)?,
+            None => Vec::new(),
+        };
+        write_vti(dir, &p.grid, &p.lame, &extra)?;
+        let rest = &p.surface.visual.positions;
+        crate::vtk::Series::new(dir).step(0, 0.0, &p.surface.visual, rest, None)?;
     }
     p.stages.finish();
     p.report.timings_ms.init = p.stages.times.clone();
@@ -295,6 +333,14 @@ pub fn build_model(
                     .map(|m| Box::new(m) as Box<dyn Simulation>)
             })?)
         }
+    }
+}
+
+/// Simulated time after `k` steps: `k dt` (dynamic), the load fraction 1 (static).
+fn step_time(scene: &Scene, k: usize) -> f64 {
+    match scene.solver.mode {
+        SolverMode::Dynamic => k as f64 * scene.solver.dt,
+        SolverMode::Static => k as f64,
     }
 }
 
@@ -344,6 +390,11 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
         write_maps(&dir.join(maps), &p.grid, &p.lame)?;
         sim.inspect(&dir.join(maps), &p.grid)?;
     }
+    let mut series = opts.vtk.then(|| crate::vtk::Series::new(dir));
+    if let Some(s) = &mut series {
+        write_vti(dir, &p.grid, &p.lame, &sim.fields(&p.grid)?)?;
+        s.step(0, 0.0, &p.surface.visual, &rest, sim.hex_model())?;
+    }
     let mode = scene.solver.mode;
     let steps = match mode {
         SolverMode::Dynamic => opts.steps.unwrap_or(scene.solver.steps as usize),
@@ -377,6 +428,9 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
             let mut m = p.surface.visual.clone();
             m.positions = sim.deform(&rest);
             write_obj(&dir.join(format!("surface_{:05}.obj", k + 1)), &m)?;
+            if let Some(s) = &mut series {
+                s.step(k + 1, step_time(scene, k + 1), &m, &rest, sim.hex_model())?;
+            }
         }
         bar.inc(1);
     }
@@ -384,6 +438,9 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     let mut fin = p.surface.visual.clone();
     fin.positions = sim.deform(&rest);
     write_surface(dir, "surface_final", &fin)?;
+    if let Some(s) = &mut series {
+        s.step(steps, step_time(scene, steps), &fin, &rest, sim.hex_model())?;
+    }
     for pr in &scene.probes {
         let d = sim.displacement(pr.point).unwrap_or([f64::NAN; 3]);
         p.report.probes.push(ProbeReport {
@@ -428,10 +485,10 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     Ok(p.report)
 }
 
-pub fn prepare_file(scene: &Path, dir: &Path, backend: BackendChoice) -> Result<()> {
+pub fn prepare_file(scene: &Path, dir: &Path, backend: BackendChoice, vtk: bool) -> Result<()> {
     let scene = Scene::from_file(scene)?;
     let chosen = Exec::choose(backend)?;
-    let mut r = prepare(&scene, dir, &chosen.exec)?;
+    let mut r = prepare_with(&scene, dir, &chosen.exec, vtk)?;
     r.backend.reason = chosen.reason.clone();
     r.write(dir)?;
     println!(
@@ -477,6 +534,7 @@ pub fn demo(dir: &Path, backend: BackendChoice, steps: Option<usize>) -> Result<
         png: true,
         maps: Some("maps".into()),
         backend_reason: Some(chosen.reason.clone()),
+        vtk: false,
     };
     let r = run(&scene, dir, &chosen.exec, &opts)?;
     println!(

@@ -30,6 +30,14 @@ pub trait Simulation {
     fn inspect(&self, _dir: &std::path::Path, _grid: &crate::voxel::VoxelGrid) -> Result<()> {
         Ok(())
     }
+    /// The model's own per-voxel fields, for `maps.vti` (frames: as [`Self::inspect`]).
+    fn fields(&self, _grid: &crate::voxel::VoxelGrid) -> Result<Vec<(String, Vec<f32>)>> {
+        Ok(Vec::new())
+    }
+    /// The hexahedral model, for `mesh_<step>.vtu` (hexfem only).
+    fn hex_model(&self) -> Option<&crate::fem::model::HexModel> {
+        None
+    }
     /// Total energy: kinetic + elastic + potential of gravity and loads, of the
     /// host state (after `sync`). A query: it changes nothing (`&self`).
     fn energy(&self) -> Result<f64>;

@@ -8,30 +8,22 @@ use crate::render::slices::write_mid_slices;
 use crate::voxel::{mhd, VoxelGrid};
 use std::path::Path;
 
-/// Writes `distance.mhd` (compliance distance to the nearest frame, +inf outside
-/// material or unreachable), `cells.mhd` (Voronoi cell id, −1 where none),
-/// `weight_<k>.mhd` (normalised weight of frame k) and `weight_gradient_norm.mhd`
-/// (per voxel, the largest |∇w| over its frames), each with `<stem>_{x,y,z}.png`.
-pub fn write_inspection(
-    dir: &Path,
+/// The inspection fields, per voxel: `distance` (compliance distance to the
+/// nearest frame, +inf outside), `cells` (Voronoi cell, -1 outside), `weight_<k>`
+/// per frame and `weight_gradient_norm`; also drawn into `maps.vti` by `--vtk`.
+pub fn inspection_fields(
     grid: &VoxelGrid,
     distance: &DistanceField,
     weights: &Weights,
     frames: &[[f64; 3]],
-) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+) -> Result<Vec<(String, Vec<f32>)>> {
     let n = grid.len();
     if distance.distance.len() != n * distance.k || weights.frame.len() != n * weights.k {
         return Err(Error::Model(format!(
             "inspection fields do not match the {n}-voxel grid"
         )));
     }
-    let sp = [grid.spacing; 3];
-    let org = grid.centre(0);
-    let put = |stem: &str, data: &[f32]| -> Result<()> {
-        mhd::write::<f32>(&dir.join(format!("{stem}.mhd")), grid.dims, sp, org, data)?;
-        write_mid_slices(dir, stem, grid.dims, data)
-    };
+    let mut out = Vec::new();
     let d: Vec<f32> = (0..n)
         .map(|i| {
             if grid.is_material(i) {
@@ -41,7 +33,7 @@ pub fn write_inspection(
             }
         })
         .collect();
-    put("distance", &d)?;
+    out.push(("distance".to_string(), d));
     let c: Vec<f32> = distance
         .cells()
         .iter()
@@ -54,9 +46,9 @@ pub fn write_inspection(
             }
         })
         .collect();
-    put("cells", &c)?;
+    out.push(("cells".to_string(), c));
     for f in 0..frames.len() {
-        put(&format!("weight_{f}"), &weights.dense(f as u32))?;
+        out.push((format!("weight_{f}"), weights.dense(f as u32)));
     }
     let g: Vec<f32> = (0..n)
         .map(|i| {
@@ -66,5 +58,28 @@ pub fn write_inspection(
                 .fold(0.0f32, f32::max)
         })
         .collect();
-    put("weight_gradient_norm", &g)
+    out.push(("weight_gradient_norm".to_string(), g));
+    Ok(out)
+}
+
+/// Writes `distance.mhd` (compliance distance to the nearest frame, +inf outside
+/// material or unreachable), `cells.mhd` (Voronoi cell id, −1 where none),
+/// `weight_<k>.mhd` (normalised weight of frame k) and `weight_gradient_norm.mhd`
+/// (per voxel, the largest |∇w| over its frames), each with `<stem>_{x,y,z}.png`.
+pub fn write_inspection(
+    dir: &Path,
+    grid: &VoxelGrid,
+    distance: &DistanceField,
+    weights: &Weights,
+    frames: &[[f64; 3]],
+) -> Result<()> {
+    let fields = inspection_fields(grid, distance, weights, frames)?;
+    crate::io::ensure_dir(dir)?;
+    let sp = [grid.spacing; 3];
+    let org = grid.centre(0);
+    for (stem, data) in &fields {
+        mhd::write::<f32>(&dir.join(format!("{stem}.mhd")), grid.dims, sp, org, data)?;
+        write_mid_slices(dir, stem, grid.dims, data)?;
+    }
+    Ok(())
 }

@@ -33,7 +33,7 @@ pub mod normalize;
 pub mod voronoi;
 pub mod weights;
 
-pub use inspect::write_inspection;
+pub use inspect::{inspection_fields, write_inspection};
 
 use crate::distance::{self, DistanceField, DistanceParams, NONE};
 use crate::error::{Error, Result};
