@@ -83,3 +83,70 @@ fn error_metric_and_pareto() {
     let pts = [(1.0, 1.0), (2.0, 0.5), (3.0, 0.7), (0.5, 2.0), (1.0, 1.5)];
     assert_eq!(plot::pareto(&pts), vec![0, 1, 3]);
 }
+
+fn entry(scene: &str, curve: &str, ms: f64, err: f64) -> voxframe::bench::Entry {
+    use voxframe::bench::config::{Backend, Config};
+    voxframe::bench::Entry {
+        scene: scene.into(),
+        config: Config::hexfem(0, Backend::Cpu),
+        label: "L0".into(),
+        curve: curve.into(),
+        init_ms: 1.0,
+        init_stages: Default::default(),
+        ms_per_step: ms,
+        cg_iterations: 1.0,
+        error_l2: err,
+        error_max: err,
+        error_l2_analytic: None,
+        error_max_analytic: None,
+        solve_ms: 0.0,
+        solve_cg_iterations: 0,
+        converged: true,
+        frames: 0,
+        integration_points: 0,
+        failed: None,
+    }
+}
+
+/// The picture (plotters, bundled font): one panel per scene plus the legend,
+/// each curve's colour drawn, text drawn without system fonts, the PNG whole.
+#[test]
+fn speed_error_picture() {
+    let entries = vec![
+        entry("beam", "hexfem/cpu", 1.0, 0.1),
+        entry("beam", "hexfem/cpu", 10.0, 0.01),
+        entry("beam", "frames/cpu", 0.5, 0.3),
+        entry("plate", "hexfem/cpu", 2.0, 0.05),
+        entry("plate", "frames/cpu", 100.0, 50.0), // off scale: counted, not drawn
+    ];
+    let dir = std::env::temp_dir().join(format!("vf-plot-{}", std::process::id()));
+    voxframe::io::ensure_dir(&dir).unwrap();
+    let path = dir.join("speed_vs_error.png");
+    plot::write(&path, &entries, "cpu reference").unwrap();
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&path).unwrap()));
+    let mut r = dec.read_info().unwrap();
+    let mut buf = vec![0; r.output_buffer_size()];
+    let info = r.next_frame(&mut buf).unwrap();
+    // Two scenes and the legend: 2 columns x 2 rows of 520 x 380.
+    assert_eq!((info.width, info.height), (1040, 760));
+    let px: Vec<[u8; 3]> = buf.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let count = |c: [u8; 3]| px.iter().filter(|&&p| p == c).count();
+    // The first two palette colours (curves) and black (axes, text, rings).
+    assert!(count([31, 119, 180]) > 200, "curve 1 missing");
+    assert!(count([255, 127, 14]) > 200, "curve 2 missing");
+    assert!(count([0, 0, 0]) > 2000, "axes and text missing");
+    // Text is antialiased: the legend's cell (after the scenes, row 2 left)
+    // holds grey levels of the bundled font.
+    let legend_grey = (380..760)
+        .flat_map(|y| (0..520).map(move |x| (x, y)))
+        .filter(|&(x, y)| {
+            let p = px[y * 1040 + x];
+            p[0] == p[1] && p[1] == p[2] && p[0] > 30 && p[0] < 220
+        })
+        .count();
+    assert!(
+        legend_grey > 100,
+        "no antialiased text in the legend ({legend_grey})"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

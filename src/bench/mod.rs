@@ -57,7 +57,6 @@
 
 pub mod auto;
 pub mod config;
-mod font;
 pub mod measure;
 pub mod plot;
 pub mod scenes;
