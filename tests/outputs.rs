@@ -130,6 +130,28 @@ fn inputs_are_never_written() {
     assert_eq!(std::fs::read_to_string(d.join("s.toml")).unwrap(), text);
 }
 
+/// A read-only DIR: one line of error. Root writes through the mode, so the
+/// case is checked only where the mode stops a probe write.
+#[test]
+fn read_only_dir_is_one_line_where_the_mode_holds() {
+    use std::os::unix::fs::PermissionsExt;
+    let d = tmp("ro");
+    std::fs::write(d.join("s.toml"), scene(1, "")).unwrap();
+    let out = d.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o555)).unwrap();
+    if std::fs::write(out.join("probe"), "x").is_ok() {
+        eprintln!("running as root: a read-only mode does not stop writes; case skipped");
+        let _ = std::fs::remove_file(out.join("probe"));
+    } else {
+        let (ok, err) = run(&d.join("s.toml"), &out);
+        assert!(!ok);
+        one_line_error(&err, "read-only DIR");
+        assert!(listing(&out).is_empty(), "{:?}", listing(&out));
+    }
+    std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o755)).unwrap();
+}
+
 #[test]
 fn missing_parents_are_created() {
     let d = tmp("parents");

@@ -199,7 +199,7 @@ impl Scene {
     /// and the files it names must exist.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Scene> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = read_capped(path)?;
         let mut scene = Scene::from_str(&text, &path.display().to_string())?;
         scene.base_dir = path
             .parent()
@@ -269,6 +269,28 @@ impl Scene {
             msg: one_line(&msg.to_string()),
         }
     }
+}
+
+/// Scene files are small; a bigger file (a mistaken path, `/dev/zero`) is refused
+/// before it is read into memory.
+pub const MAX_SCENE_BYTES: u64 = 16 << 20;
+
+fn read_capped(path: &Path) -> Result<String> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_SCENE_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > MAX_SCENE_BYTES {
+        return Err(Error::io(
+            path,
+            format!(
+                "larger than {} MiB: not a scene file",
+                MAX_SCENE_BYTES >> 20
+            ),
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| Error::io(path, format!("not UTF-8 text ({e})")))
 }
 
 /// A key as written in the file, with control characters (a quoted TOML key

@@ -57,3 +57,15 @@ fn huge_header_size_is_refused_not_overflowed() {
         .to_string();
     assert!(e.contains("d.raw") && e.contains("truncated"), "{e}");
 }
+
+/// Scene files are read with a cap: `/dev/zero` is refused, not read forever.
+#[test]
+fn endless_scene_file_is_refused() {
+    let e = Scene::from_file("/dev/zero").unwrap_err().to_string();
+    assert!(e.starts_with("/dev/zero: larger than 16 MiB"), "{e}");
+    let dir = super::scratch("reg-utf8");
+    let p = dir.join("bin.toml");
+    super::put(&p, &[0xff, 0xfe, b'\n']);
+    let e = Scene::from_file(&p).unwrap_err().to_string();
+    assert!(e.contains("bin.toml: not UTF-8"), "{e}");
+}
