@@ -214,3 +214,27 @@ fn killed_run_leaves_previous_outputs_intact() {
         }
     }
 }
+
+/// The helper itself: a writer that fails halfway leaves the old file as it
+/// was and no temporary behind; a directory at the target is refused.
+#[test]
+fn failed_write_keeps_the_old_file() {
+    use std::io::Write;
+    let d = tmp("helper");
+    let p = d.join("report.json");
+    voxframe::io::write_bytes(&p, b"{\"old\": true}").unwrap();
+    let e = voxframe::io::write_atomic(&p, |w| {
+        w.write_all(b"{\"new\": ")?;
+        Err(std::io::Error::other("disk full"))
+    })
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("report.json") && e.contains("disk full") && !e.contains('\n'),
+        "{e}"
+    );
+    assert_eq!(std::fs::read(&p).unwrap(), b"{\"old\": true}");
+    assert_eq!(listing(&d), vec!["report.json".to_string()]);
+    std::fs::create_dir(d.join("sub")).unwrap();
+    assert!(voxframe::io::write_bytes(&d.join("sub"), b"x").is_err());
+}

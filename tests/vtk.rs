@@ -172,3 +172,29 @@ fn von_mises_of_uniaxial_strain() {
         );
     }
 }
+
+/// The flag on the command line: `run --vtk` and `prepare --vtk`.
+#[test]
+fn cli_vtk_flag() {
+    let d = tmp("cli");
+    std::fs::write(d.join("b.toml"), BEAM).unwrap();
+    for (cmd, want) in [("run", "mesh_00004.vtu"), ("prepare", "surface_00000.vtp")] {
+        let out = d.join(cmd);
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_voxframe"))
+            .args([
+                cmd,
+                d.join("b.toml").to_str().unwrap(),
+                "--backend",
+                "cpu",
+                "--vtk",
+                "--out",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        for f in ["maps.vti", "series.pvd", want] {
+            assert!(out.join(f).is_file(), "{cmd}: {f}");
+        }
+    }
+}
