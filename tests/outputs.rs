@@ -206,6 +206,14 @@ fn killed_run_leaves_previous_outputs_intact() {
     let r: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(r["energy"].as_array().unwrap().len(), 2);
+    // A temporary of a dead process is swept by the next run; other hidden files stay.
+    let stale = out.join(".surface_rest.obj.999999999-0.tmp");
+    std::fs::write(&stale, "partial").unwrap();
+    std::fs::write(out.join(".keep.tmp"), "mine").unwrap();
+    let (ok, err) = run(&d.join("short.toml"), &out);
+    assert!(ok, "{err}");
+    assert!(!stale.exists());
+    assert!(out.join(".keep.tmp").exists());
     // The same scene, so the same rest surface; every surface there is whole.
     assert_eq!(std::fs::read(out.join("surface_rest.obj")).unwrap(), rest);
     for n in listing(&out) {

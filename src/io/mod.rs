@@ -25,12 +25,43 @@ use std::sync::atomic::{AtomicU64, Ordering};
 mod guard;
 pub use guard::{is_input, protect};
 
-/// Creates `dir` and its parents; a file in the way is a one-line error.
+/// Creates `dir` and its parents (a file in the way is a one-line error), and
+/// removes the temporaries that killed runs left there.
 pub fn ensure_dir(dir: &Path) -> Result<()> {
     if dir.exists() && !dir.is_dir() {
         return Err(Error::io(dir, "exists and is not a directory"));
     }
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    sweep(dir);
+    Ok(())
+}
+
+/// Removes `.<name>.<pid>-<k>.tmp` files of processes that no longer run
+/// (where `/proc` tells); anything else, hidden or not, is left alone.
+fn sweep(dir: &Path) {
+    let proc = Path::new("/proc/self");
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    if !proc.exists() {
+        return;
+    }
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        let Some(stem) = name.strip_prefix('.').and_then(|s| s.strip_suffix(".tmp")) else {
+            continue;
+        };
+        let Some((pid, k)) = stem.rsplit_once('.').and_then(|(_, t)| t.split_once('-')) else {
+            continue;
+        };
+        let (Ok(pid), Ok(_)) = (pid.parse::<u32>(), k.parse::<u64>()) else {
+            continue;
+        };
+        let gone = !Path::new(&format!("/proc/{pid}")).exists();
+        if pid != std::process::id() && gone && e.path().is_file() {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
 }
 
 /// A temporary name beside `path` (same directory, so the rename is atomic),
