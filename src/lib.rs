@@ -16,6 +16,7 @@ pub mod error;
 pub mod fem;
 pub mod frames;
 pub mod gpu;
+pub mod io;
 pub mod material;
 pub mod mesh;
 pub mod prim;
@@ -27,5 +28,6 @@ pub mod shape;
 pub mod solve;
 pub mod stages;
 pub mod voxel;
+pub mod vtk;
 
 pub use error::{Error, Result};

@@ -164,7 +164,11 @@ impl Scene {
             let line = locate::line_of(text, &key)
                 .or_else(|| inner.span().map(|s| locate::line_of_offset(text, s.start)))
                 .unwrap_or(1);
-            let key = if key == "." { "(toml)".into() } else { key };
+            let key = if key == "." {
+                "(toml)".into()
+            } else {
+                printable(&key)
+            };
             Error::Scene {
                 file: file.to_string(),
                 line,
@@ -195,7 +199,7 @@ impl Scene {
     /// and the files it names must exist.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Scene> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = read_capped(path)?;
         let mut scene = Scene::from_str(&text, &path.display().to_string())?;
         scene.base_dir = path
             .parent()
@@ -223,6 +227,30 @@ impl Scene {
         Ok(scene)
     }
 
+    /// Every file the scene reads: the scene file itself (when it is one), the
+    /// MetaImage header and its data file, meshes, the surface file. Runs
+    /// register them with [`crate::io::protect`] so no output replaces them.
+    pub fn input_files(&self) -> Vec<PathBuf> {
+        let mut out = vec![PathBuf::from(&self.file)];
+        if let (VolumeShape::File, Some(f)) = (self.volume.shape, &self.volume.file) {
+            let h = self.resolve(f);
+            if let Ok(crate::voxel::mhd_read::MetaHeader {
+                data_file: crate::voxel::mhd_read::DataFile::File(d),
+                ..
+            }) = crate::voxel::mhd_read::read_header(&h)
+            {
+                out.push(d);
+            }
+            out.push(h);
+        }
+        if self.volume.shape == VolumeShape::Meshes {
+            out.extend(self.volume.mesh.iter().map(|m| self.resolve(&m.path)));
+        }
+        out.extend(self.surface.file.iter().map(|f| self.resolve(f)));
+        out.retain(|p| p.is_file());
+        out
+    }
+
     /// `p` relative to the scene file's directory (unchanged when absolute).
     pub fn resolve(&self, p: &Path) -> PathBuf {
         if p.is_absolute() {
@@ -237,10 +265,47 @@ impl Scene {
         Error::Scene {
             file: self.file.clone(),
             line: locate::line_of(&self.source, key).unwrap_or(1),
-            key: key.to_string(),
+            key: printable(key),
             msg: one_line(&msg.to_string()),
         }
     }
+}
+
+/// Scene files are small; a bigger file (a mistaken path, `/dev/zero`) is refused
+/// before it is read into memory.
+pub const MAX_SCENE_BYTES: u64 = 16 << 20;
+
+fn read_capped(path: &Path) -> Result<String> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_SCENE_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > MAX_SCENE_BYTES {
+        return Err(Error::io(
+            path,
+            format!(
+                "larger than {} MiB: not a scene file",
+                MAX_SCENE_BYTES >> 20
+            ),
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| Error::io(path, format!("not UTF-8 text ({e})")))
+}
+
+/// A key as written in the file, with control characters (a quoted TOML key
+/// may hold a line break) escaped so the error stays on one line.
+fn printable(key: &str) -> String {
+    key.chars()
+        .flat_map(|c| {
+            let esc: Vec<char> = if c.is_control() {
+                c.escape_default().collect()
+            } else {
+                vec![c]
+            };
+            esc
+        })
+        .collect()
 }
 
 fn one_line(s: &str) -> String {
