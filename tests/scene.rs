@@ -157,7 +157,7 @@ fn every_example_key_parses() {
     assert_eq!(md.frame_type, FrameType::Quadratic);
     assert_eq!(md.blending, Blending::Linear);
     assert_eq!(md.integration_points, IntegrationPoints::Voxels);
-    assert_eq!(md.strain, StrainMeasure::Corotational);
+    assert_eq!(md.strain, Some(StrainMeasure::Corotational));
     assert_eq!(md.law, MaterialLaw::MooneyRivlin);
     assert_eq!(md.levels, 2);
     assert_eq!(

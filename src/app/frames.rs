@@ -108,8 +108,13 @@ pub fn shapes(
         }
     }
     let mut fixed_regions = Vec::new();
+    // Fixed boxes take the voxels they meet (see `scene::region`).
     for (k, r) in scene.fixed.iter().enumerate() {
-        let v: Vec<u32> = r.voxels(grid).into_iter().map(|i| i as u32).collect();
+        let v: Vec<u32> = r
+            .voxels_meeting(grid)
+            .into_iter()
+            .map(|i| i as u32)
+            .collect();
         if v.is_empty() {
             return Err(scene.err_at(&format!("fixed[{k}]"), "the region holds no material"));
         }
@@ -148,7 +153,11 @@ pub fn shapes(
     // neighbouring frames, a softer clamp than the scene states. Added last, so
     // it wins over user pins that overlap a fixed region.
     for (k, r) in scene.fixed.iter().enumerate() {
-        let v: Vec<u32> = r.voxels(grid).into_iter().map(|i| i as u32).collect();
+        let v: Vec<u32> = r
+            .voxels_meeting(grid)
+            .into_iter()
+            .map(|i| i as u32)
+            .collect();
         let frame = (0..placement.frames.len())
             .find(|&f| placement.fixed[f] && v.contains(&placement.voxel[f]));
         match frame {
@@ -195,7 +204,7 @@ pub fn params(scene: &Scene) -> FrameParams {
             scene::Blending::Linear => frames::Blending::Linear,
             scene::Blending::DualQuaternion => frames::Blending::DualQuaternion,
         },
-        strain: match m.strain {
+        strain: match m.strain_or_default() {
             scene::StrainMeasure::GreenLagrange => crate::material::StrainMeasure::GreenLagrange,
             scene::StrainMeasure::Corotational => crate::material::StrainMeasure::Corotational,
         },

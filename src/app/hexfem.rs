@@ -24,7 +24,7 @@ pub const GPU_CONTRAST: f64 = 1e3;
 /// Maps the scene's model, solver, fixed and load keys onto hexfem parameters.
 pub fn params(scene: &Scene, grid: &VoxelGrid) -> Result<HexParams> {
     let m = &scene.model;
-    let law = match (m.strain, m.law) {
+    let law = match (m.strain_or_default(), m.law) {
         (StrainMeasure::Corotational, MaterialLaw::Hooke | MaterialLaw::Svk) => Law::Corotational,
         (StrainMeasure::GreenLagrange, MaterialLaw::Svk | MaterialLaw::Hooke) => {
             Law::StVenantKirchhoff
@@ -50,18 +50,19 @@ pub fn params(scene: &Scene, grid: &VoxelGrid) -> Result<HexParams> {
         tolerance: s.cg_tolerance,
         ..Default::default()
     };
+    // Boxes select lattice nodes (SOFA's BoxROI): see `scene::region`.
     let mut fixed = Vec::new();
     for (k, r) in scene.fixed.iter().enumerate() {
-        let v = r.voxels(grid);
-        if v.is_empty() {
-            return Err(scene.err_at(&format!("fixed[{k}]"), "the region holds no material"));
+        let n: Vec<[usize; 3]> = r.nodes(grid).into_iter().map(|n| n.0).collect();
+        if n.is_empty() {
+            return Err(scene.err_at(&format!("fixed[{k}]"), "the region holds no material node"));
         }
-        fixed.push(Region::Voxels(v));
+        fixed.push(Region::Nodes(n));
     }
-    let mut voxel_forces = Vec::new();
+    let mut node_forces = Vec::new();
     for (k, l) in scene.loads.iter().enumerate() {
-        voxel_forces.extend(
-            l.voxel_forces(grid)
+        node_forces.extend(
+            l.node_forces(grid)
                 .map_err(|e| scene.err_at(&format!("load[{k}]"), e))?,
         );
     }
@@ -71,7 +72,8 @@ pub fn params(scene: &Scene, grid: &VoxelGrid) -> Result<HexParams> {
         gravity: s.gravity,
         fixed,
         loads: Vec::new(),
-        voxel_forces,
+        voxel_forces: Vec::new(),
+        node_forces,
         euler: EulerParams {
             dt: s.dt,
             rayleigh_mass: s.rayleigh_mass,

@@ -299,21 +299,73 @@ pub fn build_model(
     }
 }
 
-/// Probes must sit in material: refused with the probe's key otherwise.
-fn check_probes(scene: &Scene, grid: &VoxelGrid) -> Result<()> {
-    for (k, pr) in scene.probes.iter().enumerate() {
-        let inside = grid.voxel_at(pr.point).is_some_and(|v| grid.is_material(v));
-        if !inside {
-            return Err(scene.err_at(
-                &format!("probe[{k}].point"),
-                format!(
-                    "probe '{}' at {:?} is outside the material",
-                    pr.name, pr.point
-                ),
-            ));
+/// The point each probe reads: the probe itself when it lies in (or on) the
+/// material, else the nearest point of the material voxels' union within half
+/// a voxel (a tip written at `x = L` on a surface, or just past it). Farther is
+/// refused with the probe's key.
+pub fn resolve_probes(scene: &Scene, grid: &VoxelGrid) -> Result<Vec<[f64; 3]>> {
+    let h = grid.spacing;
+    scene
+        .probes
+        .iter()
+        .enumerate()
+        .map(|(k, pr)| {
+            nearest_material_point(grid, pr.point)
+                .filter(|q| dist(*q, pr.point) <= 0.5 * h * (1.0 + 1e-9))
+                .ok_or_else(|| {
+                    scene.err_at(
+                        &format!("probe[{k}].point"),
+                        format!(
+                            "probe '{}' at {:?} is outside the material (more than half a voxel, {:.3e} m, from it)",
+                            pr.name,
+                            pr.point,
+                            0.5 * h
+                        ),
+                    )
+                })
+        })
+        .collect()
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
+}
+
+/// Closest point to `p` on the material voxels among the 27 around `p`'s cell
+/// (all voxels within a voxel of `p`); `p` itself inside material.
+fn nearest_material_point(grid: &VoxelGrid, p: [f64; 3]) -> Option<[f64; 3]> {
+    if grid.voxel_at(p).is_some_and(|v| grid.is_material(v)) {
+        return Some(p);
+    }
+    let h = grid.spacing;
+    let f = [0, 1, 2].map(|a| ((p[a] - grid.origin[a]) / h).floor());
+    if f.iter().any(|x| !x.is_finite()) {
+        return None;
+    }
+    let mut best: Option<(f64, [f64; 3])> = None;
+    for o in 0..27i64 {
+        let c = [o % 3 - 1, (o / 3) % 3 - 1, o / 9 - 1]
+            .iter()
+            .zip(f)
+            .map(|(d, x)| x as i64 + d)
+            .collect::<Vec<_>>();
+        if (0..3).any(|a| c[a] < 0 || c[a] >= grid.dims[a] as i64) {
+            continue;
+        }
+        let v = grid.index(c[0] as usize, c[1] as usize, c[2] as usize);
+        if !grid.is_material(v) {
+            continue;
+        }
+        let q = [0, 1, 2].map(|a| {
+            let lo = grid.origin[a] + c[a] as f64 * h;
+            p[a].clamp(lo, lo + h)
+        });
+        let d = dist(p, q);
+        if best.is_none_or(|b| d < b.0) {
+            best = Some((d, q));
         }
     }
-    Ok(())
+    best.map(|b| b.1)
 }
 
 /// `voxframe run`: init, simulate, write the report, the surfaces and (with
@@ -334,7 +386,13 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     if let Some((_, r)) = &auto {
         p.report.put("auto_model", r);
     }
-    check_probes(scene, &p.grid)?;
+    let probe_points = resolve_probes(scene, &p.grid)?;
+    if scene.solver.mode == SolverMode::Static && scene.fixed.is_empty() {
+        return Err(scene.err_at(
+            "solver.mode",
+            "static mode needs a [[fixed]] region: a free body has no equilibrium (dynamic mode lets it fall)",
+        ));
+    }
     let rest = p.surface.visual.positions.clone();
     let mut sim = build_model(scene, exec, &mut p, &rest)?;
     ensure_dir(dir)?;
@@ -370,8 +428,8 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
             )));
         }
         p.report.energy.push(e);
-        for (t, pr) in traj.iter_mut().zip(&scene.probes) {
-            t.push(sim.displacement(pr.point).unwrap_or([f64::NAN; 3]));
+        for (t, q) in traj.iter_mut().zip(&probe_points) {
+            t.push(sim.displacement(*q).unwrap_or([f64::NAN; 3]));
         }
         if every > 0 && (k + 1) % every == 0 && k + 1 < steps {
             let mut m = p.surface.visual.clone();
@@ -384,15 +442,23 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     let mut fin = p.surface.visual.clone();
     fin.positions = sim.deform(&rest);
     write_surface(dir, "surface_final", &fin)?;
-    for pr in &scene.probes {
-        let d = sim.displacement(pr.point).unwrap_or([f64::NAN; 3]);
+    // `rest` is the point read (the probe, or the material point nearest it);
+    // `probe_points` gives both.
+    let mut attach = serde_json::Map::new();
+    for (pr, q) in scene.probes.iter().zip(&probe_points) {
+        let d = sim.displacement(*q).unwrap_or([f64::NAN; 3]);
         p.report.probes.push(ProbeReport {
             name: pr.name.clone(),
-            rest: pr.point,
-            position: [0, 1, 2].map(|a| pr.point[a] + d[a]),
+            rest: *q,
+            position: [0, 1, 2].map(|a| q[a] + d[a]),
             displacement: d,
         });
+        attach.insert(
+            pr.name.clone(),
+            serde_json::json!({ "requested": pr.point, "used": q, "distance": dist(pr.point, *q) }),
+        );
     }
+    p.report.put("probe_points", attach);
     if opts.png {
         let mut pics = write_pictures(dir, "rest", exec, &p.surface.visual)?;
         pics.extend(write_pictures(dir, "final", exec, &fin)?);

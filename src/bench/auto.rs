@@ -73,7 +73,7 @@ fn candidates(scene: &Scene) -> Vec<Candidate> {
             for l in (0..=3u32).rev() {
                 let mut s = base(scene);
                 s.model.levels = l;
-                s.model.strain = crate::scene::StrainMeasure::Corotational;
+                s.model.strain = Some(crate::scene::StrainMeasure::Corotational);
                 out.push(Candidate {
                     kind: "hexfem".into(),
                     levels: Some(l),

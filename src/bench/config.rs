@@ -164,7 +164,7 @@ impl Config {
             Family::Hexfem => {
                 m.kind = ModelKind::Hexfem;
                 m.levels = self.levels.unwrap_or(0);
-                m.strain = StrainMeasure::Corotational;
+                m.strain = Some(StrainMeasure::Corotational);
             }
             f => {
                 m.kind = ModelKind::Frames;
@@ -187,8 +187,8 @@ impl Config {
                     None => m.blending,
                 };
                 m.strain = match self.strain.as_deref() {
-                    Some("corotational") => StrainMeasure::Corotational,
-                    Some(_) => StrainMeasure::GreenLagrange,
+                    Some("corotational") => Some(StrainMeasure::Corotational),
+                    Some(_) => Some(StrainMeasure::GreenLagrange),
                     None => m.strain,
                 };
                 m.enhanced_strain = self.enhanced;

@@ -261,7 +261,7 @@ pub fn steak(voxel: f64, ref_voxel: f64, steps: usize) -> Result<Validation> {
         let mut s = Scene::from_str(crate::app::DEMO_SCENE, "<bench steak>")?;
         s.volume.voxel = Some(h);
         s.model.kind = ModelKind::Hexfem;
-        s.model.strain = StrainMeasure::Corotational;
+        s.model.strain = Some(StrainMeasure::Corotational);
         s.model.levels = 0;
         s.surface.smooth_iterations = 0;
         s.solver.cg_iterations = 2000;

@@ -27,8 +27,14 @@ pub enum Law {
 pub enum Region {
     /// Axis-aligned box (closed), world coordinates.
     Box { min: [f64; 3], max: [f64; 3] },
-    /// Voxel indices: the nodes of their elements lying on these voxels' closed boxes.
+    /// Voxel indices: the voxels' eight fine nodes, held as [`Region::Nodes`] holds them.
     Voxels(Vec<usize>),
+    /// Fine (level-0) lattice nodes `(i, j, k)`, at `origin + (i, j, k) h`, e.g.
+    /// a scene box's material nodes (`scene::Region::nodes`). On a coarse level
+    /// each holds every node whose shape function is non-zero there: exact when
+    /// the fine node is a coarse one, the whole element when it lies inside one
+    /// (a clamp there cannot be expressed by trilinear coarse fields alone).
+    Nodes(Vec<[usize; 3]>),
 }
 
 /// A total force spread evenly over the material voxels whose centres lie in a box.
@@ -52,6 +58,9 @@ pub struct HexParams {
     /// Forces applied at voxel centres `(voxel index, force N)`, e.g. a scene's
     /// `[[load]]` already split among its voxels by mass.
     pub voxel_forces: Vec<(usize, [f64; 3])>,
+    /// Forces applied at fine lattice nodes `(i, j, k)` (see [`Region::Nodes`]),
+    /// e.g. a scene's `[[load]]` spread over a face by area.
+    pub node_forces: Vec<([usize; 3], [f64; 3])>,
     /// Time step, Rayleigh coefficients and CG settings for [`HexModel::step`].
     pub euler: crate::solve::EulerParams,
     /// Newton settings for [`HexModel::solve_static`].
@@ -67,6 +76,7 @@ impl Default for HexParams {
             fixed: Vec::new(),
             loads: Vec::new(),
             voxel_forces: Vec::new(),
+            node_forces: Vec::new(),
             euler: Default::default(),
             statics: crate::solve::StaticParams {
                 max_newton: 60,
@@ -339,6 +349,7 @@ impl HexModel {
         let inside = |p: &[f64; 3], lo: &[f64; 3], hi: &[f64; 3]| {
             (0..3).all(|a| p[a] >= lo[a] - tol && p[a] <= hi[a] + tol)
         };
+        let mut held = Vec::new();
         for r in &self.params.fixed {
             match r {
                 Region::Box { min, max } => {
@@ -357,39 +368,30 @@ impl HexModel {
                                 "hexfem: fixed voxel {v} outside the grid"
                             )));
                         }
-                        let e = self.voxel_element[v];
-                        if e == u32::MAX {
-                            continue;
-                        }
-                        // The voxel's eight fine nodes are held. Seen through the
-                        // element's trilinear interpolation, that holds every node
-                        // whose shape function is non-zero at one of them: at the
-                        // fine level exactly the voxel's nodes, on a coarse level
-                        // the whole element when the voxel lies inside it (a
-                        // trilinear field vanishing on two planes vanishes
-                        // everywhere between them). Holding only the coarse nodes
-                        // that touch the voxel box would leave the clamp a hinge.
                         let c = self.grid.coords(v);
-                        let el = &top.elements[e as usize];
                         for k in 0..8 {
-                            let q = hex::corner(k);
-                            let p = [0, 1, 2].map(|a| {
-                                let x = o[a] + (c[a] as f64 + q[a]) * self.grid.spacing;
-                                ((x - o[a]) / self.size - el.cell[a] as f64).clamp(0.0, 1.0)
-                            });
-                            let w = hex::weights(p);
-                            for (j, &n) in el.nodes.iter().enumerate() {
-                                if w[j] > 1e-12 {
-                                    let n = n as usize;
-                                    self.fixed[3 * n..3 * n + 3]
-                                        .iter_mut()
-                                        .for_each(|f| *f = true);
-                                }
-                            }
+                            let q = hex::corner(k).map(|x| x as usize);
+                            let n = [c[0] + q[0], c[1] + q[1], c[2] + q[2]];
+                            self.held_by_fine_node(n, &mut held);
                         }
                     }
                 }
+                Region::Nodes(list) => {
+                    for &n in list {
+                        if (0..3).any(|a| n[a] > self.grid.dims[a]) {
+                            return Err(Error::Model(format!(
+                                "hexfem: fixed node {n:?} outside the grid"
+                            )));
+                        }
+                        self.held_by_fine_node(n, &mut held);
+                    }
+                }
             }
+        }
+        for m in held {
+            self.fixed[3 * m..3 * m + 3]
+                .iter_mut()
+                .for_each(|f| *f = true);
         }
         // External forces: gravity on the lumped mass, loads at voxel centres.
         self.fext = (0..3 * nn)
@@ -433,11 +435,62 @@ impl HexModel {
                 }
             }
         }
+        for &(n, f) in &self.params.node_forces {
+            let Some((e, w)) = self.fine_node_elements(n).first().copied() else {
+                return Err(Error::Model(format!(
+                    "hexfem: force at node {n:?}, which touches no material"
+                )));
+            };
+            for k in 0..8 {
+                let m = self.levels.last().unwrap().elements[e].nodes[k] as usize;
+                for a in 0..3 {
+                    self.fext[3 * m + a] += w[k] * f[a];
+                }
+            }
+        }
         self.u = vec![0.0; 3 * nn];
         self.v = vec![0.0; 3 * nn];
         self.lin_u = vec![0.0; 3 * nn];
         self.rot = vec![[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]; top.elements.len()];
         Ok(())
+    }
+
+    /// The elements around fine lattice node `n` (one per material voxel that
+    /// has it as a corner, deduplicated) and the node's trilinear weights in each.
+    fn fine_node_elements(&self, n: [usize; 3]) -> Vec<(usize, [f64; 8])> {
+        let g = &self.grid;
+        let p = [0, 1, 2].map(|a| g.origin[a] + n[a] as f64 * g.spacing);
+        let mut out: Vec<(usize, [f64; 8])> = Vec::new();
+        for o in 0..8 {
+            let c = [n[0] + (o & 1), n[1] + ((o >> 1) & 1), n[2] + ((o >> 2) & 1)];
+            if (0..3).any(|a| c[a] == 0 || c[a] > g.dims[a]) {
+                continue;
+            }
+            let v = g.index(c[0] - 1, c[1] - 1, c[2] - 1);
+            if self.voxel_element[v] == u32::MAX
+                || out.iter().any(|x| x.0 == self.voxel_element[v] as usize)
+            {
+                continue;
+            }
+            out.push(self.locate_in(v, p));
+        }
+        out
+    }
+
+    /// Holds fine lattice node `n`: seen through the trilinear interpolation of
+    /// each element around it, every node whose shape function is non-zero at
+    /// `n` (at the fine level, `n` itself; see [`Region::Nodes`]). Holding the
+    /// nodes of a voxel this way holds a whole coarse element when the voxel
+    /// lies inside it (a trilinear field vanishing on two planes vanishes
+    /// between them); holding fewer left the clamp a hinge.
+    fn held_by_fine_node(&self, n: [usize; 3], out: &mut Vec<usize>) {
+        for (e, w) in self.fine_node_elements(n) {
+            for j in 0..8 {
+                if w[j] > 1e-12 {
+                    out.push(self.topology().elements[e].nodes[j] as usize);
+                }
+            }
+        }
     }
 
     /// Element of material voxel `v` and trilinear weights of point `p` in it.

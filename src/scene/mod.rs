@@ -57,7 +57,8 @@
 //!   included; capped, with a warning, so each cell holds at least 1.5 material voxels
 //!   per frame DOF: 9 rigid, 18 affine, 45 quadratic, see `app::frames::frame_budget`); `frame_type` = `"affine"` | "rigid" | "quadratic"; `blending` = `"linear"`
 //!   | "dual_quaternion" (rigid frames only); `integration_points` = `20` or "voxels";
-//!   `strain` = `"green_lagrange"` | "corotational"; `law` = `"hooke"` | "svk" |
+//!   `strain` = "green_lagrange" | "corotational" (default: green_lagrange, except
+//!   corotational for hexfem with `levels > 0`); `law` = `"hooke"` | "svk" |
 //!   "neo_hookean" | "mooney_rivlin"; `levels` = `0` hexfem coarsenings (<= 12);
 //!   `budget_ms`, `target_error`, `volume_stiffness` (k of k/2 (J-1)²): optional;
 //!   `enhanced_strain` = `false`: affine/quadratic frames relax the transverse normal strains

@@ -1,7 +1,17 @@
 //! Regions of space or of the segmentation, shared by `[[fixed]]`, `[[load]]`,
 //! `[[pin]]` and `[[material.region]]`. In a scene a region is written as exactly
 //! one of `box = [[min], [max]]`, `sphere = { center = [..], radius = r }` or
-//! `label = N` (the voxels carrying label N). Membership is tested at voxel centres.
+//! `label = N` (the voxels carrying label N).
+//!
+//! What a region selects depends on its use. `[[material.region]]` and `[[pin]]`
+//! take the voxels whose centre lies inside ([`Region::voxels`]). `[[fixed]]` and
+//! `[[load]]` take what FEM users expect (SOFA's BoxROI): for hexfem the lattice
+//! nodes of material inside the region ([`Region::nodes`]), so a thin box around
+//! the face `x = 0` holds that face and nothing more; for frames, the voxels
+//! whose extent meets the region ([`Region::voxels_meeting`]; touching along a
+//! face does not count). A voxel-centre box around the first layer,
+//! `[[-h/2, ..], [h, ..]]`, therefore holds the nodes on both faces of that
+//! layer (hexfem) and that layer's voxels (frames).
 
 use super::de;
 use crate::voxel::VoxelGrid;
@@ -40,21 +50,97 @@ impl Region {
         }
     }
 
-    /// Indices of the grid's material voxels in the region.
+    /// Indices of the grid's material voxels whose centre is in the region.
     pub fn voxels(&self, grid: &VoxelGrid) -> Vec<usize> {
         (0..grid.len())
             .filter(|&i| grid.is_material(i) && self.contains(grid.centre(i), grid.label[i]))
             .collect()
     }
+
+    /// Material voxels whose extent meets the region by more than a face
+    /// contact (within 1e-6 of a voxel); label regions: the voxels labelled so.
+    pub fn voxels_meeting(&self, grid: &VoxelGrid) -> Vec<usize> {
+        let h = grid.spacing;
+        let e = 1e-6 * h;
+        (0..grid.len())
+            .filter(|&i| grid.is_material(i))
+            .filter(|&i| {
+                let c = grid.centre(i);
+                let lo = c.map(|x| x - 0.5 * h + e);
+                let hi = c.map(|x| x + 0.5 * h - e);
+                match self {
+                    Region::Box { min, max } => (0..3).all(|a| lo[a] <= max[a] && hi[a] >= min[a]),
+                    Region::Sphere { center, radius } => {
+                        let d2: f64 = (0..3)
+                            .map(|a| (center[a].clamp(lo[a], hi[a]) - center[a]).powi(2))
+                            .sum();
+                        d2 <= radius * radius
+                    }
+                    Region::Label(l) => grid.label[i] == *l,
+                }
+            })
+            .collect()
+    }
+
+    /// Lattice nodes `(i, j, k)` (position `origin + (i, j, k) h`) of the
+    /// material in the region, each with its lumped volume fraction: the number
+    /// of material voxels around it over 8. Box and sphere: nodes inside (closed,
+    /// within 1e-9 of a voxel); label: the nodes of the voxels labelled so.
+    pub fn nodes(&self, grid: &VoxelGrid) -> Vec<([usize; 3], f64)> {
+        let [nx, ny, nz] = grid.dims;
+        let h = grid.spacing;
+        let tol = 1e-9 * h;
+        let mut out = Vec::new();
+        for k in 0..=nz {
+            for j in 0..=ny {
+                for i in 0..=nx {
+                    let mut count = 0usize;
+                    let mut labelled = false;
+                    for o in 0..8 {
+                        let c = [i + (o & 1), j + ((o >> 1) & 1), k + ((o >> 2) & 1)];
+                        if (0..3).any(|a| c[a] == 0 || c[a] > grid.dims[a]) {
+                            continue;
+                        }
+                        let v = grid.index(c[0] - 1, c[1] - 1, c[2] - 1);
+                        if grid.is_material(v) {
+                            count += 1;
+                            if let Region::Label(l) = self {
+                                labelled |= grid.label[v] == *l;
+                            }
+                        }
+                    }
+                    if count == 0 {
+                        continue;
+                    }
+                    let p = [0, 1, 2].map(|a| grid.origin[a] + [i, j, k][a] as f64 * h);
+                    let inside = match self {
+                        Region::Box { min, max } => {
+                            (0..3).all(|a| p[a] >= min[a] - tol && p[a] <= max[a] + tol)
+                        }
+                        Region::Sphere { center, radius } => {
+                            let d2: f64 = (0..3).map(|a| (p[a] - center[a]).powi(2)).sum();
+                            d2.sqrt() <= radius + tol
+                        }
+                        Region::Label(_) => labelled,
+                    };
+                    if inside {
+                        out.push(([i, j, k], count as f64 / 8.0));
+                    }
+                }
+            }
+        }
+        out
+    }
 }
 
 impl Load {
-    /// The load as per-voxel forces `(voxel, force)`: the total force shared among
-    /// the region's material voxels in proportion to their mass (density), so a
+    /// The load as per-voxel forces `(voxel, force)` (frames): the total force
+    /// shared among the material voxels meeting the region
+    /// ([`Region::voxels_meeting`]) in proportion to their mass (density), so a
     /// uniform region gets equal shares and the shares sum to `force`.
     /// Refuses a region without material.
     pub fn voxel_forces(&self, grid: &VoxelGrid) -> Result<Vec<(usize, [f64; 3])>, String> {
-        let ids = self.region.voxels(grid);
+        let ids = self.region.voxels_meeting(grid);
         let total: f64 = ids.iter().map(|&i| grid.density[i] as f64).sum();
         if ids.is_empty() || total <= 0.0 {
             return Err(format!(
@@ -68,6 +154,28 @@ impl Load {
                 let w = grid.density[i] as f64 / total;
                 (i, self.force.map(|f| f * w))
             })
+            .collect())
+    }
+}
+
+impl Load {
+    /// The load as nodal forces `(lattice node, force)` (hexfem): the total force
+    /// shared among the material nodes in the region ([`Region::nodes`]) by
+    /// lumped volume. On a flat face that is by tributary area (corner 1/4,
+    /// edge 1/2, interior 1), so an end-face box applies a uniform traction.
+    /// The shares sum to `force`. Refuses a region without material nodes.
+    pub fn node_forces(&self, grid: &VoxelGrid) -> Result<Vec<([usize; 3], [f64; 3])>, String> {
+        let nodes = self.region.nodes(grid);
+        let total: f64 = nodes.iter().map(|n| n.1).sum();
+        if nodes.is_empty() || total <= 0.0 {
+            return Err(format!(
+                "the load's region {:?} holds no material node",
+                self.region
+            ));
+        }
+        Ok(nodes
+            .into_iter()
+            .map(|(n, w)| (n, self.force.map(|f| f * w / total)))
             .collect())
     }
 }

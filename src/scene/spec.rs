@@ -304,7 +304,8 @@ pub struct ModelSpec {
     pub frame_type: FrameType,
     pub blending: Blending,
     pub integration_points: IntegrationPoints,
-    pub strain: StrainMeasure,
+    /// `None`: the model's default ([`ModelSpec::strain_or_default`]).
+    pub strain: Option<StrainMeasure>,
     pub law: MaterialLaw,
     /// Hexahedral FEM coarsenings (0 = one element per voxel).
     pub levels: u32,
@@ -329,13 +330,27 @@ impl Default for ModelSpec {
             frame_type: FrameType::Affine,
             blending: Blending::Linear,
             integration_points: IntegrationPoints::default(),
-            strain: StrainMeasure::GreenLagrange,
+            strain: None,
             law: MaterialLaw::Hooke,
             levels: 0,
             budget_ms: None,
             target_error: None,
             volume_stiffness: None,
             enhanced_strain: false,
+        }
+    }
+}
+
+impl ModelSpec {
+    /// The strain measure used: the scene's, or the model's default, so that a
+    /// scene without `strain` runs with any kind and level: Green-Lagrange for
+    /// frames and fine hexfem (`levels = 0`, St Venant-Kirchhoff), corotational
+    /// for coarse hexfem (condensed matrices are linear ones).
+    pub fn strain_or_default(&self) -> StrainMeasure {
+        match (self.strain, self.kind) {
+            (Some(s), _) => s,
+            (None, ModelKind::Hexfem) if self.levels > 0 => StrainMeasure::Corotational,
+            (None, _) => StrainMeasure::GreenLagrange,
         }
     }
 }
