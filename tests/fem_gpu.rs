@@ -46,6 +46,8 @@ fn check(level: u32, d: [usize; 3], law: Law) {
             min: [-1.0; 3],
             max: [0.0, 1.0, 1.0],
         }],
+        // The static part compares the GPU's own Newton, not the host direct solve.
+        direct_max_dofs: 0,
         ..Default::default()
     };
     let mut c = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
@@ -197,6 +199,8 @@ fn gpu_static_matches_cpu_static() {
             levels: level,
             gravity: [0.0, -9.81, 0.0],
             fixed: vec![Region::Voxels(clamp.clone())],
+            // The GPU's own mixed-precision Newton, not the host direct solve.
+            direct_max_dofs: 0,
             ..Default::default()
         };
         let mut c = HexModel::build(&Exec::Cpu, &g, &p).unwrap();

@@ -74,6 +74,7 @@ pub fn params(scene: &Scene, grid: &VoxelGrid) -> Result<HexParams> {
         loads: Vec::new(),
         voxel_forces: Vec::new(),
         node_forces,
+        direct_max_dofs: HexParams::default().direct_max_dofs,
         euler: EulerParams {
             dt: s.dt,
             rayleigh_mass: s.rayleigh_mass,

@@ -415,7 +415,27 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     let bar = p.stages.progress(steps as u64, "steps");
     for k in 0..steps {
         let t = Instant::now();
-        let info = sim.step(mode)?;
+        let info = match sim.step(mode) {
+            Ok(i) => i,
+            Err(e) => {
+                // The run is not lost: report.json gets the state reached (the
+                // probes) and the error, whose message gives the residual.
+                sim.sync()?;
+                for (pr, q) in scene.probes.iter().zip(&probe_points) {
+                    let d = sim.displacement(*q).unwrap_or([f64::NAN; 3]);
+                    p.report.probes.push(ProbeReport {
+                        name: pr.name.clone(),
+                        rest: *q,
+                        position: [0, 1, 2].map(|a| q[a] + d[a]),
+                        displacement: d,
+                    });
+                }
+                p.report.put("error", e.to_string());
+                p.report.put("model", sim.extra());
+                p.report.write(dir)?;
+                return Err(e);
+            }
+        };
         times.push(t.elapsed().as_secs_f64() * 1e3);
         infos.push(info);
         // The report asks for the energy of every step: one state readback each.

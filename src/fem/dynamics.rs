@@ -38,6 +38,8 @@ pub struct HexStaticReport {
     /// Final `‖f‖ / ‖f_ext‖` on free DOFs (f64, also on the GPU path).
     pub residual: f64,
     pub seconds: f64,
+    /// Whether the corrections came from a sparse factorisation ([`super::direct`]).
+    pub direct: bool,
 }
 
 impl HexModel {
@@ -151,6 +153,14 @@ impl HexModel {
     pub fn solve_static(&mut self) -> Result<HexStaticReport> {
         let t0 = std::time::Instant::now();
         let p = self.params.statics.clone();
+        if self.free_dofs() <= self.params.direct_max_dofs {
+            let r = self.solve_static_direct(&p);
+            // The GPU state follows the host one, also after a failure (partial state).
+            self.sync_from_host()?;
+            let mut rep = r?;
+            rep.seconds = t0.elapsed().as_secs_f64();
+            return Ok(rep);
+        }
         if self.gpu.is_none() {
             let mut u = std::mem::take(&mut self.u);
             let r = solve::solve_static(self, &mut u, &p);
@@ -161,6 +171,7 @@ impl HexModel {
                 cg_iterations: r.cg_iterations,
                 residual: r.residual,
                 seconds: t0.elapsed().as_secs_f64(),
+                direct: false,
             });
         }
         // Mixed precision: the force residual is evaluated in f64 on the host

@@ -21,7 +21,12 @@
 //!   first value; 1 gives the linearised eq. 5.5), and divide the CG tolerance
 //!   by sqrt(stiffness contrast) ([`HexModel::step_cg_tolerance`]): without both,
 //!   stiff parts that rotate gained energy (see `bench::stability`).
-//! - **GPU static solves** are mixed precision: f32 Newton corrections on the
+//! - **Static solves** up to `HexParams::direct_max_dofs` free DOFs (default
+//!   150 000) are Newton with a sparse Cholesky of the tangent and a line
+//!   search ([`direct`]), in f64 on the host on both backends: block-Jacobi CG
+//!   stalled on stiffness contrasts of 1e4 and more. Larger models use the
+//!   matrix-free inexact Newton below.
+//! - **GPU static solves** beyond that size are mixed precision: f32 Newton corrections on the
 //!   GPU, the force residual in f64 on the host. f32 forces alone floor the
 //!   residual at about eps32·E/(ρ g h) of the load (1.5e-2 on the 40×5×5
 //!   cantilever). The GPU's dynamic step stays f32 and on the device; it holds
@@ -48,6 +53,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod cutting;
+pub mod direct;
 pub mod dynamics;
 pub(crate) mod gpu;
 pub mod hex;

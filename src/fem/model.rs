@@ -65,6 +65,9 @@ pub struct HexParams {
     pub euler: crate::solve::EulerParams,
     /// Newton settings for [`HexModel::solve_static`].
     pub statics: crate::solve::StaticParams,
+    /// Static solves of at most this many free DOFs factor the tangent
+    /// ([`super::direct`]); 0 always uses the matrix-free CG Newton.
+    pub direct_max_dofs: usize,
 }
 
 impl Default for HexParams {
@@ -82,6 +85,7 @@ impl Default for HexParams {
                 max_newton: 60,
                 ..Default::default()
             },
+            direct_max_dofs: 150_000,
         }
     }
 }

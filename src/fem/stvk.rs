@@ -126,3 +126,38 @@ pub fn df(model: &HexModel, u: &[f64], dv: &[f64], out: &mut [f64]) {
         }
     }
 }
+
+/// Element `e`'s tangent `K̂_e = −∂f_e/∂u_e` at `u` (24×24, row-major), column
+/// by column from the same `dP` as [`df`], for the direct static solve.
+pub(crate) fn element_tangent(model: &HexModel, e: usize, u: &[f64], out: &mut [f64; 576]) {
+    let h = model.size;
+    let v = model.topology().elements[e].voxels[0] as usize;
+    let (l, m) = (model.material.lambda[v], model.material.mu[v]);
+    let x = nodal(model, e, u);
+    out.iter_mut().for_each(|o| *o = 0.0);
+    for gp in hex::gauss_points() {
+        let g = hex::gradients(gp);
+        let fm = gradient(&x, &g, h, true);
+        let s = stress(&green_strain(&fm), l, m);
+        for col in 0..24 {
+            let (j, b) = (col / 3, col % 3);
+            let mut dfm = [0.0; 9];
+            for c in 0..3 {
+                dfm[b * 3 + c] = g[j][c] / h;
+            }
+            let ftdf = hex::mul(&transpose(&fm), &dfm);
+            let de: M3 = std::array::from_fn(|i| 0.5 * (ftdf[i] + ftdf[(i % 3) * 3 + i / 3]));
+            let ds = stress(&de, l, m);
+            let a = hex::mul(&dfm, &s);
+            let bb = hex::mul(&fm, &ds);
+            for k in 0..8 {
+                for r in 0..3 {
+                    let val: f64 = (0..3)
+                        .map(|c| (a[r * 3 + c] + bb[r * 3 + c]) * g[k][c])
+                        .sum();
+                    out[(3 * k + r) * 24 + col] += 0.125 * h * h * val;
+                }
+            }
+        }
+    }
+}
