@@ -189,6 +189,41 @@ fn boxes_select_nodes_and_voxels_meeting_them() {
     for (a, b) in shares.iter().zip(want) {
         assert!((a - b).abs() < 1e-12, "{shares:?}");
     }
+    // A box from the face outward touches the material along the face only:
+    // the same shares.
+    let outward = Load {
+        region: Region::Box {
+            min: [0.05, -1.0, -1.0],
+            max: [1.0, 1.0, 1.0],
+        },
+        force: [0.0, -8.0, 0.0],
+    };
+    let mut o: Vec<f64> = outward
+        .node_forces(&g)
+        .unwrap()
+        .iter()
+        .map(|x| -x.1[1])
+        .collect();
+    o.sort_by(f64::total_cmp);
+    assert_eq!(o, shares);
+    // A box around the last voxel layer: a body force on that layer, half on
+    // each of its two node planes.
+    let layer = Load {
+        region: Region::Box {
+            min: [0.04, -1.0, -1.0],
+            max: [0.06, 1.0, 1.0],
+        },
+        force: [0.0, -8.0, 0.0],
+    };
+    let f = layer.node_forces(&g).unwrap();
+    assert_eq!(f.len(), 18);
+    let end_plane = f.iter().map(|x| x.0[0]).max().unwrap();
+    let on_end: f64 = f
+        .iter()
+        .filter(|x| x.0[0] == end_plane)
+        .map(|x| x.1[1])
+        .sum();
+    assert!((on_end + 4.0).abs() < 1e-12, "{on_end}");
     let empty = Load {
         region: none,
         force: [1.0, 0.0, 0.0],

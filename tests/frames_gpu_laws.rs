@@ -596,7 +596,7 @@ fn scene_run_on_gpu_matches_cpu() {
          [model]\nkind = \"frames\"\nframe_type = \"rigid\"\nblending = \"dual_quaternion\"\nframes = 4\n\
          integration_points = 9\nstrain = \"corotational\"\nlaw = \"neo_hookean\"\nvolume_stiffness = 2e4\n\
          [solver]\nmode = \"dynamic\"\nsteps = 10\n\
-         [[fixed]]\nbox = [[0.0, 0.0, 0.0], [0.015, 0.05, 0.05]]\n\
+         [[fixed]]\nbox = [[0.0, 0.0, 0.0], [0.01, 0.05, 0.05]]\n\
          [[probe]]\npoint = [0.125, 0.025, 0.025]\n",
         "gpu_scene.toml",
     )

@@ -1,6 +1,6 @@
 //! Static Newton with a sparse direct solve (faer's sparse LU, COLAMD
-//! ordering) of the assembled consistent tangent, and a backtracking line search on the
-//! force residual.
+//! ordering) of the assembled consistent tangent, and a backtracking line
+//! search on the total potential and the force residual.
 //!
 //! Why: block-Jacobi CG stalls on stiffness contrasts of 1e4 and more (the
 //! thesis's fig. 6.2b plate, soft 1e5 Pa with a 1e9 Pa middle third, stopped at
@@ -172,8 +172,9 @@ impl HexModel {
     }
 
     /// Changes the simulation: load-stepped Newton on the host in f64, each
-    /// correction from a sparse Cholesky of the tangent, with a backtracking
-    /// line search (halving up to 8 times) on the force residual. On failure
+    /// correction from a sparse LU of the consistent tangent, with a
+    /// backtracking line search (halving up to 8 times) that accepts a step
+    /// lowering the total potential or the force residual. On failure
     /// `u` keeps the last iterate and the error gives the residual reached.
     pub(crate) fn solve_static_direct(&mut self, p: &StaticParams) -> Result<HexStaticReport> {
         let n = 3 * self.node_count();
@@ -222,7 +223,16 @@ impl HexModel {
                     }
                 }
                 let du = llt.solve(&rhs);
-                // Backtracking: the first step length that lowers the residual.
+                // Backtracking: the first step length that lowers the total
+                // potential or the residual. The residual alone is a poor
+                // judge: a slender beam's full first step leaves axial forces
+                // (from ½θ²) larger than the load, though it lands next to the
+                // solution; halving then crawled for ten iterations.
+                let pot = |m: &HexModel, x: &[f64]| {
+                    m.elastic_energy(x)
+                        - load * x.iter().zip(&m.fext).map(|(a, b)| a * b).sum::<f64>()
+                };
+                let p0 = pot(self, &u);
                 let mut alpha = 1.0;
                 let mut best = (f64::INFINITY, 0.0);
                 for _ in 0..9 {
@@ -238,7 +248,8 @@ impl HexModel {
                     if r < best.0 {
                         best = (r, alpha);
                     }
-                    if r < res {
+                    if r < res || pot(self, &trial) < p0 {
+                        best = (r, alpha);
                         break;
                     }
                     alpha *= 0.5;

@@ -79,9 +79,15 @@
 //!   the residual fraction that stops them; 1 iteration is the linearised step); `every` = `0` (output every N steps,
 //!   0 = at the end only).
 //! - `[surface]`: `file` (optional mesh skinned onto the model); `smooth_iterations` = `10`.
-//! - `[[fixed]]`: a region whose material is held fixed.
-//! - `[[load]]`: a region and `force` (N, total, spread over the region's material).
-//! - `[[probe]]`: `name` = `"probe<i>"`, `point`.
+//! - `[[fixed]]`: a region whose material is held fixed: hexfem holds the
+//!   lattice nodes inside it (a thin box around a face clamps that face), frames
+//!   the voxels whose extent meets it (see `Region::nodes`). Static mode needs one
+//!   (a free body has no equilibrium); without one a dynamic body falls freely.
+//! - `[[load]]`: a region and `force` (N, total): hexfem spreads it over the
+//!   region's nodes by lumped volume, i.e. over a face by area; frames over the
+//!   voxels meeting it by mass.
+//! - `[[probe]]`: `name` = `"probe<i>"`, `point`; a point within half a voxel of
+//!   the material reads the nearest material point (report.json `probe_points`).
 //!
 //! Relative paths are relative to the scene file ([`Scene::resolve`]).
 

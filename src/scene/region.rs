@@ -60,42 +60,47 @@ impl Region {
     /// Material voxels whose extent meets the region by more than a face
     /// contact (within 1e-6 of a voxel); label regions: the voxels labelled so.
     pub fn voxels_meeting(&self, grid: &VoxelGrid) -> Vec<usize> {
-        let h = grid.spacing;
-        let e = 1e-6 * h;
         (0..grid.len())
-            .filter(|&i| grid.is_material(i))
-            .filter(|&i| {
-                let c = grid.centre(i);
-                let lo = c.map(|x| x - 0.5 * h + e);
-                let hi = c.map(|x| x + 0.5 * h - e);
-                match self {
-                    Region::Box { min, max } => (0..3).all(|a| lo[a] <= max[a] && hi[a] >= min[a]),
-                    Region::Sphere { center, radius } => {
-                        let d2: f64 = (0..3)
-                            .map(|a| (center[a].clamp(lo[a], hi[a]) - center[a]).powi(2))
-                            .sum();
-                        d2 <= radius * radius
-                    }
-                    Region::Label(l) => grid.label[i] == *l,
-                }
-            })
+            .filter(|&i| grid.is_material(i) && self.meets(grid, i))
             .collect()
     }
 
+    /// Whether material voxel `i` meets the region (see [`Self::voxels_meeting`]).
+    fn meets(&self, grid: &VoxelGrid, i: usize) -> bool {
+        let h = grid.spacing;
+        let e = 1e-6 * h;
+        let c = grid.centre(i);
+        let lo = c.map(|x| x - 0.5 * h + e);
+        let hi = c.map(|x| x + 0.5 * h - e);
+        match self {
+            Region::Box { min, max } => (0..3).all(|a| lo[a] <= max[a] && hi[a] >= min[a]),
+            Region::Sphere { center, radius } => {
+                let d2: f64 = (0..3)
+                    .map(|a| (center[a].clamp(lo[a], hi[a]) - center[a]).powi(2))
+                    .sum();
+                d2 <= radius * radius
+            }
+            Region::Label(l) => grid.label[i] == *l,
+        }
+    }
+
     /// Lattice nodes `(i, j, k)` (position `origin + (i, j, k) h`) of the
-    /// material in the region, each with its lumped volume fraction: the number
-    /// of material voxels around it over 8. Box and sphere: nodes inside (closed,
-    /// within 1e-9 of a voxel); label: the nodes of the voxels labelled so.
+    /// material in the region, each with its share of the region's lumped
+    /// volume: the number of material voxels around it that meet the region
+    /// (or, when the region only touches the material along a face, of all
+    /// material voxels around it), over 8. Box and sphere: nodes inside
+    /// (closed, within 1e-9 of a voxel); label: the nodes of the voxels
+    /// labelled so.
     pub fn nodes(&self, grid: &VoxelGrid) -> Vec<([usize; 3], f64)> {
         let [nx, ny, nz] = grid.dims;
         let h = grid.spacing;
         let tol = 1e-9 * h;
         let mut out = Vec::new();
+        let mut touching = Vec::new();
         for k in 0..=nz {
             for j in 0..=ny {
                 for i in 0..=nx {
-                    let mut count = 0usize;
-                    let mut labelled = false;
+                    let (mut all, mut meet) = (0usize, 0usize);
                     for o in 0..8 {
                         let c = [i + (o & 1), j + ((o >> 1) & 1), k + ((o >> 2) & 1)];
                         if (0..3).any(|a| c[a] == 0 || c[a] > grid.dims[a]) {
@@ -103,13 +108,11 @@ impl Region {
                         }
                         let v = grid.index(c[0] - 1, c[1] - 1, c[2] - 1);
                         if grid.is_material(v) {
-                            count += 1;
-                            if let Region::Label(l) = self {
-                                labelled |= grid.label[v] == *l;
-                            }
+                            all += 1;
+                            meet += self.meets(grid, v) as usize;
                         }
                     }
-                    if count == 0 {
+                    if all == 0 {
                         continue;
                     }
                     let p = [0, 1, 2].map(|a| grid.origin[a] + [i, j, k][a] as f64 * h);
@@ -121,12 +124,18 @@ impl Region {
                             let d2: f64 = (0..3).map(|a| (p[a] - center[a]).powi(2)).sum();
                             d2.sqrt() <= radius + tol
                         }
-                        Region::Label(_) => labelled,
+                        Region::Label(_) => meet > 0,
                     };
                     if inside {
-                        out.push(([i, j, k], count as f64 / 8.0));
+                        out.push(([i, j, k], meet as f64 / 8.0));
+                        touching.push(all as f64 / 8.0);
                     }
                 }
+            }
+        }
+        if out.iter().all(|n| n.1 == 0.0) {
+            for (n, w) in out.iter_mut().zip(touching) {
+                n.1 = w;
             }
         }
         out
@@ -162,7 +171,9 @@ impl Load {
     /// The load as nodal forces `(lattice node, force)` (hexfem): the total force
     /// shared among the material nodes in the region ([`Region::nodes`]) by
     /// lumped volume. On a flat face that is by tributary area (corner 1/4,
-    /// edge 1/2, interior 1), so an end-face box applies a uniform traction.
+    /// edge 1/2, interior 1), so an end-face box applies a uniform traction; a
+    /// box around the last voxel layer shares it like a body force on that
+    /// layer (half on each of its two node planes).
     /// The shares sum to `force`. Refuses a region without material nodes.
     pub fn node_forces(&self, grid: &VoxelGrid) -> Result<Vec<([usize; 3], [f64; 3])>, String> {
         let nodes = self.region.nodes(grid);
