@@ -22,10 +22,11 @@
 //!   by sqrt(stiffness contrast) ([`HexModel::step_cg_tolerance`]): without both,
 //!   stiff parts that rotate gained energy (see `bench::stability`).
 //! - **Static solves** up to `HexParams::direct_max_dofs` free DOFs (default
-//!   150 000) are Newton with a sparse Cholesky of the tangent and a line
-//!   search ([`direct`]), in f64 on the host on both backends: block-Jacobi CG
-//!   stalled on stiffness contrasts of 1e4 and more. Larger models use the
-//!   matrix-free inexact Newton below.
+//!   60 000: sparse LU fill and time grow fast with size) are Newton with a
+//!   sparse LU of the consistent tangent and a line search ([`direct`]), in
+//!   f64 on the host on both backends: block-Jacobi CG stalled on stiffness
+//!   contrasts of 1e4 and more. Larger models use the matrix-free inexact
+//!   Newton below (which still stalls there).
 //! - **GPU static solves** beyond that size are mixed precision: f32 Newton corrections on the
 //!   GPU, the force residual in f64 on the host. f32 forces alone floor the
 //!   residual at about eps32·E/(ρ g h) of the load (1.5e-2 on the 40×5×5

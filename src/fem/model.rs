@@ -66,7 +66,7 @@ pub struct HexParams {
     /// Newton settings for [`HexModel::solve_static`].
     pub statics: crate::solve::StaticParams,
     /// Static solves of at most this many free DOFs factor the tangent
-    /// ([`super::direct`]); 0 always uses the matrix-free CG Newton.
+    /// ([`super::direct`]; default 60 000); 0 always uses the matrix-free CG Newton.
     pub direct_max_dofs: usize,
 }
 
@@ -85,7 +85,7 @@ impl Default for HexParams {
                 max_newton: 60,
                 ..Default::default()
             },
-            direct_max_dofs: 150_000,
+            direct_max_dofs: 60_000,
         }
     }
 }
