@@ -219,6 +219,8 @@ pub fn params(scene: &Scene) -> FrameParams {
         newton_iterations: s.newton_iterations as usize,
         load_steps: s.load_steps as usize,
         enhanced_strain: m.enhanced_strain,
+        newton_steps: s.step_newton_iterations as usize,
+        newton_tolerance: s.step_newton_tolerance,
         ..Default::default()
     }
 }
@@ -228,10 +230,6 @@ pub struct FrameSim {
     pub model: FrameModel,
     pub shapes: Shapes,
     mesh: usize,
-    com: frames::model::SkinWeights,
-    mass: f64,
-    gravity: [f64; 3],
-    loads: Vec<([f64; 3], [f64; 3])>,
 }
 
 impl FrameSim {
@@ -251,43 +249,19 @@ impl FrameSim {
             &p.fixed,
             params(scene),
         )?;
-        let mut loads = Vec::new();
         for (k, l) in scene.loads.iter().enumerate() {
             for (v, f) in l
                 .voxel_forces(grid)
                 .map_err(|e| scene.err_at(&format!("load[{k}]"), e))?
             {
-                let x = grid.centre(v);
-                model.add_load(x, f)?;
-                loads.push((x, f));
+                model.add_load(grid.centre(v), f)?;
             }
         }
         let mesh = model.attach_mesh(surface_rest)?;
-        // Gravity's potential needs the centre of mass: ≤ 512 voxels, mass-weighted.
-        let mat: Vec<usize> = (0..grid.len())
-            .filter(|&i| {
-                grid.is_material(i)
-                    && shapes.shape.weights.frame[i * shapes.shape.weights.k]
-                        != shape::Weights::NONE
-            })
-            .collect();
-        let stride = mat.len().div_ceil(512).max(1);
-        let sample: Vec<[f32; 3]> = mat
-            .iter()
-            .step_by(stride)
-            .map(|&i| grid.centre(i).map(|x| x as f32))
-            .collect();
-        let com = model.skin_weights(&sample)?;
-        let vol = grid.spacing.powi(3);
-        let mass = mat.iter().map(|&i| grid.density[i] as f64 * vol).sum();
         Ok(FrameSim {
             model,
             shapes,
             mesh,
-            com,
-            mass,
-            gravity: scene.solver.gravity,
-            loads,
         })
     }
 }
@@ -349,23 +323,12 @@ impl Simulation for FrameSim {
             .unwrap_or_else(|_| rest.to_vec())
     }
     fn energy(&self) -> Result<f64> {
-        let x = self.model.skin_cpu(&self.com);
-        let n = x.len().max(1) as f64;
-        let mut du = [0.0; 3];
-        for (xi, r) in x.iter().zip(&self.com.rest) {
-            for a in 0..3 {
-                du[a] += (xi[a] - r.to_array()[a]) / n;
-            }
-        }
-        let mut pot = -self.mass * (0..3).map(|a| self.gravity[a] * du[a]).sum::<f64>();
-        for (p, f) in &self.loads {
-            if let Some(d) = self.displacement(*p) {
-                pot -= (0..3).map(|a| f[a] * d[a]).sum::<f64>();
-            }
-        }
-        // The current state's elastic energy, recomputed on the host in f64
-        // (after `sync`): the step's own figure is that of the state it started
-        // from and lags the kinetic and potential terms by one step.
-        Ok(self.model.kinetic_energy() + self.model.strain_energy() + pot)
+        // Kinetic, elastic (recomputed on the host in f64 after `sync`) and the
+        // exact potential of the generalised external forces.
+        Ok(
+            self.model.kinetic_energy()
+                + self.model.strain_energy()
+                + self.model.potential_energy(),
+        )
     }
 }

@@ -17,6 +17,53 @@ use super::model::{FrameModel, StaticReport, StepReport};
 use crate::error::{Error, Result};
 use crate::solve::{pcg, BlockJacobi, CgParams, LinearOperator};
 
+/// The incremental potential of one backward Euler step from `(q0, v0)`,
+/// `Ψ(v) = ½(v−v0)ᵀM(v−v0) + W(q(v)) − h f_extᵀv + ½hα vᵀMv + ½hβ vᵀK₀v`
+/// with `q(v)` the step's update ([`FrameModel::advance`]) and `K₀ = K_s(q0)`:
+/// `−∇Ψ` is the backward Euler residual, so its minimiser is the step.
+struct IncrementalPotential {
+    q0: super::state::FrameState,
+    mv0: Vec<f64>,
+    v0: Vec<f64>,
+    fext: Vec<f64>,
+    cache0: Vec<crate::material::PointStress>,
+}
+
+impl IncrementalPotential {
+    /// At the start state, with the forces (tangent cache) fresh.
+    fn new(m: &FrameModel, q0: &super::state::FrameState, v0: &[f64]) -> Self {
+        IncrementalPotential {
+            q0: q0.clone(),
+            mv0: m.mass_product(v0),
+            v0: v0.to_vec(),
+            fext: m.external_forces(1.0),
+            cache0: m.cache.clone(),
+        }
+    }
+
+    /// `(Ψ(v), −∇Ψ(v))`; leaves the model at `q(v)` with its forces fresh.
+    fn eval(&mut self, m: &mut FrameModel, v: &[f64]) -> (f64, Vec<f64>) {
+        let h = m.params.dt;
+        let (a, b) = (m.params.rayleigh_mass, m.params.rayleigh_stiffness);
+        m.state = self.q0.clone();
+        m.advance(v, h);
+        let (f, w) = m.forces();
+        std::mem::swap(&mut m.cache, &mut self.cache0);
+        let k0v = m.stiffness_product(v);
+        std::mem::swap(&mut m.cache, &mut self.cache0);
+        let mv = m.mass_product(v);
+        let dvm: Vec<f64> = (0..v.len()).map(|k| mv[k] - self.mv0[k]).collect();
+        let dv: Vec<f64> = (0..v.len()).map(|k| v[k] - self.v0[k]).collect();
+        // K₀ = ∂f/∂q is negative: K_s v = −k0v.
+        let psi = 0.5 * dot(&dv, &dvm) + w - h * dot(&self.fext, v) + 0.5 * h * a * dot(v, &mv)
+            - 0.5 * h * b * dot(v, &k0v);
+        let g = (0..v.len())
+            .map(|k| -(dvm[k] - h * (f[k] + self.fext[k] - a * mv[k] + b * k0v[k])))
+            .collect();
+        (psi, g)
+    }
+}
+
 /// `(cm M + ck K_s)` on free DOFs, identity on held ones (keeps it SPD).
 struct SystemOp<'a> {
     m: &'a FrameModel,
@@ -80,6 +127,7 @@ impl FrameModel {
                 iterations: r.iterations,
                 relative_residual: r.residual,
                 converged: r.converged,
+                ..Default::default()
             },
         ))
     }
@@ -137,51 +185,112 @@ impl FrameModel {
         (1.0 + h * a, h * b + h * h, rhs, energy)
     }
 
-    /// One implicit Euler step (`newton_steps` nonlinear iterations on the
-    /// CPU; on a GPU model one linearisation, the state staying on the GPU
-    /// until [`Self::sync`]).
+    /// Solves `(cm M + ck K_s) x = rhs` on free DOFs at the current
+    /// linearisation: a dense factorisation for small systems
+    /// ([`Self::uses_direct`]), block-Jacobi PCG otherwise. `exact` asks the
+    /// direct path for the exact (geometric) tangent, falling back to the
+    /// parameters' tangent when that one is not positive definite.
+    pub(crate) fn linear_solve(
+        &self,
+        cm: f64,
+        ck: f64,
+        rhs: &[f64],
+        exact: bool,
+    ) -> Result<(Vec<f64>, CgReport)> {
+        if self.uses_direct() {
+            let mut x = self.direct_solve(cm, ck, rhs, exact)?;
+            let mut n = 1;
+            if x.is_none() {
+                x = self.direct_solve(cm, ck, rhs, false)?;
+                n += 1;
+            }
+            let x = x.ok_or_else(|| Error::Model("frame system not solvable".into()))?;
+            return Ok((
+                x,
+                CgReport {
+                    converged: true,
+                    factorizations: n,
+                    ..Default::default()
+                },
+            ));
+        }
+        let inv = self.block_preconditioner(cm, ck);
+        self.cg_solve(cm, ck, &inv, rhs)
+    }
+
+    /// One implicit Euler step. The first solve is the linearly implicit
+    /// eq. 5.5 at the start state; with `newton_steps > 1` (CPU) Newton then
+    /// minimises the step's incremental potential
+    /// ([`Self::incremental_potential`]) with a backtracking line search,
+    /// until the residual falls below `newton_tolerance` of the first
+    /// right-hand side. Its minimiser is the backward Euler step, which does
+    /// not add energy; undamped full Newton steps near the stiff bone of the
+    /// steak did not converge (residual ~1 after 12 iterations) and gained
+    /// up to 1.4 J. On a GPU model: `newton_steps` fixed linearisations, the
+    /// state staying on the GPU until [`Self::sync`].
     pub fn step(&mut self) -> Result<StepReport> {
         if self.gpu.is_some() {
             return self.step_gpu();
         }
         let t0 = std::time::Instant::now();
         let (cm, ck, rhs, energy) = self.euler_system();
-        let nd = self.params.frame_type.dofs();
-        let inv = self.block_preconditioner(cm, ck);
         let mask = self.free_mask();
-        let _ = nd;
-        let (dv, mut cg) = self.cg_solve(cm, ck, &inv, &rhs)?;
+        let free_norm = |g: &[f64]| {
+            g.iter()
+                .zip(&mask)
+                .filter(|x| *x.1)
+                .map(|x| x.0 * x.0)
+                .sum::<f64>()
+                .sqrt()
+        };
+        let r0 = free_norm(&rhs).max(1e-300);
+        let (dv, mut cg) = self.linear_solve(cm, ck, &rhs, false)?;
         let (q0, v0, rot0) = (self.state.clone(), self.velocity.clone(), self.rot.clone());
         let mut v: Vec<f64> = (0..self.ndof())
             .map(|k| if mask[k] { v0[k] + dv[k] } else { 0.0 })
             .collect();
-        let h = self.params.dt;
-        let (a, b) = (self.params.rayleigh_mass, self.params.rayleigh_stiffness);
-        for _ in 1..self.params.newton_steps.max(1) {
-            // Residual g(v) = M(v − v0) − h (f(q0 + h v) + f_ext − αMv − βK_s v).
-            self.state = q0.clone();
-            self.advance(&v, h);
-            let (f, _) = self.forces();
-            let fext = self.external_forces(1.0);
-            let mv = self.mass_product(&v);
-            let mv0 = self.mass_product(&v0);
-            let kv = self.stiffness_product(&v);
-            let g: Vec<f64> = (0..v.len())
-                .map(|k| -(mv[k] - mv0[k] - h * (f[k] + fext[k] - a * mv[k] + b * kv[k])))
-                .collect();
-            let inv = self.block_preconditioner(cm, ck);
-            let (d, c2) = self.cg_solve(cm, ck, &inv, &g)?;
-            cg.iterations += c2.iterations;
-            cg.relative_residual = c2.relative_residual;
-            cg.converged &= c2.converged;
-            let dn = super::linalg::dot(&d, &d).sqrt();
-            for k in 0..v.len() {
-                if mask[k] {
-                    v[k] += d[k];
-                }
+        if self.params.newton_steps > 1 {
+            let mut ip = IncrementalPotential::new(self, &q0, &v0);
+            // Start from the better of the linearised step and the coasting
+            // guess v0: after a large linearised step (a stiff part stretched
+            // by the linear update) Newton from v0 is far closer.
+            let (p0, g0) = ip.eval(self, &v0);
+            let (mut psi, mut g) = ip.eval(self, &v);
+            if !(psi <= p0) {
+                (v, psi, g) = (v0.clone(), p0, g0);
+                ip.eval(self, &v);
             }
-            if dn <= 1e-9 * super::linalg::dot(&v, &v).sqrt() {
-                break;
+            for _ in 1..self.params.newton_steps {
+                if free_norm(&g) <= self.params.newton_tolerance * r0 {
+                    break;
+                }
+                let (d, c2) = self.linear_solve(cm, ck, &g, true)?;
+                cg.iterations += c2.iterations;
+                cg.factorizations += c2.factorizations;
+                cg.relative_residual = c2.relative_residual;
+                cg.converged &= c2.converged;
+                let slope = dot(&g, &d);
+                if !(slope > 0.0) {
+                    break;
+                }
+                let mut alpha = 1.0;
+                loop {
+                    let vt: Vec<f64> = (0..v.len())
+                        .map(|k| if mask[k] { v[k] + alpha * d[k] } else { 0.0 })
+                        .collect();
+                    let (pt, gt) = ip.eval(self, &vt);
+                    let ok = pt <= psi - 1e-4 * alpha * slope;
+                    if ok || alpha < 1.0 / 64.0 {
+                        if ok {
+                            (v, psi, g) = (vt, pt, gt);
+                        }
+                        break;
+                    }
+                    alpha *= 0.5;
+                }
+                if alpha < 1.0 / 64.0 {
+                    break;
+                }
             }
         }
         self.state = q0;
@@ -297,8 +406,7 @@ impl FrameModel {
                     break;
                 }
                 rep.newton_iterations += 1;
-                let inv = self.block_preconditioner(0.0, 1.0);
-                let (dq, cg): (Vec<f64>, CgReport) = self.cg_solve(0.0, 1.0, &inv, &r)?;
+                let (dq, cg): (Vec<f64>, CgReport) = self.linear_solve(0.0, 1.0, &r, false)?;
                 rep.cg_iterations += cg.iterations;
                 let saved = (self.state.clone(), self.rot.clone());
                 let mut alpha = 1.0;

@@ -319,6 +319,7 @@ impl FrameModel {
             iterations: r.iterations,
             relative_residual: r.residual,
             converged: r.converged,
+            ..Default::default()
         };
         Ok(StepReport {
             cg,

@@ -77,4 +77,6 @@ pub struct CgReport {
     /// Final ‖r‖ / ‖b‖ (0 when b = 0).
     pub relative_residual: f64,
     pub converged: bool,
+    /// Dense factorisations done instead of CG ([`super::direct`]).
+    pub factorizations: usize,
 }

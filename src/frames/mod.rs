@@ -13,6 +13,7 @@
 //!   returns `K v` with `K = ∂f/∂q` (negative semi-definite).
 
 pub mod basis;
+pub mod direct;
 pub mod dual_quat;
 pub mod dynamics;
 pub mod enhanced;
@@ -26,6 +27,7 @@ pub mod model;
 pub mod skin;
 pub mod state;
 
+pub use direct::LinearSolver;
 pub use integration::{IntegrationPoint, Sample, Samples};
 pub use model::{FrameModel, StaticReport, StepReport};
 pub use state::FrameState;
@@ -140,6 +142,9 @@ pub struct FrameParams {
     /// stretch that a linear update of affine frames gives to fast rotations
     /// (it matters for very stiff parts such as bone).
     pub newton_steps: usize,
+    /// CPU Newton stops once the residual is below this fraction of the
+    /// step's first right-hand side.
+    pub newton_tolerance: f64,
     /// Time steps move affine / quadratic frames with the rotational part of
     /// their rate applied as an exact rotation, and turn the rate with it
     /// ([`state::FrameState::apply_rotating`]); off: the linear update `A + hV`.
@@ -147,6 +152,8 @@ pub struct FrameParams {
     /// CG relative residual tolerance and iteration cap.
     pub cg_tolerance: f64,
     pub cg_max_iterations: usize,
+    /// Dense factorisation or matrix-free CG (CPU path; the GPU runs CG).
+    pub linear_solver: direct::LinearSolver,
     /// Static solve: force-residual tolerance relative to the external load,
     /// Newton iterations per load step, load steps.
     pub static_tolerance: f64,
@@ -172,9 +179,11 @@ impl Default for FrameParams {
             gravity: [0.0, 0.0, -9.81],
             geometric_stiffness: false,
             newton_steps: 1,
+            newton_tolerance: 1e-3,
             rotating_update: true,
             cg_tolerance: 1e-8,
             cg_max_iterations: 500,
+            linear_solver: direct::LinearSolver::Auto,
             static_tolerance: 1e-6,
             newton_iterations: 30,
             load_steps: 1,

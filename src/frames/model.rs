@@ -347,7 +347,7 @@ impl FrameModel {
 
     /// Adds `−vol · δP : ∂F/∂q_j` of sample `si` to `out`, for frames in `only`
     /// (all when `None`).
-    fn scatter(&self, si: usize, dp: DMat3, out: &mut [f64], only: Option<usize>) {
+    pub(crate) fn scatter(&self, si: usize, dp: DMat3, out: &mut [f64], only: Option<usize>) {
         let s = &self.samples.samples[si];
         let nd = self.params.frame_type.dofs();
         let d = self.state.d();
@@ -440,7 +440,7 @@ impl FrameModel {
         blocks
     }
 
-    fn lift_one(&self, fr: usize, v: &[f64]) -> Vec<f64> {
+    pub(crate) fn lift_one(&self, fr: usize, v: &[f64]) -> Vec<f64> {
         let nd = self.params.frame_type.dofs();
         let mut out = vec![0.0; 3 * self.state.d()];
         if self.params.blending == Blending::Linear {
@@ -449,7 +449,7 @@ impl FrameModel {
         out
     }
 
-    fn delta_f_one(&self, si: usize, fr: usize, v: &[f64], lifted: &[f64]) -> DMat3 {
+    pub(crate) fn delta_f_one(&self, si: usize, fr: usize, v: &[f64], lifted: &[f64]) -> DMat3 {
         let s = &self.samples.samples[si];
         let nd = self.params.frame_type.dofs();
         let Some(j) = s.influences.iter().position(|x| x.0 as usize == fr) else {
@@ -660,6 +660,38 @@ impl FrameModel {
     /// last GPU force pass, as of the last [`Self::sync`]).
     pub fn elastic_energy(&self) -> f64 {
         self.last_energy
+    }
+
+    /// Potential energy of gravity and point loads at the host state, the
+    /// exact potential of the generalised forces the step applies
+    /// ([`Self::external_forces`]): `−∫ρ g·u dV` over the lumped blocks
+    /// (affine / quadratic: `−f_ext·(q − q̄)`, linear in `q`; rigid:
+    /// `−g·Σ(m_i δt_i + (R_i − I) s_i)`) and `−f·u(x)` per load. A sampled
+    /// centre of mass is not: its error changes with the shape and reads as
+    /// energy gained or lost.
+    pub fn potential_energy(&self) -> f64 {
+        let g = DVec3::from_array(self.params.gravity);
+        let mut e = 0.0;
+        if self.params.frame_type == FrameType::Rigid {
+            for i in 0..self.state.len() {
+                let r = self.state.rotation(i);
+                let du = (self.state.t[i] - self.state.rest[i]) * self.mass.mass[i]
+                    + (r * self.mass.first[i] - self.mass.first[i]);
+                e -= g.dot(du);
+            }
+        } else {
+            let fg = self.mass_product(&self.translation_dofs(g));
+            let rest = self.build_rest_a();
+            e -= fg
+                .iter()
+                .zip(self.state.a.iter().zip(&rest))
+                .map(|(f, (a, a0))| f * (a - a0))
+                .sum::<f64>();
+        }
+        for l in &self.loads {
+            e -= l.force.dot(self.position(l.x, &l.influences) - l.x);
+        }
+        e
     }
 
     /// Kinetic energy `½ vᵀ M v` of the host state (call [`Self::sync`]

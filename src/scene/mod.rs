@@ -74,7 +74,7 @@
 //!   `gravity` = `[0, -9.81, 0]`; `rayleigh_mass` = `0`, `rayleigh_stiffness` = `0`;
 //!   `cg_iterations` = `200`; `cg_tolerance` = `1e-6`; `newton_iterations` = `20`;
 //!   `load_steps` = `1`; `residual_tolerance` = `1e-6`; `step_newton_iterations` = `4` and
-//!   `step_newton_tolerance` = `1e-3` (hexfem dynamic steps: Newton iterations at most, and
+//!   `step_newton_tolerance` = `1e-3` (dynamic steps, hexfem and frames: Newton iterations at most, and
 //!   the residual fraction that stops them; 1 iteration is the linearised step); `every` = `0` (output every N steps,
 //!   0 = at the end only).
 //! - `[surface]`: `file` (optional mesh skinned onto the model); `smooth_iterations` = `10`.

@@ -1,0 +1,138 @@
+//! Direct solve of the small frame systems (issue #13, item 6): the positive
+//! stiffness `K_s = −∂f/∂q` is assembled densely from each sample's 9×9
+//! tangent `∂P/∂F` and factorised (faer Cholesky, LU when the tangent is not
+//! positive definite) once per Newton step. Frame systems are small (20
+//! affine frames: 240 DOFs), where a factorisation costs less than CG's
+//! ~one iteration per DOF of matrix-free products. Large systems keep CG:
+//! [`FrameModel::uses_direct`] picks by size ([`DIRECT_MAX_DOFS`]).
+
+use super::model::FrameModel;
+use crate::error::{Error, Result};
+use crate::material::piola_delta;
+use faer::linalg::solvers::Solve;
+use glam::DMat3;
+
+/// Largest system (DOFs) solved directly by [`LinearSolver::Auto`]. Measured
+/// with `cargo bench --bench frames` (release, 2 cores): see the bench's table.
+pub const DIRECT_MAX_DOFS: usize = 1500;
+
+/// How the frame model solves its linear systems.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinearSolver {
+    /// Direct up to [`DIRECT_MAX_DOFS`] DOFs, CG above.
+    #[default]
+    Auto,
+    /// Dense factorisation of the assembled system.
+    Direct,
+    /// Matrix-free block-Jacobi PCG.
+    Cg,
+}
+
+impl FrameModel {
+    /// Whether this model's CPU solves factorise (by [`super::FrameParams::linear_solver`]
+    /// and size).
+    pub fn uses_direct(&self) -> bool {
+        match self.params.linear_solver {
+            LinearSolver::Direct => true,
+            LinearSolver::Cg => false,
+            LinearSolver::Auto => self.ndof() <= DIRECT_MAX_DOFS,
+        }
+    }
+
+    /// Dense `K_s = −K` (ndof × ndof, row-major) at the state of the last
+    /// [`Self::forces`], assembled per sample: 9 tangent evaluations, then
+    /// one column per local DOF. Equals [`Self::assemble_stiffness`] negated.
+    /// `geometric` adds the change-of-rotation term whatever the parameters say.
+    pub fn assemble_positive_stiffness(&self, geometric: bool) -> Vec<f64> {
+        let n = self.ndof();
+        if self.enhanced.is_some() {
+            // The enhancement couples samples: columns of the full product.
+            return self.assemble_stiffness().iter().map(|v| -v).collect();
+        }
+        let nd = self.params.frame_type.dofs();
+        let mut k = vec![0.0; n * n];
+        let mut e = vec![0.0; n];
+        let mut col = vec![0.0; n];
+        for (si, s) in self.samples.samples.iter().enumerate() {
+            // δP is linear in δF: its value on the 9 unit directions.
+            let t: Vec<DMat3> = (0..9)
+                .map(|u| {
+                    let mut a = [0.0; 9];
+                    a[u] = 1.0;
+                    piola_delta(
+                        self.params.law,
+                        &s.law,
+                        &self.cache[si],
+                        DMat3::from_cols_array(&a),
+                        geometric,
+                    )
+                })
+                .collect();
+            for &(fr, _, _) in &s.influences {
+                let fr = fr as usize;
+                for kk in 0..nd {
+                    e[fr * nd + kk] = 1.0;
+                    let lifted = self.lift_one(fr, &e);
+                    let df = self.delta_f_one(si, fr, &e, &lifted).to_cols_array();
+                    e[fr * nd + kk] = 0.0;
+                    let dp = (0..9).fold(DMat3::ZERO, |acc, u| acc + t[u] * df[u]);
+                    self.scatter(si, dp, &mut col, None);
+                    for &(fr2, _, _) in &s.influences {
+                        let fr2 = fr2 as usize;
+                        for r in fr2 * nd..(fr2 + 1) * nd {
+                            k[r * n + fr * nd + kk] -= col[r];
+                            col[r] = 0.0;
+                        }
+                    }
+                }
+            }
+        }
+        k
+    }
+
+    /// Solves `(cm M + ck K_s) x = rhs` on free DOFs (held DOFs: x = 0) by a
+    /// dense factorisation of the assembled system. With `exact` the tangent
+    /// includes the geometric term (the exact Hessian of the corotational
+    /// energy, which Newton needs to converge near rigid parts), and `None`
+    /// comes back when that system is not positive definite; otherwise
+    /// Cholesky with an LU fallback.
+    pub(crate) fn direct_solve(
+        &self,
+        cm: f64,
+        ck: f64,
+        rhs: &[f64],
+        exact: bool,
+    ) -> Result<Option<Vec<f64>>> {
+        let n = self.ndof();
+        let nd = self.params.frame_type.dofs();
+        let mask = self.free_mask();
+        let ks = self.assemble_positive_stiffness(exact || self.params.geometric_stiffness);
+        let mb = self.mass_blocks();
+        let a = faer::Mat::<f64>::from_fn(n, n, |r, c| {
+            if !mask[r] || !mask[c] {
+                return if r == c { 1.0 } else { 0.0 };
+            }
+            let m = if r / nd == c / nd {
+                mb[r / nd][(r % nd) * nd + c % nd]
+            } else {
+                0.0
+            };
+            // Symmetric part: the tangent is symmetric up to round-off.
+            cm * m + ck * 0.5 * (ks[r * n + c] + ks[c * n + r])
+        });
+        let b = faer::Mat::<f64>::from_fn(n, 1, |r, _| if mask[r] { rhs[r] } else { 0.0 });
+        let x = match a.llt(faer::Side::Lower) {
+            Ok(llt) => llt.solve(&b),
+            Err(_) if exact => return Ok(None),
+            Err(_) => a.partial_piv_lu().solve(&b),
+        };
+        let x: Vec<f64> = (0..n).map(|r| x[(r, 0)]).collect();
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Model(
+                "the frame system is singular (direct solve gave non-finite values)".into(),
+            ));
+        }
+        Ok(Some(x))
+    }
+}
