@@ -659,8 +659,10 @@ fn newton_steps_trajectory_matches_cpu() {
         },
     ] {
         let run = |exec: &Exec, newton: usize| {
+            // The GPU's iteration (full steps, no line search) and its CPU twin.
             let p = FrameParams {
                 newton_steps: newton,
+                newton_line_search: false,
                 ..params(c, IntegrationCount::Count(9))
             };
             let mut m = build(exec, p);

@@ -12,9 +12,13 @@ use crate::material::piola_delta;
 use faer::linalg::solvers::Solve;
 use glam::DMat3;
 
-/// Largest system (DOFs) solved directly by [`LinearSolver::Auto`]. Measured
-/// with `cargo bench --bench frames` (release, 2 cores): see the bench's table.
-pub const DIRECT_MAX_DOFS: usize = 1500;
+/// Largest system (DOFs) solved directly by [`LinearSolver::Auto`].
+/// `cargo bench --bench frames` (release, 2 cores, demo steak, linearised
+/// step): direct vs CG 2145 vs 1441 steps/s at 36 DOFs, 238 vs 118 at 120,
+/// 68 vs 36 at 240 (the largest measured). Above, the O(n³) factorisation
+/// (≈ 70 Mflop at 600 DOFs) is estimated to lose to ~20 CG products; 600 is
+/// that estimate, not a measurement.
+pub const DIRECT_MAX_DOFS: usize = 600;
 
 /// How the frame model solves its linear systems.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -52,6 +56,8 @@ impl FrameModel {
         }
         let nd = self.params.frame_type.dofs();
         let mut k = vec![0.0; n * n];
+        let linear = self.params.blending == super::Blending::Linear
+            && self.params.frame_type != super::FrameType::Rigid;
         let mut e = vec![0.0; n];
         let mut col = vec![0.0; n];
         for (si, s) in self.samples.samples.iter().enumerate() {
@@ -69,6 +75,37 @@ impl FrameModel {
                     )
                 })
                 .collect();
+            if linear {
+                // DOFs are the entries of A: a unit (r', c') of frame k gives
+                // δF = e_r' ⊗ G_k[c'], and K_s[(j,r,c),(k,r',c')] = vol δP_r · G_j[c].
+                let d = self.state.d();
+                for (kk, &(fk, _, _)) in s.influences.iter().enumerate() {
+                    let gk = &self.g[si][kk];
+                    for cp in 0..d {
+                        for rp in 0..3 {
+                            let dp = (0..3).fold(DMat3::ZERO, |acc, bp| {
+                                acc + t[bp * 3 + rp] * gk[cp * 3 + bp]
+                            });
+                            let col = fk as usize * nd + rp * d + cp;
+                            for (j, &(fj, _, _)) in s.influences.iter().enumerate() {
+                                let gj = &self.g[si][j];
+                                for r in 0..3 {
+                                    let row = dp.row(r) * s.volume;
+                                    for c in 0..d {
+                                        let gc = glam::DVec3::new(
+                                            gj[c * 3],
+                                            gj[c * 3 + 1],
+                                            gj[c * 3 + 2],
+                                        );
+                                        k[(fj as usize * nd + r * d + c) * n + col] += row.dot(gc);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                continue;
+            }
             for &(fr, _, _) in &s.influences {
                 let fr = fr as usize;
                 for kk in 0..nd {
@@ -118,21 +155,44 @@ impl FrameModel {
             } else {
                 0.0
             };
-            // Symmetric part: the tangent is symmetric up to round-off.
-            cm * m + ck * 0.5 * (ks[r * n + c] + ks[c * n + r])
+            // The exact tangent is a Hessian (symmetric); its assembly is
+            // only up to the geometric term's own asymmetry: symmetrised.
+            if exact {
+                cm * m + ck * 0.5 * (ks[r * n + c] + ks[c * n + r])
+            } else {
+                cm * m + ck * ks[r * n + c]
+            }
         });
-        let b = faer::Mat::<f64>::from_fn(n, 1, |r, _| if mask[r] { rhs[r] } else { 0.0 });
+        // Affine frames give a symmetric tangent; rigid frames' [v, ω] one is
+        // not away from equilibrium (the torque turns with the frame), and
+        // CG applies it as it is: LU then, Cholesky otherwise.
+        let big = ks.iter().fold(0.0f64, |x, v| x.max(v.abs()));
+        let symmetric =
+            (0..n).all(|r| (0..r).all(|c| (a[(r, c)] - a[(c, r)]).abs() <= 1e-10 * ck * big));
+        if !exact && !symmetric {
+            let x = a.partial_piv_lu().solve(&b_of(rhs, &mask));
+            return finite((0..n).map(|r| x[(r, 0)]).collect()).map(Some);
+        }
+        let b = b_of(rhs, &mask);
         let x = match a.llt(faer::Side::Lower) {
             Ok(llt) => llt.solve(&b),
             Err(_) if exact => return Ok(None),
             Err(_) => a.partial_piv_lu().solve(&b),
         };
-        let x: Vec<f64> = (0..n).map(|r| x[(r, 0)]).collect();
-        if x.iter().any(|v| !v.is_finite()) {
-            return Err(Error::Model(
-                "the frame system is singular (direct solve gave non-finite values)".into(),
-            ));
-        }
-        Ok(Some(x))
+        finite((0..n).map(|r| x[(r, 0)]).collect()).map(Some)
     }
+}
+
+/// The right-hand side as a column, zero on held DOFs.
+fn b_of(rhs: &[f64], mask: &[bool]) -> faer::Mat<f64> {
+    faer::Mat::<f64>::from_fn(rhs.len(), 1, |r, _| if mask[r] { rhs[r] } else { 0.0 })
+}
+
+fn finite(x: Vec<f64>) -> Result<Vec<f64>> {
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Model(
+            "the frame system is singular (direct solve gave non-finite values)".into(),
+        ));
+    }
+    Ok(x)
 }

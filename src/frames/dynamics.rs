@@ -249,7 +249,15 @@ impl FrameModel {
         let mut v: Vec<f64> = (0..self.ndof())
             .map(|k| if mask[k] { v0[k] + dv[k] } else { 0.0 })
             .collect();
-        if self.params.newton_steps > 1 {
+        // The incremental potential is that of A-form DOFs (affine / quadratic
+        // frames, linear blending); rigid frames' [v, ω] velocities and
+        // quaternion update keep the plain iteration.
+        let potential_form = self.params.newton_line_search
+            && self.params.frame_type != super::FrameType::Rigid
+            && self.params.blending == super::Blending::Linear;
+        if self.params.newton_steps > 1 && !potential_form {
+            self.plain_newton(&q0, &v0, &mut v, &mut cg)?;
+        } else if self.params.newton_steps > 1 {
             let mut ip = IncrementalPotential::new(self, &q0, &v0);
             // Start from the better of the linearised step and the coasting
             // guess v0: after a large linearised step (a stiff part stretched
@@ -304,6 +312,53 @@ impl FrameModel {
             kinetic_energy: self.kinetic_energy(),
             seconds: t0.elapsed().as_secs_f64(),
         })
+    }
+
+    /// Full Newton steps on the backward Euler residual with the
+    /// parameters' tangent and no line search: the GPU's iteration
+    /// (`newton_line_search = false`), kept as its CPU twin.
+    fn plain_newton(
+        &mut self,
+        q0: &super::state::FrameState,
+        v0: &[f64],
+        v: &mut [f64],
+        cg: &mut CgReport,
+    ) -> Result<()> {
+        let (cm, ck) = (
+            1.0 + self.params.dt * self.params.rayleigh_mass,
+            self.params.dt * self.params.rayleigh_stiffness + self.params.dt * self.params.dt,
+        );
+        let mask = self.free_mask();
+        let h = self.params.dt;
+        let (a, b) = (self.params.rayleigh_mass, self.params.rayleigh_stiffness);
+        for _ in 1..self.params.newton_steps {
+            // Residual g(v) = M(v − v0) − h (f(q0 + h v) + f_ext − αMv − βK_s v),
+            // rigid mass and gravity at the trial orientation (as the GPU).
+            self.state = q0.clone();
+            self.advance(v, h);
+            let (f, _) = self.forces();
+            let fext = self.external_forces(1.0);
+            let mv0 = self.mass_product(v0);
+            let mv = self.mass_product(v);
+            let kv = self.stiffness_product(v);
+            let g: Vec<f64> = (0..v.len())
+                .map(|k| -(mv[k] - mv0[k] - h * (f[k] + fext[k] - a * mv[k] + b * kv[k])))
+                .collect();
+            let (d, c2) = self.linear_solve(cm, ck, &g, false)?;
+            cg.iterations += c2.iterations;
+            cg.factorizations += c2.factorizations;
+            cg.relative_residual = c2.relative_residual;
+            cg.converged &= c2.converged;
+            for k in 0..v.len() {
+                if mask[k] {
+                    v[k] += d[k];
+                }
+            }
+            if dot(&d, &d).sqrt() <= 1e-9 * dot(v, v).sqrt() {
+                break;
+            }
+        }
+        Ok(())
     }
 
     /// `v += Δv` (held DOFs zero), `q += h v`.

@@ -145,6 +145,12 @@ pub struct FrameParams {
     /// CPU Newton stops once the residual is below this fraction of the
     /// step's first right-hand side.
     pub newton_tolerance: f64,
+    /// CPU Newton of affine / quadratic frames minimises the step's
+    /// incremental potential with a line search, from the better of the
+    /// linearised step and `v0`, with the exact tangent where it is positive
+    /// definite (off, and always for rigid frames: full steps with the
+    /// parameters' tangent, the GPU's iteration and its CPU twin).
+    pub newton_line_search: bool,
     /// Time steps move affine / quadratic frames with the rotational part of
     /// their rate applied as an exact rotation, and turn the rate with it
     /// ([`state::FrameState::apply_rotating`]); off: the linear update `A + hV`.
@@ -180,6 +186,7 @@ impl Default for FrameParams {
             geometric_stiffness: false,
             newton_steps: 1,
             newton_tolerance: 1e-3,
+            newton_line_search: true,
             rotating_update: true,
             cg_tolerance: 1e-8,
             cg_max_iterations: 500,

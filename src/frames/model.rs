@@ -351,8 +351,9 @@ impl FrameModel {
         let s = &self.samples.samples[si];
         let nd = self.params.frame_type.dofs();
         let d = self.state.d();
-        let mut fa = vec![0.0; 3 * d];
-        let mut pr = vec![0.0; nd];
+        // No allocation: this runs per sample and influence in every product.
+        let (mut fa_buf, mut pr_buf) = ([0.0; 30], [0.0; 30]);
+        let (fa, pr) = (&mut fa_buf[..3 * d], &mut pr_buf[..nd]);
         for (j, &(fr, _, _)) in s.influences.iter().enumerate() {
             let fr = fr as usize;
             if only.is_some_and(|o| o != fr) {
@@ -364,8 +365,8 @@ impl FrameModel {
                 }
             } else {
                 fa.fill(0.0);
-                mapping::add_p_gt(dp, &self.g[si][j], d, -s.volume, &mut fa);
-                self.state.project(fr, &fa, &mut pr);
+                mapping::add_p_gt(dp, &self.g[si][j], d, -s.volume, fa);
+                self.state.project(fr, fa, pr);
                 for k in 0..nd {
                     out[fr * nd + k] += pr[k];
                 }
