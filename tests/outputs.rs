@@ -227,7 +227,6 @@ fn killed_run_leaves_previous_outputs_intact() {
 /// was and no temporary behind; a directory at the target is refused.
 #[test]
 fn failed_write_keeps_the_old_file() {
-    use std::io::Write;
     let d = tmp("helper");
     let p = d.join("report.json");
     voxframe::io::write_bytes(&p, b"{\"old\": true}").unwrap();
