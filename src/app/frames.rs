@@ -126,6 +126,14 @@ pub fn shapes(
         distance: distance_params(scene),
         ..Default::default()
     };
+    let sp = match scene.shape.placement {
+        scene::Placement::Cvt => sp,
+        scene::Placement::Medial => SamplingParams {
+            medial_pull: SamplingParams::MEDIAL_PULL,
+            ridge_ratio: SamplingParams::RIDGE_RATIO,
+            ..sp
+        },
+    };
     let mut placement = stages.run("placement", || sampling::place(exec, grid, compliance, &sp))?;
     placement.warnings.extend(cap_note);
     for w in &placement.warnings {
@@ -162,6 +170,7 @@ pub fn shapes(
         kind: match scene.shape.kind {
             scene::ShapeKind::Voronoi => shape::Kind::Voronoi,
             scene::ShapeKind::Harmonic => shape::Kind::Harmonic,
+            scene::ShapeKind::Border => shape::Kind::Border,
         },
         subdivisions: scene.shape.subdivisions,
         max_influences: scene.shape.max_influences as usize,

@@ -25,6 +25,7 @@
 //! and after each accepted iteration, so it is strictly decreasing.
 
 pub mod local;
+pub mod medial;
 pub mod rigid;
 
 use crate::distance::{self, DistanceField, DistanceParams, Method, Source};
@@ -48,7 +49,22 @@ pub struct SamplingParams {
     /// Rigid components smaller than this get no frame of their own.
     pub min_rigid_voxels: usize,
     pub lloyd_iterations: u32,
+    /// Lloyd moves a frame to the voxel of its cell maximising
+    /// `medial_pull · depth − |x − centroid|` ([`medial`]): towards the medial
+    /// axis of thick parts (0: the voxel nearest the centroid).
+    pub medial_pull: f64,
+    /// Insertion takes the farthest ridge voxel ([`medial::ridge`]: the
+    /// medial axis of beams, mid-surface of plates) while its distance is at
+    /// least `ridge_ratio` times that of the farthest voxel (0: off).
+    pub ridge_ratio: f64,
     pub distance: DistanceParams,
+}
+
+impl SamplingParams {
+    /// `[shape] placement = "medial"`: Lloyd's pull and the ridge ratio measured
+    /// on thick cantilevers (docs/bench/frames_accuracy.md).
+    pub const MEDIAL_PULL: f64 = 0.5;
+    pub const RIDGE_RATIO: f64 = 0.3;
 }
 
 impl Default for SamplingParams {
@@ -61,6 +77,8 @@ impl Default for SamplingParams {
             rigid_labels: Vec::new(),
             min_rigid_voxels: 8,
             lloyd_iterations: 10,
+            medial_pull: 0.0,
+            ridge_ratio: 0.0,
             distance: DistanceParams::default(),
         }
     }
@@ -199,20 +217,29 @@ pub fn place(
         )));
     }
     let material: Vec<bool> = (0..n).map(|i| grid.is_material(i)).collect();
+    let depth =
+        if (params.medial_pull > 0.0 && params.lloyd_iterations > 0) || params.ridge_ratio > 0.0 {
+            medial::depth(grid)?
+        } else {
+            Vec::new()
+        };
+    let on_ridge = if params.ridge_ratio > 0.0 {
+        medial::ridge(grid, &depth)
+    } else {
+        vec![false; n]
+    };
     if pl.frames.is_empty() && params.frames > 0 {
         let comps = rigid::components(grid.dims, &material);
         let Some(big) = comps.first() else {
             return Err(Error::Model("the voxel map holds no material".into()));
         };
         let v = rigid::central_voxel(grid, big, |_| 1.0).unwrap();
-        push(
-            &mut pl,
-            grid.centre(v as usize),
-            v,
-            false,
-            false,
-            FrameOrigin::Sampled,
-        );
+        let at = if on_ridge[v as usize] {
+            medial::snap(grid, &depth, &on_ridge, v as usize)
+        } else {
+            grid.centre(v as usize)
+        };
+        push(&mut pl, at, v, false, false, FrameOrigin::Sampled);
     }
     // CPU graph metric: one f64 nearest-frame state updated locally (insertion:
     // Dijkstra from the new frame pruned where it does not improve; Lloyd: only
@@ -232,9 +259,18 @@ pub fn place(
     pl.propagations += 1;
     while pl.frames.len() < params.frames {
         let d = field.nearest();
-        let best = (0..n)
-            .filter(|&i| material[i] && d[i].is_finite())
-            .max_by(|&a, &b| d[a].total_cmp(&d[b]).then(b.cmp(&a)));
+        let farthest = |keep: &dyn Fn(usize) -> bool| {
+            (0..n)
+                .filter(|&i| material[i] && d[i].is_finite() && keep(i))
+                .max_by(|&a, &b| d[a].total_cmp(&d[b]).then(b.cmp(&a)))
+        };
+        let any = farthest(&|_| true);
+        let best = match (farthest(&|i| on_ridge[i]), any) {
+            (Some(r), Some(a)) if d[r] as f64 >= params.ridge_ratio * d[a] as f64 && d[r] > 0.0 => {
+                Some(r)
+            }
+            _ => any,
+        };
         let Some(v) = best.filter(|&v| d[v] > 0.0) else {
             pl.warnings.push(format!(
                 "only {} frames could be placed: every reachable voxel holds one",
@@ -243,14 +279,12 @@ pub fn place(
             break;
         };
         let f = pl.frames.len();
-        push(
-            &mut pl,
-            grid.centre(v),
-            v as u32,
-            false,
-            false,
-            FrameOrigin::Sampled,
-        );
+        let at = if on_ridge[v] {
+            medial::snap(grid, &depth, &on_ridge, v)
+        } else {
+            grid.centre(v)
+        };
+        push(&mut pl, at, v as u32, false, false, FrameOrigin::Sampled);
         let src = distance::sources(grid, compliance, &pl.frames[f..], &dp)?
             .into_iter()
             .map(|s| Source {
@@ -287,11 +321,20 @@ pub fn place(
             if pl.locked[f] || members[f].is_empty() {
                 continue;
             }
-            let v = rigid::central_voxel(grid, &members[f], |i| (compliance[i] as f64).powi(3))
-                .unwrap();
+            let wc = |i: usize| (compliance[i] as f64).powi(3);
+            let v = if depth.is_empty() || params.medial_pull <= 0.0 {
+                rigid::central_voxel(grid, &members[f], wc)
+            } else {
+                medial::pulled_voxel(grid, &members[f], wc, &depth, params.medial_pull)
+            }
+            .unwrap();
             if v != pl.voxel[f] {
                 moved.voxel[f] = v;
-                moved.frames[f] = grid.centre(v as usize);
+                moved.frames[f] = if on_ridge[v as usize] {
+                    medial::snap(grid, &depth, &on_ridge, v as usize)
+                } else {
+                    grid.centre(v as usize)
+                };
                 any = true;
             }
         }

@@ -64,9 +64,11 @@
 //!   of each integration region (enhanced assumed strain, condensed per point), which removes
 //!   the Poisson locking of affine cross-sections (cantilever ν = 0.3: 26 % short without,
 //!   0.8 % with); CPU path, counted integration points, linear blending, corotational Hooke.
-//! - `[shape]`: `kind` = `"voronoi"` | "harmonic"; `subdivisions` = `1`; `max_influences`
+//! - `[shape]`: `kind` = `"voronoi"` | "harmonic" | "border" (hats along the path between
+//!   adjacent frames, `shape::border`); `subdivisions` = `1`; `max_influences`
 //!   = `4` (1..=16); `distance` = `"dijkstra"` | "fast_marching"; `lloyd_iterations` = `10`;
-//!   `rigid_ratio` = `100` (> 1): E above ratio × E_min is near-rigid.
+//!   `rigid_ratio` = `100` (> 1): E above ratio × E_min is near-rigid; `placement` =
+//!   `"cvt"` | "medial" (frames held to the medial axis of thick parts, `sampling::medial`).
 //! - `[[frame]]`: `point` — user frames, kept fixed by placement.
 //! - `[[pin]]`: a region (box/sphere/label) and `frame` (index into `[[frame]]`):
 //!   the region's weights are pinned to that frame.

@@ -347,6 +347,7 @@ pub enum ShapeKind {
     #[default]
     Voronoi,
     Harmonic,
+    Border,
 }
 
 /// `[shape] distance`.
@@ -370,6 +371,18 @@ pub struct ShapeSpec {
     pub lloyd_iterations: u32,
     #[serde(deserialize_with = "de::positive")]
     pub rigid_ratio: f64,
+    /// Frame placement: `cvt` (farthest point + Lloyd) or `medial` (the same,
+    /// held to the medial axis of thick parts, `sampling::medial`).
+    pub placement: Placement,
+}
+
+/// `[shape] placement`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Placement {
+    #[default]
+    Cvt,
+    Medial,
 }
 
 impl Default for ShapeSpec {
@@ -381,6 +394,7 @@ impl Default for ShapeSpec {
             distance: DistanceMethod::Dijkstra,
             lloyd_iterations: 10,
             rigid_ratio: 100.0,
+            placement: Placement::Cvt,
         }
     }
 }

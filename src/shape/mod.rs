@@ -25,6 +25,7 @@
 //! assert!((w0 - 0.5).abs() < 1e-6);
 //! ```
 
+pub mod border;
 pub mod gradient;
 pub mod harmonic;
 pub mod inspect;
@@ -83,6 +84,9 @@ pub enum Kind {
     Voronoi,
     /// Harmonic weights: smoothing to convergence, Dirichlet at the frames (§4.2.1).
     Harmonic,
+    /// Border-distance kernels ([`border`]): hats along the path between
+    /// adjacent frames, from the distance to their common cell border.
+    Border,
 }
 
 /// A region attached rigidly to one frame.
@@ -217,9 +221,10 @@ pub fn compute(
         }
     }
     let pins = pin_map(grid, &params.pins, frames.len())?;
-    let mut r = match exec {
-        Exec::Cpu => voronoi_cpu(grid, compliance, frames, &pins, params)?,
-        Exec::Gpu(g) => weights::voronoi_gpu(g, grid, compliance, frames, &pins, params)?,
+    let mut r = match (exec, params.kind) {
+        (_, Kind::Border) => border_cpu(grid, compliance, frames, &pins, params)?,
+        (Exec::Cpu, _) => voronoi_cpu(grid, compliance, frames, &pins, params)?,
+        (Exec::Gpu(g), _) => weights::voronoi_gpu(g, grid, compliance, frames, &pins, params)?,
     };
     if params.kind == Kind::Harmonic {
         let t0 = std::time::Instant::now();
@@ -274,6 +279,53 @@ pub fn voronoi_cpu(
         weights: w,
         distance: f0,
         level_iterations: iters,
+        seconds: [
+            (t1 - t0).as_secs_f64(),
+            (t2 - t1).as_secs_f64(),
+            (t3 - t2).as_secs_f64(),
+        ],
+        ..Default::default()
+    })
+}
+
+/// The border-distance weights of [`Kind::Border`] (CPU on both paths): the
+/// k-nearest frame field, its cell-border level field, [`border::kernels_cpu`],
+/// normalisation with pins and gradients.
+pub fn border_cpu(
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    frames: &[[f64; 3]],
+    pins: &[u32],
+    params: &ShapeParams,
+) -> Result<ShapeResult> {
+    let k = params.max_influences;
+    let t0 = std::time::Instant::now();
+    let f0 = distance::compute(&Exec::Cpu, grid, compliance, frames, k, &params.distance)?;
+    let t1 = std::time::Instant::now();
+    let seeds = iso_seed::seeds_cpu(grid.dims, compliance, &f0, &[]);
+    let level = match params.distance.method {
+        distance::Method::FastMarching { order } => {
+            distance::fmm::fmm_support_cpu(grid, compliance, &f0, &seeds, order)
+        }
+        distance::Method::Dijkstra => {
+            distance::from_sources(&Exec::Cpu, grid, compliance, &seeds, k, &params.distance)?
+        }
+    };
+    let t2 = std::time::Instant::now();
+    let fv = frames
+        .iter()
+        .enumerate()
+        .map(|(f, p)| distance::frame_voxel(grid, f, *p))
+        .collect::<Result<Vec<usize>>>()?;
+    let kern = border::kernels_cpu(grid.dims, &f0, &level, &fv);
+    let mut w = normalize::normalize_cpu(&f0, &kern, pins);
+    let material: Vec<bool> = compliance.iter().map(|&c| c > 0.0).collect();
+    gradient::gradient_cpu(grid.dims, grid.spacing, &material, &mut w);
+    let t3 = std::time::Instant::now();
+    Ok(ShapeResult {
+        weights: w,
+        distance: f0,
+        level_iterations: vec![level.iterations],
         seconds: [
             (t1 - t0).as_secs_f64(),
             (t2 - t1).as_secs_f64(),
