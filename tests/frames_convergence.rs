@@ -192,3 +192,45 @@ fn measure() {
         }
     }
 }
+
+/// Per-voxel integration with enhanced strain per frame-set group, medial
+/// placement and border weights, 20 × 4 × 4-voxel cantilever (aspect 5,
+/// ν = 0.3, gravity): the mid-span and tip deflections approach hexfem at half
+/// the voxel size (same clamp) from the stiff side as frames are added, 4 → 9
+/// → 16. Measured (release, CPU): −18/−17%, −5.9/−3.5%, −0.8/+0.6% against
+/// this reference (docs/bench/frames_accuracy.md). Without enhanced strain
+/// the same frames are 24-35% too stiff.
+#[test]
+fn voxel_eas_medial_border_converges() {
+    let beam = Beam {
+        l: 0.4,
+        b: 0.08,
+        c: 0.08,
+        nu: 0.3,
+    };
+    let h = 0.02;
+    let r = deflection(&beam, 0.5 * h, HEX, h).unwrap();
+    let model = |n: usize| {
+        frames_model(
+            n,
+            "integration_points = \"voxels\"\nenhanced_strain = true\nstrain = \"corotational\"\n\
+             [shape]\nplacement = \"medial\"\nkind = \"border\"",
+        )
+    };
+    let err: Vec<f64> = [4, 9, 16]
+        .iter()
+        .map(|&n| {
+            let d = deflection(&beam, h, &model(n), h).unwrap();
+            let e = [0, 1].map(|k| d[k] / r[k] - 1.0);
+            eprintln!(
+                "{n} frames: mid {:+.2}% tip {:+.2}%",
+                100.0 * e[0],
+                100.0 * e[1]
+            );
+            e[0].abs().max(e[1].abs())
+        })
+        .collect();
+    assert!(err[1] < err[0] && err[2] < err[1], "not falling: {err:?}");
+    assert!(err[1] < 0.08, "9 frames: {err:?}");
+    assert!(err[2] < 0.03, "16 frames: {err:?}");
+}

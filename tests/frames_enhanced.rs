@@ -228,9 +228,11 @@ fn enhanced_forces_and_stiffness_are_derivatives() {
     assert!(num <= 1e-5 * den, "stiffness {:.3e}", num / den);
 }
 
-/// Settings the enhancement does not support are refused with an error.
+/// Settings the enhancement does not support are refused with an error
+/// (Green-Lagrange strain); per-voxel integration is supported (groups of
+/// voxels with one frame set, `frames::enhanced`).
 #[test]
-fn enhanced_refuses_voxels_mode() {
+fn enhanced_refuses_green_lagrange_accepts_voxels() {
     let grid = box_grid([5, 3, 3], 0.01, Material::default());
     let w = inverse_distance(&grid, &TWO);
     let params = FrameParams {
@@ -238,7 +240,12 @@ fn enhanced_refuses_voxels_mode() {
         enhanced_strain: true,
         ..Default::default()
     };
+    let gl = FrameParams {
+        strain: voxframe::material::StrainMeasure::GreenLagrange,
+        ..params.clone()
+    };
+    assert!(FrameModel::build(&Exec::Cpu, &grid, &w, &TWO, &[true, false], gl).is_err());
     let r = FrameModel::build(&Exec::Cpu, &grid, &w, &TWO, &[true, false], params);
-    assert!(r.is_err());
+    assert!(r.is_ok(), "{:?}", r.err());
     let _ = FrameType::Affine;
 }

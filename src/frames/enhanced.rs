@@ -29,6 +29,10 @@ use super::linalg::sym_eigen;
 use crate::material::{ddot, LawParams};
 use glam::{DMat3, DVec3};
 
+/// Fewest samples a group needs for its four modes (points mode: one
+/// point's six samples; voxel mode: frame sets of fewer voxels get none).
+const MIN_GROUP: usize = 6;
+
 /// Per-point condensation data.
 #[derive(Clone, Debug)]
 struct Point {
@@ -56,35 +60,74 @@ impl Enhanced {
         // Group the points that split one frame-set region (same fitted frame
         // list): the enhanced field spans the whole region, e.g. a beam's
         // whole cross-section, however the region was subdivided.
-        let mut groups: std::collections::BTreeMap<Vec<u32>, Vec<usize>> = Default::default();
-        for (k, p) in samples.points.iter().enumerate() {
-            let mut key: Vec<u32> = p.influences.iter().map(|x| x.0).collect();
-            key.sort_unstable();
-            groups.entry(key).or_default().push(k);
-        }
-        let mut per: Vec<Vec<usize>> = vec![Vec::new(); samples.points.len()];
-        for (s, smp) in samples.samples.iter().enumerate() {
-            if let Some(v) = per.get_mut(smp.owner as usize) {
-                v.push(s);
-            }
-        }
-        let points = groups
-            .into_values()
-            .map(|ks| {
-                let idx: Vec<usize> = ks.iter().flat_map(|&k| per[k].iter().copied()).collect();
-                let vol: f64 = ks.iter().map(|&k| samples.points[k].volume).sum();
-                let centroid = ks
+        // (samples, volume, centroid, Σ V ∇w∇wᵀ) per group.
+        let groups: Vec<(Vec<usize>, f64, DVec3, DMat3)> = if samples.points.is_empty() {
+            // Per-voxel integration: group the voxel samples by frame set.
+            let mut by: std::collections::BTreeMap<Vec<u32>, Vec<usize>> = Default::default();
+            for (s, smp) in samples.samples.iter().enumerate() {
+                let mut key: Vec<u32> = smp
+                    .influences
                     .iter()
-                    .map(|&k| samples.points[k].centroid * samples.points[k].volume)
-                    .sum::<DVec3>()
-                    / vol.max(f64::MIN_POSITIVE);
-                let mut g = DMat3::ZERO;
-                for &k in &ks {
-                    let p = &samples.points[k];
-                    for &(_, _, gr) in &p.influences {
-                        g += DMat3::from_cols(gr * gr.x, gr * gr.y, gr * gr.z) * p.volume;
+                    .filter(|x| x.1 > 0.0)
+                    .map(|x| x.0)
+                    .collect();
+                key.sort_unstable();
+                by.entry(key).or_default().push(s);
+            }
+            by.into_values()
+                .map(|idx| {
+                    let vol: f64 = idx.iter().map(|&s| samples.samples[s].volume).sum();
+                    let c = idx
+                        .iter()
+                        .map(|&s| samples.samples[s].x * samples.samples[s].volume)
+                        .sum::<DVec3>()
+                        / vol.max(f64::MIN_POSITIVE);
+                    let mut g = DMat3::ZERO;
+                    for &s in &idx {
+                        let smp = &samples.samples[s];
+                        for &(_, _, gr) in &smp.influences {
+                            g += DMat3::from_cols(gr * gr.x, gr * gr.y, gr * gr.z) * smp.volume;
+                        }
                     }
+                    (idx, vol, c, g)
+                })
+                .collect()
+        } else {
+            let mut by: std::collections::BTreeMap<Vec<u32>, Vec<usize>> = Default::default();
+            for (k, p) in samples.points.iter().enumerate() {
+                let mut key: Vec<u32> = p.influences.iter().map(|x| x.0).collect();
+                key.sort_unstable();
+                by.entry(key).or_default().push(k);
+            }
+            let mut per: Vec<Vec<usize>> = vec![Vec::new(); samples.points.len()];
+            for (s, smp) in samples.samples.iter().enumerate() {
+                if let Some(v) = per.get_mut(smp.owner as usize) {
+                    v.push(s);
                 }
+            }
+            by.into_values()
+                .map(|ks| {
+                    let idx: Vec<usize> = ks.iter().flat_map(|&k| per[k].iter().copied()).collect();
+                    let vol: f64 = ks.iter().map(|&k| samples.points[k].volume).sum();
+                    let centroid = ks
+                        .iter()
+                        .map(|&k| samples.points[k].centroid * samples.points[k].volume)
+                        .sum::<DVec3>()
+                        / vol.max(f64::MIN_POSITIVE);
+                    let mut g = DMat3::ZERO;
+                    for &k in &ks {
+                        let p = &samples.points[k];
+                        for &(_, _, gr) in &p.influences {
+                            g += DMat3::from_cols(gr * gr.x, gr * gr.y, gr * gr.z) * p.volume;
+                        }
+                    }
+                    (idx, vol, centroid, g)
+                })
+                .collect()
+        };
+        let points = groups
+            .into_iter()
+            .map(|(idx, _vol, centroid, g)| {
                 let (vals, vecs) = sym_eigen(g);
                 let k = (0..3)
                     .max_by(|&a, &b| vals[a].total_cmp(&vals[b]))
@@ -121,7 +164,11 @@ impl Enhanced {
                 for a in 0..4 {
                     kaa[a * 5] += 1e-12 * tr;
                 }
-                let kinv = super::linalg::invert(&kaa, 4).unwrap_or_else(|| vec![0.0; 16]);
+                // A group too small to span the modes (voxel mode: a frame
+                // set of a few voxels) or a singular K_αα gets no enhancement.
+                let kinv = super::linalg::invert(&kaa, 4)
+                    .filter(|k| idx.len() >= MIN_GROUP && k.iter().all(|x| x.is_finite()))
+                    .unwrap_or_else(|| vec![0.0; 16]);
                 Point {
                     samples: idx,
                     modes,

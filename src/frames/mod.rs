@@ -117,7 +117,7 @@ pub struct FrameParams {
     /// Source of `∇w`.
     pub weight_gradients: WeightGradients,
     /// Enhanced assumed strain per integration point against Poisson locking
-    /// ([`enhanced`]): points mode, corotational strain, Hooke law, linear
+    /// ([`enhanced`]): points or voxels mode, corotational strain, Hooke law, linear
     /// blending, no volume term or geometric stiffness, CPU only.
     pub enhanced_strain: bool,
     /// Extra volume term `k/2 (J−1)²` added to any law, as a multiple of the

@@ -151,8 +151,7 @@ impl FrameModel {
             })
             .collect();
         let enhanced = if params.enhanced_strain {
-            let ok = !samples.points.is_empty()
-                && params.strain == crate::material::StrainMeasure::Corotational
+            let ok = params.strain == crate::material::StrainMeasure::Corotational
                 && params.law == crate::material::Law::Hooke
                 && params.blending == Blending::Linear
                 && params.volume_factor == 0.0
@@ -160,7 +159,7 @@ impl FrameModel {
                 && matches!(exec, Exec::Cpu);
             if !ok {
                 return Err(Error::Model(
-                    "enhanced_strain needs integration points (not voxels), corotational strain, the Hooke law, linear blending, no volume term or geometric stiffness, and the CPU".into(),
+                    "enhanced_strain needs corotational strain, the Hooke law, linear blending, no volume term or geometric stiffness, and the CPU".into(),
                 ));
             }
             Some(super::enhanced::Enhanced::build(&samples))

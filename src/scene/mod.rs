@@ -63,7 +63,7 @@
 //!   `enhanced_strain` = `false`: affine/quadratic frames relax the transverse normal strains
 //!   of each integration region (enhanced assumed strain, condensed per point), which removes
 //!   the Poisson locking of affine cross-sections (cantilever ν = 0.3: 26 % short without,
-//!   0.8 % with); CPU path, counted integration points, linear blending, corotational Hooke.
+//!   0.8 % with); CPU path, counted or per-voxel integration points, linear blending, corotational Hooke.
 //! - `[shape]`: `kind` = `"voronoi"` | "harmonic" | "border" (hats along the path between
 //!   adjacent frames, `shape::border`); `subdivisions` = `1`; `max_influences`
 //!   = `4` (1..=16); `distance` = `"dijkstra"` | "fast_marching"; `lloyd_iterations` = `10`;

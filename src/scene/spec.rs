@@ -316,7 +316,7 @@ pub struct ModelSpec {
     #[serde(deserialize_with = "de::opt_non_negative")]
     pub volume_stiffness: Option<f64>,
     /// Frames: enhanced assumed strain against Poisson locking of affine
-    /// cross-sections (`frames::enhanced`); CPU, counted integration points,
+    /// cross-sections (`frames::enhanced`); CPU, counted or per-voxel integration points,
     /// linear blending, corotational Hooke only.
     pub enhanced_strain: bool,
 }
