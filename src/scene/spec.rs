@@ -317,7 +317,7 @@ pub struct ModelSpec {
     #[serde(deserialize_with = "de::opt_non_negative")]
     pub volume_stiffness: Option<f64>,
     /// Frames: enhanced assumed strain against Poisson locking of affine
-    /// cross-sections (`frames::enhanced`); CPU, counted integration points,
+    /// cross-sections (`frames::enhanced`); CPU, counted or per-voxel integration points,
     /// linear blending, corotational Hooke only.
     pub enhanced_strain: bool,
 }
@@ -362,6 +362,7 @@ pub enum ShapeKind {
     #[default]
     Voronoi,
     Harmonic,
+    Border,
 }
 
 /// `[shape] distance`.
@@ -385,6 +386,18 @@ pub struct ShapeSpec {
     pub lloyd_iterations: u32,
     #[serde(deserialize_with = "de::positive")]
     pub rigid_ratio: f64,
+    /// Frame placement: `cvt` (farthest point + Lloyd) or `medial` (the same,
+    /// held to the medial axis of thick parts, `sampling::medial`).
+    pub placement: Placement,
+}
+
+/// `[shape] placement`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Placement {
+    #[default]
+    Cvt,
+    Medial,
 }
 
 impl Default for ShapeSpec {
@@ -396,6 +409,7 @@ impl Default for ShapeSpec {
             distance: DistanceMethod::Dijkstra,
             lloyd_iterations: 10,
             rigid_ratio: 100.0,
+            placement: Placement::Cvt,
         }
     }
 }
