@@ -2,7 +2,9 @@
 //! even as root (where a read-only mode does not stop writes): a regular file
 //! where DIR should be, a directory in place of an output file, a path under a
 //! regular file, an output that would replace an input, and a run killed
-//! between steps. Each fault gives one line of error and leaves what was there.
+//! between steps; and, where mounting is allowed (root, as in CI), a full disk
+//! and a read-only file system (small tmpfs mounts). Each fault gives one line
+//! of error and leaves what was there.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -244,4 +246,73 @@ fn failed_write_keeps_the_old_file() {
     assert_eq!(listing(&d), vec!["report.json".to_string()]);
     std::fs::create_dir(d.join("sub")).unwrap();
     assert!(voxframe::io::write_bytes(&d.join("sub"), b"x").is_err());
+}
+
+/// A small tmpfs mounted at `dir` (`ro` for a read-only one): real ENOSPC and
+/// EROFS faults, which hold for root too. `None` where mounting is not allowed
+/// (an unprivileged developer machine); CI runs as root and mounts.
+struct Mount(PathBuf);
+impl Mount {
+    fn tmpfs(dir: &Path, opts: &str) -> Option<Mount> {
+        std::fs::create_dir_all(dir).unwrap();
+        let ok = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", opts, "tmpfs"])
+            .arg(dir)
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        ok.then(|| Mount(dir.to_path_buf()))
+    }
+}
+impl Drop for Mount {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn disk_full_is_one_line_and_keeps_the_previous_report() {
+    let d = tmp("full");
+    std::fs::write(d.join("s.toml"), scene(3, "")).unwrap();
+    // A previous run's outputs, on ordinary disk.
+    let prev = d.join("prev");
+    let (ok, err) = run(&d.join("s.toml"), &prev);
+    assert!(ok, "{err}");
+    let report = std::fs::read(prev.join("report.json")).unwrap();
+    let out = d.join("out");
+    // Room for the previous report and little more: the new run's surfaces
+    // fill the disk.
+    let size = report.len() + 12 * 1024;
+    let Some(_m) = Mount::tmpfs(&out, &format!("size={size}")) else {
+        eprintln!("cannot mount a tmpfs here (not root?): case skipped");
+        return;
+    };
+    std::fs::write(out.join("report.json"), &report).unwrap();
+    let (ok, err) = run(&d.join("s.toml"), &out);
+    assert!(!ok, "the run fitted in {size} bytes");
+    eprintln!("disk full: {err}");
+    one_line_error(&err, "disk full");
+    assert_eq!(std::fs::read(out.join("report.json")).unwrap(), report);
+    // No temporaries left behind.
+    assert!(
+        listing(&out).iter().all(|f| !f.starts_with('.')),
+        "{:?}",
+        listing(&out)
+    );
+}
+
+#[test]
+fn read_only_mount_is_one_line_even_as_root() {
+    let d = tmp("rofs");
+    std::fs::write(d.join("s.toml"), scene(1, "")).unwrap();
+    let out = d.join("out");
+    let Some(_m) = Mount::tmpfs(&out, "ro,size=64k") else {
+        eprintln!("cannot mount a tmpfs here (not root?): case skipped");
+        return;
+    };
+    let (ok, err) = run(&d.join("s.toml"), &out);
+    assert!(!ok);
+    eprintln!("read-only mount: {err}");
+    one_line_error(&err, "read-only DIR");
+    assert!(listing(&out).is_empty(), "{:?}", listing(&out));
 }

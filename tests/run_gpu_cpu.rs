@@ -285,3 +285,46 @@ fn buffers_past_the_adapters_limits_are_one_line() {
     eprintln!("{e}");
     assert!(e.starts_with("gpu: ") && !e.contains('\n'), "{e}");
 }
+
+/// A device lost in the middle of `app::run` (destroyed from another thread
+/// while the run steps) ends the run with one line and a partial report.
+#[test]
+fn device_lost_mid_run_is_one_line_and_a_partial_report() {
+    let Some(gpu) = common::gpu() else { return };
+    let lost = std::sync::Arc::new(voxframe::gpu::Gpu::new().unwrap());
+    drop(gpu);
+    let mut scene = beam(r#"kind = "hexfem""#, "dynamic");
+    scene.solver.steps = 1_000_000;
+    scene.solver.every = 1;
+    let dir = std::env::temp_dir().join("voxframe-lost-mid-run");
+    let _ = std::fs::remove_dir_all(&dir);
+    let killer = {
+        let (g, d) = (lost.clone(), dir.clone());
+        std::thread::spawn(move || {
+            let t = std::time::Instant::now();
+            while !d.join("surface_00003.obj").exists() && t.elapsed().as_secs() < 120 {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            g.device.destroy();
+        })
+    };
+    let r = run(
+        &scene,
+        &dir,
+        &Exec::Gpu(lost.clone()),
+        &RunOptions::default(),
+    );
+    killer.join().unwrap();
+    let e = r
+        .err()
+        .expect("the run fails once the device is gone")
+        .to_string();
+    eprintln!("{e}");
+    assert!(e.starts_with("gpu: ") && !e.contains('\n'), "{e}");
+    let partial: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.partial.json")).unwrap()).unwrap();
+    assert!(
+        partial["steps_completed"].as_u64().unwrap() >= 3,
+        "{partial}"
+    );
+}
