@@ -248,6 +248,13 @@ pub fn params(scene: &Scene) -> FrameParams {
         enhanced_strain: m.enhanced_strain,
         newton_steps: s.step_newton_iterations as usize,
         newton_tolerance: s.step_newton_tolerance,
+        // `cg_tolerance = 0` asks for a fixed CG budget (SOFA's benchmarks):
+        // then CG it is, whatever the size; otherwise the size decides.
+        linear_solver: if s.cg_tolerance == 0.0 {
+            frames::LinearSolver::Cg
+        } else {
+            frames::LinearSolver::Auto
+        },
         ..Default::default()
     }
 }

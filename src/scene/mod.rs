@@ -75,7 +75,10 @@
 //!   the region's weights are pinned to that frame.
 //! - `[solver]`: `mode` = `"dynamic"` | "static"; `dt` = `0.01 s`; `steps` = `200`;
 //!   `gravity` = `[0, -9.81, 0]`; `rayleigh_mass` = `0`, `rayleigh_stiffness` = `0`;
-//!   `cg_iterations` = `200`; `cg_tolerance` = `1e-6`; `newton_iterations` = `20`;
+//!   `cg_iterations` = `200`; `cg_tolerance` = `1e-6` (`0`: a fixed budget of exactly
+//!   `cg_iterations` CG iterations per linear solve, as SOFA's benchmarks run; frames then
+//!   use CG whatever their size; a dynamic step that stops at the budget is a warning in
+//!   report.json `solver.warnings`, never a failed run); `newton_iterations` = `20`;
 //!   `load_steps` = `1`; `residual_tolerance` = `1e-6`; `step_newton_iterations` = `4` and
 //!   `step_newton_tolerance` = `1e-3` (dynamic steps, hexfem and frames: Newton iterations at most, and
 //!   the residual fraction that stops them; 1 iteration is the linearised step); `every` = `0` (output every N steps,
