@@ -499,13 +499,7 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
                 // message gives the residual.
                 if sim.sync().is_ok() {
                     for (pr, q) in scene.probes.iter().zip(&probe_points) {
-                        let d = sim.displacement(*q).unwrap_or([f64::NAN; 3]);
-                        p.report.probes.push(ProbeReport {
-                            name: pr.name.clone(),
-                            rest: *q,
-                            position: [0, 1, 2].map(|a| q[a] + d[a]),
-                            displacement: d,
-                        });
+                        p.report.probes.push(probe_report(&*sim, &pr.name, *q));
                     }
                 }
                 p.report.put("model", sim.extra());
@@ -540,13 +534,7 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     // `probe_points` gives both.
     let mut attach = serde_json::Map::new();
     for (pr, q) in scene.probes.iter().zip(&probe_points) {
-        let d = sim.displacement(*q).unwrap_or([f64::NAN; 3]);
-        p.report.probes.push(ProbeReport {
-            name: pr.name.clone(),
-            rest: *q,
-            position: [0, 1, 2].map(|a| q[a] + d[a]),
-            displacement: d,
-        });
+        p.report.probes.push(probe_report(&*sim, &pr.name, *q));
         attach.insert(
             pr.name.clone(),
             serde_json::json!({ "requested": pr.point, "used": q, "distance": dist(pr.point, *q) }),
@@ -616,6 +604,17 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     p.report.put("probe_trajectory", named);
     p.report.write(dir)?;
     Ok(p.report)
+}
+
+/// A probe's entry in report.json: the material point `q` it reads, displaced.
+fn probe_report(sim: &dyn Simulation, name: &str, q: [f64; 3]) -> ProbeReport {
+    let d = sim.displacement(q).unwrap_or([f64::NAN; 3]);
+    ProbeReport {
+        name: name.to_string(),
+        rest: q,
+        position: [0, 1, 2].map(|a| q[a] + d[a]),
+        displacement: d,
+    }
 }
 
 /// Writes `DIR/report.partial.json` for a run that failed at step `k` (0-based):
