@@ -254,7 +254,7 @@ pub fn three_material_bar(voxel: f64, ref_voxel: f64) -> Result<Validation> {
     })
 }
 
-/// The steak (assets/steak.toml), hanging under gravity, dynamic: error after
+/// The steak (assets/steak.toml), held by the bone under gravity, dynamic: error after
 /// `steps` steps against the finest hexfem run for the same steps.
 pub fn steak(voxel: f64, ref_voxel: f64, steps: usize) -> Result<Validation> {
     let at = |h: f64| -> Result<Scene> {
