@@ -142,25 +142,15 @@ impl FrameModel {
         exact: bool,
     ) -> Result<Option<Vec<f64>>> {
         let n = self.ndof();
-        let nd = self.params.frame_type.dofs();
         let mask = self.free_mask();
         let ks = self.assemble_positive_stiffness(exact || self.params.geometric_stiffness);
-        let mb = self.mass_blocks();
-        let a = faer::Mat::<f64>::from_fn(n, n, |r, c| {
-            if !mask[r] || !mask[c] {
-                return if r == c { 1.0 } else { 0.0 };
-            }
-            let m = if r / nd == c / nd {
-                mb[r / nd][(r % nd) * nd + c % nd]
+        // The exact tangent is a Hessian (symmetric); its assembly is only up
+        // to the geometric term's own asymmetry: symmetrised.
+        let a = self.shifted_dense(cm, &mask, |r, c| {
+            ck * if exact {
+                0.5 * (ks[r * n + c] + ks[c * n + r])
             } else {
-                0.0
-            };
-            // The exact tangent is a Hessian (symmetric); its assembly is
-            // only up to the geometric term's own asymmetry: symmetrised.
-            if exact {
-                cm * m + ck * 0.5 * (ks[r * n + c] + ks[c * n + r])
-            } else {
-                cm * m + ck * ks[r * n + c]
+                ks[r * n + c]
             }
         });
         // Affine frames give a symmetric tangent; rigid frames' [v, ω] one is
@@ -180,6 +170,30 @@ impl FrameModel {
             Err(_) => a.partial_piv_lu().solve(&b),
         };
         finite((0..n).map(|r| x[(r, 0)]).collect()).map(Some)
+    }
+
+    /// The dense system `cm M + k(r, c)` on the free DOFs, identity rows and
+    /// columns on the held ones (`mask` false), `M` the lumped mass blocks.
+    pub(crate) fn shifted_dense(
+        &self,
+        cm: f64,
+        mask: &[bool],
+        k: impl Fn(usize, usize) -> f64,
+    ) -> faer::Mat<f64> {
+        let n = self.ndof();
+        let nd = self.params.frame_type.dofs();
+        let mb = self.mass_blocks();
+        faer::Mat::<f64>::from_fn(n, n, |r, c| {
+            if !mask[r] || !mask[c] {
+                return if r == c { 1.0 } else { 0.0 };
+            }
+            let m = if r / nd == c / nd {
+                mb[r / nd][(r % nd) * nd + c % nd]
+            } else {
+                0.0
+            };
+            cm * m + k(r, c)
+        })
     }
 }
 

@@ -418,19 +418,7 @@ impl FrameModel {
         let n = self.ndof();
         let mask = self.free_mask();
         let k = self.assemble_stiffness();
-        let mb = self.mass_blocks();
-        let nd = self.params.frame_type.dofs();
-        let a = faer::Mat::<f64>::from_fn(n, n, |r, c| {
-            if !mask[r] || !mask[c] {
-                return if r == c { 1.0 } else { 0.0 };
-            }
-            let m = if r / nd == c / nd {
-                mb[r / nd][(r % nd) * nd + c % nd]
-            } else {
-                0.0
-            };
-            cm * m - ck * k[r * n + c]
-        });
+        let a = self.shifted_dense(cm, &mask, |r, c| -ck * k[r * n + c]);
         let b = faer::Mat::<f64>::from_fn(n, 1, |r, _| if mask[r] { rhs[r] } else { 0.0 });
         use faer::linalg::solvers::Solve;
         let x = a.partial_piv_lu().solve(&b);
