@@ -6,9 +6,13 @@
 //!
 //! - [`shape`]: rigid obstacle shapes (box, sphere, plane, mesh) with
 //!   [`Obstacle`]s moving along keyframed [`Path`]s ([`path`]);
-//! - [`aabb`]: the boxes of the broad phase.
+//! - [`aabb`]: the boxes of the broad phase;
+//! - [`grid`]: the pair's pixel grids and the watertight fill rule;
+//! - [`ldi`]: the layered depth images of a pair, volume and gradient (CPU twin).
 
 pub mod aabb;
+pub mod grid;
+pub mod ldi;
 pub mod path;
 pub mod shape;
 

@@ -80,7 +80,7 @@ impl Shape {
     /// The half-space behind `point` along `-normal`, closed as a slab of `extent`.
     pub fn plane(point: [f64; 3], normal: [f64; 3], extent: f64) -> Result<Self> {
         let n = DVec3::from(normal);
-        if !(n.length() > 0.0 && n.is_finite()) || !(extent > 0.0 && extent.is_finite()) {
+        if !(n.length() > 0.0 && n.is_finite() && extent > 0.0 && extent.is_finite()) {
             return Err(Error::Model(format!(
                 "plane: normal {normal:?} must be non-zero and extent {extent} > 0"
             )));
