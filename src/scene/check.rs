@@ -11,6 +11,13 @@ fn fail<T>(key: impl Into<String>, msg: impl Into<String>) -> Result<T, Fail> {
 
 pub(super) fn check(s: &Scene) -> Result<(), Fail> {
     volume(&s.volume)?;
+    for (i, o) in s.obstacles.iter().enumerate() {
+        o.check()
+            .map_err(|(k, m)| (format!("obstacle[{i}].{k}"), m))?;
+    }
+    if s.collision.self_collision {
+        return fail("collision.self", "self-collision is not built yet");
+    }
     let mut seen: Vec<(u32, usize)> = Vec::new();
     for (i, l) in s.material.label.iter().enumerate() {
         if let Some((_, j)) = seen.iter().find(|(v, _)| *v == l.value) {

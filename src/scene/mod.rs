@@ -93,16 +93,30 @@
 //!   voxels meeting it by mass.
 //! - `[[probe]]`: `name` = `"probe<i>"`, `point`; a point within half a voxel of
 //!   the material reads the nearest material point (report.json `probe_points`).
+//! - `[[obstacle]]`: a rigid kinematic body ([`crate::collide::Obstacle`]):
+//!   `shape` = "box" (`box = [[min], [max]]`) | "sphere" (`center`, `radius`,
+//!   `subdivisions` = `3`) | "plane" (`point`, outward `normal`, `extent` = `1`
+//!   m: the slab closing the half-space) | "mesh" (`file`, closed OBJ/STL); keys
+//!   another shape uses are refused. `[[obstacle.key]]`: `time` (s, increasing),
+//!   `translate` = `[0,0,0]` m, `rotate` = `[0,0,0]` degrees about x, y, z
+//!   (`Rz·Ry·Rx` about the shape's centre), linear between keys, held outside.
+//! - `[collision]`: `enabled` = `false`; `resolution` = `64` pixels along the
+//!   longest side of each pair's overlap box; `slots` = `32` crossings per pixel
+//!   (more drop the pixel, counted in report.json); `stiffness` = per pair
+//!   `E / (voxel · A²)` ([`default_stiffness`]); `self` = `false` (self-collision
+//!   is not built; `true` is refused).
 //!
 //! Relative paths are relative to the scene file ([`Scene::resolve`]).
 
 mod build;
 mod check;
+pub mod collision;
 pub mod de;
 pub mod locate;
 mod region;
 mod spec;
 
+pub use collision::{default_stiffness, CollisionSpec, ObstacleShape, ObstacleSpec};
 pub use region::{Load, MaterialRegion, Pin, Region, SphereSpec};
 pub use spec::*;
 
@@ -137,6 +151,10 @@ pub struct Scene {
     pub loads: Vec<Load>,
     #[serde(default, rename = "probe")]
     pub probes: Vec<ProbeSpec>,
+    #[serde(default, rename = "obstacle")]
+    pub obstacles: Vec<ObstacleSpec>,
+    #[serde(default)]
+    pub collision: CollisionSpec,
     /// Directory relative paths are resolved against.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -230,6 +248,11 @@ impl Scene {
         if let Some(f) = &scene.surface.file {
             files.push(("surface.file".into(), f.clone()));
         }
+        for (i, o) in scene.obstacles.iter().enumerate() {
+            if let Some(f) = &o.file {
+                files.push((format!("obstacle[{i}].file"), f.clone()));
+            }
+        }
         for (key, f) in files {
             let full = scene.resolve(&f);
             if !full.is_file() {
@@ -259,6 +282,12 @@ impl Scene {
             out.extend(self.volume.mesh.iter().map(|m| self.resolve(&m.path)));
         }
         out.extend(self.surface.file.iter().map(|f| self.resolve(f)));
+        out.extend(
+            self.obstacles
+                .iter()
+                .filter_map(|o| o.file.as_ref())
+                .map(|f| self.resolve(f)),
+        );
         out.retain(|p| p.is_file());
         out
     }
