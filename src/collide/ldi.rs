@@ -177,6 +177,9 @@ fn raster(
         // Normal's k component in projection: negative when the ray (+k) enters.
         let nk =
             (q[1][0] - q[0][0]) * (q[2][1] - q[0][1]) - (q[1][1] - q[0][1]) * (q[2][0] - q[0][0]);
+        if nk == 0.0 {
+            continue; // seen edge-on
+        }
         let delta = if nk < 0.0 { 1 } else { -1 };
         for j in j0 as u32..=j1 as u32 {
             for i in i0 as u32..=i1 as u32 {

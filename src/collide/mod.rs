@@ -8,11 +8,13 @@
 //!   [`Obstacle`]s moving along keyframed [`Path`]s ([`path`]);
 //! - [`aabb`]: the boxes of the broad phase;
 //! - [`grid`]: the pair's pixel grids and the watertight fill rule;
-//! - [`ldi`]: the layered depth images of a pair, volume and gradient (CPU twin).
+//! - [`ldi`]: the layered depth images of a pair, volume and gradient (CPU twin);
+//! - [`ldi_gpu`]: the same in WGSL (`shaders/collide/ldi.wgsl`).
 
 pub mod aabb;
 pub mod grid;
 pub mod ldi;
+pub mod ldi_gpu;
 pub mod path;
 pub mod shape;
 
