@@ -114,6 +114,7 @@ pub fn pair_cpu_on(a: &TriMesh, b: &TriMesh, grid: &PairGrid, p: &LdiParams) -> 
         ..Default::default()
     };
     let grid = *grid;
+    let codes = bodies_codes(&grid, [a, b]);
     let area = grid.h * grid.h;
     let slots = p.slots.max(1) as usize;
     let bodies = [a, b];
@@ -122,7 +123,14 @@ pub fn pair_cpu_on(a: &TriMesh, b: &TriMesh, grid: &PairGrid, p: &LdiParams) -> 
         let mut count = vec![0u32; npix];
         let mut frags = vec![Fragment::default(); npix * slots];
         for (bi, m) in bodies.iter().enumerate() {
-            raster(&grid, k, m, bi as u8, slots, &mut count, &mut frags);
+            let r = Raster {
+                grid: &grid,
+                k,
+                codes: &codes[bi],
+                body: bi as u8,
+                slots,
+            };
+            r.run(m, &mut count, &mut frags);
         }
         let mut sum = 0.0;
         for (px, &n) in count.iter().enumerate() {
@@ -148,59 +156,89 @@ pub fn pair_cpu_on(a: &TriMesh, b: &TriMesh, grid: &PairGrid, p: &LdiParams) -> 
     out
 }
 
-/// Appends body `body`'s fragments along axis `k` to the pixels' slots.
-fn raster(
-    grid: &PairGrid,
+/// Per vertex, bit `2a` when below the grid along world axis `a` and bit
+/// `2a + 1` when past it: a triangle whose three vertices share a bit of an
+/// image's `(u, v)` axes covers no pixel centre of that image.
+fn bodies_codes(grid: &PairGrid, bodies: [&TriMesh; 2]) -> [Vec<u8>; 2] {
+    let lo = grid.bounds.min;
+    let n = [0, 1, 2].map(|a| grid.dims[(a + 2) % 3][0] as f64);
+    let hi = [0, 1, 2].map(|a| lo[a] + n[a] * grid.h);
+    bodies.map(|m| {
+        m.positions
+            .iter()
+            .map(|p| {
+                (0..3).fold(0u8, |c, a| {
+                    let x = p[a] as f64;
+                    c | ((x < lo[a]) as u8) << (2 * a) | ((x > hi[a]) as u8) << (2 * a + 1)
+                })
+            })
+            .collect()
+    })
+}
+
+/// One body's rasterisation along one axis.
+struct Raster<'a> {
+    grid: &'a PairGrid,
     k: usize,
-    m: &TriMesh,
+    codes: &'a [u8],
     body: u8,
     slots: usize,
-    count: &mut [u32],
-    frags: &mut [Fragment],
-) {
-    let [nu, nv] = grid.dims[k];
-    for (ti, t) in m.triangles.iter().enumerate() {
-        let pos = t.map(|i| m.positions[i as usize]);
-        let q = pos.map(|x| grid.project(k, x));
-        let lo = |a: usize| q[0][a].min(q[1][a]).min(q[2][a]).ceil().max(0.0);
-        let hi = |a: usize, n: u32| {
-            q[0][a]
-                .max(q[1][a])
-                .max(q[2][a])
-                .floor()
-                .min(n as f32 - 1.0)
-        };
-        let (i0, i1, j0, j1) = (lo(0), hi(0, nu), lo(1), hi(1, nv));
-        if i0 > i1 || j0 > j1 {
-            continue;
-        }
-        // Normal's k component in projection: negative when the ray (+k) enters.
-        let nk =
-            (q[1][0] - q[0][0]) * (q[2][1] - q[0][1]) - (q[1][1] - q[0][1]) * (q[2][0] - q[0][0]);
-        if nk == 0.0 {
-            continue; // seen edge-on
-        }
-        let delta = if nk < 0.0 { 1 } else { -1 };
-        for j in j0 as u32..=j1 as u32 {
-            for i in i0 as u32..=i1 as u32 {
-                let c = [i as f32, j as f32];
-                if !covers(q, c) {
-                    continue;
+}
+
+impl Raster<'_> {
+    /// Appends the body's fragments to the pixels' slots.
+    fn run(&self, m: &TriMesh, count: &mut [u32], frags: &mut [Fragment]) {
+        let (grid, k, slots) = (self.grid, self.k, self.slots);
+        let [nu, nv] = grid.dims[k];
+        let (u, v) = super::grid::plane_axes(k);
+        let mask = (3u8 << (2 * u)) | (3u8 << (2 * v));
+        for (ti, t) in m.triangles.iter().enumerate() {
+            let c = t.iter().fold(mask, |c, &i| c & self.codes[i as usize]);
+            if c != 0 {
+                continue;
+            }
+            let pos = t.map(|i| m.positions[i as usize]);
+            let q = pos.map(|x| grid.project(k, x));
+            let lo = |a: usize| q[0][a].min(q[1][a]).min(q[2][a]).ceil().max(0.0);
+            let hi = |a: usize, n: u32| {
+                q[0][a]
+                    .max(q[1][a])
+                    .max(q[2][a])
+                    .floor()
+                    .min(n as f32 - 1.0)
+            };
+            let (i0, i1, j0, j1) = (lo(0), hi(0, nu), lo(1), hi(1, nv));
+            if i0 > i1 || j0 > j1 {
+                continue;
+            }
+            // Normal's k component in projection: negative when the ray (+k) enters.
+            let nk = (q[1][0] - q[0][0]) * (q[2][1] - q[0][1])
+                - (q[1][1] - q[0][1]) * (q[2][0] - q[0][0]);
+            if nk == 0.0 {
+                continue; // seen edge-on
+            }
+            let delta = if nk < 0.0 { 1 } else { -1 };
+            for j in j0 as u32..=j1 as u32 {
+                for i in i0 as u32..=i1 as u32 {
+                    let c = [i as f32, j as f32];
+                    if !covers(q, c) {
+                        continue;
+                    }
+                    let bary = barycentric(q, c);
+                    let depth = (0..3).map(|v| bary[v] * pos[v][k] as f64).sum();
+                    let px = (i + nu * j) as usize;
+                    let n = count[px] as usize;
+                    if n < slots {
+                        frags[px * slots + n] = Fragment {
+                            depth,
+                            body: self.body,
+                            delta,
+                            tri: ti as u32,
+                            bary,
+                        };
+                    }
+                    count[px] += 1;
                 }
-                let bary = barycentric(q, c);
-                let depth = (0..3).map(|v| bary[v] * pos[v][k] as f64).sum();
-                let px = (i + nu * j) as usize;
-                let n = count[px] as usize;
-                if n < slots {
-                    frags[px * slots + n] = Fragment {
-                        depth,
-                        body,
-                        delta,
-                        tri: ti as u32,
-                        bary,
-                    };
-                }
-                count[px] += 1;
             }
         }
     }

@@ -9,13 +9,21 @@
 //! - [`aabb`]: the boxes of the broad phase;
 //! - [`grid`]: the pair's pixel grids and the watertight fill rule;
 //! - [`ldi`]: the layered depth images of a pair, volume and gradient (CPU twin);
-//! - [`ldi_gpu`]: the same in WGSL (`shaders/collide/ldi.wgsl`).
+//! - [`ldi_gpu`]: the same in WGSL (`shaders/collide/ldi.wgsl`);
+//! - [`broad`]: pairs by overlapping boxes, and detection over all pairs;
+//! - [`penalty`]: `½ K V²`, its forces and implicit stiffness at the vertices.
+//!
+//! Not built yet: the response inside the models' steps (frames through `Jᵀ`
+//! of the skinning, hexfem through the trilinear embedding), self-collision,
+//! friction (none: the contact is frictionless).
 
 pub mod aabb;
+pub mod broad;
 pub mod grid;
 pub mod ldi;
 pub mod ldi_gpu;
 pub mod path;
+pub mod penalty;
 pub mod shape;
 
 pub use aabb::Aabb;

@@ -1,0 +1,111 @@
+//! Layered-depth-image collision: time of one pair's narrow phase (three axes,
+//! volume and dV/dx) against triangle count and resolution, CPU twin and GPU.
+//! `cargo bench --bench collision` (VOXFRAME_BENCH_BIG=1 adds the 1M-triangle
+//! pair on the GPU, and 1M at 256). The GPU figure includes uploading the
+//! meshes and reading back V and dV/dx. Software adapters (lavapipe, llvmpipe)
+//! are not GPU performance.
+
+use std::time::Instant;
+use voxframe::collide::{ldi, ldi_gpu};
+use voxframe::gpu::Gpu;
+use voxframe::mesh::TriMesh;
+
+/// A closed latitude-longitude sphere of `4 n (n − 1)` triangles.
+fn uv_sphere(c: [f64; 3], r: f64, n: usize) -> TriMesh {
+    let (rings, segs) = (n, 2 * n);
+    let mut m = TriMesh::default();
+    m.positions
+        .push([c[0] as f32, c[1] as f32, (c[2] + r) as f32]);
+    for i in 1..rings {
+        let th = std::f64::consts::PI * i as f64 / rings as f64;
+        for j in 0..segs {
+            let ph = 2.0 * std::f64::consts::PI * j as f64 / segs as f64;
+            let p = [th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()];
+            m.positions
+                .push([0, 1, 2].map(|a| (c[a] + r * p[a]) as f32));
+        }
+    }
+    m.positions
+        .push([c[0] as f32, c[1] as f32, (c[2] - r) as f32]);
+    let last = m.positions.len() as u32 - 1;
+    let at = |i: usize, j: usize| (1 + (i - 1) * segs + j % segs) as u32;
+    for j in 0..segs {
+        m.triangles.push([0, at(1, j), at(1, j + 1)]);
+        m.triangles
+            .push([last, at(rings - 1, j + 1), at(rings - 1, j)]);
+    }
+    for i in 1..rings - 1 {
+        for j in 0..segs {
+            let (a, b, c, d) = (at(i, j), at(i, j + 1), at(i + 1, j), at(i + 1, j + 1));
+            m.triangles.push([a, c, d]);
+            m.triangles.push([a, d, b]);
+        }
+    }
+    m
+}
+
+fn time<T>(reps: usize, mut f: impl FnMut() -> T) -> f64 {
+    std::hint::black_box(f());
+    let t = Instant::now();
+    for _ in 0..reps {
+        std::hint::black_box(f());
+    }
+    t.elapsed().as_secs_f64() * 1e3 / reps as f64
+}
+
+fn main() {
+    let gpu = Gpu::new().ok();
+    let big = std::env::var("VOXFRAME_BENCH_BIG").is_ok();
+    let adapter = gpu.as_ref().map_or("none".into(), |g| {
+        format!("{} ({})", g.info.name, g.backend_name())
+    });
+    println!(
+        "adapter: {adapter}; cpu: {} threads available (the twin runs on one)",
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    );
+    println!(
+        "{:>10} {:>5} {:>10} {:>9} {:>10} {:>10}",
+        "triangles", "res", "fragments", "overflow", "cpu ms", "gpu ms"
+    );
+    let pair = |tris: usize| {
+        // Two spheres of 5 cm overlapping by 2 cm, tris/2 triangles each.
+        let n = ((tris / 8) as f64).sqrt().round() as usize;
+        (
+            uv_sphere([0.0; 3], 0.05, n),
+            uv_sphere([0.08, 0.004, 0.003], 0.05, n),
+        )
+    };
+    let mut runs: Vec<(usize, u32)> = [10_000, 100_000, 1_000_000]
+        .iter()
+        .map(|&t| (t, 64))
+        .collect();
+    runs.extend([32, 128, 256].iter().map(|&r| (100_000, r)));
+    if big {
+        runs.push((1_000_000, 256));
+    }
+    for (tris, res) in runs {
+        let (a, b) = pair(tris);
+        let p = ldi::LdiParams {
+            resolution: res,
+            ..Default::default()
+        };
+        let reps = if tris >= 1_000_000 { 3 } else { 10 };
+        let c = ldi::pair_cpu(&a, &b, &p);
+        let cpu = time(reps, || ldi::pair_cpu(&a, &b, &p));
+        let gpu_ms = match &gpu {
+            Some(g) if tris < 1_000_000 || big => {
+                time(reps, || ldi_gpu::pair_gpu(g, &a, &b, &p).unwrap())
+            }
+            _ => f64::NAN,
+        };
+        println!(
+            "{:>10} {:>5} {:>10} {:>9} {:>10.2} {:>10.2}",
+            a.triangles.len() + b.triangles.len(),
+            res,
+            c.fragments,
+            c.overflow,
+            cpu,
+            gpu_ms
+        );
+    }
+}
