@@ -41,7 +41,7 @@ fn compare(name: &str, c: &PairContact, g: &PairContact) {
         c.fragments,
         g.fragments
     );
-    // Gradient: fixed point rounds by <= 2^-13 h² per fragment (~1e-4 of a vertex's
+    // Gradient: fixed point rounds by <= 2^-13 a per fragment (<= 4e-4 of a vertex's
     // sum), f32 barycentrics ~1e-6; 1e-3 of the largest entry plus 2 pixel areas
     // for centres that round to the other side of an edge.
     for b in 0..2 {

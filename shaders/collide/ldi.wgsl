@@ -9,11 +9,12 @@
 //   in fixed point (i32 atomics, `scale` units per pixel area: no float atomics).
 
 struct Params {
-    lo: vec4<f32>,       // box min (xyz), inverse pixel edge (w)
+    lo: vec4<f32>,       // box min (xyz)
     dims: vec4<u32>,     // nu0, nv0, nu1, nv1
     dims2: vec4<u32>,    // nu2, nv2, slots, ntri
     offs: vec4<u32>,     // first pixel of each axis (multiples of WG), total pixels
-    scale: vec4<f32>,    // fixed-point units per unit of h² (x)
+    scale: vec4<f32>,    // fixed-point units per pixel area (x)
+    inv: vec4<f32>,      // inverse cell edge per world axis (xyz)
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
@@ -50,7 +51,8 @@ fn project(k: u32, p: vec3<f32>) -> vec2<f32> {
     let u = (k + 1u) % 3u;
     let v = (k + 2u) % 3u;
     let m = P.lo.xyz;
-    return vec2<f32>((comp(p, u) - comp(m, u)) * P.lo.w - 0.5, (comp(p, v) - comp(m, v)) * P.lo.w - 0.5);
+    let inv = P.inv.xyz;
+    return vec2<f32>((comp(p, u) - comp(m, u)) * comp(inv, u) - 0.5, (comp(p, v) - comp(m, v)) * comp(inv, v) - 0.5);
 }
 
 fn lex_le(a: vec2<f32>, b: vec2<f32>) -> bool {

@@ -2,7 +2,7 @@
 //! watertight coverage rule, shared by the CPU twin and mirrored by
 //! `shaders/collide/ldi.wgsl`.
 //!
-//! The grid covers the pair's intersection box with square pixels of edge
+//! The grid tiles the pair's intersection box with pixels of edge at most
 //! `h = longest side / resolution`. Along axis `k` the image plane is spanned by
 //! `u = (k+1) % 3` and `v = (k+2) % 3` (right-handed, so the ray goes `+k`), and
 //! coordinates are taken in pixel units with pixel centres on integers.
@@ -23,12 +23,19 @@ pub fn plane_axes(k: usize) -> (usize, usize) {
     ((k + 1) % 3, (k + 2) % 3)
 }
 
-/// The three images of a pair: box, pixel edge and pixel counts per axis.
+/// The three images of a pair: box, pixel edges and pixel counts per axis.
+///
+/// Each world axis of the box is cut into `n_a = ⌈s_a / h⌉` equal cells with
+/// `h = longest side / resolution`, so pixels tile the box exactly (a thin
+/// overlap is one thin pixel across, not one pixel of edge `h` that would
+/// count volume outside the box).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct PairGrid {
     pub bounds: Aabb,
-    /// Pixel edge (m).
+    /// Nominal pixel edge `h` (m): the longest side over the resolution.
     pub h: f64,
+    /// Cell edge along each world axis (m), at most `h`.
+    pub cell: [f64; 3],
     /// `[nu, nv]` per axis.
     pub dims: [[u32; 2]; 3],
 }
@@ -37,13 +44,20 @@ impl PairGrid {
     /// `resolution` pixels along the box's longest side; at least one pixel per side.
     pub fn new(bounds: Aabb, resolution: u32) -> Self {
         let s = bounds.size();
-        let h = s[0].max(s[1]).max(s[2]) / resolution.max(1) as f64;
-        let n = |a: usize| ((s[a] / h).ceil() as u32).clamp(1, resolution.max(1));
+        let r = resolution.max(1);
+        let h = s[0].max(s[1]).max(s[2]) / r as f64;
+        let n = [0, 1, 2].map(|a| ((s[a] / h).ceil() as u32).clamp(1, r));
+        let cell = [0, 1, 2].map(|a| s[a] / n[a] as f64);
         let dims = [0, 1, 2].map(|k| {
             let (u, v) = plane_axes(k);
-            [n(u), n(v)]
+            [n[u], n[v]]
         });
-        PairGrid { bounds, h, dims }
+        PairGrid {
+            bounds,
+            h,
+            cell,
+            dims,
+        }
     }
 
     /// Pixels of axis `k`.
@@ -51,18 +65,24 @@ impl PairGrid {
         (self.dims[k][0] * self.dims[k][1]) as usize
     }
 
-    /// First pixel of axis `k` in the concatenation of the three images.
-    pub fn offset(&self, k: usize) -> usize {
-        (0..k).map(|j| self.pixels(j)).sum()
+    /// Area of one pixel of axis `k` (m²).
+    pub fn pixel_area(&self, k: usize) -> f64 {
+        let (u, v) = plane_axes(k);
+        self.cell[u] * self.cell[v]
+    }
+
+    /// Inverse cell edges (f32, as the GPU takes them).
+    pub fn inv_cell(&self) -> [f32; 3] {
+        self.cell.map(|c| (1.0 / c) as f32)
     }
 
     /// A world point's `(u, v)` in pixel units of axis `k`, in f32 as the GPU
     /// computes it (pixel `(i, j)` has its centre at `(i, j)`).
     pub fn project(&self, k: usize, p: [f32; 3]) -> [f32; 2] {
         let (u, v) = plane_axes(k);
-        let inv = (1.0 / self.h) as f32;
+        let inv = self.inv_cell();
         let m = self.bounds.min.map(|x| x as f32);
-        [(p[u] - m[u]) * inv - 0.5, (p[v] - m[v]) * inv - 0.5]
+        [(p[u] - m[u]) * inv[u] - 0.5, (p[v] - m[v]) * inv[v] - 0.5]
     }
 }
 

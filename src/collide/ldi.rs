@@ -8,9 +8,9 @@
 //!    a partial list would pair entries and exits wrongly.
 //! 2. **Sort** each pixel's fragments by depth (ties by body then triangle).
 //! 3. **Walk.** Winding counters of both bodies along the ray give the length
-//!    where both are inside; the pixel adds length × `h²` to the axis' volume.
-//! 4. **Gradient.** A fragment where the overlap starts adds `−h²·b_i`, one where
-//!    it ends `+h²·b_i`, to the axis component of `dV/dx` at its triangle's
+//!    where both are inside; the pixel adds length × its area to the axis' volume.
+//! 4. **Gradient.** A fragment where the overlap starts adds `−a·b_i`, one where
+//!    it ends `+a·b_i` (`a` the pixel area), to the axis component of `dV/dx` at its triangle's
 //!    vertices (`b_i` its barycentrics): the depth of a crossing moves with its
 //!    vertices' axis coordinates exactly so at a fixed ray.
 //!
@@ -115,10 +115,10 @@ pub fn pair_cpu_on(a: &TriMesh, b: &TriMesh, grid: &PairGrid, p: &LdiParams) -> 
     };
     let grid = *grid;
     let codes = bodies_codes(&grid, [a, b]);
-    let area = grid.h * grid.h;
     let slots = p.slots.max(1) as usize;
     let bodies = [a, b];
     for k in 0..3 {
+        let area = grid.pixel_area(k);
         let npix = grid.pixels(k);
         let mut count = vec![0u32; npix];
         let mut frags = vec![Fragment::default(); npix * slots];
@@ -160,9 +160,7 @@ pub fn pair_cpu_on(a: &TriMesh, b: &TriMesh, grid: &PairGrid, p: &LdiParams) -> 
 /// `2a + 1` when past it: a triangle whose three vertices share a bit of an
 /// image's `(u, v)` axes covers no pixel centre of that image.
 fn bodies_codes(grid: &PairGrid, bodies: [&TriMesh; 2]) -> [Vec<u8>; 2] {
-    let lo = grid.bounds.min;
-    let n = [0, 1, 2].map(|a| grid.dims[(a + 2) % 3][0] as f64);
-    let hi = [0, 1, 2].map(|a| lo[a] + n[a] * grid.h);
+    let (lo, hi) = (grid.bounds.min, grid.bounds.max);
     bodies.map(|m| {
         m.positions
             .iter()

@@ -5,9 +5,9 @@
 //! per-workgroup partial sums (f32 tree, summed in f64 on the host). The
 //! gradient is accumulated in fixed point with `i32` atomics, since WGSL has
 //! no float atomics (llvmpipe's GL has none at all): each fragment adds
-//! `round(±b_i · 2^F)` in units of the pixel area `h²`, with
-//! `F = `[`FIXED_BITS`]. The rounding error is at most `2^-(F+1) h²` per
-//! fragment, `3·10⁻⁵ h²` (against contributions of order `h²/3`), and a
+//! `round(±b_i · 2^F)` in units of the pixel area `a`, with
+//! `F = `[`FIXED_BITS`]. The rounding error is at most `2^-(F+1) a` per
+//! fragment, `1.2·10⁻⁴ a` (against contributions of order `a/3`), and a
 //! vertex overflows `i32` only past `2^(31−F) = 2^19` pixel areas of
 //! contact, 8 times a 256² image: [`pair_gpu`] refuses grids that large.
 //!
@@ -41,6 +41,7 @@ struct Params {
     dims2: [u32; 4],
     offs: [u32; 4],
     scale: [f32; 4],
+    inv: [f32; 4],
 }
 
 /// [`super::ldi::pair_cpu`] on the GPU: same result, volumes in f32 per pixel.
@@ -95,11 +96,15 @@ pub fn pair_gpu_on(
     let m = grid.bounds.min.map(|x| x as f32);
     let d = grid.dims;
     let params = Params {
-        lo: [m[0], m[1], m[2], (1.0 / grid.h) as f32],
+        lo: [m[0], m[1], m[2], 0.0],
         dims: [d[0][0], d[0][1], d[1][0], d[1][1]],
         dims2: [d[2][0], d[2][1], p.slots, ntri],
         offs: [offs[0], offs[1], offs[2], total],
         scale: [(1u32 << FIXED_BITS) as f32, 0.0, 0.0, 0.0],
+        inv: {
+            let i = grid.inv_cell();
+            [i[0], i[1], i[2], 0.0]
+        },
     };
     let frag_bytes = total as u64 * p.slots as u64 * 16;
     gpu.check_binding(frag_bytes, "collision fragment slots")?;
@@ -139,7 +144,6 @@ pub fn pair_gpu_on(
     if let Some(e) = gpu.take_error() {
         return Err(Error::Gpu(e));
     }
-    let area = grid.h * grid.h;
     let mut out = PairContact {
         grid: Some(*grid),
         fragments: stats[1] as u64,
@@ -149,12 +153,12 @@ pub fn pair_gpu_on(
     for (g, s) in partial.iter().enumerate() {
         let px = g as u32 * WG;
         let k = (px >= offs[1]) as usize + (px >= offs[2]) as usize;
-        out.axis_volume[k] += *s as f64 * area;
+        out.axis_volume[k] += *s as f64 * grid.pixel_area(k);
     }
     out.volume = out.axis_volume.iter().cloned().fold(0.0, f64::max);
-    let unit = area / (1u64 << FIXED_BITS) as f64;
+    let unit = [0, 1, 2].map(|k| grid.pixel_area(k) / (1u64 << FIXED_BITS) as f64);
     let to_vec = |r: std::ops::Range<usize>| -> Vec<[f64; 3]> {
-        r.map(|v| [0, 1, 2].map(|k| grad[3 * v + k] as f64 * unit))
+        r.map(|v| [0, 1, 2].map(|k| grad[3 * v + k] as f64 * unit[k]))
             .collect()
     };
     out.gradient = [to_vec(0..na as usize), to_vec(na as usize..pos.len())];
