@@ -8,8 +8,11 @@
 //! cheap); matrices are only touched for elements whose voxel set changed, and
 //! unchanged elements keep theirs. A new element is derived from the old one it
 //! came from by subtraction, or condensed afresh from its own voxels when it
-//! keeps fewer voxels than it lost (same result, less work).
+//! keeps fewer voxels than it lost (same result, less work). Incompatible-mode
+//! coarse elements ([`super::coarse`]) are not additive and are always
+//! condensed afresh.
 
+use super::coarse::{self, CoarseElement};
 use super::hex;
 use super::model::{voxel_interpolation, HexModel};
 use super::topology;
@@ -100,7 +103,12 @@ impl HexModel {
                     .copied()
                     .filter(|v| el.voxels.binary_search(v).is_err())
                     .collect();
-                if lost.len() <= el.voxels.len() {
+                if self.params.coarse == CoarseElement::Incompatible && level > 0 {
+                    // Condensed bubbles are not additive over voxels: afresh.
+                    let (vox, cell) = (&el.voxels, el.cell);
+                    let (mat, g, kind) = (&self.material, &self.grid, self.params.coarse);
+                    coarse::element_matrices(mat, g, vox, cell, level, kind, ko, &mut mass[e]);
+                } else if lost.len() <= el.voxels.len() {
                     ko.copy_from_slice(&old_k[o * 576..(o + 1) * 576]);
                     mass[e] = old_m[o];
                     for &v in &lost {

@@ -108,29 +108,39 @@ pub fn interpolation(o: [usize; 3], n: usize) -> [[f64; 8]; 8] {
 
 /// `out += (H ⊗ I3)ᵀ K (H ⊗ I3)` for 24×24 `K` (two passes, 2·4608 products).
 pub fn condense_add(h: &[[f64; 8]; 8], k: &[f64], out: &mut [f64]) {
-    // t = K (H ⊗ I3): t[(k a), (L b)] = Σ_l K[(k a),(l b)] h[l][L]
-    let mut t = [0.0; 576];
+    project_add(h, k, out);
+}
+
+/// `out += (Q ⊗ I3)ᵀ K (Q ⊗ I3)` for 24×24 `K` and an 8×N `Q` (row = fine
+/// corner): `out` is 3N×3N, DOF `3c + a` being axis `a` of column `c`. With
+/// N = 8 this is the trilinear condensation; N = 11 adds the three bubble
+/// columns of [`super::coarse`].
+pub fn project_add<const N: usize>(q: &[[f64; N]; 8], k: &[f64], out: &mut [f64]) {
+    let w = 3 * N;
+    assert!(N <= 11, "project_add: at most 11 columns");
+    // t = K (Q ⊗ I3): t[(k a), (L b)] = Σ_l K[(k a),(l b)] q[l][L]
+    let mut t = [0.0; 24 * 33];
     for r in 0..24 {
         for l in 0..8 {
             for b in 0..3 {
                 let kv = k[r * 24 + 3 * l + b];
                 if kv != 0.0 {
-                    for (cl, &hv) in h[l].iter().enumerate() {
-                        t[r * 24 + 3 * cl + b] += kv * hv;
+                    for (cl, &hv) in q[l].iter().enumerate() {
+                        t[r * w + 3 * cl + b] += kv * hv;
                     }
                 }
             }
         }
     }
     for kk in 0..8 {
-        for (ck, &hv) in h[kk].iter().enumerate() {
+        for (ck, &hv) in q[kk].iter().enumerate() {
             if hv == 0.0 {
                 continue;
             }
             for a in 0..3 {
-                let src = (3 * kk + a) * 24;
-                let dst = (3 * ck + a) * 24;
-                for c in 0..24 {
+                let src = (3 * kk + a) * w;
+                let dst = (3 * ck + a) * w;
+                for c in 0..w {
                     out[dst + c] += hv * t[src + c];
                 }
             }

@@ -53,6 +53,7 @@
 
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod coarse;
 pub mod cutting;
 pub mod direct;
 pub mod dynamics;
@@ -62,6 +63,7 @@ pub mod model;
 pub mod stvk;
 pub mod topology;
 
+pub use coarse::CoarseElement;
 pub use cutting::RemovalReport;
 pub use dynamics::{HexStaticReport, HexStepReport};
 pub use model::{HexModel, HexParams, Law, LevelMatrices, Load, Region};

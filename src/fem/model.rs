@@ -3,6 +3,7 @@
 //! boundary conditions, loads, probes, and the CPU [`Mechanical`] view used by
 //! the shared solvers.
 
+use super::coarse::{self, CoarseElement};
 use super::hex::{self, UnitStiffness, M3};
 use super::topology::{self, Topology};
 use crate::error::{Error, Result};
@@ -68,6 +69,9 @@ pub struct HexParams {
     /// Static solves of at most this many free DOFs factor the tangent
     /// ([`super::direct`]; default 60 000); 0 always uses the matrix-free CG Newton.
     pub direct_max_dofs: usize,
+    /// Condensation of coarse elements (default: with incompatible modes,
+    /// which bend; see [`super::coarse`]).
+    pub coarse: super::coarse::CoarseElement,
 }
 
 impl Default for HexParams {
@@ -86,6 +90,7 @@ impl Default for HexParams {
                 ..Default::default()
             },
             direct_max_dofs: 60_000,
+            coarse: Default::default(),
         }
     }
 }
@@ -126,9 +131,29 @@ impl Material {
     }
 }
 
-/// Level-0 matrices, or the level-1 ones condensed from voxels directly.
-pub(crate) fn condense(mat: &Material, levels: &[Topology]) -> LevelMatrices {
+/// Matrices of the last level: level 0's, the incompatible-mode elements
+/// condensed from their voxels ([`coarse::element_matrices`]), or the
+/// trilinear ones recursively.
+pub(crate) fn condense(
+    mat: &Material,
+    grid: &VoxelGrid,
+    levels: &[Topology],
+    kind: CoarseElement,
+) -> LevelMatrices {
     let l0 = &levels[0];
+    if levels.len() > 1 && kind == CoarseElement::Incompatible {
+        let top = levels.last().unwrap();
+        let mut m = LevelMatrices {
+            stiffness: vec![0.0; top.elements.len() * 576],
+            mass: vec![[0.0; 8]; top.elements.len()],
+        };
+        for (e, el) in top.elements.iter().enumerate() {
+            let k = &mut m.stiffness[e * 576..(e + 1) * 576];
+            let (cell, l) = (el.cell, top.level);
+            coarse::element_matrices(mat, grid, &el.voxels, cell, l, kind, k, &mut m.mass[e]);
+        }
+        return m;
+    }
     if levels.len() == 1 {
         let mut m = LevelMatrices {
             stiffness: vec![0.0; l0.elements.len() * 576],
@@ -249,7 +274,7 @@ impl HexModel {
         }
         let material = Material::new(grid);
         let levels = topology::hierarchy(grid, params.levels);
-        let matrices = condense(&material, &levels);
+        let matrices = condense(&material, grid, &levels, params.coarse);
         let mut m = HexModel {
             params: params.clone(),
             grid: grid.clone(),
