@@ -1,26 +1,36 @@
-//! Coarse composite elements that bend: incompatible (bubble) modes per
-//! composite cell, condensed statically (Wilson et al. 1973; Taylor et al. 1976).
+//! Coarse composite elements that bend: incompatible modes per composite
+//! cell, condensed statically (Wilson et al. 1973; Taylor et al. 1976).
 //!
 //! `Σ_v Hᵀ K_v H` with the trilinear prolongation `H` inherits the trilinear
 //! hexahedron's shear locking at the coarse scale: a trilinear field cannot
-//! bend without shearing, so a beam one or two coarse cells thick was 20-80 %
-//! too stiff at levels 2-3. Here the prolongation of a coarse element to its
-//! voxels' fine nodes is extended by nine modes `e_a φ_b`, `φ_b = 1 − ξ_b²`
-//! (`ξ ∈ [−1, 1]` across the cell), which hold the quadratic displacements of
-//! pure bending (and its Poisson terms). The 33×33 stiffness `Σ_v Qᵀ K_v Q` is
-//! condensed onto the 24 corner DOFs, `K = K_cc − K_cb K_bb⁺ K_bc`, so the rest
-//! of the engine (corotational forces, GPU kernels, direct solves) keeps its
-//! 24×24 matrices. The bubbles carry no mass and are not seen by probes.
+//! bend without shearing, so a beam one coarse cell thick was 33 % (level 2)
+//! to 61 % (level 3) too stiff. Here the prolongation of a coarse element to
+//! its voxels' fine nodes is extended by modes `e_a φ(x_d)` that depend on one
+//! axis `d` and vanish on the cell's two faces across it:
+//! - [`CoarseElement::Bubble`]: `φ = 1 − ξ_d²` (Wilson's nine Q6 modes), the
+//!   quadratic displacements of pure bending and its Poisson terms;
+//! - [`CoarseElement::PlaneHats`] (default): the hat function of each fine
+//!   lattice plane inside the cell, `9 (n − 1)` modes for `n` voxels across.
+//!   They span the bubbles' interpolants (same bending figures) and also the
+//!   kinks of material layered across an axis (the three-material bar).
+//!
+//! The stiffness over corners and modes, `Σ_v Qᵀ K_v Q`, is condensed onto the
+//! 24 corner DOFs, `K = K_cc − K_cm K_mm⁺ K_mc`, so the rest of the engine
+//! (corotational forces, GPU kernels, direct solves) keeps its 24×24 matrices;
+//! corotation uses the condensed matrix in the element's rotated frame. The
+//! modes carry no mass, and probes read the trilinear corner field.
 //!
 //! Why it keeps what the trilinear cells had:
-//! - **Patch test**: each bubble is shifted by the linear field of its mean
-//!   gradient over the cell's voxels (Taylor's correction), so `∫ ∇φ_b = 0`
-//!   over the material and a constant stress does no work on a bubble: a
-//!   homogeneous cell reproduces constant strain exactly, full or partial. On
-//!   full cells the shift is zero.
+//! - **Patch test**: each mode is shifted by the linear field of its mean
+//!   gradient over the cell's voxels (Taylor's correction), so `∫ ∇φ = 0`
+//!   over the material and a constant stress does no work on a mode: a
+//!   homogeneous cell reproduces constant strain exactly, full or partial (on
+//!   full cells the shift is zero). Without it, a mode that is linear on a
+//!   partial cell's voxels was a mechanism of the corners.
 //! - **Rigid motions and positivity**: `K` is a Schur complement of a positive
 //!   semi-definite matrix that annihilates rigid motions of the corners (with
-//!   zero bubbles), so it is positive semi-definite and annihilates them too.
+//!   zero modes), so it is positive semi-definite and annihilates them too;
+//!   and it is softer than the trilinear cell (`K_tri − K ⪰ 0`).
 //! - **Heterogeneous cells**: the voxels' own Lamé parameters enter `K_v`.
 //!
 //! The condensed matrix is not additive over voxels: a cell that loses voxels
@@ -36,37 +46,36 @@ use crate::voxel::VoxelGrid;
 pub enum CoarseElement {
     /// Trilinear prolongation only (Nesme et al. 2009); locks in bending.
     Trilinear,
-    /// Trilinear plus nine condensed incompatible modes per element.
+    /// Plus nine condensed bubbles `e_a (1 − ξ_b²)` (Wilson's Q6 modes).
+    Bubble,
+    /// Plus, per axis, the `n − 1` hat functions of the fine lattice planes
+    /// inside the cell (`n` voxels across), for each displacement component;
+    /// they span the bubbles' interpolants and also the kinks of layered
+    /// material (`9 (n − 1)` condensed modes).
     #[default]
-    Incompatible,
+    PlaneHats,
 }
 
-/// The bubbles `1 − ξ_b² = 4 p_b (1 − p_b)` at cell-local `p ∈ [0, 1]³`.
-fn bubbles(p: [f64; 3]) -> [f64; 3] {
-    p.map(|x| 4.0 * x * (1.0 - x))
-}
-
-/// Extended prolongation of voxel `v` in the element at `cell` (`n` voxels
-/// across): row = voxel corner, columns 0-7 the trilinear weights, 8-10 the
-/// three bubbles; and the corners' cell-local positions.
-fn prolongation(
-    grid: &VoxelGrid,
-    v: usize,
-    cell: [usize; 3],
-    n: usize,
-) -> ([[f64; 11]; 8], [[f64; 3]; 8]) {
-    let c = grid.coords(v);
-    let mut q = [[0.0; 11]; 8];
-    let mut pos = [[0.0; 3]; 8];
-    for k in 0..8 {
-        let o = hex::corner(k);
-        let p = [0, 1, 2].map(|a| ((c[a] - cell[a] * n) as f64 + o[a]) / n as f64);
-        q[k][..8].copy_from_slice(&hex::weights(p));
-        q[k][8..].copy_from_slice(&bubbles(p));
-        pos[k] = p;
+/// The incompatible modes along one axis: values at the lattice planes `0..=n`
+/// of the cell, zero at both ends.
+fn axis_modes(kind: CoarseElement, n: usize) -> Vec<Vec<f64>> {
+    match kind {
+        CoarseElement::Trilinear => Vec::new(),
+        CoarseElement::Bubble => vec![(0..=n)
+            .map(|j| {
+                let t = j as f64 / n as f64;
+                4.0 * t * (1.0 - t)
+            })
+            .collect()],
+        CoarseElement::PlaneHats => (1..n)
+            .map(|j| (0..=n).map(|i| if i == j { 1.0 } else { 0.0 }).collect())
+            .collect(),
     }
-    (q, pos)
 }
+
+/// Columns of a voxel's local prolongation: 8 trilinear, and at most two
+/// modes per axis are non-zero on one voxel.
+const LOCAL: usize = 14;
 
 /// Stiffness (24×24, added into `kout`) and lumped corner masses (added into
 /// `mout`) of the level-`level` element at `cell` holding `voxels`.
@@ -81,89 +90,128 @@ pub(crate) fn element_matrices(
     mout: &mut [f64; 8],
 ) {
     let n = 1usize << level;
+    let modes = axis_modes(kind, n);
+    let m1 = modes.len();
+    // Scalar mode `s = d m1 + r` (axis d, mode r), its DOFs `24 + 3 s + a`.
+    let w = 24 + 9 * m1;
+    let offset = |v: usize| {
+        let c = grid.coords(v);
+        [0, 1, 2].map(|a| c[a] - cell[a] * n)
+    };
+    // Taylor's correction: the mean of each mode's gradient over the voxels.
+    let mut g = vec![0.0; 3 * m1];
+    for &v in voxels {
+        let o = offset(v as usize);
+        for d in 0..3 {
+            for (r, f) in modes.iter().enumerate() {
+                g[d * m1 + r] += n as f64 * (f[o[d] + 1] - f[o[d]]) / voxels.len() as f64;
+            }
+        }
+    }
+    let mut big = vec![0.0; w * w];
     let mut kv = vec![0.0; 576];
-    let add_mass = |q: &[[f64; 11]; 8], v: usize, mout: &mut [f64; 8]| {
+    let lw = 3 * LOCAL;
+    let mut kl = vec![0.0; lw * lw];
+    for &v in voxels {
+        let v = v as usize;
+        let o = offset(v);
+        // Local prolongation: trilinear columns, then the modes non-zero here.
+        let mut q = [[0.0; LOCAL]; 8];
+        let mut node = [0usize; LOCAL];
+        for k in 0..8 {
+            let c = hex::corner(k);
+            let p = [0, 1, 2].map(|a| (o[a] as f64 + c[a]) / n as f64);
+            q[k][..8].copy_from_slice(&hex::weights(p));
+            node[k] = k;
+        }
+        let mut cols = 8;
+        for d in 0..3 {
+            for (r, f) in modes.iter().enumerate() {
+                if f[o[d]] == 0.0 && f[o[d] + 1] == 0.0 {
+                    continue;
+                }
+                for k in 0..8 {
+                    q[k][cols] = f[o[d] + ((k >> d) & 1)];
+                }
+                node[cols] = 8 + d * m1 + r;
+                cols += 1;
+            }
+        }
         // Row-sum lumping of Hᵀ diag(m) H is Hᵀ m (trilinear part only).
         let mv = mat.voxel_mass(v) / 8.0;
-        for row in q {
+        for row in &q {
             for kk in 0..8 {
                 mout[kk] += row[kk] * mv;
             }
         }
-    };
-    if kind == CoarseElement::Trilinear || level == 0 {
-        for &v in voxels {
-            let v = v as usize;
-            let (q, _) = prolongation(grid, v, cell, n);
-            let h: [[f64; 8]; 8] = q.map(|r| std::array::from_fn(|j| r[j]));
-            kv.iter_mut().for_each(|x| *x = 0.0);
-            mat.voxel_stiffness(v, &mut kv);
-            hex::condense_add(&h, &kv, kout);
-            add_mass(&q, v, mout);
-        }
-        return;
-    }
-    // Taylor's correction: the mean gradient (cell-local units) of each
-    // bubble's trilinear interpolant over the voxels.
-    let gc = hex::gradients([0.5; 3]);
-    let mut g = [[0.0; 3]; 3];
-    for &v in voxels {
-        let (q, _) = prolongation(grid, v as usize, cell, n);
-        for (k, row) in q.iter().enumerate() {
-            for b in 0..3 {
-                for d in 0..3 {
-                    g[b][d] += row[8 + b] * gc[k][d] * n as f64 / voxels.len() as f64;
+        kv.iter_mut().for_each(|x| *x = 0.0);
+        mat.voxel_stiffness(v, &mut kv);
+        kl.iter_mut().for_each(|x| *x = 0.0);
+        hex::project_add(&q, &kv, &mut kl);
+        for ci in 0..cols {
+            for a in 0..3 {
+                let (src, dst) = ((3 * ci + a) * lw, (3 * node[ci] + a) * w);
+                for cj in 0..cols {
+                    for b in 0..3 {
+                        big[dst + 3 * node[cj] + b] += kl[src + 3 * cj + b];
+                    }
                 }
             }
         }
     }
-    let mut k33 = vec![0.0; 33 * 33];
-    for &v in voxels {
-        let v = v as usize;
-        let (mut q, pos) = prolongation(grid, v, cell, n);
-        for (row, p) in q.iter_mut().zip(&pos) {
-            for b in 0..3 {
-                row[8 + b] -= (0..3).map(|d| g[b][d] * p[d]).sum::<f64>();
+    // ψ_s = φ_s − g_s p_d, where p_d = Σ_K corner_K[d] N_K: K ← Tᵀ K T.
+    let lin = |s: usize, a: usize, at: &dyn Fn(usize) -> f64| -> f64 {
+        let d = s / m1;
+        g[s] * (0..8)
+            .map(|k| hex::corner(k)[d] * at(3 * k + a))
+            .sum::<f64>()
+    };
+    for r in 0..w {
+        for s in 0..3 * m1 {
+            for a in 0..3 {
+                big[r * w + 24 + 3 * s + a] -= lin(s, a, &|c| big[r * w + c]);
             }
         }
-        kv.iter_mut().for_each(|x| *x = 0.0);
-        mat.voxel_stiffness(v, &mut kv);
-        hex::project_add(&q, &kv, &mut k33);
-        add_mass(&q, v, mout);
     }
-    condense_bubbles(&mut k33, kout);
+    for s in 0..3 * m1 {
+        for a in 0..3 {
+            for c in 0..w {
+                big[(24 + 3 * s + a) * w + c] -= lin(s, a, &|r| big[r * w + c]);
+            }
+        }
+    }
+    condense_modes(&mut big, w, kout);
 }
 
-/// `kout += K_cc − K_cb K_bb⁺ K_bc` of the 33×33 `k` (corner DOFs 0-23, bubble
-/// DOFs 24-32), by eliminating the bubbles one by one. A pivot that falls below
+/// `kout += K_cc − K_cb K_bb⁺ K_bc` of the `w`×`w` `k` (corner DOFs 0-23, mode
+/// DOFs after), by eliminating the modes one by one. A pivot that falls below
 /// 1e-12 of its diagonal is a bubble combination without energy on these
 /// voxels (e.g. a rotation of a single voxel); its row and column vanish with
 /// it, so it is dropped (the pseudo-inverse).
-fn condense_bubbles(k: &mut [f64], kout: &mut [f64]) {
-    const W: usize = 33;
-    let diag: Vec<f64> = (0..W).map(|i| k[i * W + i]).collect();
-    for i in 24..W {
-        let piv = k[i * W + i];
+fn condense_modes(k: &mut [f64], w: usize, kout: &mut [f64]) {
+    let diag: Vec<f64> = (0..w).map(|i| k[i * w + i]).collect();
+    for i in 24..w {
+        let piv = k[i * w + i];
         if !(piv > 1e-12 * diag[i]) {
             continue;
         }
-        let col: Vec<f64> = (0..W).map(|r| k[r * W + i] / piv).collect();
-        for r in 0..W {
+        let col: Vec<f64> = (0..w).map(|r| k[r * w + i] / piv).collect();
+        for r in 0..w {
             if r == i || col[r] == 0.0 {
                 continue;
             }
-            for c in 0..W {
-                k[r * W + c] -= col[r] * k[i * W + c];
+            for c in 0..w {
+                k[r * w + c] -= col[r] * k[i * w + c];
             }
         }
-        for r in 0..W {
-            k[r * W + i] = 0.0;
-            k[i * W + r] = 0.0;
+        for r in 0..w {
+            k[r * w + i] = 0.0;
+            k[i * w + r] = 0.0;
         }
     }
     for r in 0..24 {
         for c in 0..24 {
-            kout[r * 24 + c] += 0.5 * (k[r * W + c] + k[c * W + r]);
+            kout[r * 24 + c] += 0.5 * (k[r * w + c] + k[c * w + r]);
         }
     }
 }

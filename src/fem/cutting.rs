@@ -103,7 +103,7 @@ impl HexModel {
                     .copied()
                     .filter(|v| el.voxels.binary_search(v).is_err())
                     .collect();
-                if self.params.coarse == CoarseElement::Incompatible && level > 0 {
+                if self.params.coarse != CoarseElement::Trilinear && level > 0 {
                     // Condensed bubbles are not additive over voxels: afresh.
                     let (vox, cell) = (&el.voxels, el.cell);
                     let (mat, g, kind) = (&self.material, &self.grid, self.params.coarse);

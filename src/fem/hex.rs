@@ -117,9 +117,9 @@ pub fn condense_add(h: &[[f64; 8]; 8], k: &[f64], out: &mut [f64]) {
 /// columns of [`super::coarse`].
 pub fn project_add<const N: usize>(q: &[[f64; N]; 8], k: &[f64], out: &mut [f64]) {
     let w = 3 * N;
-    assert!(N <= 11, "project_add: at most 11 columns");
+    assert!(N <= 14, "project_add: at most 14 columns");
     // t = K (Q ⊗ I3): t[(k a), (L b)] = Σ_l K[(k a),(l b)] q[l][L]
-    let mut t = [0.0; 24 * 33];
+    let mut t = [0.0; 24 * 42];
     for r in 0..24 {
         for l in 0..8 {
             for b in 0..3 {

@@ -141,7 +141,7 @@ pub(crate) fn condense(
     kind: CoarseElement,
 ) -> LevelMatrices {
     let l0 = &levels[0];
-    if levels.len() > 1 && kind == CoarseElement::Incompatible {
+    if levels.len() > 1 && kind != CoarseElement::Trilinear {
         let top = levels.last().unwrap();
         let mut m = LevelMatrices {
             stiffness: vec![0.0; top.elements.len() * 576],
