@@ -50,7 +50,7 @@ fn timoshenko() -> f64 {
 }
 
 #[test]
-fn explore() {
+fn table_cantilever() {
     if std::env::var("HEXFEM_COARSE_TABLE").is_err() {
         return;
     }
@@ -241,75 +241,44 @@ fn coarse_elements_are_rigid_invariant_and_positive() {
     }
 }
 
+/// The bench's three-material bar (thirds of E = 1e5, 1e6, 2e5 Pa, ν = 0,
+/// clamped over its first voxel layer) through the scene path with
+/// `coarse = "plane_hats"`: relative L2 error of the probes against the analytic
+/// solution. Level 1 within 3 % (trilinear cells: 7.6 %); the table of every
+/// level with `HEXFEM_COARSE_TABLE=1`.
 #[test]
-fn explore_bar() {
-    if std::env::var("HEXFEM_COARSE_TABLE").is_err() {
-        return;
-    }
+fn bar_scene_with_plane_hats() {
     use voxframe::bench::{measure, scenes};
-    use voxframe::scene::Region as R;
     let v = scenes::three_material_bar(0.01, 0.005).unwrap();
-    let young = |x: f64| {
-        if x < 0.1 {
-            1e5
-        } else if x < 0.2 {
-            1e6
-        } else {
-            2e5
-        }
-    };
-    let compl = |x: f64| {
-        (0..4000)
-            .map(|i| 1.0 / young((i as f64 + 0.5) * x / 4000.0) * x / 4000.0)
-            .sum::<f64>()
-    };
-    let sigma = 0.09 / (0.03 * 0.03);
-    for face in [false, true] {
-        for level in 0..4 {
+    let an = v.analytic.clone().unwrap();
+    let table = std::env::var("HEXFEM_COARSE_TABLE").is_ok();
+    let kinds = [
+        CoarseElement::Trilinear,
+        CoarseElement::Bubble,
+        CoarseElement::PlaneHats,
+    ];
+    for k in if table { &kinds[..] } else { &kinds[2..] } {
+        for level in if table { 0..4 } else { 1..2 } {
             let mut s = v.scene.clone();
             s.model.levels = level;
-            if face {
-                s.fixed[0] = R::Box {
-                    min: [-1e-3, -1.0, -1.0],
-                    max: [1e-3, 1.0, 1.0],
-                };
-                s.loads[0].region = R::Box {
-                    min: [0.299, -1.0, -1.0],
-                    max: [0.301, 1.0, 1.0],
-                };
-            }
-            let m = measure::measure(
-                &s,
-                &Exec::Cpu,
-                measure::Timing {
-                    settle: 0,
-                    measure: 1,
-                },
-                0,
-            )
-            .unwrap();
-            let an: Vec<[f64; 3]> = if face {
-                s.probes
-                    .iter()
-                    .map(|p| [sigma * compl(p.point[0]), 0.0, 0.0])
-                    .collect()
-            } else {
-                v.analytic.clone().unwrap()
+            s.model.coarse = *k;
+            let t = measure::Timing {
+                settle: 0,
+                measure: 1,
             };
+            let m = measure::measure(&s, &Exec::Cpu, t, 0).unwrap();
+            assert!(m.solve_error.is_none(), "{:?}", m.solve_error);
             let (e, _) = measure::errors(&m.probes, &an);
-            eprintln!(
-                "bar face={face} level {level}: error {e:.3e} ({:?})",
-                m.solve_error
-            );
-            for (p, a) in m.probes.iter().zip(&an) {
-                eprintln!("   {:.4e} {:.4e} {:.4e} vs {:.4e}", p[0], p[1], p[2], a[0]);
+            eprintln!("three-material bar scene, {k:?} level {level}: error {e:.3e}");
+            if level == 1 && *k == CoarseElement::PlaneHats {
+                assert!(e < 0.03, "level 1: {e}");
             }
         }
     }
 }
 
 #[test]
-fn explore_bar2() {
+fn table_bar_aligned() {
     if std::env::var("HEXFEM_COARSE_TABLE").is_err() {
         return;
     }
@@ -375,6 +344,65 @@ fn explore_bar2() {
             eprintln!(
                 "bar2 {k:?} level {level}: fixed dofs {fixed}, worst rel err {:.2}%",
                 100.0 * worst
+            );
+        }
+    }
+}
+
+#[test]
+fn table_plate_level3() {
+    if std::env::var("HEXFEM_COARSE_TABLE").is_err() {
+        return;
+    }
+    let (h, dims) = (1e-3, [48usize, 12, 2]);
+    for contrast in [1e4, 1e6] {
+        let mut g = VoxelGrid::empty(dims, h, [0.0; 3]);
+        for i in 0..g.len() {
+            let stiff = (16..32).contains(&g.coords(i)[0]);
+            let young = if stiff { 1e5 * contrast } else { 1e5 };
+            g.set(
+                i,
+                Material {
+                    density: 1000.0,
+                    young,
+                    poisson: 0.3,
+                },
+                1 + stiff as u32,
+            );
+        }
+        let face = voxframe::scene::Load {
+            region: voxframe::scene::Region::Box {
+                min: [0.048 - 1e-6, -1.0, -1.0],
+                max: [0.048 + 1e-6, 1.0, 1.0],
+            },
+            force: [5e3 * 12.0 * 2.0 * h * h, 0.0, 0.0],
+        };
+        for k in [
+            CoarseElement::Trilinear,
+            CoarseElement::Bubble,
+            CoarseElement::PlaneHats,
+        ] {
+            let p = HexParams {
+                levels: 3,
+                coarse: k,
+                gravity: [0.0; 3],
+                fixed: vec![Region::Box {
+                    min: [-1.0; 3],
+                    max: [1e-6, 1.0, 1.0],
+                }],
+                node_forces: face.node_forces(&g).unwrap(),
+                ..Default::default()
+            };
+            let mut p = p;
+            if let Ok(s) = std::env::var("HEXFEM_STEPS") {
+                p.statics.load_steps = s.parse().unwrap();
+            }
+            let mut m = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
+            let r = m.solve_static();
+            let d = m.probe([0.048, 0.006, 0.001]).unwrap()[0];
+            eprintln!(
+                "plate {contrast:e} L3 {k:?}: end {d:.5e} {:?}",
+                r.map(|r| (r.newton_iterations, r.residual))
             );
         }
     }

@@ -1,6 +1,5 @@
 //! Hexahedral FEM statics (CPU, f64): patch test on fine and coarse levels,
-//! cantilever convergence towards Timoshenko (coarse levels in bending:
-//! `tests/fem_coarse.rs`), the three-material bar on every level.
+//! cantilever convergence towards Timoshenko, coarse levels towards the fine one.
 
 mod common;
 
@@ -153,9 +152,10 @@ fn timoshenko() -> f64 {
 }
 
 #[test]
-fn cantilever_converges_to_timoshenko() {
+fn cantilever_converges_to_timoshenko_and_coarse_to_fine() {
     let t = timoshenko();
     let mut errs = Vec::new();
+    let mut fine4 = 0.0;
     for n in [2, 3, 4, 5] {
         let (d, r) = cantilever(n, 0, Law::Corotational);
         let e = (d - t) / t;
@@ -164,6 +164,9 @@ fn cantilever_converges_to_timoshenko() {
             8 * n, n, n, 100.0 * e, r.newton_iterations, r.cg_iterations, r.residual
         );
         errs.push(e.abs());
+        if n == 4 {
+            fine4 = d;
+        }
     }
     // Full-integration trilinear hexes lock in bending (too stiff): the error is
     // negative and shrinks monotonically with refinement.
@@ -171,6 +174,19 @@ fn cantilever_converges_to_timoshenko() {
         assert!(w[1] < w[0], "no convergence: {errs:?}");
     }
     assert!(*errs.last().unwrap() < 0.15, "finest error {errs:?}");
+    // Coarse levels on the 32×4×4 grid: stiffer, and closer to fine at lower levels.
+    let (d1, _) = cantilever(4, 1, Law::Corotational);
+    let (d2, _) = cantilever(4, 2, Law::Corotational);
+    let (e1, e2) = ((d1 - fine4).abs() / fine4, (d2 - fine4).abs() / fine4);
+    eprintln!(
+        "coarse levels (32x4x4): level1 {d1:.4e} ({:+.1}% vs fine), level2 {d2:.4e} ({:+.1}%)",
+        100.0 * (d1 - fine4) / fine4,
+        100.0 * (d2 - fine4) / fine4
+    );
+    assert!(
+        e1 < e2 && d2 < d1 && d1 < fine4,
+        "levels do not converge to the fine level"
+    );
     // St Venant-Kirchhoff agrees with corotational at this small strain (~1.5% deflection/length).
     let (ds, _) = cantilever(3, 0, Law::StVenantKirchhoff);
     let (dc, _) = cantilever(3, 0, Law::Corotational);

@@ -75,7 +75,7 @@ pub fn params(scene: &Scene, grid: &VoxelGrid) -> Result<HexParams> {
         voxel_forces: Vec::new(),
         node_forces,
         direct_max_dofs: HexParams::default().direct_max_dofs,
-        coarse: HexParams::default().coarse,
+        coarse: m.coarse,
         euler: EulerParams {
             dt: s.dt,
             rayleigh_mass: s.rayleigh_mass,

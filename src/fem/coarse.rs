@@ -9,7 +9,7 @@
 //! axis `d` and vanish on the cell's two faces across it:
 //! - [`CoarseElement::Bubble`]: `φ = 1 − ξ_d²` (Wilson's nine Q6 modes), the
 //!   quadratic displacements of pure bending and its Poisson terms;
-//! - [`CoarseElement::PlaneHats`] (default): the hat function of each fine
+//! - [`CoarseElement::PlaneHats`]: the hat function of each fine
 //!   lattice plane inside the cell, `9 (n − 1)` modes for `n` voxels across.
 //!   They span the bubbles' interpolants (same bending figures) and also the
 //!   kinks of material layered across an axis (the three-material bar).
@@ -33,6 +33,11 @@
 //!   and it is softer than the trilinear cell (`K_tri − K ⪰ 0`).
 //! - **Heterogeneous cells**: the voxels' own Lamé parameters enter `K_v`.
 //!
+//! Not the default yet ([`CoarseElement::Trilinear`] is): on the contrast-1e6
+//! thin plate of `tests/fem_plate.rs` at level 3 (2 mm of material in 8 mm
+//! cells) the static Newton stalls at a residual of 1.3e-2 in one load step
+//! (it converges in four); the trilinear cells converge in seven iterations.
+//!
 //! The condensed matrix is not additive over voxels: a cell that loses voxels
 //! must be condensed afresh ([`element_matrices`]), not updated by subtraction.
 
@@ -45,6 +50,7 @@ use crate::voxel::VoxelGrid;
 #[serde(rename_all = "snake_case")]
 pub enum CoarseElement {
     /// Trilinear prolongation only (Nesme et al. 2009); locks in bending.
+    #[default]
     Trilinear,
     /// Plus nine condensed bubbles `e_a (1 − ξ_b²)` (Wilson's Q6 modes).
     Bubble,
@@ -52,7 +58,6 @@ pub enum CoarseElement {
     /// inside the cell (`n` voxels across), for each displacement component;
     /// they span the bubbles' interpolants and also the kinks of layered
     /// material (`9 (n − 1)` condensed modes).
-    #[default]
     PlaneHats,
 }
 

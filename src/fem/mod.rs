@@ -4,10 +4,10 @@
 //! corotational or St Venant-Kirchhoff, lumped mass). Level `l+1` doubles the
 //! cells; each connected component of material within a cell becomes its own
 //! element ("virtual nodes", [`topology`]), and its mass and 24×24 stiffness are
-//! condensed from its voxels: trilinear prolongation plus incompatible modes
-//! condensed statically ([`coarse`]; the trilinear-only `Σ H_iᵀ A_l H_i` of
-//! [`hex::interpolation`] locks in bending). Only the last level is
-//! simulated, corotationally (`R K Rᵀ` with the condensed `K`).
+//! condensed from its voxels: by default `A_{l+1} = Σ H_iᵀ A_l H_i`
+//! ([`hex::interpolation`]), which locks in bending, or with incompatible modes
+//! condensed statically ([`coarse`], `HexParams::coarse`), which bend. Only the
+//! last level is simulated, corotationally (`R K Rᵀ` with the condensed `K`).
 //! Removing voxels updates the elements ([`HexModel::remove_voxels`]).
 //!
 //! Choices, where the thesis is silent:

@@ -69,8 +69,8 @@ pub struct HexParams {
     /// Static solves of at most this many free DOFs factor the tangent
     /// ([`super::direct`]; default 60 000); 0 always uses the matrix-free CG Newton.
     pub direct_max_dofs: usize,
-    /// Condensation of coarse elements (default: with incompatible modes,
-    /// which bend; see [`super::coarse`]).
+    /// Condensation of coarse elements (default trilinear; the incompatible
+    /// modes of [`super::coarse`] bend).
     pub coarse: super::coarse::CoarseElement,
 }
 

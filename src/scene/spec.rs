@@ -309,6 +309,9 @@ pub struct ModelSpec {
     pub law: MaterialLaw,
     /// Hexahedral FEM coarsenings (0 = one element per voxel).
     pub levels: u32,
+    /// Hexfem coarse elements: trilinear, or with condensed incompatible modes
+    /// that bend (`fem::coarse`).
+    pub coarse: crate::fem::CoarseElement,
     #[serde(deserialize_with = "de::opt_positive")]
     pub budget_ms: Option<f64>,
     #[serde(deserialize_with = "de::opt_positive")]
@@ -333,6 +336,7 @@ impl Default for ModelSpec {
             strain: None,
             law: MaterialLaw::Hooke,
             levels: 0,
+            coarse: Default::default(),
             budget_ms: None,
             target_error: None,
             volume_stiffness: None,
