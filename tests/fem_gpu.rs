@@ -3,7 +3,7 @@
 
 mod common;
 
-use voxframe::fem::{HexModel, HexParams, Law, Region};
+use voxframe::fem::{CoarseElement, HexModel, HexParams, Law, Region};
 use voxframe::gpu::Exec;
 use voxframe::voxel::{Material, VoxelGrid};
 
@@ -37,11 +37,16 @@ fn rel(a: &[f64], b: &[f64]) -> f64 {
 }
 
 fn check(level: u32, d: [usize; 3], law: Law) {
+    check_coarse(level, d, law, CoarseElement::Trilinear);
+}
+
+fn check_coarse(level: u32, d: [usize; 3], law: Law, coarse: CoarseElement) {
     let Some(gpu) = common::gpu() else { return };
     let g = grid(d);
     let p = HexParams {
         levels: level,
         law,
+        coarse,
         fixed: vec![Region::Box {
             min: [-1.0; 3],
             max: [0.0, 1.0, 1.0],
@@ -54,7 +59,7 @@ fn check(level: u32, d: [usize; 3], law: Law) {
     let mut q = HexModel::build(&Exec::Gpu(gpu.gpu.clone()), &g, &p).unwrap();
     let n = 3 * c.node_count();
     eprintln!(
-        "level {level} {law:?}: {} elements, {} nodes",
+        "level {level} {law:?} {coarse:?}: {} elements, {} nodes",
         c.element_count(),
         c.node_count()
     );
@@ -122,6 +127,12 @@ fn gpu_matches_cpu_fine_level() {
 #[test]
 fn gpu_matches_cpu_level_1() {
     check(1, [17, 11, 7], Law::Corotational);
+}
+
+/// The GPU consumes the condensed 24×24 matrices, incompatible modes included.
+#[test]
+fn gpu_matches_cpu_level_2_plane_hats() {
+    check_coarse(2, [17, 11, 7], Law::Corotational, CoarseElement::PlaneHats);
 }
 
 #[test]
