@@ -9,7 +9,8 @@
 //! step: up to 4 Newton iterations, CG to 1e-5.
 //!
 //! `cargo bench --bench hexfem` (quick: 3 steps per path). Environment:
-//! `HEXFEM_STEPS=n` steps per path, `HEXFEM_CASES=coarse,beam` to choose.
+//! `HEXFEM_STEPS=n` steps per path, `HEXFEM_CASES=build,coarse,beam` to choose
+//! (`build`: model build time per coarse element kind).
 
 use std::time::Instant;
 use voxframe::fem::{HexModel, HexParams, Region};
@@ -31,6 +32,35 @@ fn block(d: [usize; 3], h: f64) -> VoxelGrid {
         );
     }
     g
+}
+
+/// Model build time (hierarchy, condensation, boundary conditions; CPU) of
+/// each coarse element kind: incompatible modes cost a larger projection per
+/// voxel and an elimination of `9 (n − 1)` modes per element.
+fn build_times(grid: &VoxelGrid) {
+    use voxframe::fem::CoarseElement;
+    for levels in [2, 3] {
+        for coarse in [
+            CoarseElement::Trilinear,
+            CoarseElement::Bubble,
+            CoarseElement::PlaneHats,
+        ] {
+            let p = HexParams {
+                levels,
+                coarse,
+                ..Default::default()
+            };
+            let t = Instant::now();
+            match HexModel::build(&Exec::Cpu, grid, &p) {
+                Ok(m) => println!(
+                    "block 96k voxels, level {levels}, {coarse:?}: build {:.0} ms ({} elements)",
+                    1e3 * t.elapsed().as_secs_f64(),
+                    m.element_count()
+                ),
+                Err(e) => println!("level {levels} {coarse:?}: build failed: {e}"),
+            }
+        }
+    }
 }
 
 /// `newton`: Newton iterations per step at most (1 = one linearisation, as
@@ -103,7 +133,7 @@ fn main() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(3);
-    let cases = std::env::var("HEXFEM_CASES").unwrap_or_else(|_| "coarse,beam".into());
+    let cases = std::env::var("HEXFEM_CASES").unwrap_or_else(|_| "build,coarse,beam".into());
     let gpu = Gpu::new().ok().map(std::sync::Arc::new);
     let mut execs = vec![("cpu".to_string(), Exec::Cpu)];
     match &gpu {
@@ -125,6 +155,9 @@ fn main() {
         ..Default::default()
     };
     println!("hexfem bench: {steps} steps per path (after 1 warm-up), dt = 0.01 s");
+    if cases.contains("build") {
+        build_times(&block([64, 50, 30], 0.005));
+    }
     if cases.contains("coarse") {
         let g = block([64, 50, 30], 0.005);
         for (label, exec) in &execs {

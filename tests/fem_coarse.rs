@@ -2,53 +2,32 @@
 //! composite cells against the fine level and Timoshenko, and the element
 //! matrices' rigid-motion invariance and positivity. CPU, f64.
 
-use voxframe::fem::{CoarseElement, HexModel, HexParams, Region};
+use voxframe::fem::{CoarseElement, HexModel, HexParams, Law, Region};
 use voxframe::gpu::Exec;
 use voxframe::voxel::{Material, VoxelGrid};
 
-fn block(dims: [usize; 3], h: f64, e: f64) -> VoxelGrid {
-    let mut g = VoxelGrid::empty(dims, h, [0.0; 3]);
-    for i in 0..g.len() {
-        let m = Material {
-            density: 1000.0,
-            young: e,
-            poisson: 0.3,
-        };
-        g.set(i, m, 1);
-    }
-    g
+mod common;
+
+use common::beam::{block, timoshenko};
+
+/// Tip deflection of the `8n×n×n`-voxel cantilever (`common::beam`).
+fn cantilever(n: usize, levels: u32, coarse: CoarseElement) -> f64 {
+    common::beam::cantilever(n, levels, Law::Corotational, coarse).0
 }
 
-/// The 0.8×0.1×0.1 m cantilever of `8n×n×n` voxels under its own weight, clamped
-/// at x = 0: tip deflection at the end face's centre.
-fn cantilever(n: usize, levels: u32, coarse: CoarseElement) -> f64 {
-    let h = 0.1 / n as f64;
-    let g = block([8 * n, n, n], h, 5e7);
+/// A level-`level` model of `g` without gravity.
+fn model(g: &VoxelGrid, level: u32, coarse: CoarseElement) -> HexModel {
     let p = HexParams {
-        levels,
+        levels: level,
         coarse,
-        gravity: [0.0, 0.0, -9.81],
-        fixed: vec![Region::Box {
-            min: [-1.0, -1.0, -1.0],
-            max: [0.0, 1.0, 1.0],
-        }],
+        gravity: [0.0; 3],
         ..Default::default()
     };
-    let mut m = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
-    m.solve_static().unwrap();
-    -m.probe([0.8, 0.05, 0.05]).unwrap()[2]
+    HexModel::build(&Exec::Cpu, g, &p).unwrap()
 }
 
-/// Timoshenko's tip deflection of that cantilever (shear coefficient of a square section).
-fn timoshenko() -> f64 {
-    let (l, b, e, nu, rho) = (0.8f64, 0.1f64, 5e7f64, 0.3f64, 1000.0f64);
-    let q = rho * 9.81 * b * b;
-    let i = b.powi(4) / 12.0;
-    let g = e / (2.0 * (1.0 + nu));
-    let kappa = 10.0 * (1.0 + nu) / (12.0 + 11.0 * nu);
-    q * l.powi(4) / (8.0 * e * i) + q * l * l / (2.0 * kappa * g * b * b)
-}
-
+/// With `HEXFEM_COARSE_TABLE=1`: the cantilever table of
+/// `docs/bench/hexfem_coarse.md` (every kind, 32×4×4 and 64×8×8, levels 0-3).
 #[test]
 fn table_cantilever() {
     if std::env::var("HEXFEM_COARSE_TABLE").is_err() {
@@ -187,15 +166,7 @@ fn coarse_elements_are_rigid_invariant_and_positive() {
         );
     }
     for level in 1..4 {
-        let build = |coarse| {
-            let p = HexParams {
-                levels: level,
-                coarse,
-                gravity: [0.0; 3],
-                ..Default::default()
-            };
-            HexModel::build(&Exec::Cpu, &g, &p).unwrap()
-        };
+        let build = |coarse| model(&g, level, coarse);
         let (mi, mt) = (
             build(CoarseElement::PlaneHats),
             build(CoarseElement::Trilinear),
@@ -277,6 +248,8 @@ fn bar_scene_with_plane_hats() {
     }
 }
 
+/// With `HEXFEM_COARSE_TABLE=1`: the three-material bar on a grid aligned with
+/// it, clamped on the face x = 0 only (worst probe's relative error).
 #[test]
 fn table_bar_aligned() {
     if std::env::var("HEXFEM_COARSE_TABLE").is_err() {
@@ -349,6 +322,9 @@ fn table_bar_aligned() {
     }
 }
 
+/// With `HEXFEM_COARSE_TABLE=1`: `tests/fem_plate.rs`'s plate at level 3, every
+/// kind (`HEXFEM_STEPS=n` load steps), where the incompatible modes stall the
+/// static Newton at contrast 1e6 in one load step.
 #[test]
 fn table_plate_level3() {
     if std::env::var("HEXFEM_COARSE_TABLE").is_err() {
@@ -404,6 +380,54 @@ fn table_plate_level3() {
                 "plate {contrast:e} L3 {k:?}: end {d:.5e} {:?}",
                 r.map(|r| (r.newton_iterations, r.residual))
             );
+        }
+    }
+}
+
+/// Patch test per element, full and partial cells: on a homogeneous block whose
+/// cells do not align with its faces, `K u = K_tri u` for an affine corner field
+/// `u` (the Taylor-shifted modes take no work from a constant stress), so the
+/// coarse levels reproduce constant strain as the trilinear cells do.
+#[test]
+fn coarse_elements_pass_the_patch_test() {
+    let g = block([13, 10, 9], 0.01, 1e6);
+    let a = [
+        [2e-3, 1e-3, -5e-4],
+        [3e-4, -1e-3, 7e-4],
+        [-2e-4, 6e-4, 1.5e-3],
+    ];
+    for level in 1..4 {
+        let build = |coarse| model(&g, level, coarse);
+        let mt = build(CoarseElement::Trilinear);
+        for kind in [CoarseElement::Bubble, CoarseElement::PlaneHats] {
+            let m = build(kind);
+            let mut worst = 0.0f64;
+            for e in 0..m.element_count() {
+                let mut w = [0.0; 24];
+                for n in 0..8 {
+                    let x = voxframe::fem::hex::corner(n).map(|c| c * m.size);
+                    for r in 0..3 {
+                        w[3 * n + r] = (0..3).map(|c| a[r][c] * x[c]).sum::<f64>();
+                    }
+                }
+                let prod = |k: &[f64]| -> Vec<f64> {
+                    (0..24)
+                        .map(|r| (0..24).map(|c| k[r * 24 + c] * w[c]).sum())
+                        .collect()
+                };
+                let ki = prod(&m.matrices.stiffness[e * 576..(e + 1) * 576]);
+                let kt = prod(&mt.matrices.stiffness[e * 576..(e + 1) * 576]);
+                let scale = kt.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+                let diff = ki
+                    .iter()
+                    .zip(&kt)
+                    .fold(0.0f64, |s, (x, y)| s.max((x - y).abs()));
+                worst = worst.max(diff / scale);
+            }
+            eprintln!(
+                "patch level {level} {kind:?}: max |K u − K_tri u| / max |K_tri u| = {worst:.1e}"
+            );
+            assert!(worst < 1e-10, "level {level} {kind:?}: {worst:e}");
         }
     }
 }

@@ -3,26 +3,11 @@
 
 mod common;
 
-use voxframe::fem::{hex, HexModel, HexParams, Law, Region};
+use voxframe::fem::{hex, HexModel, HexParams, Law};
 use voxframe::gpu::Exec;
 use voxframe::solve::Mechanical;
-use voxframe::voxel::{Material, VoxelGrid};
 
-fn block(dims: [usize; 3], h: f64, e: f64) -> VoxelGrid {
-    let mut g = VoxelGrid::empty(dims, h, [0.0; 3]);
-    for i in 0..g.len() {
-        g.set(
-            i,
-            Material {
-                density: 1000.0,
-                young: e,
-                poisson: 0.3,
-            },
-            1,
-        );
-    }
-    g
-}
+use common::beam::{block, timoshenko};
 
 fn patch(level: u32, law: Law) {
     // 13×10×9 voxels: not aligned with coarse cells, so coarse boundary elements are partial.
@@ -125,30 +110,7 @@ fn patch_test_fine_and_coarse() {
 
 /// Tip deflection of the 0.8×0.1×0.1 m cantilever under its own weight.
 fn cantilever(n: usize, levels: u32, law: Law) -> (f64, voxframe::fem::HexStaticReport) {
-    let h = 0.1 / n as f64;
-    let g = block([8 * n, n, n], h, 5e7);
-    let p = HexParams {
-        levels,
-        law,
-        gravity: [0.0, 0.0, -9.81],
-        fixed: vec![Region::Box {
-            min: [-1.0, -1.0, -1.0],
-            max: [0.0, 1.0, 1.0],
-        }],
-        ..Default::default()
-    };
-    let mut m = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
-    let r = m.solve_static().unwrap();
-    (-m.probe([0.8, 0.05, 0.05]).unwrap()[2], r)
-}
-
-fn timoshenko() -> f64 {
-    let (l, b, e, nu, rho) = (0.8f64, 0.1f64, 5e7f64, 0.3f64, 1000.0f64);
-    let q = rho * 9.81 * b * b;
-    let i = b.powi(4) / 12.0;
-    let g = e / (2.0 * (1.0 + nu));
-    let kappa = 10.0 * (1.0 + nu) / (12.0 + 11.0 * nu);
-    q * l.powi(4) / (8.0 * e * i) + q * l * l / (2.0 * kappa * g * b * b)
+    common::beam::cantilever(n, levels, law, voxframe::fem::CoarseElement::Trilinear)
 }
 
 #[test]

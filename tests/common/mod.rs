@@ -1,6 +1,8 @@
 //! Shared test helpers: a GPU when one can be had.
 #![allow(dead_code)]
 
+pub mod beam;
+
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 use voxframe::gpu::Gpu;
 
