@@ -4,7 +4,9 @@
 //! corotational or St Venant-Kirchhoff, lumped mass). Level `l+1` doubles the
 //! cells; each connected component of material within a cell becomes its own
 //! element ("virtual nodes", [`topology`]), and its mass and 24×24 stiffness are
-//! condensed as `A_{l+1} = Σ H_iᵀ A_l H_i` ([`hex::interpolation`]). Only the
+//! condensed from its voxels: by default `A_{l+1} = Σ H_iᵀ A_l H_i`
+//! ([`hex::interpolation`]), which locks in bending, or with incompatible modes
+//! condensed statically ([`coarse`], `HexParams::coarse`), which bend. Only the
 //! last level is simulated, corotationally (`R K Rᵀ` with the condensed `K`).
 //! Removing voxels updates the elements ([`HexModel::remove_voxels`]).
 //!
@@ -53,6 +55,7 @@
 
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod coarse;
 pub mod cutting;
 pub mod direct;
 pub mod dynamics;
@@ -62,6 +65,7 @@ pub mod model;
 pub mod stvk;
 pub mod topology;
 
+pub use coarse::CoarseElement;
 pub use cutting::RemovalReport;
 pub use dynamics::{HexStaticReport, HexStepReport};
 pub use model::{HexModel, HexParams, Law, LevelMatrices, Load, Region};
