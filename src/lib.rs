@@ -11,6 +11,7 @@
 
 pub mod app;
 pub mod bench;
+pub mod cut;
 pub mod distance;
 pub mod error;
 pub mod fem;

@@ -153,6 +153,26 @@ pub fn shapes(
     for w in &placement.warnings {
         eprintln!("voxframe: warning: {w}");
     }
+    let params = shape_params(scene, pins(scene, grid, &placement));
+    let shape = stages.run("shape", || {
+        shape::compute(exec, grid, compliance, &placement.frames, &params)
+    })?;
+    if shape.unreached > 0 {
+        eprintln!(
+            "voxframe: warning: {} material voxels are reached by no frame and stay still",
+            shape.unreached
+        );
+    }
+    Ok(Shapes { placement, shape })
+}
+
+/// The scene's pins plus one per `[[fixed]]` region, with frame indices into
+/// `placement`.
+pub(crate) fn pins(
+    scene: &Scene,
+    grid: &VoxelGrid,
+    placement: &Placement,
+) -> Vec<(PinRegion, u32)> {
     let mut pins: Vec<(PinRegion, u32)> = scene
         .pins
         .iter()
@@ -174,6 +194,7 @@ pub fn shapes(
             .voxels_meeting(grid)
             .into_iter()
             .map(|i| i as u32)
+            .filter(|&i| grid.is_material(i as usize))
             .collect();
         let frame = (0..placement.frames.len())
             .find(|&f| placement.fixed[f] && v.contains(&placement.voxel[f]));
@@ -184,7 +205,12 @@ pub fn shapes(
             ),
         }
     }
-    let params = ShapeParams {
+    pins
+}
+
+/// The scene's shape-function keys.
+pub(crate) fn shape_params(scene: &Scene, pins: Vec<(PinRegion, u32)>) -> ShapeParams {
+    ShapeParams {
         kind: match scene.shape.kind {
             scene::ShapeKind::Voronoi => shape::Kind::Voronoi,
             scene::ShapeKind::Harmonic => shape::Kind::Harmonic,
@@ -195,17 +221,7 @@ pub fn shapes(
         distance: distance_params(scene),
         pins,
         ..Default::default()
-    };
-    let shape = stages.run("shape", || {
-        shape::compute(exec, grid, compliance, &placement.frames, &params)
-    })?;
-    if shape.unreached > 0 {
-        eprintln!(
-            "voxframe: warning: {} material voxels are reached by no frame and stay still",
-            shape.unreached
-        );
     }
-    Ok(Shapes { placement, shape })
 }
 
 /// Maps the scene's model and solver keys onto [`FrameParams`].
@@ -263,7 +279,7 @@ pub fn params(scene: &Scene) -> FrameParams {
 pub struct FrameSim {
     pub model: FrameModel,
     pub shapes: Shapes,
-    mesh: usize,
+    pub(crate) mesh: usize,
 }
 
 impl FrameSim {
@@ -370,5 +386,12 @@ impl Simulation for FrameSim {
                 + self.model.strain_energy()
                 + self.model.potential_energy(),
         )
+    }
+    fn remove_voxels(&mut self, cut: &super::sim::CutInput) -> Result<serde_json::Value> {
+        let r = self.follow_cut(cut)?;
+        Ok(serde_json::to_value(r).unwrap_or_default())
+    }
+    fn displacement_bound(&self) -> f64 {
+        self.model.displacement_bound()
     }
 }

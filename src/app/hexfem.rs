@@ -209,4 +209,23 @@ impl Simulation for HexSim {
         // dynamic run restarted from rest after each step).
         Ok(self.model.energy())
     }
+    fn remove_voxels(&mut self, cut: &super::sim::CutInput) -> Result<serde_json::Value> {
+        let rep = self.model.remove_voxels(cut.removed)?;
+        // New cut faces' vertices (and every other one: element indices moved)
+        // are re-attached to the hierarchy they now lie in.
+        self.attach = cut
+            .surface_rest
+            .iter()
+            .map(|p| self.model.locate(p.map(|x| x as f64)))
+            .collect();
+        Ok(serde_json::to_value(rep).unwrap_or_default())
+    }
+    fn displacement_bound(&self) -> f64 {
+        // Trilinear interpolation is a convex combination of nodal values.
+        self.model
+            .u
+            .chunks_exact(3)
+            .map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt())
+            .fold(0.0, f64::max)
+    }
 }

@@ -19,7 +19,9 @@ use sim::Simulation;
 use std::path::Path;
 use std::time::Instant;
 
+pub mod cut;
 pub mod frames;
+pub mod frames_cut;
 pub mod hexfem;
 pub mod sim;
 

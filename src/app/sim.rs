@@ -1,7 +1,23 @@
 //! The run loop's view of a physics model, so frames and hexfem share one loop.
 
-use crate::error::Result;
-use crate::scene::SolverMode;
+use crate::error::{Error, Result};
+use crate::gpu::Exec;
+use crate::scene::{Scene, SolverMode};
+use crate::voxel::VoxelGrid;
+
+/// What a model needs to follow a cut ([`Simulation::remove_voxels`]).
+pub struct CutInput<'a> {
+    pub scene: &'a Scene,
+    pub exec: &'a Exec,
+    /// The map after the cut (removed voxels already cleared).
+    pub grid: &'a VoxelGrid,
+    /// Compliance `E_ref / E` (`E_ref` of the initial map), zero at removed voxels.
+    pub compliance: &'a [f32],
+    /// The voxels removed, sorted.
+    pub removed: &'a [usize],
+    /// Rest positions of the surface after the local re-mesh, to re-attach.
+    pub surface_rest: &'a [[f32; 3]],
+}
 
 /// What one step (dynamic) or one solve (static) did.
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
@@ -49,4 +65,12 @@ pub trait Simulation {
     /// Total energy: kinetic + elastic + potential of gravity and loads, of the
     /// host state (after `sync`). A query: it changes nothing (`&self`).
     fn energy(&self) -> Result<f64>;
+    /// Follows a cut: drops the removed voxels from the model, carries the
+    /// state over and re-attaches the surface. Returns what changed, for the report.
+    fn remove_voxels(&mut self, _cut: &CutInput) -> Result<serde_json::Value> {
+        Err(Error::Model("this model cannot be cut".into()))
+    }
+    /// An upper bound of the displacement of any material point (m), which
+    /// bounds where the deformed body can meet a tool.
+    fn displacement_bound(&self) -> f64;
 }

@@ -13,6 +13,7 @@
 //!   returns `K v` with `K = ∂f/∂q` (negative semi-definite).
 
 pub mod basis;
+pub mod cut;
 pub mod direct;
 pub mod dual_quat;
 pub mod dynamics;

@@ -725,6 +725,11 @@ impl FrameModel {
         self.cache.iter().map(|c| c.strain.f).collect()
     }
 
+    /// The voxel map the model was built on.
+    pub fn grid(&self) -> &VoxelGrid {
+        &self.grid
+    }
+
     /// Resets frames to rest, zero velocity.
     pub fn reset(&mut self) {
         self.state = FrameState::new(self.params.frame_type, &self.state.rest.clone());

@@ -1,0 +1,143 @@
+//! The run loop's cutting stage: after each step, every tool's contact is
+//! measured on the deformed body; blades above their threshold remove voxels
+//! (plus the debris a cut leaves), and the map, the surface (local re-mesh)
+//! and the model follow. Bookkeeping goes to report.json's `cut` object.
+
+use super::sim::{CutInput, Simulation};
+use super::Prepared;
+use crate::cut::select::{self, CutTool};
+use crate::cut::{removal, CutLog, CutParams};
+use crate::error::{Error, Result};
+use crate::gpu::Exec;
+use crate::scene::Scene;
+
+/// Per-run cutting state.
+#[derive(Debug, Default)]
+pub struct CutStage {
+    pub params: CutParams,
+    /// Penalty stiffness `K` (N/m⁵) turning the overlap volume into a pressure.
+    pub stiffness: f64,
+    pub log: CutLog,
+    /// Per tool, the contact pressure after each step (Pa).
+    pub pressure: Vec<Vec<f64>>,
+    /// Per tool, the overlap volume after each step (m³).
+    pub volume: Vec<Vec<f64>>,
+    /// What each model update reported, per event.
+    pub updates: Vec<serde_json::Value>,
+    /// Milliseconds of each event's updates (map, surface, model).
+    pub update_ms: Vec<f64>,
+}
+
+impl CutStage {
+    pub fn new(p: &Prepared, tools: usize, stiffness: f64, params: CutParams) -> Self {
+        CutStage {
+            params,
+            stiffness,
+            log: CutLog::new(&p.grid),
+            pressure: vec![Vec::new(); tools],
+            volume: vec![Vec::new(); tools],
+            ..Default::default()
+        }
+    }
+
+    /// Measures the tools' contacts after step `step` and applies the cuts.
+    /// Returns the voxels removed (0 when nothing was cut). `rest` is the
+    /// surface's rest positions, replaced when the surface is re-meshed.
+    #[allow(clippy::too_many_arguments)]
+    pub fn apply_step(
+        &mut self,
+        step: usize,
+        tools: &[&dyn CutTool],
+        scene: &Scene,
+        exec: &Exec,
+        p: &mut Prepared,
+        sim: &mut dyn Simulation,
+        rest: &mut Vec<[f32; 3]>,
+    ) -> Result<usize> {
+        let margin = sim.displacement_bound();
+        let mut cut: Vec<usize> = Vec::new();
+        for (k, tool) in tools.iter().enumerate() {
+            let grid = &p.grid;
+            let c = select::contact(
+                grid,
+                *tool,
+                |v| {
+                    let x = grid.centre(v);
+                    let u = sim.displacement(x).unwrap_or([0.0; 3]);
+                    [0, 1, 2].map(|a| x[a] + u[a])
+                },
+                margin,
+                self.stiffness,
+            );
+            self.pressure[k].push(c.pressure);
+            self.volume[k].push(c.volume);
+            cut.extend(c.removed);
+        }
+        cut.sort_unstable();
+        cut.dedup();
+        if cut.is_empty() {
+            return Ok(0);
+        }
+        let t0 = std::time::Instant::now();
+        // Debris: what the cut leaves in components too small to keep.
+        let mut after = p.grid.clone();
+        cut.iter().for_each(|&v| after.clear(v));
+        if after.material_count() == 0 {
+            return Err(Error::Model(format!(
+                "cut at step {step} removed all the material"
+            )));
+        }
+        let debris = removal::debris(&after, self.params.min_component_voxels);
+        if debris.len() == after.material_count() {
+            return Err(Error::Model(format!(
+                "cut at step {step} left only components under {} voxels",
+                self.params.min_component_voxels
+            )));
+        }
+        let mut all = cut.clone();
+        all.extend(&debris);
+        all.sort_unstable();
+        self.log.apply(&mut p.grid, step, &cut, &debris);
+        // The derived fields are zero at empty voxels (the distance graph
+        // takes `compliance > 0` as material); E_ref stays that of the initial map.
+        for &v in &all {
+            p.lame.lambda[v] = 0.0;
+            p.lame.mu[v] = 0.0;
+            p.lame.compliance[v] = 0.0;
+        }
+        let maps = p.surface.maps.as_mut().ok_or_else(|| {
+            scene.err_at(
+                "surface.file",
+                "cutting re-meshes the marching-cubes surface; remove [surface] file",
+            )
+        })?;
+        maps.remove_voxels(&all)?;
+        p.surface.visual = maps.visual_mesh();
+        *rest = p.surface.visual.positions.clone();
+        let rep = sim.remove_voxels(&CutInput {
+            scene,
+            exec,
+            grid: &p.grid,
+            compliance: &p.lame.compliance,
+            removed: &all,
+            surface_rest: rest,
+        })?;
+        self.updates.push(rep);
+        self.update_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        Ok(all.len())
+    }
+
+    /// report.json's `cut` object, closing the bookkeeping on the final map.
+    pub fn report_finish(&mut self, p: &Prepared) -> serde_json::Value {
+        self.log.finish(&p.grid);
+        let mut v = serde_json::to_value(&self.log).unwrap_or_default();
+        if let Some(o) = v.as_object_mut() {
+            o.insert("stiffness".into(), self.stiffness.into());
+            o.insert("pressure".into(), serde_json::json!(self.pressure));
+            o.insert("volume".into(), serde_json::json!(self.volume));
+            o.insert("updates".into(), serde_json::json!(self.updates));
+            o.insert("update_ms".into(), serde_json::json!(self.update_ms));
+        }
+        v
+    }
+}

@@ -1,0 +1,92 @@
+//! Which voxels a tool removes this step, and the contact it makes.
+//!
+//! The contact pressure on a tool follows the penalty response of the
+//! collision (issue 15): its energy `½ K V²` gives the force `f = −K V dV/dx`,
+//! and `|dV/dx|` is the area through which the bodies overlap, so the pressure
+//! `|f| / area` is `K V`. A blade cuts where `K V > threshold`, i.e. once the
+//! overlap volume passes `threshold / K`: the thesis's inner cutting model,
+//! offset inside the contact model by the penetration at which the penalty
+//! pressure reaches the threshold (§3.4). `V` is estimated here from the
+//! voxels whose deformed centre lies in the tool (`h³` each).
+
+use super::removal;
+use crate::voxel::VoxelGrid;
+
+/// A tool as the cutting sees it: where it is now, and whether it cuts.
+pub trait CutTool {
+    /// `Some(threshold)` (Pa) for a blade, `None` for a pusher (never cuts).
+    fn threshold(&self) -> Option<f64>;
+    /// Whether world point `p` lies inside the tool now.
+    fn contains(&self, p: [f64; 3]) -> bool;
+    /// The tool's bounding box now, `(min, max)`.
+    fn bounds(&self) -> ([f64; 3], [f64; 3]);
+}
+
+/// One tool's contact this step.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Contact {
+    /// Material voxels whose deformed centre lies in the tool.
+    pub inside_voxels: usize,
+    /// Overlap volume estimate `inside_voxels · h³` (m³).
+    pub volume: f64,
+    /// Contact pressure `K V` (Pa).
+    pub pressure: f64,
+    /// Voxels this tool removes this step (sorted).
+    pub removed: Vec<usize>,
+}
+
+/// Material voxels whose rest centre lies within the box grown by `margin`
+/// (the bound of the displacement), in index order.
+pub fn candidates(grid: &VoxelGrid, lo: [f64; 3], hi: [f64; 3], margin: f64) -> Vec<usize> {
+    let h = grid.spacing;
+    let mut r = [[0usize; 2]; 3];
+    for a in 0..3 {
+        let f = |x: f64| ((x - grid.origin[a]) / h - 0.5).clamp(-1.0, grid.dims[a] as f64);
+        let (l, u) = (f(lo[a] - margin).ceil(), f(hi[a] + margin).floor());
+        if u < 0.0 || l > grid.dims[a] as f64 - 1.0 || l > u {
+            return Vec::new();
+        }
+        r[a] = [l.max(0.0) as usize, (u as usize).min(grid.dims[a] - 1)];
+    }
+    let mut out = Vec::new();
+    for z in r[2][0]..=r[2][1] {
+        for y in r[1][0]..=r[1][1] {
+            for x in r[0][0]..=r[0][1] {
+                let v = grid.index(x, y, z);
+                if grid.is_material(v) {
+                    out.push(v);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The contact of `tool` with the body and, for a blade above its threshold,
+/// the voxels it removes. `deformed(v)` is voxel `v`'s deformed centre,
+/// `margin` bounds the displacement, `stiffness` is the penalty `K` (N/m⁵).
+pub fn contact(
+    grid: &VoxelGrid,
+    tool: &dyn CutTool,
+    deformed: impl Fn(usize) -> [f64; 3],
+    margin: f64,
+    stiffness: f64,
+) -> Contact {
+    let (lo, hi) = tool.bounds();
+    let cand = candidates(grid, lo, hi, margin + grid.spacing);
+    let pos: std::collections::HashMap<usize, [f64; 3]> =
+        cand.iter().map(|&v| (v, deformed(v))).collect();
+    let inside_voxels = cand.iter().filter(|v| tool.contains(pos[v])).count();
+    let volume = inside_voxels as f64 * grid.spacing.powi(3);
+    let pressure = stiffness * volume;
+    let removed = match tool.threshold() {
+        Some(t) if pressure > t => removal::flood(grid, &cand, |v| pos[&v], |p| tool.contains(p)),
+        _ => Vec::new(),
+    };
+    Contact {
+        inside_voxels,
+        volume,
+        pressure,
+        removed,
+    }
+}

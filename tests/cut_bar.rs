@@ -1,0 +1,262 @@
+//! Cutting through the run loop's stage ([`CutStage`]): a clamped bar cut at
+//! mid-span by a descending blade, with hexfem and with frames; thresholds;
+//! a cut that leaves a one-voxel sliver. Tools here are bare test boxes
+//! implementing [`CutTool`] (the scene's `[[tool]]` is tested in cut_scene.rs).
+
+use voxframe::app::cut::CutStage;
+use voxframe::app::{build_model, init, Prepared};
+use voxframe::cut::select::CutTool;
+use voxframe::cut::{removal, CutParams};
+use voxframe::gpu::Exec;
+use voxframe::scene::Scene;
+
+/// An axis-aligned test tool.
+struct BoxTool {
+    lo: [f64; 3],
+    hi: [f64; 3],
+    threshold: Option<f64>,
+}
+
+impl CutTool for BoxTool {
+    fn threshold(&self) -> Option<f64> {
+        self.threshold
+    }
+    fn contains(&self, p: [f64; 3]) -> bool {
+        (0..3).all(|a| self.lo[a] <= p[a] && p[a] <= self.hi[a])
+    }
+    fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+        (self.lo, self.hi)
+    }
+}
+
+/// A 20 × 4 × 4 bar of 1 cm voxels clamped at its x = 0 end, under gravity.
+fn scene(model: &str) -> Scene {
+    let text = format!(
+        r#"
+name = "cut_bar"
+[volume]
+shape = "box"
+size = [0.2, 0.04, 0.04]
+voxel = 0.01
+[material]
+young = 1e6
+poisson = 0.3
+density = 1000.0
+[model]
+{model}
+[solver]
+mode = "dynamic"
+dt = 0.01
+steps = 40
+gravity = [0.0, -9.81, 0.0]
+rayleigh_mass = 0.5
+[[fixed]]
+box = [[-1.0, -1.0, -1.0], [0.005, 1.0, 1.0]]
+"#
+    );
+    Scene::from_str(&text, "cut_bar.toml").unwrap()
+}
+
+const HEX: &str = "kind = \"hexfem\"\nlevels = 1";
+const FRAMES: &str =
+    "kind = \"frames\"\nframes = 6\nframe_type = \"affine\"\nintegration_points = 24\nstrain = \"corotational\"";
+
+/// Material bounds (voxel centres, min and max) of the map.
+fn centres(p: &Prepared) -> ([f64; 3], [f64; 3]) {
+    let g = &p.grid;
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for v in (0..g.len()).filter(|&v| g.is_material(v)) {
+        let c = g.centre(v);
+        for a in 0..3 {
+            lo[a] = lo[a].min(c[a]);
+            hi[a] = hi[a].max(c[a]);
+        }
+    }
+    (lo, hi)
+}
+
+struct Outcome {
+    removed: usize,
+    first_cut: Option<usize>,
+    components: usize,
+    tip_drop: f64,
+    mass: [f64; 3],
+    max_pressure: f64,
+}
+
+/// Runs `steps` steps with a 1.4 cm blade through x = mid-span descending at
+/// 0.4 m/s from just above the bar (no blade: `threshold = None` and `cut = false`).
+fn run(model: &str, threshold: Option<f64>, cut: bool, steps: usize) -> Outcome {
+    let sc = scene(model);
+    let exec = Exec::Cpu;
+    let mut p = init(&sc, &exec).unwrap();
+    let mut rest = p.surface.visual.positions.clone();
+    let mut sim = build_model(&sc, &exec, &mut p, &rest).unwrap();
+    let (lo, hi) = centres(&p);
+    let h = p.grid.spacing;
+    let mid = lo[0] + 10.0 * h; // the centre of the 11th column
+    let tip = [hi[0], hi[1], 0.5 * (lo[2] + hi[2])];
+    let mut stage = CutStage::new(&p, 1, 1e12, CutParams::default());
+    let mut first_cut = None;
+    for k in 0..steps {
+        sim.step(sc.solver.mode).unwrap();
+        sim.sync().unwrap();
+        let e = sim.energy().unwrap();
+        assert!(e.is_finite(), "energy {e} at step {k}");
+        if !cut {
+            continue;
+        }
+        let t = (k + 1) as f64 * sc.solver.dt;
+        let bottom = (hi[1] + 0.6 * h - 0.4 * t).max(lo[1] - 3.0 * h);
+        let blade = BoxTool {
+            lo: [mid - 0.7 * h, bottom, lo[2] - 2.0 * h],
+            hi: [mid + 0.7 * h, bottom + 0.1, hi[2] + 2.0 * h],
+            threshold,
+        };
+        let n = stage
+            .apply_step(k + 1, &[&blade], &sc, &exec, &mut p, &mut *sim, &mut rest)
+            .unwrap();
+        if n > 0 && first_cut.is_none() {
+            first_cut = Some(k + 1);
+        }
+    }
+    let rep = stage.report_finish(&p);
+    eprintln!(
+        "updates: {:?}\nevents {:?}",
+        stage.updates, stage.log.events
+    );
+    let d = sim.displacement(tip).unwrap();
+    assert!(d.iter().all(|x| x.is_finite()));
+    Outcome {
+        removed: stage.log.removed_voxels,
+        first_cut,
+        components: rep["components"].as_u64().unwrap() as usize,
+        tip_drop: -d[1],
+        mass: [
+            stage.log.mass_initial,
+            stage.log.mass_removed,
+            stage.log.mass_final,
+        ],
+        max_pressure: stage.pressure[0].iter().copied().fold(0.0, f64::max),
+    }
+}
+
+fn bar_cut_in_two(model: &str) {
+    let steps = 30;
+    let uncut = run(model, None, false, steps);
+    let cut = run(model, Some(0.0), true, steps);
+    eprintln!(
+        "{model}: uncut tip drop {:.3e} m; cut: {} voxels removed from step {:?}, {} components, tip drop {:.3e} m, mass {:?}",
+        uncut.tip_drop, cut.removed, cut.first_cut, cut.components, cut.tip_drop, cut.mass
+    );
+    // The whole 4 × 4 cross-section at mid-span goes, nothing else.
+    assert_eq!(cut.removed, 16, "removed {}", cut.removed);
+    assert_eq!(cut.components, 2);
+    assert!(
+        cut.tip_drop > 10.0 * uncut.tip_drop,
+        "free part drop {} vs uncut {}",
+        cut.tip_drop,
+        uncut.tip_drop
+    );
+    let [m0, mr, mf] = cut.mass;
+    assert!(((m0 - mf - mr) / m0).abs() < 1e-9, "{m0} != {mf} + {mr}");
+    assert!(
+        (mr - 16.0 * 1000.0 * 1e-6).abs() < 1e-9 * m0,
+        "removed mass {mr}"
+    );
+}
+
+#[test]
+fn hexfem_bar_cut_in_two() {
+    bar_cut_in_two(HEX);
+}
+
+#[test]
+fn frames_bar_cut_in_two() {
+    bar_cut_in_two(FRAMES);
+}
+
+#[test]
+fn threshold_delays_or_prevents_the_cut_and_a_pusher_never_cuts() {
+    let steps = 16;
+    let low = run(HEX, Some(0.0), true, steps);
+    // Pressure K V with K = 1e12 N/m⁵: one voxel inside is 1e6 Pa, a layer of
+    // the cross-section (4 voxels) 4e6 Pa; 6e6 Pa needs the blade two layers deep.
+    let mid = run(HEX, Some(6e6), true, steps);
+    let never = run(HEX, Some(1e15), true, steps);
+    let pusher = run(HEX, None, true, steps);
+    eprintln!(
+        "first cut: threshold 0 at {:?}, 6e6 Pa at {:?}; 1e15 Pa removed {} (max pressure {:.2e}); pusher removed {} (max pressure {:.2e})",
+        low.first_cut, mid.first_cut, never.removed, never.max_pressure, pusher.removed, pusher.max_pressure
+    );
+    let (a, b) = (low.first_cut.unwrap(), mid.first_cut.unwrap());
+    assert!(a < b, "a lower threshold must cut earlier: {a} vs {b}");
+    assert_eq!(never.removed, 0);
+    assert!(never.max_pressure > 0.0 && never.max_pressure < 1e15);
+    assert_eq!(pusher.removed, 0);
+    assert!(pusher.max_pressure > 0.0);
+}
+
+#[test]
+fn a_one_voxel_sliver_is_dropped_as_debris() {
+    // A one-voxel nub on top of the bar; a tool takes the bar voxels it
+    // touches, so it is left alone: dropped, counted as removed mass, no NaN.
+    for model in [HEX, FRAMES] {
+        let sc = scene(model);
+        let exec = Exec::Cpu;
+        let mut p = init(&sc, &exec).unwrap();
+        let (lo, hi) = centres(&p);
+        let h = p.grid.spacing;
+        let g = p.grid.clone();
+        let base = g.voxel_at([lo[0] + 5.0 * h, hi[1], lo[2]]).unwrap();
+        let c = g.coords(base);
+        let m = voxframe::voxel::Material {
+            density: 1000.0,
+            young: 1e6,
+            poisson: 0.3,
+        };
+        // One voxel in the empty margin layer above the bar's top voxel `base`.
+        assert!(c[1] + 1 < g.dims[1]);
+        let nub = [g.index(c[0], c[1] + 1, c[2])];
+        let mut g2 = g.clone();
+        g2.set(nub[0], m, 1);
+        p.grid = g2.clone();
+        p.lame = voxframe::voxel::lame::compute(&exec, &p.grid).unwrap();
+        let maps = voxframe::mesh::topology::SurfaceMesh::build(&exec, &p.grid, Default::default())
+            .unwrap();
+        p.surface.visual = maps.visual_mesh();
+        p.surface.maps = Some(maps);
+        let mut rest = p.surface.visual.positions.clone();
+        let mut sim = build_model(&sc, &exec, &mut p, &rest).unwrap();
+        let mut stage = CutStage::new(&p, 1, 1e12, CutParams::default());
+        let _ = sim.step(sc.solver.mode).unwrap();
+        sim.sync().unwrap();
+        // Take the bar's voxels under and around the nub in the top layer
+        // (a 3 × 1 × 3 patch), so the nub touches nothing by face, edge or corner.
+        let cb = g.centre(base);
+        let tool = BoxTool {
+            lo: [cb[0] - 1.5 * h, cb[1] - 0.5 * h, cb[2] - 1.5 * h],
+            hi: [cb[0] + 1.5 * h, cb[1] + 0.45 * h, cb[2] + 1.5 * h],
+            threshold: Some(0.0),
+        };
+        let n = stage
+            .apply_step(1, &[&tool], &sc, &exec, &mut p, &mut *sim, &mut rest)
+            .unwrap();
+        let ev = &stage.log.events[0];
+        eprintln!(
+            "sliver: removed {} + debris {} ({n})",
+            ev.removed, ev.debris
+        );
+        assert_eq!(ev.debris, 1, "the lone nub voxel is debris");
+        assert!(!p.grid.is_material(nub[0]));
+        for _ in 0..3 {
+            sim.step(sc.solver.mode).unwrap();
+            sim.sync().unwrap();
+            assert!(sim.energy().unwrap().is_finite());
+        }
+        stage.report_finish(&p);
+        let l = &stage.log;
+        assert!(((l.mass_initial - l.mass_final - l.mass_removed) / l.mass_initial).abs() < 1e-9);
+        assert_eq!(removal::components(&p.grid).1.len(), 1);
+    }
+}
