@@ -159,3 +159,71 @@ pub fn mass_of(grid: &VoxelGrid, voxels: impl IntoIterator<Item = usize>) -> f64
         .map(|v| grid.density[v] as f64 * vol)
         .sum()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::voxel::Material;
+
+    fn bar(n: [usize; 3]) -> VoxelGrid {
+        let mut g = VoxelGrid::empty([n[0] + 2, n[1] + 2, n[2] + 2], 0.01, [0.0; 3]);
+        for z in 1..=n[2] {
+            for y in 1..=n[1] {
+                for x in 1..=n[0] {
+                    let i = g.index(x, y, z);
+                    g.set(i, Material::default(), 1);
+                }
+            }
+        }
+        g
+    }
+
+    #[test]
+    fn flood_takes_only_material_connected_to_the_touched_surface() {
+        let mut g = bar([7, 3, 5]);
+        // A slab through x = 4: the buried voxels of the cross-section are
+        // reached from the touched surface ones.
+        let all: Vec<usize> = (0..g.len()).collect();
+        let slab = |p: [f64; 3]| (p[0] - 0.045).abs() < 0.004;
+        let cut = flood(&g, &all, |v| g.centre(v), slab);
+        assert_eq!(cut.len(), 15, "the whole 3 × 5 cross-section");
+        // A buried blade volume (no surface voxel inside) touches nothing.
+        let buried = |p: [f64; 3]| (0..3).all(|a| (p[a] - [0.045, 0.025, 0.035][a]).abs() < 0.004);
+        assert!(flood(&g, &all, |v| g.centre(v), buried).is_empty());
+        // An emptied voxel is not taken twice; the 14 others still are.
+        let i = g.index(4, 2, 3);
+        g.clear(i);
+        assert_eq!(flood(&g, &all, |v| g.centre(v), slab).len(), 14);
+        // Candidates bound the search; their order does not matter.
+        let mut rev = all.clone();
+        rev.reverse();
+        assert_eq!(
+            flood(&g, &rev, |v| g.centre(v), slab),
+            flood(&g, &all, |v| g.centre(v), slab)
+        );
+    }
+
+    #[test]
+    fn components_debris_and_mass() {
+        let mut g = bar([9, 2, 2]);
+        assert_eq!(components(&g).1, vec![36]);
+        for y in 1..=2 {
+            for z in 1..=2 {
+                let i = g.index(5, y, z);
+                g.clear(i);
+            }
+        }
+        let (_, sizes) = components(&g);
+        assert_eq!(sizes, vec![16, 16]);
+        // An edge contact joins (26-neighbourhood, as hexfem nodes and the
+        // distance graph do): put one voxel back on the diagonal.
+        let i = g.index(5, 1, 1);
+        g.set(i, Material::default(), 1);
+        assert_eq!(components(&g).1.len(), 1);
+        assert_eq!(debris(&g, 17).len(), 0);
+        g.clear(i);
+        assert_eq!(debris(&g, 17).len(), 32);
+        let m = mass_of(&g, 0..g.len());
+        assert!((m - 32.0 * Material::default().density * 1e-6).abs() < 1e-15);
+    }
+}
