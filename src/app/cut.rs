@@ -24,8 +24,8 @@ pub struct CutStage {
     pub volume: Vec<Vec<f64>>,
     /// What each model update reported, per event.
     pub updates: Vec<serde_json::Value>,
-    /// Milliseconds of each event's updates (map, surface, model).
-    pub update_ms: Vec<f64>,
+    /// Milliseconds of each event's updates: `[debris, map, surface, model]`.
+    pub update_ms: Vec<[f64; 4]>,
 }
 
 impl CutStage {
@@ -88,6 +88,7 @@ impl CutStage {
             )));
         }
         let debris = removal::debris(&after, self.params.min_component_voxels);
+        let t1 = std::time::Instant::now();
         if debris.len() == after.material_count() {
             return Err(Error::Model(format!(
                 "cut at step {step} left only components under {} voxels",
@@ -111,9 +112,11 @@ impl CutStage {
                 "cutting re-meshes the marching-cubes surface; remove [surface] file",
             )
         })?;
+        let t2 = std::time::Instant::now();
         maps.remove_voxels(&all)?;
         p.surface.visual = maps.visual_mesh();
         *rest = p.surface.visual.positions.clone();
+        let t3 = std::time::Instant::now();
         let rep = sim.remove_voxels(&CutInput {
             scene,
             exec,
@@ -123,7 +126,10 @@ impl CutStage {
             surface_rest: rest,
         })?;
         self.updates.push(rep);
-        self.update_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        let ms = |a: std::time::Instant, b: std::time::Instant| (b - a).as_secs_f64() * 1e3;
+        let t4 = std::time::Instant::now();
+        self.update_ms
+            .push([ms(t0, t1), ms(t1, t2), ms(t2, t3), ms(t3, t4)]);
         Ok(all.len())
     }
 

@@ -4,15 +4,16 @@
 //! updates the condensed matrices directly from the fine level,
 //! `A_L −= Σ H_{(L)i}ᵀ A_0 H_{(L)i}` over the voxels an element lost.
 //!
-//! The component/node pass is recomputed over the hierarchy (integer work,
-//! cheap); matrices are only touched for elements whose voxel set changed, and
-//! unchanged elements keep theirs. A new element is derived from the old one it
+//! The simulated level's elements and nodes are updated locally, only in the
+//! cells that lost voxels and at their corners ([`super::local`]; the finer
+//! levels of `HexModel::levels` are left as built); matrices are only touched
+//! for elements whose voxel set changed, and unchanged elements keep theirs. A new element is derived from the old one it
 //! came from by subtraction, or condensed afresh from its own voxels when it
 //! keeps fewer voxels than it lost (same result, less work).
 
 use super::hex;
+use super::local;
 use super::model::{voxel_interpolation, HexModel};
-use super::topology;
 use crate::error::{Error, Result};
 
 /// What a removal changed.
@@ -35,13 +36,14 @@ impl HexModel {
             return Err(Error::Model(format!("hexfem: voxel {v} outside the grid")));
         }
         self.sync()?;
-        let mut removed = 0;
+        let mut gone = Vec::new();
         for &v in voxels {
             if self.grid.is_material(v) {
                 self.grid.clear(v);
-                removed += 1;
+                gone.push(v);
             }
         }
+        let removed = gone.len();
         let old_top = self.levels.last().unwrap().clone();
         let old_vox_el = self.voxel_element.clone();
         let old_k = std::mem::take(&mut self.matrices.stiffness);
@@ -56,9 +58,9 @@ impl HexModel {
         if self.grid.material_count() == 0 {
             return Err(Error::Model("hexfem: removal left no material".into()));
         }
-        self.levels = topology::hierarchy(&self.grid, self.params.levels);
+        let (top, _) = local::update(&old_top, &self.grid, &gone);
+        *self.levels.last_mut().unwrap() = top.clone();
         let level = self.params.levels;
-        let top = self.levels.last().unwrap().clone();
         let ne = top.elements.len();
         let mut k = vec![0.0; ne * 576];
         let mut mass = vec![[0.0; 8]; ne];

@@ -58,6 +58,7 @@ pub mod direct;
 pub mod dynamics;
 pub(crate) mod gpu;
 pub mod hex;
+pub mod local;
 pub mod model;
 pub mod stvk;
 pub mod topology;
