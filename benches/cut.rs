@@ -11,7 +11,7 @@
 use std::time::Instant;
 use voxframe::app::cut::CutStage;
 use voxframe::app::{build_model, init};
-use voxframe::cut::select::CutTool;
+use voxframe::cut::select::{CutTool, PressureLaw};
 use voxframe::cut::CutParams;
 use voxframe::gpu::Exec;
 use voxframe::scene::Scene;
@@ -105,7 +105,7 @@ fn main() {
                 t.elapsed().as_secs_f64() * 1e3
             );
         }
-        let mut stage = CutStage::new(&p, 1, 1e12, CutParams::default());
+        let mut stage = CutStage::new(&p, 1, PressureLaw::Penalty(1e12), CutParams::default());
         let t = Instant::now();
         let n = stage
             .apply_step(1, &[&slab], &sc, &exec, &mut p, &mut *sim, &mut rest)

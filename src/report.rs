@@ -28,6 +28,8 @@ pub struct BackendReport {
 pub struct Counts {
     /// Voxels holding material.
     pub voxels: usize,
+    /// Voxels holding material at the end of the run (fewer after cuts).
+    pub voxels_final: usize,
     pub frames: usize,
     pub integration_points: usize,
     pub vertices: usize,

@@ -64,7 +64,10 @@ fn surfaces_are_closed_with_the_shapes_volume() {
             Shape::Sphere { .. } => 2.16e-3,
             _ => 0.0,
         };
-        assert!((e / v - (1.0 - deficit)).abs() < 1e-5, "{s:?}: volume {e} vs {v}");
+        assert!(
+            (e / v - (1.0 - deficit)).abs() < 1e-5,
+            "{s:?}: volume {e} vs {v}"
+        );
     }
     let mesh = Shape::mesh(Shape::sphere([0.0; 3], 1.0, 1).unwrap().surface(), "m").unwrap();
     assert!(mesh.surface().enclosed_volume() > 0.0);

@@ -5,7 +5,7 @@
 
 use voxframe::app::cut::CutStage;
 use voxframe::app::{build_model, init, Prepared};
-use voxframe::cut::select::CutTool;
+use voxframe::cut::select::{CutTool, PressureLaw};
 use voxframe::cut::{removal, CutParams};
 use voxframe::gpu::Exec;
 use voxframe::scene::Scene;
@@ -96,7 +96,7 @@ fn run(model: &str, threshold: Option<f64>, cut: bool, steps: usize) -> Outcome 
     let h = p.grid.spacing;
     let mid = lo[0] + 10.0 * h; // the centre of the 11th column
     let tip = [hi[0], hi[1], 0.5 * (lo[2] + hi[2])];
-    let mut stage = CutStage::new(&p, 1, 1e12, CutParams::default());
+    let mut stage = CutStage::new(&p, 1, PressureLaw::Penalty(1e12), CutParams::default());
     let mut first_cut = None;
     for k in 0..steps {
         sim.step(sc.solver.mode).unwrap();
@@ -228,7 +228,7 @@ fn a_one_voxel_sliver_is_dropped_as_debris() {
         p.surface.maps = Some(maps);
         let mut rest = p.surface.visual.positions.clone();
         let mut sim = build_model(&sc, &exec, &mut p, &rest).unwrap();
-        let mut stage = CutStage::new(&p, 1, 1e12, CutParams::default());
+        let mut stage = CutStage::new(&p, 1, PressureLaw::Penalty(1e12), CutParams::default());
         let _ = sim.step(sc.solver.mode).unwrap();
         sim.sync().unwrap();
         // Take the bar's voxels under and around the nub in the top layer

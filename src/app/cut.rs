@@ -5,7 +5,7 @@
 
 use super::sim::{CutInput, Simulation};
 use super::Prepared;
-use crate::cut::select::{self, CutTool};
+use crate::cut::select::{self, CutTool, PressureLaw};
 use crate::cut::{removal, CutLog, CutParams};
 use crate::error::{Error, Result};
 use crate::gpu::Exec;
@@ -15,8 +15,8 @@ use crate::scene::Scene;
 #[derive(Debug, Default)]
 pub struct CutStage {
     pub params: CutParams,
-    /// Penalty stiffness `K` (N/m⁵) turning the overlap volume into a pressure.
-    pub stiffness: f64,
+    /// How a tool's overlap becomes a contact pressure.
+    pub law: PressureLaw,
     pub log: CutLog,
     /// Per tool, the contact pressure after each step (Pa).
     pub pressure: Vec<Vec<f64>>,
@@ -29,10 +29,10 @@ pub struct CutStage {
 }
 
 impl CutStage {
-    pub fn new(p: &Prepared, tools: usize, stiffness: f64, params: CutParams) -> Self {
+    pub fn new(p: &Prepared, tools: usize, law: PressureLaw, params: CutParams) -> Self {
         CutStage {
             params,
-            stiffness,
+            law,
             log: CutLog::new(&p.grid),
             pressure: vec![Vec::new(); tools],
             volume: vec![Vec::new(); tools],
@@ -67,7 +67,7 @@ impl CutStage {
                     [0, 1, 2].map(|a| x[a] + u[a])
                 },
                 margin,
-                self.stiffness,
+                self.law,
             );
             self.pressure[k].push(c.pressure);
             self.volume[k].push(c.volume);
@@ -138,7 +138,7 @@ impl CutStage {
         self.log.finish(&p.grid);
         let mut v = serde_json::to_value(&self.log).unwrap_or_default();
         if let Some(o) = v.as_object_mut() {
-            o.insert("stiffness".into(), self.stiffness.into());
+            o.insert("pressure_law".into(), serde_json::json!(self.law));
             o.insert("pressure".into(), serde_json::json!(self.pressure));
             o.insert("volume".into(), serde_json::json!(self.volume));
             o.insert("updates".into(), serde_json::json!(self.updates));

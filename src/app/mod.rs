@@ -4,6 +4,7 @@
 //! Library users call the same functions (`prepare`, `run`) with a parsed
 //! [`Scene`] and an [`Exec`].
 
+use crate::cut::select::{CutTool, PressureLaw};
 use crate::error::{Error, Result};
 use crate::gpu::{BackendChoice, Exec};
 use crate::mesh::export::{write_obj, write_ply};
@@ -153,6 +154,7 @@ pub fn init(scene: &Scene, exec: &Exec) -> Result<Prepared> {
         ..Default::default()
     };
     report.counts.voxels = grid.material_count();
+    report.counts.voxels_final = report.counts.voxels;
     report.counts.vertices = surface.visual.positions.len();
     report.counts.triangles = surface.visual.triangles.len();
     let vol = grid.spacing.powi(3);
@@ -441,7 +443,7 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
             "static mode needs a [[fixed]] region: a free body has no equilibrium (dynamic mode lets it fall)",
         ));
     }
-    let rest = p.surface.visual.positions.clone();
+    let mut rest = p.surface.visual.positions.clone();
     let mut sim = build_model(scene, exec, &mut p, &rest)?;
     // Buffers or bindings past the adapter's limits are refused by wgpu at
     // creation (nothing is allocated): one line here, before any step.
@@ -472,6 +474,15 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     let mut infos = Vec::with_capacity(steps);
     // Probe displacements after every step (host state, already synced).
     let mut traj: Vec<Vec<[f64; 3]>> = vec![Vec::with_capacity(steps); scene.probes.len()];
+    // `[[tool]]`: blades cut after each step (see `cut`).
+    let tools = crate::cut::tool::Tool::from_scene(scene)?;
+    let mut cutting = (!tools.is_empty()).then(|| {
+        let law = match scene.collision.stiffness {
+            Some(k) => PressureLaw::Penalty(k),
+            None => PressureLaw::Modulus(p.grid.young.iter().fold(0.0f32, |a, &b| a.max(b)) as f64),
+        };
+        cut::CutStage::new(&p, tools.len(), law, crate::cut::CutParams::default())
+    });
     let bar = p.stages.progress(steps as u64, "steps");
     let steps_start = crate::gpu::counters::snapshot();
     for k in 0..steps {
@@ -508,6 +519,18 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
                 return Err(write_partial(&mut p.report, dir, k, &times, err));
             }
         };
+        if let Some(cs) = &mut cutting {
+            let placed: Vec<_> = tools
+                .iter()
+                .map(|t| t.at(step_time(scene, k + 1)))
+                .collect();
+            let refs: Vec<&dyn CutTool> = placed.iter().map(|t| t as &dyn CutTool).collect();
+            if let Err(err) = cs.apply_step(k + 1, &refs, scene, exec, &mut p, &mut *sim, &mut rest)
+            {
+                p.report.put("model", sim.extra());
+                return Err(write_partial(&mut p.report, dir, k, &times, err));
+            }
+        }
         times.push(t.elapsed().as_secs_f64() * 1e3);
         infos.push(info);
         p.report.energy.push(e);
@@ -549,6 +572,10 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
         p.report.put("pictures", pics);
     }
     p.stages.finish();
+    if let Some(cs) = &mut cutting {
+        p.report.put("cut", cs.report_finish(&p));
+    }
+    p.report.counts.voxels_final = p.grid.material_count();
     p.report.counts.frames = sim.frames();
     p.report.counts.integration_points = sim.integration_points();
     p.report.timings_ms.init = p.stages.times.clone();

@@ -14,6 +14,7 @@
 
 pub mod removal;
 pub mod select;
+pub mod tool;
 
 use crate::voxel::VoxelGrid;
 

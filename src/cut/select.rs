@@ -1,13 +1,17 @@
 //! Which voxels a tool removes this step, and the contact it makes.
 //!
 //! The contact pressure on a tool follows the penalty response of the
-//! collision (issue 15): its energy `½ K V²` gives the force `f = −K V dV/dx`,
-//! and `|dV/dx|` is the area through which the bodies overlap, so the pressure
-//! `|f| / area` is `K V`. A blade cuts where `K V > threshold`, i.e. once the
-//! overlap volume passes `threshold / K`: the thesis's inner cutting model,
-//! offset inside the contact model by the penetration at which the penalty
-//! pressure reaches the threshold (§3.4). `V` is estimated here from the
-//! voxels whose deformed centre lies in the tool (`h³` each).
+//! collision (`crate::collide`): its energy `½ K V²` gives the force
+//! `f = −K V dV/dx`, and `|dV/dx|` is the area `A` through which the bodies
+//! overlap, so the pressure `|f| / A` is `K V` ([`PressureLaw::Penalty`]).
+//! Without a given `K`, one voxel of penetration costs a pressure `E` (the
+//! intent of `scene::default_stiffness`): `p = E δ / h` with the penetration
+//! `δ = V / A` ([`PressureLaw::Modulus`]). A blade cuts where `p > threshold`,
+//! i.e. once the penetration passes the depth at which the penalty pressure
+//! reaches the threshold: the thesis's inner cutting model, offset inside the
+//! contact model (§3.4). `V` is estimated from the voxels whose deformed
+//! centre lies in the tool (`h³` each), `A` from those of them on the body's
+//! surface (`h²` each).
 
 use super::removal;
 use crate::voxel::VoxelGrid;
@@ -22,6 +26,32 @@ pub trait CutTool {
     fn bounds(&self) -> ([f64; 3], [f64; 3]);
 }
 
+/// How the overlap becomes a pressure (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub enum PressureLaw {
+    /// `p = K V`, `K` in N/m⁵ (`[collision] stiffness`).
+    Penalty(f64),
+    /// `p = E V / (h A)`, `E` in Pa.
+    Modulus(f64),
+}
+
+impl Default for PressureLaw {
+    fn default() -> Self {
+        PressureLaw::Penalty(0.0)
+    }
+}
+
+impl PressureLaw {
+    /// The pressure (Pa) of an overlap `volume` (m³) over `area` (m²) at voxel `h` (m).
+    pub fn pressure(&self, volume: f64, area: f64, h: f64) -> f64 {
+        match *self {
+            PressureLaw::Penalty(k) => k * volume,
+            PressureLaw::Modulus(e) if area > 0.0 => e * volume / (h * area),
+            PressureLaw::Modulus(_) => 0.0,
+        }
+    }
+}
+
 /// One tool's contact this step.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Contact {
@@ -29,7 +59,9 @@ pub struct Contact {
     pub inside_voxels: usize,
     /// Overlap volume estimate `inside_voxels · h³` (m³).
     pub volume: f64,
-    /// Contact pressure `K V` (Pa).
+    /// Contact area estimate: inside voxels on the body's surface, `h²` each (m²).
+    pub area: f64,
+    /// Contact pressure (Pa), [`PressureLaw::pressure`].
     pub pressure: f64,
     /// Voxels this tool removes this step (sorted).
     pub removed: Vec<usize>,
@@ -64,28 +96,40 @@ pub fn candidates(grid: &VoxelGrid, lo: [f64; 3], hi: [f64; 3], margin: f64) -> 
 
 /// The contact of `tool` with the body and, for a blade above its threshold,
 /// the voxels it removes. `deformed(v)` is voxel `v`'s deformed centre,
-/// `margin` bounds the displacement, `stiffness` is the penalty `K` (N/m⁵).
+/// `margin` bounds the displacement.
 pub fn contact(
     grid: &VoxelGrid,
     tool: &dyn CutTool,
     deformed: impl Fn(usize) -> [f64; 3],
     margin: f64,
-    stiffness: f64,
+    law: PressureLaw,
 ) -> Contact {
     let (lo, hi) = tool.bounds();
     let cand = candidates(grid, lo, hi, margin + grid.spacing);
     let pos: std::collections::HashMap<usize, [f64; 3]> =
         cand.iter().map(|&v| (v, deformed(v))).collect();
-    let inside_voxels = cand.iter().filter(|v| tool.contains(pos[v])).count();
-    let volume = inside_voxels as f64 * grid.spacing.powi(3);
-    let pressure = stiffness * volume;
+    let inside: Vec<usize> = cand
+        .iter()
+        .copied()
+        .filter(|v| tool.contains(pos[v]))
+        .collect();
+    let h = grid.spacing;
+    let volume = inside.len() as f64 * h.powi(3);
+    let area = inside
+        .iter()
+        .filter(|&&v| removal::on_surface(grid, v))
+        .count() as f64
+        * h
+        * h;
+    let pressure = law.pressure(volume, area, h);
     let removed = match tool.threshold() {
         Some(t) if pressure > t => removal::flood(grid, &cand, |v| pos[&v], |p| tool.contains(p)),
         _ => Vec::new(),
     };
     Contact {
-        inside_voxels,
+        inside_voxels: inside.len(),
         volume,
+        area,
         pressure,
         removed,
     }

@@ -15,6 +15,9 @@ pub(super) fn check(s: &Scene) -> Result<(), Fail> {
         o.check()
             .map_err(|(k, m)| (format!("obstacle[{i}].{k}"), m))?;
     }
+    for (i, t) in s.tools.iter().enumerate() {
+        t.check().map_err(|(k, m)| (format!("tool[{i}].{k}"), m))?;
+    }
     if s.collision.self_collision {
         return fail("collision.self", "self-collision is not built yet");
     }

@@ -105,6 +105,9 @@
 //!   (more drop the pixel, counted in report.json); `stiffness` = per pair
 //!   `E / (voxel · A²)` ([`default_stiffness`]); `self` = `false` (self-collision
 //!   is not built; `true` is refused).
+//! - `[[tool]]`: `kind` = "blade" | "pusher", `threshold` (Pa, blades only:
+//!   the contact pressure above which the blade cuts), then an obstacle's
+//!   shape keys and `[[tool.key]]` path ([`tool::ToolSpec`], [`crate::cut`]).
 //!
 //! Relative paths are relative to the scene file ([`Scene::resolve`]).
 
@@ -115,10 +118,12 @@ pub mod de;
 pub mod locate;
 mod region;
 mod spec;
+pub mod tool;
 
 pub use collision::{default_stiffness, CollisionSpec, ObstacleShape, ObstacleSpec};
 pub use region::{Load, MaterialRegion, Pin, Region, SphereSpec};
 pub use spec::*;
+pub use tool::{ToolKind, ToolSpec};
 
 use crate::error::{Error, Result};
 use serde::Deserialize;
@@ -155,6 +160,8 @@ pub struct Scene {
     pub obstacles: Vec<ObstacleSpec>,
     #[serde(default)]
     pub collision: CollisionSpec,
+    #[serde(default, rename = "tool")]
+    pub tools: Vec<ToolSpec>,
     /// Directory relative paths are resolved against.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -253,6 +260,11 @@ impl Scene {
                 files.push((format!("obstacle[{i}].file"), f.clone()));
             }
         }
+        for (i, t) in scene.tools.iter().enumerate() {
+            if let Some(f) = &t.body.file {
+                files.push((format!("tool[{i}].file"), f.clone()));
+            }
+        }
         for (key, f) in files {
             let full = scene.resolve(&f);
             if !full.is_file() {
@@ -286,6 +298,7 @@ impl Scene {
             self.obstacles
                 .iter()
                 .filter_map(|o| o.file.as_ref())
+                .chain(self.tools.iter().filter_map(|t| t.body.file.as_ref()))
                 .map(|f| self.resolve(f)),
         );
         out.retain(|p| p.is_file());
