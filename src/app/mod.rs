@@ -479,7 +479,7 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     let mut cutting = (!tools.is_empty()).then(|| {
         let law = match scene.collision.stiffness {
             Some(k) => PressureLaw::Penalty(k),
-            None => PressureLaw::Modulus(p.grid.young.iter().fold(0.0f32, |a, &b| a.max(b)) as f64),
+            None => PressureLaw::Modulus,
         };
         cut::CutStage::new(&p, tools.len(), law, crate::cut::CutParams::default())
     });

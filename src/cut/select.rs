@@ -6,12 +6,13 @@
 //! overlap, so the pressure `|f| / A` is `K V` ([`PressureLaw::Penalty`]).
 //! Without a given `K`, one voxel of penetration costs a pressure `E` (the
 //! intent of `scene::default_stiffness`): `p = E δ / h` with the penetration
-//! `δ = V / A` ([`PressureLaw::Modulus`]). A blade cuts where `p > threshold`,
+//! `δ = V / A` and `E` the mean Young's modulus of the voxels the tool
+//! overlaps, the tissue it presses ([`PressureLaw::Modulus`]). A blade cuts where `p > threshold`,
 //! i.e. once the penetration passes the depth at which the penalty pressure
 //! reaches the threshold: the thesis's inner cutting model, offset inside the
 //! contact model (§3.4). `V` is estimated from the voxels whose deformed
-//! centre lies in the tool (`h³` each), `A` from those of them on the body's
-//! surface (`h²` each).
+//! centre lies in the tool (`h³` each), `A` from their faces that open onto
+//! empty space inside the tool (`h²` each).
 
 use super::removal;
 use crate::voxel::VoxelGrid;
@@ -31,23 +32,24 @@ pub trait CutTool {
 pub enum PressureLaw {
     /// `p = K V`, `K` in N/m⁵ (`[collision] stiffness`).
     Penalty(f64),
-    /// `p = E V / (h A)`, `E` in Pa.
-    Modulus(f64),
+    /// `p = E V / (h A)`, `E` the overlapped voxels' mean Young's modulus.
+    Modulus,
 }
 
 impl Default for PressureLaw {
     fn default() -> Self {
-        PressureLaw::Penalty(0.0)
+        PressureLaw::Modulus
     }
 }
 
 impl PressureLaw {
-    /// The pressure (Pa) of an overlap `volume` (m³) over `area` (m²) at voxel `h` (m).
-    pub fn pressure(&self, volume: f64, area: f64, h: f64) -> f64 {
+    /// The pressure (Pa) of an overlap `volume` (m³) over `area` (m²) at
+    /// voxel `h` (m), pressing material of modulus `young` (Pa).
+    pub fn pressure(&self, volume: f64, area: f64, h: f64, young: f64) -> f64 {
         match *self {
             PressureLaw::Penalty(k) => k * volume,
-            PressureLaw::Modulus(e) if area > 0.0 => e * volume / (h * area),
-            PressureLaw::Modulus(_) => 0.0,
+            PressureLaw::Modulus if area > 0.0 => young * volume / (h * area),
+            PressureLaw::Modulus => 0.0,
         }
     }
 }
@@ -59,7 +61,7 @@ pub struct Contact {
     pub inside_voxels: usize,
     /// Overlap volume estimate `inside_voxels · h³` (m³).
     pub volume: f64,
-    /// Contact area estimate: inside voxels on the body's surface, `h²` each (m²).
+    /// Contact area estimate: overlapped voxels' faces onto empty space in the tool (m²).
     pub area: f64,
     /// Contact pressure (Pa), [`PressureLaw::pressure`].
     pub pressure: f64,
@@ -115,13 +117,31 @@ pub fn contact(
         .collect();
     let h = grid.spacing;
     let volume = inside.len() as f64 * h.powi(3);
-    let area = inside
-        .iter()
-        .filter(|&&v| removal::on_surface(grid, v))
-        .count() as f64
-        * h
-        * h;
-    let pressure = law.pressure(volume, area, h);
+    // Contact faces: an overlapped voxel's faces whose outer side is empty and
+    // inside the tool (the tool occupies it: it came in through that face).
+    let mut faces = 0usize;
+    for &v in &inside {
+        let (x, c) = (pos[&v], grid.coords(v));
+        for a in 0..3 {
+            for s in [-1i64, 1] {
+                let q = c[a] as i64 + s;
+                let open = q < 0 || q >= grid.dims[a] as i64 || {
+                    let mut n = c;
+                    n[a] = q as usize;
+                    !grid.is_material(grid.index(n[0], n[1], n[2]))
+                };
+                let mut y = x;
+                y[a] += s as f64 * h;
+                if open && tool.contains(y) {
+                    faces += 1;
+                }
+            }
+        }
+    }
+    let area = faces as f64 * h * h;
+    let young =
+        inside.iter().map(|&v| grid.young[v] as f64).sum::<f64>() / inside.len().max(1) as f64;
+    let pressure = law.pressure(volume, area, h, young);
     let removed = match tool.threshold() {
         Some(t) if pressure > t => removal::flood(grid, &cand, |v| pos[&v], |p| tool.contains(p)),
         _ => Vec::new(),
