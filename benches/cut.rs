@@ -11,26 +11,10 @@
 use std::time::Instant;
 use voxframe::app::cut::CutStage;
 use voxframe::app::{build_model, init};
-use voxframe::cut::select::{CutTool, PressureLaw};
+use voxframe::cut::select::{AabbTool, PressureLaw};
 use voxframe::cut::CutParams;
 use voxframe::gpu::Exec;
 use voxframe::scene::Scene;
-
-struct Slab {
-    lo: [f64; 3],
-    hi: [f64; 3],
-}
-impl CutTool for Slab {
-    fn threshold(&self) -> Option<f64> {
-        Some(0.0)
-    }
-    fn contains(&self, p: [f64; 3]) -> bool {
-        (0..3).all(|a| self.lo[a] <= p[a] && p[a] <= self.hi[a])
-    }
-    fn bounds(&self) -> ([f64; 3], [f64; 3]) {
-        (self.lo, self.hi)
-    }
-}
 
 fn scene(model: &str) -> Scene {
     let text = format!(
@@ -93,9 +77,10 @@ fn main() {
         let lo = g.centre((0..g.len()).find(|&v| g.is_material(v)).unwrap());
         let x = lo[0] + 30.0 * h;
         let top = lo[1] + 39.0 * h;
-        let slab = Slab {
+        let slab = AabbTool {
             lo: [x - 0.4 * h, top - 24.5 * h, -1.0],
             hi: [x + 0.4 * h, top + 0.5 * h, 1.0],
+            threshold: Some(0.0),
         };
         if *name == "hexfem" {
             let t = Instant::now();
@@ -122,9 +107,10 @@ fn main() {
             sim.step(sc.solver.mode).unwrap();
             sim.sync().unwrap();
             let y = top - 25.0 * h - (k as f64 + 1.0) * h;
-            let b = Slab {
+            let b = AabbTool {
                 lo: [x - 0.4 * h, y, -1.0],
                 hi: [x + 0.4 * h, y + 26.0 * h, 1.0],
+                threshold: Some(0.0),
             };
             stage
                 .apply_step(k + 2, &[&b], &sc, &exec, &mut p, &mut *sim, &mut rest)

@@ -1,33 +1,14 @@
 //! Cutting through the run loop's stage ([`CutStage`]): a clamped bar cut at
 //! mid-span by a descending blade, with hexfem and with frames; thresholds;
 //! a cut that leaves a one-voxel sliver. Tools here are bare test boxes
-//! implementing [`CutTool`] (the scene's `[[tool]]` is tested in cut_scene.rs).
+//! ([`AabbTool`]) (the scene's `[[tool]]` is tested in cut_scene.rs).
 
 use voxframe::app::cut::CutStage;
 use voxframe::app::{build_model, init, Prepared};
-use voxframe::cut::select::{CutTool, PressureLaw};
+use voxframe::cut::select::{AabbTool, PressureLaw};
 use voxframe::cut::{removal, CutParams};
 use voxframe::gpu::Exec;
 use voxframe::scene::Scene;
-
-/// An axis-aligned test tool.
-struct BoxTool {
-    lo: [f64; 3],
-    hi: [f64; 3],
-    threshold: Option<f64>,
-}
-
-impl CutTool for BoxTool {
-    fn threshold(&self) -> Option<f64> {
-        self.threshold
-    }
-    fn contains(&self, p: [f64; 3]) -> bool {
-        (0..3).all(|a| self.lo[a] <= p[a] && p[a] <= self.hi[a])
-    }
-    fn bounds(&self) -> ([f64; 3], [f64; 3]) {
-        (self.lo, self.hi)
-    }
-}
 
 /// A 20 × 4 × 4 bar of 1 cm voxels clamped at its x = 0 end, under gravity.
 fn scene(model: &str) -> Scene {
@@ -108,7 +89,7 @@ fn run(model: &str, threshold: Option<f64>, cut: bool, steps: usize) -> Outcome 
         }
         let t = (k + 1) as f64 * sc.solver.dt;
         let bottom = (hi[1] + 0.6 * h - 0.4 * t).max(lo[1] - 3.0 * h);
-        let blade = BoxTool {
+        let blade = AabbTool {
             lo: [mid - 0.7 * h, bottom, lo[2] - 2.0 * h],
             hi: [mid + 0.7 * h, bottom + 0.1, hi[2] + 2.0 * h],
             threshold,
@@ -234,7 +215,7 @@ fn a_one_voxel_sliver_is_dropped_as_debris() {
         // Take the bar's voxels under and around the nub in the top layer
         // (a 3 × 1 × 3 patch), so the nub touches nothing by face, edge or corner.
         let cb = g.centre(base);
-        let tool = BoxTool {
+        let tool = AabbTool {
             lo: [cb[0] - 1.5 * h, cb[1] - 0.5 * h, cb[2] - 1.5 * h],
             hi: [cb[0] + 1.5 * h, cb[1] + 0.45 * h, cb[2] + 1.5 * h],
             threshold: Some(0.0),

@@ -119,22 +119,12 @@ pub fn components(grid: &VoxelGrid) -> (Vec<u32>, Vec<usize>) {
         let mut n = 0;
         while let Some(v) = stack.pop() {
             n += 1;
-            let p = grid.coords(v);
-            for dz in -1i64..=1 {
-                for dy in -1i64..=1 {
-                    for dx in -1i64..=1 {
-                        let q = [p[0] as i64 + dx, p[1] as i64 + dy, p[2] as i64 + dz];
-                        if (0..3).any(|a| q[a] < 0 || q[a] >= grid.dims[a] as i64) {
-                            continue;
-                        }
-                        let w = grid.index(q[0] as usize, q[1] as usize, q[2] as usize);
-                        if grid.is_material(w) && id[w] == u32::MAX {
-                            id[w] = c;
-                            stack.push(w);
-                        }
-                    }
+            crate::fem::topology::neighbours(grid, v, |w| {
+                if id[w] == u32::MAX {
+                    id[w] = c;
+                    stack.push(w);
                 }
-            }
+            });
         }
         sizes.push(n);
     }

@@ -54,6 +54,34 @@ impl PressureLaw {
     }
 }
 
+/// A still, axis-aligned tool `[lo, hi]` (tests, benches, library use; scene
+/// tools are [`super::tool::Tool`]s).
+///
+/// ```
+/// use voxframe::cut::select::{AabbTool, CutTool};
+/// let t = AabbTool { lo: [0.0; 3], hi: [1.0; 3], threshold: None };
+/// assert!(t.contains([0.5; 3]) && t.threshold().is_none());
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AabbTool {
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+    /// Pa for a blade, `None` for a pusher.
+    pub threshold: Option<f64>,
+}
+
+impl CutTool for AabbTool {
+    fn threshold(&self) -> Option<f64> {
+        self.threshold
+    }
+    fn contains(&self, p: [f64; 3]) -> bool {
+        (0..3).all(|a| self.lo[a] <= p[a] && p[a] <= self.hi[a])
+    }
+    fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+        (self.lo, self.hi)
+    }
+}
+
 /// One tool's contact this step.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Contact {

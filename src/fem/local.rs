@@ -18,31 +18,12 @@
 //! order of elements and nodes (tests/fem_topology.rs). Children lists of
 //! re-split elements are left empty: finer levels are not maintained.
 
-use super::topology::{TopoElement, Topology};
+use super::topology::{neighbours as around, TopoElement, Topology};
 use crate::voxel::VoxelGrid;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 fn cell_of(grid: &VoxelGrid, v: usize, level: u32) -> [usize; 3] {
     grid.coords(v).map(|c| c >> level)
-}
-
-/// 26 neighbours of `v` inside the grid.
-fn around(grid: &VoxelGrid, v: usize, mut f: impl FnMut(usize)) {
-    let c = grid.coords(v);
-    for dz in -1i64..=1 {
-        for dy in -1i64..=1 {
-            for dx in -1i64..=1 {
-                if dx == 0 && dy == 0 && dz == 0 {
-                    continue;
-                }
-                let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
-                if (0..3).any(|a| q[a] < 0 || q[a] >= grid.dims[a] as i64) {
-                    continue;
-                }
-                f(grid.index(q[0] as usize, q[1] as usize, q[2] as usize));
-            }
-        }
-    }
 }
 
 /// The level-`old.level` topology of `grid` (the map after the removal of

@@ -100,7 +100,7 @@ pub fn fine(grid: &VoxelGrid) -> Topology {
 }
 
 /// The 26 neighbours of voxel `v` that hold material.
-fn neighbours(grid: &VoxelGrid, v: usize, mut f: impl FnMut(usize)) {
+pub(crate) fn neighbours(grid: &VoxelGrid, v: usize, mut f: impl FnMut(usize)) {
     let c = grid.coords(v);
     for dz in -1i64..=1 {
         for dy in -1i64..=1 {
