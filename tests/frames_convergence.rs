@@ -54,17 +54,6 @@ fn deflection(beam: &Beam, h: f64, model: &str, probe_h: f64) -> Option<[f64; 2]
             return None;
         }
     };
-    let r = match sim.step(SolverMode::Static) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("  solve: {e}");
-            return None;
-        }
-    };
-    if !r.converged {
-        eprintln!("  {model}: not converged ({r:?})");
-        return None;
-    }
     if std::env::var("VOXFRAME_CONV_FRAMES").is_ok() {
         if let Some(f) = sim.extra().get("frames") {
             let v: Vec<String> = f
@@ -83,6 +72,17 @@ fn deflection(beam: &Beam, h: f64, model: &str, probe_h: f64) -> Option<[f64; 2]
                 .collect();
             eprintln!("    frames {}", v.join(" "));
         }
+    }
+    let r = match sim.step(SolverMode::Static) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("  solve: {e}");
+            return None;
+        }
+    };
+    if !r.converged {
+        eprintln!("  {model}: not converged ({r:?})");
+        return None;
     }
     let pr = beam.probes(probe_h);
     Some([0, 1].map(|k| sim.displacement(pr[k]).unwrap()[1]))

@@ -163,6 +163,18 @@ pub fn snap(grid: &VoxelGrid, depth: &[f64], on_ridge: &[bool], v: usize) -> [f6
     }
 }
 
+/// Whether a frame of `frames` lies within half a voxel of `p`.
+pub fn taken<'a>(
+    grid: &VoxelGrid,
+    frames: impl IntoIterator<Item = &'a [f64; 3]>,
+    p: [f64; 3],
+) -> bool {
+    let r2 = (0.5 * grid.spacing).powi(2);
+    frames
+        .into_iter()
+        .any(|f| (0..3).map(|a| (f[a] - p[a]).powi(2)).sum::<f64>() < r2)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -194,6 +206,29 @@ mod tests {
             r[10 + 21 * (2 + 5 * 2)],
             "the middle of the axis is not on the ridge"
         );
+    }
+
+    /// Medial placement never stacks frames: on a 25 × 5 × 5 beam with 16
+    /// frames, seven of them used to snap to one point of the depth plateau
+    /// near an end (a singular frame system).
+    #[test]
+    fn medial_frames_are_distinct() {
+        let g = beam(25, 5);
+        let lf = lame::compute_cpu(&g);
+        let p = SamplingParams {
+            frames: 16,
+            medial_pull: SamplingParams::MEDIAL_PULL,
+            ridge_ratio: SamplingParams::RIDGE_RATIO,
+            ..Default::default()
+        };
+        let pl = place(&Exec::Cpu, &g, &lf.compliance, &p).unwrap();
+        assert_eq!(pl.frames.len(), 16);
+        for (i, a) in pl.frames.iter().enumerate() {
+            for b in &pl.frames[..i] {
+                let d = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();
+                assert!(d >= 0.5, "frames at {a:?} and {b:?}: {d} voxels apart");
+            }
+        }
     }
 
     /// Medial placement puts every frame of a thick beam on its axis, also

@@ -265,7 +265,14 @@ pub fn place(
                 .max_by(|&a, &b| d[a].total_cmp(&d[b]).then(b.cmp(&a)))
         };
         let any = farthest(&|_| true);
-        let best = match (farthest(&|i| on_ridge[i]), any) {
+        // A ridge voxel whose snapped position already holds a frame is no
+        // candidate: on the plateau of depth near a beam's end many ridge
+        // voxels snap to one point, and stacked frames made singular systems.
+        let free_ridge = |i: usize| {
+            on_ridge[i]
+                && !medial::taken(grid, &pl.frames, medial::snap(grid, &depth, &on_ridge, i))
+        };
+        let best = match (farthest(&free_ridge), any) {
             (Some(r), Some(a)) if d[r] as f64 >= params.ridge_ratio * d[a] as f64 && d[r] > 0.0 => {
                 Some(r)
             }
@@ -330,11 +337,13 @@ pub fn place(
             .unwrap();
             if v != pl.voxel[f] {
                 moved.voxel[f] = v;
-                moved.frames[f] = if on_ridge[v as usize] {
-                    medial::snap(grid, &depth, &on_ridge, v as usize)
-                } else {
-                    grid.centre(v as usize)
-                };
+                let at = on_ridge[v as usize]
+                    .then(|| medial::snap(grid, &depth, &on_ridge, v as usize))
+                    .filter(|&p| {
+                        let others = moved.frames.iter().enumerate().filter(|&(g, _)| g != f);
+                        !medial::taken(grid, others.map(|x| x.1), p)
+                    });
+                moved.frames[f] = at.unwrap_or_else(|| grid.centre(v as usize));
                 any = true;
             }
         }
