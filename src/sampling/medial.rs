@@ -163,13 +163,15 @@ pub fn snap(grid: &VoxelGrid, depth: &[f64], on_ridge: &[bool], v: usize) -> [f6
     }
 }
 
-/// Whether a frame of `frames` lies within half a voxel of `p`.
+/// Whether a frame of `frames` lies closer than a voxel to `p` (frames on
+/// voxel centres are at least a voxel apart; closer ones, e.g. snapped on the
+/// depth plateau of a plate two voxels thick, made singular systems).
 pub fn taken<'a>(
     grid: &VoxelGrid,
     frames: impl IntoIterator<Item = &'a [f64; 3]>,
     p: [f64; 3],
 ) -> bool {
-    let r2 = (0.5 * grid.spacing).powi(2);
+    let r2 = (0.99 * grid.spacing).powi(2);
     frames
         .into_iter()
         .any(|f| (0..3).map(|a| (f[a] - p[a]).powi(2)).sum::<f64>() < r2)
@@ -208,7 +210,7 @@ mod tests {
         );
     }
 
-    /// Medial placement never stacks frames: on a 25 × 5 × 5 beam with 16
+    /// Medial placement keeps frames a voxel apart: on a 25 × 5 × 5 beam with 16
     /// frames, seven of them used to snap to one point of the depth plateau
     /// near an end (a singular frame system).
     #[test]
@@ -226,7 +228,7 @@ mod tests {
         for (i, a) in pl.frames.iter().enumerate() {
             for b in &pl.frames[..i] {
                 let d = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();
-                assert!(d >= 0.5, "frames at {a:?} and {b:?}: {d} voxels apart");
+                assert!(d >= 0.99, "frames at {a:?} and {b:?}: {d} voxels apart");
             }
         }
     }

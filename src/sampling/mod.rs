@@ -265,8 +265,8 @@ pub fn place(
                 .max_by(|&a, &b| d[a].total_cmp(&d[b]).then(b.cmp(&a)))
         };
         let any = farthest(&|_| true);
-        // A ridge voxel whose snapped position already holds a frame is no
-        // candidate: on the plateau of depth near a beam's end many ridge
+        // A ridge voxel whose snapped position lies within a voxel of a frame
+        // is no candidate: on the plateau of depth near a beam's end many ridge
         // voxels snap to one point, and stacked frames made singular systems.
         let free_ridge = |i: usize| {
             on_ridge[i]
