@@ -88,9 +88,19 @@ fn deflection(beam: &Beam, h: f64, model: &str, probe_h: f64) -> Option<[f64; 2]
     Some([0, 1].map(|k| sim.displacement(pr[k]).unwrap()[1]))
 }
 
+/// Affine frames unless `extra` names a `frame_type`.
 fn frames_model(n: usize, extra: &str) -> String {
-    format!("kind = \"frames\"\nframe_type = \"affine\"\nframes = {n}\n{extra}")
+    let ty = if extra.contains("frame_type") {
+        ""
+    } else {
+        "frame_type = \"affine\"\n"
+    };
+    format!("kind = \"frames\"\n{ty}frames = {n}\n{extra}")
 }
+
+/// The frame defaults before issue #13's measurement.
+const FORMER_DEFAULTS: &str = "integration_points = 20\nstrain = \"green_lagrange\"\n\
+    enhanced_strain = false\n[shape]\nkind = \"voronoi\"\nplacement = \"cvt\"";
 
 const HEX: &str = "kind = \"hexfem\"\nstrain = \"corotational\"\nlevels = 0";
 
@@ -139,10 +149,7 @@ fn measure() {
     let extras: Vec<String> = std::env::var("VOXFRAME_CONV_IP")
         .ok()
         .map(|s| s.split(';').map(|x| x.to_string()).collect())
-        .unwrap_or(vec![
-            String::new(),
-            "integration_points = \"voxels\"".into(),
-        ]);
+        .unwrap_or(vec![String::new(), FORMER_DEFAULTS.into()]);
     for beam in &beams {
         let t = std::time::Instant::now();
         // Reference spacings rh/2 and rh/3 (rh = h unless VOXFRAME_CONV_REFH).
@@ -193,15 +200,17 @@ fn measure() {
     }
 }
 
-/// Per-voxel integration with enhanced strain per frame-set group, medial
-/// placement and border weights, 20 × 4 × 4-voxel cantilever (aspect 5,
-/// ν = 0.3, gravity): the mid-span and tip deflections approach hexfem at half
-/// the voxel size (same clamp) from the stiff side as frames are added, 4 → 9
-/// → 16. Measured (release, CPU): −18/−17%, −5.9/−3.5%, −0.8/+0.6% against
-/// this reference (docs/bench/frames_accuracy.md). Without enhanced strain
-/// the same frames are 24-35% too stiff.
+/// The defaults converge: a scene naming only `kind = "frames"` and
+/// `frames = N` (affine frames, medial placement, border weights, per-voxel
+/// integration with enhanced strain per frame-set group, corotational Hooke),
+/// 20 × 4 × 4-voxel cantilever (aspect 5, ν = 0.3, gravity): the mid-span and
+/// tip deflections approach hexfem at half the voxel size (same clamp) from the
+/// stiff side as frames are added, 4 → 9 → 16. Measured (release, CPU):
+/// −18/−17%, −5.9/−3.5%, −0.8/+0.6% against this reference
+/// (docs/bench/frames_accuracy.md). The former defaults (Green-Lagrange,
+/// Voronoi weights, CVT, 20 points) gave −41/−45%, −8.3/−9.1%, +22/+19%.
 #[test]
-fn voxel_eas_medial_border_converges() {
+fn defaults_converge() {
     let beam = Beam {
         l: 0.4,
         b: 0.08,
@@ -210,17 +219,11 @@ fn voxel_eas_medial_border_converges() {
     };
     let h = 0.02;
     let r = deflection(&beam, 0.5 * h, HEX, h).unwrap();
-    let model = |n: usize| {
-        frames_model(
-            n,
-            "integration_points = \"voxels\"\nenhanced_strain = true\nstrain = \"corotational\"\n\
-             [shape]\nplacement = \"medial\"\nkind = \"border\"",
-        )
-    };
     let err: Vec<f64> = [4, 9, 16]
         .iter()
         .map(|&n| {
-            let d = deflection(&beam, h, &model(n), h).unwrap();
+            let model = format!("kind = \"frames\"\nframes = {n}");
+            let d = deflection(&beam, h, &model, h).unwrap();
             let e = [0, 1].map(|k| d[k] / r[k] - 1.0);
             eprintln!(
                 "{n} frames: mid {:+.2}% tip {:+.2}%",

@@ -217,7 +217,13 @@ fn every_example_key_parses() {
     assert_eq!(d.volume.shape, VolumeShape::Box);
     assert_eq!(d.model, ModelSpec::default());
     assert_eq!(d.solver, SolverSpec::default());
-    assert_eq!(d.model.integration_points, IntegrationPoints::Count(20));
+    assert_eq!(d.model.integration_points, IntegrationPoints::Voxels);
+    // The measured frame defaults (docs/bench/frames_accuracy.md).
+    assert_eq!(d.model.strain_or_default(), StrainMeasure::Corotational);
+    assert!(d.model.enhanced_or_default(false));
+    assert!(!d.model.enhanced_or_default(true), "the GPU path lacks EAS");
+    assert_eq!(d.shape.kind, ShapeKind::Border);
+    assert_eq!(d.shape.placement, Placement::Medial);
     assert_eq!(d.solver.gravity, [0.0, -9.81, 0.0]);
     let s2 = Scene::from_str("[volume]\n[model]\nintegration_points = 33\nblending = \"dual_quaternion\"\nframe_type = \"rigid\"\nlaw = \"neo_hookean\"\n", "x").unwrap();
     assert_eq!(s2.model.integration_points, IntegrationPoints::Count(33));

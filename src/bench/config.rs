@@ -191,7 +191,7 @@ impl Config {
                     Some(_) => Some(StrainMeasure::GreenLagrange),
                     None => m.strain,
                 };
-                m.enhanced_strain = self.enhanced;
+                m.enhanced_strain = Some(self.enhanced);
                 m.law = match self.law.as_deref() {
                     Some("svk") => MaterialLaw::Svk,
                     Some("neo_hookean") => MaterialLaw::NeoHookean,
@@ -263,20 +263,23 @@ pub fn frames_matrix(quick: bool, backends: &[Backend]) -> Vec<Config> {
             ));
         }
         if b == Backend::Cpu {
-            // Enhanced assumed strain (CPU only): the Poisson-locking remedy.
+            // Enhanced assumed strain (CPU only): the Poisson-locking remedy,
+            // per voxel (the scene defaults' combination) and on counted points.
             for &n in counts {
-                out.push(
-                    Config::frames(
-                        FrameType::Affine,
-                        n,
-                        Count(6 * n),
-                        Blending::Linear,
-                        StrainMeasure::Corotational,
-                        MaterialLaw::Hooke,
-                        b,
-                    )
-                    .with_enhanced(),
-                );
+                for ip in [Voxels, Count(6 * n)] {
+                    out.push(
+                        Config::frames(
+                            FrameType::Affine,
+                            n,
+                            ip,
+                            Blending::Linear,
+                            StrainMeasure::Corotational,
+                            MaterialLaw::Hooke,
+                            b,
+                        )
+                        .with_enhanced(),
+                    );
+                }
             }
         }
         out.push(Config::frames(

@@ -56,20 +56,24 @@
 //! - `[model]`: `kind` = `"frames"` | "hexfem"; `frames` = `9` total frames (user frames
 //!   included; capped, with a warning, so each cell holds at least 1.5 material voxels
 //!   per frame DOF: 9 rigid, 18 affine, 45 quadratic, see `app::frames::frame_budget`); `frame_type` = `"affine"` | "rigid" | "quadratic"; `blending` = `"linear"`
-//!   | "dual_quaternion" (rigid frames only); `integration_points` = `20` or "voxels";
-//!   `strain` = "green_lagrange" | "corotational" (default: green_lagrange, except
-//!   corotational for hexfem with `levels > 0`); `law` = `"hooke"` | "svk" |
+//!   | "dual_quaternion" (rigid frames only); `integration_points` = N or `"voxels"`;
+//!   `strain` = "green_lagrange" | "corotational" (default: corotational for frames with
+//!   the Hooke law and hexfem with `levels > 0`, else green_lagrange); `law` = `"hooke"` | "svk" |
 //!   "neo_hookean" | "mooney_rivlin"; `levels` = `0` hexfem coarsenings (<= 12);
 //!   `budget_ms`, `target_error`, `volume_stiffness` (k of k/2 (J-1)²): optional;
-//!   `enhanced_strain` = `false`: affine/quadratic frames relax the transverse normal strains
+//!   `enhanced_strain`: affine/quadratic frames relax the transverse normal strains
 //!   of each integration region (enhanced assumed strain, condensed per point), which removes
 //!   the Poisson locking of affine cross-sections (cantilever ν = 0.3: 26 % short without,
-//!   0.8 % with); CPU path, counted or per-voxel integration points, linear blending, corotational Hooke.
-//! - `[shape]`: `kind` = `"voronoi"` | "harmonic" | "border" (hats along the path between
-//!   adjacent frames, `shape::border`); `subdivisions` = `1`; `max_influences`
+//!   0.8 % with); CPU path, counted or per-voxel integration points, linear blending, corotational
+//!   Hooke. Default: on with per-voxel integration of affine/quadratic frames, linear blending,
+//!   corotational Hooke, no volume term, on the CPU; off otherwise (the GPU path lacks it).
+//!   The frame defaults (voxels, corotational, enhanced strain, border weights, medial placement)
+//!   were chosen by measurement: docs/bench/frames_accuracy.md.
+//! - `[shape]`: `kind` = `"border"` (hats along the path between adjacent frames,
+//!   `shape::border`) | "voronoi" | "harmonic"; `subdivisions` = `1`; `max_influences`
 //!   = `4` (1..=16); `distance` = `"dijkstra"` | "fast_marching"; `lloyd_iterations` = `10`;
 //!   `rigid_ratio` = `100` (> 1): E above ratio × E_min is near-rigid; `placement` =
-//!   `"cvt"` | "medial" (frames held to the medial axis of thick parts, `sampling::medial`).
+//!   `"medial"` (frames held to the medial axis of thick parts, `sampling::medial`) | "cvt".
 //! - `[[frame]]`: `point` — user frames, kept fixed by placement.
 //! - `[[pin]]`: a region (box/sphere/label) and `frame` (index into `[[frame]]`):
 //!   the region's weights are pinned to that frame.

@@ -255,8 +255,10 @@ pub enum IntegrationPoints {
 }
 
 impl Default for IntegrationPoints {
+    /// One sample per voxel: the only integration measured to converge under
+    /// refinement of the frames (docs/bench/frames_accuracy.md).
     fn default() -> Self {
-        IntegrationPoints::Count(20)
+        IntegrationPoints::Voxels
     }
 }
 
@@ -318,8 +320,8 @@ pub struct ModelSpec {
     pub volume_stiffness: Option<f64>,
     /// Frames: enhanced assumed strain against Poisson locking of affine
     /// cross-sections (`frames::enhanced`); CPU, counted or per-voxel integration points,
-    /// linear blending, corotational Hooke only.
-    pub enhanced_strain: bool,
+    /// linear blending, corotational Hooke only. `None`: [`ModelSpec::enhanced_or_default`].
+    pub enhanced_strain: Option<bool>,
 }
 
 impl Default for ModelSpec {
@@ -336,7 +338,7 @@ impl Default for ModelSpec {
             budget_ms: None,
             target_error: None,
             volume_stiffness: None,
-            enhanced_strain: false,
+            enhanced_strain: None,
         }
     }
 }
@@ -350,8 +352,25 @@ impl ModelSpec {
         match (self.strain, self.kind) {
             (Some(s), _) => s,
             (None, ModelKind::Hexfem) if self.levels > 0 => StrainMeasure::Corotational,
+            (None, ModelKind::Frames) if self.law == MaterialLaw::Hooke => {
+                StrainMeasure::Corotational
+            }
             (None, _) => StrainMeasure::GreenLagrange,
         }
+    }
+    /// Enhanced strain: the scene's, else on exactly where it was measured to
+    /// converge (per-voxel integration of affine or quadratic frames, linear
+    /// blending, corotational Hooke, no volume term) and the path has it (CPU);
+    /// with counted points it is spuriously soft (docs/bench/frames_accuracy.md).
+    pub fn enhanced_or_default(&self, gpu: bool) -> bool {
+        self.enhanced_strain.unwrap_or(
+            !gpu && self.integration_points == IntegrationPoints::Voxels
+                && self.frame_type != FrameType::Rigid
+                && self.blending == Blending::Linear
+                && self.strain_or_default() == StrainMeasure::Corotational
+                && self.law == MaterialLaw::Hooke
+                && self.volume_stiffness.is_none(),
+        )
     }
 }
 
@@ -359,9 +378,9 @@ impl ModelSpec {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ShapeKind {
-    #[default]
     Voronoi,
     Harmonic,
+    #[default]
     Border,
 }
 
@@ -395,21 +414,23 @@ pub struct ShapeSpec {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Placement {
-    #[default]
     Cvt,
+    #[default]
     Medial,
 }
 
 impl Default for ShapeSpec {
     fn default() -> Self {
+        // Border weights on medially placed frames: the only automatic shape
+        // functions measured to converge (docs/bench/frames_accuracy.md).
         ShapeSpec {
-            kind: ShapeKind::Voronoi,
+            kind: ShapeKind::default(),
             subdivisions: 1,
             max_influences: 4,
             distance: DistanceMethod::Dijkstra,
             lloyd_iterations: 10,
             rigid_ratio: 100.0,
-            placement: Placement::Cvt,
+            placement: Placement::default(),
         }
     }
 }
