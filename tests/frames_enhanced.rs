@@ -249,3 +249,72 @@ fn enhanced_refuses_green_lagrange_accepts_voxels() {
     assert!(r.is_ok(), "{:?}", r.err());
     let _ = FrameType::Affine;
 }
+
+/// The dense stiffness of the direct solve with enhanced strain per voxel
+/// group (plain per-sample assembly plus the condensed correction per group)
+/// equals the columns of the matrix-free product at a deformed, rotated state,
+/// for affine and quadratic frames: the faster assembly changes nothing.
+#[test]
+fn enhanced_assembly_matches_products() {
+    for ty in [FrameType::Affine, FrameType::Quadratic] {
+        let grid = box_grid(
+            [13, 3, 4],
+            0.01,
+            Material {
+                density: 1000.0,
+                young: 1e5,
+                poisson: 0.3,
+            },
+        );
+        let xs = [0.015, 0.065, 0.115];
+        let frames: Vec<[f64; 3]> = xs.iter().map(|&x| [x, 0.015, 0.02]).collect();
+        let w = hats_along_x(&grid, &xs, |_| 1.0);
+        let fixed = [true, false, false];
+        let build = |eas: bool| {
+            let params = FrameParams {
+                frame_type: ty,
+                integration_points: IntegrationCount::Voxels,
+                enhanced_strain: eas,
+                gravity: [0.0; 3],
+                ..Default::default()
+            };
+            let mut m = FrameModel::build(&Exec::Cpu, &grid, &w, &frames, &fixed, params).unwrap();
+            let n = m.ndof();
+            let nd = ty.dofs();
+            let v: Vec<f64> = (0..n)
+                .map(|k| {
+                    if k < nd {
+                        0.0
+                    } else {
+                        0.02 * ((k * 7 % 11) as f64 / 11.0 - 0.5)
+                    }
+                })
+                .collect();
+            m.state.apply(&v, 1.0);
+            m.forces();
+            m
+        };
+        let m = build(true);
+        let cols = m.assemble_stiffness();
+        let scale = cols.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let plain = build(false).assemble_positive_stiffness(false);
+        let change = cols
+            .iter()
+            .zip(&plain)
+            .fold(0.0f64, |a, (c, k)| a.max((c + k).abs()));
+        eprintln!("{ty:?}: the enhancement changes K by {change:.2e} of {scale:.2e}");
+        assert!(
+            change > 1e-6 * scale,
+            "{ty:?}: the enhancement changes nothing ({change:.2e})"
+        );
+        for geometric in [false, true] {
+            let ks = m.assemble_positive_stiffness(geometric);
+            let err = cols
+                .iter()
+                .zip(&ks)
+                .fold(0.0f64, |a, (c, k)| a.max((c + k).abs()));
+            eprintln!("{ty:?} geometric {geometric}: max |K_s + K| = {err:.2e} of {scale:.2e}");
+            assert!(err <= 1e-10 * scale, "{ty:?}: {err:.2e} of {scale:.2e}");
+        }
+    }
+}

@@ -50,10 +50,9 @@ impl FrameModel {
     /// `geometric` adds the change-of-rotation term whatever the parameters say.
     pub fn assemble_positive_stiffness(&self, geometric: bool) -> Vec<f64> {
         let n = self.ndof();
-        if self.enhanced.is_some() {
-            // The enhancement couples samples: columns of the full product.
-            return self.assemble_stiffness().iter().map(|v| -v).collect();
-        }
+        // Enhanced strain (corotational Hooke, no geometric term): the plain
+        // per-sample assembly plus its condensed correction per group.
+        let geometric = geometric && self.enhanced.is_none();
         let nd = self.params.frame_type.dofs();
         let mut k = vec![0.0; n * n];
         let linear = self.params.blending == super::Blending::Linear
@@ -125,6 +124,7 @@ impl FrameModel {
                 }
             }
         }
+        self.add_enhanced_stiffness(&mut k);
         k
     }
 

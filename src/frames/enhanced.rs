@@ -210,3 +210,49 @@ impl Enhanced {
         c_times(p, e)
     }
 }
+
+impl super::FrameModel {
+    /// Adds the condensed enhancement `−Σ_g R_gᵀ K_αα⁻¹ R_g` to the dense
+    /// positive stiffness `k` (ndof × ndof, row-major) assembled without it,
+    /// `R_g[m, j] = Σ_s V_s E_m(d_s) : C δε_s(e_j)` over the group's samples
+    /// and the DOFs of their frames: the cost of one pass over the samples,
+    /// where columns of the full product cost one pass per DOF.
+    pub(crate) fn add_enhanced_stiffness(&self, k: &mut [f64]) {
+        let Some(en) = &self.enhanced else { return };
+        let n = self.ndof();
+        let nd = self.params.frame_type.dofs();
+        let mut e = vec![0.0; n];
+        for p in en
+            .points
+            .iter()
+            .filter(|p| p.kinv.iter().any(|&x| x != 0.0))
+        {
+            let mut r: std::collections::BTreeMap<usize, [f64; 4]> = Default::default();
+            for (j, &si) in p.samples.iter().enumerate() {
+                let s = &self.samples.samples[si];
+                for &(fr, _, _) in &s.influences {
+                    let fr = fr as usize;
+                    for kk in 0..nd {
+                        e[fr * nd + kk] = 1.0;
+                        let lifted = self.lift_one(fr, &e);
+                        let df = self.delta_f_one(si, fr, &e, &lifted);
+                        e[fr * nd + kk] = 0.0;
+                        let ce = c_times(&s.law, self.cache[si].strain.push(df));
+                        let row = r.entry(fr * nd + kk).or_insert([0.0; 4]);
+                        for (m, x) in row.iter_mut().enumerate() {
+                            *x += s.volume * ddot(p.modes[j][m], ce);
+                        }
+                    }
+                }
+            }
+            for (&a, ra) in &r {
+                let ka: Vec<f64> = (0..4)
+                    .map(|m| (0..4).map(|q| p.kinv[m * 4 + q] * ra[q]).sum())
+                    .collect();
+                for (&b, rb) in &r {
+                    k[a * n + b] -= (0..4).map(|m| ka[m] * rb[m]).sum::<f64>();
+                }
+            }
+        }
+    }
+}
