@@ -7,7 +7,9 @@
 //! (`newton = 1`) and the scene's Newton, direct and CG solves, CPU and GPU.
 //!
 //! `cargo bench --bench frames` (or `cargo test --bench frames` for a quick
-//! debug-profile run). `VOXFRAME_BENCH_STEPS` sets the timed steps (default 30).
+//! debug-profile run). `VOXFRAME_BENCH_STEPS` sets the timed steps (default 30);
+//! `VOXFRAME_BENCH_ONLY="cpu 20 1 Direct"` runs only the rows whose
+//! "backend frames newton solver" contains that text (for profiling).
 
 use std::time::Instant;
 use voxframe::app;
@@ -53,27 +55,35 @@ fn run(
     solver: LinearSolver,
     steps: usize,
 ) {
+    let key = format!("{} {nf} {newton} {solver:?}", &label[..3]);
+    if std::env::var("VOXFRAME_BENCH_ONLY").is_ok_and(|f| !key.contains(&f)) {
+        return;
+    }
     let s = scene(nf, np);
     let mut m = model(exec, &s, newton, solver);
     m.step().expect("warm-up step");
     let t1 = Instant::now();
-    let (mut cg, mut fac) = (0, 0);
+    let (mut cg, mut fac, mut newt) = (0, 0, 0);
     for _ in 0..steps {
         let r = m.step().expect("step").cg;
         cg += r.iterations;
         fac += r.factorizations;
+        newt += r.newton_iterations;
     }
     // GPU steps keep the state on the device: the timing includes one read back.
     m.sync().expect("sync");
     let dt = t1.elapsed().as_secs_f64();
     println!(
-        "{label:<28} {nf:>2} frames {:>3} points {:>5} samples | newton {newton:>2} {:<6} | {:>8.1} steps/s | {:>6.1} CG it/step {:>5.2} fact/step",
+        "{label:<28} {nf:>2} frames {:>3} points {:>5} samples {:>4.1} infl/sample | newton {newton:>2} {:<6} | {:>8.1} steps/s | {:>6.1} CG it/step {:>5.2} fact/step {:>5.2} newton it/step",
         m.samples.points.len(),
         m.samples.samples.len(),
+        m.samples.samples.iter().map(|s| s.influences.len()).sum::<usize>() as f64
+            / m.samples.samples.len().max(1) as f64,
         format!("{solver:?}"),
         steps as f64 / dt,
         cg as f64 / steps as f64,
         fac as f64 / steps as f64,
+        newt as f64 / steps as f64,
     );
 }
 

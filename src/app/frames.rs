@@ -330,7 +330,8 @@ impl Simulation for FrameSim {
                     cg_iterations: r.cg.iterations,
                     residual: r.cg.relative_residual,
                     converged: r.cg.converged,
-                    newton_iterations: 0,
+                    newton_iterations: r.cg.newton_iterations,
+                    factorizations: r.cg.factorizations,
                 }
             }
             SolverMode::Static => {
@@ -340,6 +341,7 @@ impl Simulation for FrameSim {
                     residual: r.relative_residual,
                     converged: r.converged,
                     newton_iterations: r.newton_iterations,
+                    factorizations: 0,
                 }
             }
         })

@@ -162,6 +162,7 @@ impl Simulation for HexSim {
                     residual: r.cg.residual,
                     converged: r.cg.converged,
                     newton_iterations: r.newton_iterations,
+                    factorizations: 0,
                 }
             }
             SolverMode::Static => {
@@ -171,6 +172,7 @@ impl Simulation for HexSim {
                     residual: r.residual,
                     converged: true,
                     newton_iterations: r.newton_iterations,
+                    factorizations: 0,
                 }
             }
         })

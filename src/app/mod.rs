@@ -574,6 +574,8 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
             "cg_iterations_mean": cg.iter().sum::<usize>() as f64 / cg.len().max(1) as f64,
             "residuals": infos.iter().map(|i| i.residual).collect::<Vec<_>>(),
             "newton_iterations": infos.iter().map(|i| i.newton_iterations).collect::<Vec<_>>(),
+            "factorizations": infos.iter().map(|i| i.factorizations).collect::<Vec<_>>(),
+            "factorizations_mean": infos.iter().map(|i| i.factorizations).sum::<usize>() as f64 / infos.len().max(1) as f64,
             "all_converged": infos.iter().all(|i| i.converged),
             "warnings": warnings,
         }),

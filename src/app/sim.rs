@@ -10,6 +10,8 @@ pub struct StepInfo {
     pub residual: f64,
     pub converged: bool,
     pub newton_iterations: usize,
+    /// Dense factorisations (frames' direct solve; 0 for CG).
+    pub factorizations: usize,
 }
 
 /// A model the run loop can drive.

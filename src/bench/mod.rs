@@ -62,6 +62,7 @@ pub mod plot;
 pub mod scenes;
 pub mod stability;
 pub mod stability_frames;
+pub mod stability_long;
 
 use crate::error::{Error, Result};
 use crate::gpu::{BackendChoice, Exec, Gpu};

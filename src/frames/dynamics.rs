@@ -22,53 +22,6 @@ use super::model::{FrameModel, StaticReport, StepReport};
 use crate::error::{Error, Result};
 use crate::solve::{pcg, BlockJacobi, CgParams, LinearOperator};
 
-/// The incremental potential of one backward Euler step from `(q0, v0)`,
-/// `Ψ(v) = ½(v−v0)ᵀM(v−v0) + W(q(v)) − h f_extᵀv + ½hα vᵀMv + ½hβ vᵀK₀v`
-/// with `q(v)` the step's update ([`FrameModel::advance`]) and `K₀ = K_s(q0)`:
-/// `−∇Ψ` is the backward Euler residual, so its minimiser is the step.
-struct IncrementalPotential {
-    q0: super::state::FrameState,
-    mv0: Vec<f64>,
-    v0: Vec<f64>,
-    fext: Vec<f64>,
-    cache0: Vec<crate::material::PointStress>,
-}
-
-impl IncrementalPotential {
-    /// At the start state, with the forces (tangent cache) fresh.
-    fn new(m: &FrameModel, q0: &super::state::FrameState, v0: &[f64]) -> Self {
-        IncrementalPotential {
-            q0: q0.clone(),
-            mv0: m.mass_product(v0),
-            v0: v0.to_vec(),
-            fext: m.external_forces(1.0),
-            cache0: m.cache.clone(),
-        }
-    }
-
-    /// `(Ψ(v), −∇Ψ(v))`; leaves the model at `q(v)` with its forces fresh.
-    fn eval(&mut self, m: &mut FrameModel, v: &[f64]) -> (f64, Vec<f64>) {
-        let h = m.params.dt;
-        let (a, b) = (m.params.rayleigh_mass, m.params.rayleigh_stiffness);
-        m.state = self.q0.clone();
-        m.advance(v, h);
-        let (f, w) = m.forces();
-        std::mem::swap(&mut m.cache, &mut self.cache0);
-        let k0v = m.stiffness_product(v);
-        std::mem::swap(&mut m.cache, &mut self.cache0);
-        let mv = m.mass_product(v);
-        let dvm: Vec<f64> = (0..v.len()).map(|k| mv[k] - self.mv0[k]).collect();
-        let dv: Vec<f64> = (0..v.len()).map(|k| v[k] - self.v0[k]).collect();
-        // K₀ = ∂f/∂q is negative: K_s v = −k0v.
-        let psi = 0.5 * dot(&dv, &dvm) + w - h * dot(&self.fext, v) + 0.5 * h * a * dot(v, &mv)
-            - 0.5 * h * b * dot(v, &k0v);
-        let g = (0..v.len())
-            .map(|k| -(dvm[k] - h * (f[k] + self.fext[k] - a * mv[k] + b * k0v[k])))
-            .collect();
-        (psi, g)
-    }
-}
-
 /// `(cm M + ck K_s)` on free DOFs, identity on held ones (keeps it SPD).
 struct SystemOp<'a> {
     m: &'a FrameModel,
@@ -202,25 +155,37 @@ impl FrameModel {
         rhs: &[f64],
         exact: bool,
     ) -> Result<(Vec<f64>, CgReport)> {
+        self.linear_solve_keep(cm, ck, rhs, exact)
+            .map(|(x, r, _)| (x, r))
+    }
+
+    /// [`Self::linear_solve`], also handing back the factorisation of a
+    /// direct solve for reuse.
+    pub(crate) fn linear_solve_keep(
+        &self,
+        cm: f64,
+        ck: f64,
+        rhs: &[f64],
+        exact: bool,
+    ) -> Result<(Vec<f64>, CgReport, Option<super::direct::Factor>)> {
         if self.uses_direct() {
-            let mut x = self.direct_solve(cm, ck, rhs, exact)?;
+            let mut f = self.factorise(cm, ck, exact)?;
             let mut n = 1;
-            if x.is_none() {
-                x = self.direct_solve(cm, ck, rhs, false)?;
+            if f.is_none() {
+                f = self.factorise(cm, ck, false)?;
                 n += 1;
             }
-            let x = x.ok_or_else(|| Error::Model("frame system not solvable".into()))?;
-            return Ok((
-                x,
-                CgReport {
-                    converged: true,
-                    factorizations: n,
-                    ..Default::default()
-                },
-            ));
+            let f = f.ok_or_else(|| Error::Model("frame system not solvable".into()))?;
+            let x = f.solve(rhs, &self.free_mask())?;
+            let rep = CgReport {
+                converged: true,
+                factorizations: n,
+                ..Default::default()
+            };
+            return Ok((x, rep, Some(f)));
         }
         let inv = self.block_preconditioner(cm, ck);
-        self.cg_solve(cm, ck, &inv, rhs)
+        self.cg_solve(cm, ck, &inv, rhs).map(|(x, r)| (x, r, None))
     }
 
     /// One implicit Euler step. The first solve is the linearly implicit
@@ -248,63 +213,37 @@ impl FrameModel {
                 .sum::<f64>()
                 .sqrt()
         };
-        let r0 = free_norm(&rhs).max(1e-300);
-        let (dv, mut cg) = self.linear_solve(cm, ck, &rhs, false)?;
-        let (q0, v0, rot0) = (self.state.clone(), self.velocity.clone(), self.rot.clone());
-        let mut v: Vec<f64> = (0..self.ndof())
-            .map(|k| if mask[k] { v0[k] + dv[k] } else { 0.0 })
-            .collect();
         // The incremental potential is that of A-form DOFs (affine / quadratic
         // frames, linear blending); rigid frames' [v, ω] velocities and
         // quaternion update keep the plain iteration.
         let potential_form = self.params.newton_line_search
             && self.params.frame_type != super::FrameType::Rigid
             && self.params.blending == super::Blending::Linear;
+        let newton = self.params.newton_steps > 1 && potential_form;
+        // Newton converges to the backward Euler step from any SPD start
+        // matrix: the last step's factorisation serves while it converges
+        // fast (no assembly at all on most demo steps).
+        let kept = self.kept_factor.take().filter(|_| newton);
+        let (dv, mut cg, factor) = match kept {
+            Some(f) => (
+                f.solve(&rhs, &mask)?,
+                CgReport {
+                    converged: true,
+                    ..Default::default()
+                },
+                Some(f),
+            ),
+            None => self.linear_solve_keep(cm, ck, &rhs, false)?,
+        };
+        let (q0, v0, rot0) = (self.state.clone(), self.velocity.clone(), self.rot.clone());
+        let mut v: Vec<f64> = (0..self.ndof())
+            .map(|k| if mask[k] { v0[k] + dv[k] } else { 0.0 })
+            .collect();
         if self.params.newton_steps > 1 && !potential_form {
             self.plain_newton(&q0, &v0, &mut v, &mut cg)?;
-        } else if self.params.newton_steps > 1 {
-            let mut ip = IncrementalPotential::new(self, &q0, &v0);
-            // Start from the better of the linearised step and the coasting
-            // guess v0: after a large linearised step (a stiff part stretched
-            // by the linear update) Newton from v0 is far closer.
-            let (p0, g0) = ip.eval(self, &v0);
-            let (mut psi, mut g) = ip.eval(self, &v);
-            if !(psi <= p0) {
-                (v, psi, g) = (v0.clone(), p0, g0);
-                ip.eval(self, &v);
-            }
-            for _ in 1..self.params.newton_steps {
-                if free_norm(&g) <= self.params.newton_tolerance * r0 {
-                    break;
-                }
-                let (d, c2) = self.linear_solve(cm, ck, &g, true)?;
-                cg.iterations += c2.iterations;
-                cg.factorizations += c2.factorizations;
-                cg.relative_residual = c2.relative_residual;
-                cg.converged &= c2.converged;
-                let slope = dot(&g, &d);
-                if !(slope > 0.0) {
-                    break;
-                }
-                let mut alpha = 1.0;
-                loop {
-                    let vt: Vec<f64> = (0..v.len())
-                        .map(|k| if mask[k] { v[k] + alpha * d[k] } else { 0.0 })
-                        .collect();
-                    let (pt, gt) = ip.eval(self, &vt);
-                    let ok = pt <= psi - 1e-4 * alpha * slope;
-                    if ok || alpha < 1.0 / 64.0 {
-                        if ok {
-                            (v, psi, g) = (vt, pt, gt);
-                        }
-                        break;
-                    }
-                    alpha *= 0.5;
-                }
-                if alpha < 1.0 / 64.0 {
-                    break;
-                }
-            }
+        } else if newton {
+            let r0 = free_norm(&rhs).max(1e-300);
+            self.kept_factor = self.newton_line_search(&q0, &v0, &mut v, &mut cg, factor, r0)?;
         }
         self.state = q0;
         self.rot = rot0;
@@ -350,6 +289,7 @@ impl FrameModel {
                 .map(|k| -(mv[k] - mv0[k] - h * (f[k] + fext[k] - a * mv[k] + b * kv[k])))
                 .collect();
             let (d, c2) = self.linear_solve(cm, ck, &g, false)?;
+            cg.newton_iterations += 1;
             cg.iterations += c2.iterations;
             cg.factorizations += c2.factorizations;
             cg.relative_residual = c2.relative_residual;

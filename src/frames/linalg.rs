@@ -79,4 +79,6 @@ pub struct CgReport {
     pub converged: bool,
     /// Dense factorisations done instead of CG ([`super::direct`]).
     pub factorizations: usize,
+    /// Newton iterations after the linearised step (each one linear solve).
+    pub newton_iterations: usize,
 }

@@ -24,6 +24,7 @@ pub mod linalg;
 pub mod mapping;
 pub mod mass;
 pub mod model;
+pub mod newton;
 pub mod skin;
 pub mod state;
 

@@ -89,6 +89,8 @@ pub struct FrameModel {
     /// Elastic energy of the last force evaluation (CPU, or GPU at sync).
     pub(crate) last_energy: f64,
     pub(crate) enhanced: Option<super::enhanced::Enhanced>,
+    /// The last Newton factorisation, reused by the next step ([`super::newton`]).
+    pub(crate) kept_factor: Option<super::direct::Factor>,
     grid: VoxelGrid,
     weights: Weights,
 }
@@ -187,6 +189,7 @@ impl FrameModel {
             gpu_ahead: false,
             last_energy: 0.0,
             enhanced,
+            kept_factor: None,
             grid: grid.clone(),
             weights: weights.clone(),
             params,

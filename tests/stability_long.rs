@@ -1,0 +1,84 @@
+//! Long dynamic runs of the frame model (issue #13, item 5; criteria in
+//! `voxframe::bench::stability_long`): every shipped scene and the combined
+//! hard case, energy never rising by more than 1% of its scale and no frame
+//! below a fifth of its rest determinant.
+//!
+//! CI runs short variants (step counts below). `VOXFRAME_LONG=1 cargo test
+//! --release --test stability_long -- --nocapture` runs the 2000-step runs
+//! the issue asks for, CPU and GPU.
+
+mod common;
+use voxframe::bench::stability::ENERGY_TOL;
+use voxframe::bench::stability_long::{self as sl, LongRun, MIN_DET};
+use voxframe::gpu::Exec;
+
+fn long() -> bool {
+    std::env::var("VOXFRAME_LONG").as_deref() == Ok("1")
+}
+
+fn check(r: &LongRun) {
+    eprintln!(
+        "{:<24} {:<40} steps={} growth={:.2e} net={:.2e} min_det={:.3} fact/step={:.2} cg/step={:.1} {:.1}s | E {}",
+        r.case, r.backend, r.steps, r.energy_growth, r.net_energy_growth, r.min_det,
+        r.factorizations_per_step, r.cg_per_step, r.seconds,
+        r.energy.iter().map(|e| format!("{e:.4e}")).collect::<Vec<_>>().join(" ")
+    );
+    assert!(
+        r.energy_growth <= ENERGY_TOL,
+        "{} ({}): energy rose by {:.3e} of its scale",
+        r.case,
+        r.backend,
+        r.energy_growth
+    );
+    assert!(
+        r.min_det >= MIN_DET,
+        "{} ({}): a frame's linear part fell to det {:.3}",
+        r.case,
+        r.backend,
+        r.min_det
+    );
+}
+
+/// Steps per shipped scene: 2000 with `VOXFRAME_LONG=1`, else CI's `ci`.
+fn steps(ci: usize) -> usize {
+    if long() {
+        2000
+    } else {
+        ci
+    }
+}
+
+#[test]
+fn shipped_scenes_cpu() {
+    let files = sl::asset_files();
+    assert!(files.len() >= 3, "assets: {files:?}");
+    for f in files {
+        let s = sl::asset(&f).unwrap();
+        check(&sl::run(&f, &s, &Exec::Cpu, steps(60)).unwrap());
+    }
+}
+
+#[test]
+fn shipped_scenes_gpu() {
+    let Some(g) = common::gpu() else { return };
+    for f in sl::asset_files() {
+        let s = sl::asset(&f).unwrap();
+        check(&sl::run(&f, &s, &Exec::Gpu(g.gpu.clone()), steps(4)).unwrap());
+    }
+}
+
+/// Contrast 1e9, ν = 0.49, dt = 0.1 s together: backward Euler adds no energy.
+#[test]
+fn combined_hard_case_cpu() {
+    for c in [1e9, 1e13] {
+        let s = sl::combined_hard(c, 20).unwrap();
+        check(&sl::run(&format!("combined_{c:.0e}"), &s, &Exec::Cpu, 20).unwrap());
+    }
+}
+
+#[test]
+fn combined_hard_case_gpu() {
+    let Some(g) = common::gpu() else { return };
+    let s = sl::combined_hard(1e9, 20).unwrap();
+    check(&sl::run("combined_1e9", &s, &Exec::Gpu(g.gpu.clone()), steps(6)).unwrap());
+}
