@@ -46,7 +46,8 @@ impl FrameModel {
 
     /// Dense `K_s = −K` (ndof × ndof, row-major) at the state of the last
     /// [`Self::forces`], assembled per sample: 9 tangent evaluations, then
-    /// one column per local DOF. Equals [`Self::assemble_stiffness`] negated.
+    /// its blocks ([`super::assemble`]; one column per local DOF for rigid
+    /// frames and dual quaternions). Equals [`Self::assemble_stiffness`] negated.
     /// `geometric` adds the change-of-rotation term whatever the parameters say.
     pub fn assemble_positive_stiffness(&self, geometric: bool) -> Vec<f64> {
         self.assemble_ks(geometric, false)
@@ -61,12 +62,11 @@ impl FrameModel {
             return self.assemble_stiffness().iter().map(|v| -v).collect();
         }
         let nd = self.params.frame_type.dofs();
-        let mut k = vec![0.0; n * n];
+        let mut acc = super::assemble::Blocked::new(n, nd);
         let linear = self.params.blending == super::Blending::Linear
             && self.params.frame_type != super::FrameType::Rigid;
         let mut e = vec![0.0; n];
         let mut col = vec![0.0; n];
-        let mut local = Vec::new();
         for (si, s) in self.samples.samples.iter().enumerate() {
             // δP is linear in δF: its value on the 9 unit directions.
             let t: Vec<DMat3> = (0..9)
@@ -83,7 +83,7 @@ impl FrameModel {
                 })
                 .collect();
             if linear {
-                self.add_sample_block(si, &t, symmetrise, &mut k, &mut local);
+                self.add_sample_blocks(si, &t, symmetrise, &mut acc);
                 continue;
             }
             for &(fr, _, _) in &s.influences {
@@ -98,123 +98,14 @@ impl FrameModel {
                     for &(fr2, _, _) in &s.influences {
                         let fr2 = fr2 as usize;
                         for r in fr2 * nd..(fr2 + 1) * nd {
-                            k[r * n + fr * nd + kk] -= col[r];
+                            acc.full[r * n + fr * nd + kk] -= col[r];
                             col[r] = 0.0;
                         }
                     }
                 }
             }
         }
-        k
-    }
-
-    /// Adds sample `si`'s block of `K_s` (linear blending, A-form DOFs) to
-    /// the dense row-major `k`, from its tangent `t[u] = δP(e_u)`. DOFs are
-    /// the entries of A: a unit `(r', c')` of frame k gives
-    /// `δF = e_r' ⊗ G_k[c']`, so with `T_rr'[b'][b] = δP(e_r' ⊗ e_b)[r][b']`
-    /// the block of rows `(r, j, ·)` and columns `(r', k, ·)` is
-    /// `vol G T_rr' Gᵀ`, `G` the sample's influences' `G_k` stacked. It is
-    /// built in `local` (rows `(r, j, c)`, columns `(r', k, c')`: inner loops
-    /// along contiguous rows of all influences), then added to `k` (was one
-    /// `DMat3` column per DOF, written down strided columns: 56% of a
-    /// 20-frame step).
-    ///
-    /// A symmetric tangent (`T_r'r = T_rr'ᵀ`: hyperelastic laws without the
-    /// geometric term, or `symmetrise`, which takes its symmetric part)
-    /// gives `block(r', r) = block(r, r')ᵀ`: 6 of the 9 blocks are computed.
-    fn add_sample_block(
-        &self,
-        si: usize,
-        t: &[DMat3],
-        symmetrise: bool,
-        k: &mut [f64],
-        local: &mut Vec<f64>,
-    ) {
-        let s = &self.samples.samples[si];
-        let (n, nd, d) = (self.ndof(), self.params.frame_type.dofs(), self.state.d());
-        let g = &self.g[si];
-        let md = s.influences.len() * d;
-        // tt[r][r'][b'][b]
-        let mut tt = [[[[0.0f64; 3]; 3]; 3]; 3];
-        for (b, rp) in (0..3).flat_map(|b| (0..3).map(move |rp| (b, rp))) {
-            let dp = t[b * 3 + rp];
-            for r in 0..3 {
-                for bq in 0..3 {
-                    tt[r][rp][bq][b] = dp.col(bq)[r];
-                }
-            }
-        }
-        // gs[(k, c)][b] = G_k[c][b] and its transpose gt[b][(k, c)].
-        let gs: Vec<f64> = g.iter().flat_map(|gk| gk.iter().copied()).collect();
-        let mut gt = vec![0.0f64; 3 * md];
-        for kc in 0..md {
-            for b in 0..3 {
-                gt[b * md + kc] = gs[kc * 3 + b];
-            }
-        }
-        let idx = |r: usize, rp: usize, bq: usize, b: usize| (r, rp, bq, b);
-        let mut asym = 0.0f64;
-        let mut big = 0.0f64;
-        for (r, rp, bq, b) in (0..81).map(|u| idx(u / 27, u / 9 % 3, u / 3 % 3, u % 3)) {
-            let (x, y) = (tt[r][rp][bq][b], tt[rp][r][b][bq]);
-            asym = asym.max((x - y).abs());
-            big = big.max(x.abs());
-            if symmetrise && (r, bq) < (rp, b) {
-                let m = 0.5 * (x + y);
-                tt[r][rp][bq][b] = m;
-                tt[rp][r][b][bq] = m;
-            }
-        }
-        let symmetric = symmetrise || asym <= 1e-13 * big;
-        let w = 3 * md;
-        if local.len() < w * w {
-            local.resize(w * w, 0.0);
-        }
-        let (g0, rest) = gt.split_at(md);
-        let (g1, g2) = rest.split_at(md);
-        for r in 0..3 {
-            for (rp, m3) in tt[r].iter().enumerate() {
-                if symmetric && rp < r {
-                    // block(r, r') = block(r', r)ᵀ, computed already.
-                    for jc in 0..md {
-                        for kc in 0..md {
-                            local[(r * md + jc) * w + rp * md + kc] =
-                                local[(rp * md + kc) * w + r * md + jc];
-                        }
-                    }
-                    continue;
-                }
-                for jc in 0..md {
-                    // h[b] = vol Σ_b' G[jc][b'] T_rr'[b'][b]
-                    let gj = &gs[jc * 3..jc * 3 + 3];
-                    let h: [f64; 3] = std::array::from_fn(|b| {
-                        s.volume * (gj[0] * m3[0][b] + gj[1] * m3[1][b] + gj[2] * m3[2][b])
-                    });
-                    let row = (r * md + jc) * w + rp * md;
-                    let dst = &mut local[row..row + md];
-                    for (kc, out) in dst.iter_mut().enumerate() {
-                        *out = h[0] * g0[kc] + h[1] * g1[kc] + h[2] * g2[kc];
-                    }
-                }
-            }
-        }
-        for (j, &(fj, _, _)) in s.influences.iter().enumerate() {
-            for r in 0..3 {
-                for c in 0..d {
-                    let row = (fj as usize * nd + r * d + c) * n;
-                    let lrow = (r * md + j * d + c) * w;
-                    for rp in 0..3 {
-                        for (kk, &(fk, _, _)) in s.influences.iter().enumerate() {
-                            let col = row + fk as usize * nd + rp * d;
-                            let src = &local[lrow + rp * md + kk * d..][..d];
-                            for (o, v) in k[col..col + d].iter_mut().zip(src) {
-                                *o += v;
-                            }
-                        }
-                    }
-                }
-            }
-        }
+        acc.finish()
     }
 
     /// Factorises `cm M + ck K_s` on free DOFs (identity rows on held ones)

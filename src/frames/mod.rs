@@ -12,6 +12,7 @@
 //! - Elastic forces are `f = −∂W/∂q`; [`model::FrameModel::stiffness_product`]
 //!   returns `K v` with `K = ∂f/∂q` (negative semi-definite).
 
+pub mod assemble;
 pub mod basis;
 pub mod direct;
 pub mod dual_quat;
