@@ -126,8 +126,21 @@ pub fn min_det(sim: &FrameSim) -> f64 {
 /// Runs `steps` dynamic steps of `scene` on `exec`, reading the state back
 /// after each (GPU) to track energy and frames.
 pub fn run(case: &str, scene: &Scene, exec: &Exec, steps: usize) -> Result<LongRun> {
+    run_with(case, scene, exec, steps, |_| {})
+}
+
+/// [`run`] with the built simulation adjusted by `tweak` first (diagnosis:
+/// e.g. the model's parameters).
+pub fn run_with(
+    case: &str,
+    scene: &Scene,
+    exec: &Exec,
+    steps: usize,
+    tweak: impl FnOnce(&mut FrameSim),
+) -> Result<LongRun> {
     let t0 = std::time::Instant::now();
     let mut sim = build(scene, exec)?;
+    tweak(&mut sim);
     let mut es = vec![sim.energy()?];
     let mut det = min_det(&sim);
     let (mut fac, mut cg) = (0usize, 0usize);

@@ -13,11 +13,11 @@ use faer::linalg::solvers::Solve;
 use glam::DMat3;
 
 /// Largest system (DOFs) solved directly by [`LinearSolver::Auto`].
-/// `cargo bench --bench frames` (release, 2 cores, demo steak, linearised
-/// step): direct vs CG 2145 vs 1441 steps/s at 36 DOFs, 238 vs 118 at 120,
-/// 68 vs 36 at 240 (the largest measured). Above, the O(n³) factorisation
-/// (≈ 70 Mflop at 600 DOFs) is estimated to lose to ~20 CG products; 600 is
-/// that estimate, not a measurement.
+/// `cargo bench --bench frames` (release, 2 shared cores, demo steak,
+/// linearised step, docs/bench/frames.md): direct vs CG 2.0× at 36 DOFs,
+/// 3.1× at 120, 2.9× at 240 (the largest measured). Above, the O(n³)
+/// factorisation (≈ 70 Mflop at 600 DOFs) is estimated to lose to ~20 CG
+/// products; 600 is that estimate, not a measurement.
 pub const DIRECT_MAX_DOFS: usize = 600;
 
 /// How the frame model solves its linear systems.
@@ -46,7 +46,7 @@ impl FrameModel {
 
     /// Dense `K_s = −K` (ndof × ndof, row-major) at the state of the last
     /// [`Self::forces`], assembled per sample: 9 tangent evaluations, then
-    /// its blocks ([`super::assemble`]; one column per local DOF for rigid
+    /// its blocks (`frames/assemble.rs`; one column per local DOF for rigid
     /// frames and dual quaternions). Equals [`Self::assemble_stiffness`] negated.
     /// `geometric` adds the change-of-rotation term whatever the parameters say.
     pub fn assemble_positive_stiffness(&self, geometric: bool) -> Vec<f64> {

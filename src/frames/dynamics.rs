@@ -193,7 +193,9 @@ impl FrameModel {
     /// minimises the step's incremental potential
     /// ([`Self::incremental_potential`]) with a backtracking line search,
     /// until the residual falls below `newton_tolerance` of the first
-    /// right-hand side. Its minimiser is the backward Euler step, which does
+    /// right-hand side (`frames/newton.rs`). Direct solves keep their
+    /// factorisation across iterations and steps while it converges fast:
+    /// the demo steak's Newton takes 0.17 factorisations per step (was 2). Its minimiser is the backward Euler step, which does
     /// not add energy; undamped full Newton steps near the stiff bone of the
     /// steak did not converge (residual ~1 after 12 iterations) and gained
     /// up to 1.4 J. On a GPU model: `newton_steps` fixed linearisations, the

@@ -12,7 +12,7 @@
 //! - Elastic forces are `f = −∂W/∂q`; [`model::FrameModel::stiffness_product`]
 //!   returns `K v` with `K = ∂f/∂q` (negative semi-definite).
 
-pub mod assemble;
+mod assemble;
 pub mod basis;
 pub mod direct;
 pub mod dual_quat;
@@ -25,7 +25,7 @@ pub mod linalg;
 pub mod mapping;
 pub mod mass;
 pub mod model;
-pub mod newton;
+mod newton;
 pub mod skin;
 pub mod state;
 

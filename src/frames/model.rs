@@ -89,7 +89,7 @@ pub struct FrameModel {
     /// Elastic energy of the last force evaluation (CPU, or GPU at sync).
     pub(crate) last_energy: f64,
     pub(crate) enhanced: Option<super::enhanced::Enhanced>,
-    /// The last Newton factorisation, reused by the next step ([`super::newton`]).
+    /// The last Newton factorisation, reused by the next step (`frames/newton.rs`).
     pub(crate) kept_factor: Option<super::direct::Factor>,
     grid: VoxelGrid,
     weights: Weights,
@@ -734,6 +734,7 @@ impl FrameModel {
         self.velocity.fill(0.0);
         self.rot.fill(DQuat::IDENTITY);
         self.gpu_ahead = false;
+        self.kept_factor = None;
         self.forces();
     }
 }
