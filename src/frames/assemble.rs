@@ -84,8 +84,8 @@ impl FrameModel {
         for (b, rp) in (0..3).flat_map(|b| (0..3).map(move |rp| (b, rp))) {
             let dp = t[b * 3 + rp];
             for (r, row) in tt.iter_mut().enumerate() {
-                for bq in 0..3 {
-                    row[rp][bq][b] = dp.col(bq)[r];
+                for (bq, x) in row[rp].iter_mut().enumerate() {
+                    x[b] = dp.col(bq)[r];
                 }
             }
         }

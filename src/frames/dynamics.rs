@@ -207,14 +207,6 @@ impl FrameModel {
         let t0 = std::time::Instant::now();
         let (cm, ck, rhs, energy) = self.euler_system();
         let mask = self.free_mask();
-        let free_norm = |g: &[f64]| {
-            g.iter()
-                .zip(&mask)
-                .filter(|x| *x.1)
-                .map(|x| x.0 * x.0)
-                .sum::<f64>()
-                .sqrt()
-        };
         // The incremental potential is that of A-form DOFs (affine / quadratic
         // frames, linear blending); rigid frames' [v, ω] velocities and
         // quaternion update keep the plain iteration.
@@ -244,7 +236,7 @@ impl FrameModel {
         if self.params.newton_steps > 1 && !potential_form {
             self.plain_newton(&q0, &v0, &mut v, &mut cg)?;
         } else if newton {
-            let r0 = free_norm(&rhs).max(1e-300);
+            let r0 = super::newton::free_norm(&mask, &rhs).max(1e-300);
             self.kept_factor = self.newton_line_search(&q0, &v0, &mut v, &mut cg, factor, r0)?;
         }
         self.state = q0;
@@ -270,10 +262,7 @@ impl FrameModel {
         v: &mut [f64],
         cg: &mut CgReport,
     ) -> Result<()> {
-        let (cm, ck) = (
-            1.0 + self.params.dt * self.params.rayleigh_mass,
-            self.params.dt * self.params.rayleigh_stiffness + self.params.dt * self.params.dt,
-        );
+        let (cm, ck) = self.euler_coefficients();
         let mask = self.free_mask();
         let h = self.params.dt;
         let (a, b) = (self.params.rayleigh_mass, self.params.rayleigh_stiffness);

@@ -60,7 +60,28 @@ impl IncrementalPotential {
     }
 }
 
+/// `‖g‖` over the free DOFs (`mask`).
+pub(super) fn free_norm(mask: &[bool], g: &[f64]) -> f64 {
+    g.iter()
+        .zip(mask)
+        .filter(|x| *x.1)
+        .map(|x| x.0 * x.0)
+        .sum::<f64>()
+        .sqrt()
+}
+
 impl FrameModel {
+    /// `(cm, ck) = (1 + hα, hβ + h²)`: the implicit Euler system's mass and
+    /// stiffness coefficients.
+    pub(crate) fn euler_coefficients(&self) -> (f64, f64) {
+        let (h, a, b) = (
+            self.params.dt,
+            self.params.rayleigh_mass,
+            self.params.rayleigh_stiffness,
+        );
+        (1.0 + h * a, h * b + h * h)
+    }
+
     /// Minimises the step's incremental potential from the linearised step
     /// `v` (the better of it and the coasting guess `v0`), until the free
     /// residual falls below `newton_tolerance · r0` or `newton_steps − 1`
@@ -78,26 +99,17 @@ impl FrameModel {
         factor: Option<Factor>,
         r0: f64,
     ) -> Result<Option<Factor>> {
-        let (cm, ck) = (
-            1.0 + self.params.dt * self.params.rayleigh_mass,
-            self.params.dt * self.params.rayleigh_stiffness + self.params.dt * self.params.dt,
-        );
+        let (cm, ck) = self.euler_coefficients();
         let mask = self.free_mask();
-        let free_norm = |g: &[f64]| {
-            g.iter()
-                .zip(&mask)
-                .filter(|x| *x.1)
-                .map(|x| x.0 * x.0)
-                .sum::<f64>()
-                .sqrt()
-        };
+        let free_norm = |g: &[f64]| free_norm(&mask, g);
         let mut ip = IncrementalPotential::new(self, q0, v0);
         // Start from the better of the linearised step and the coasting
         // guess v0: after a large linearised step (a stiff part stretched
         // by the linear update) Newton from v0 is far closer.
         let (p0, g0) = ip.eval(self, v0);
         let (mut psi, mut g) = ip.eval(self, v);
-        if !(psi <= p0) {
+        use std::cmp::Ordering::{Equal, Less};
+        if !matches!(psi.partial_cmp(&p0), Some(Less | Equal)) {
             (*v, psi, g) = (v0.to_vec(), p0, g0);
             ip.eval(self, v);
         }
@@ -124,19 +136,21 @@ impl FrameModel {
             let slope = dot(&g, &d);
             let mut alpha = 1.0;
             let mut ok = false;
-            while slope > 0.0 {
-                let vt: Vec<f64> = (0..v.len())
-                    .map(|k| if mask[k] { v[k] + alpha * d[k] } else { 0.0 })
-                    .collect();
-                let (pt, gt) = ip.eval(self, &vt);
-                ok = pt <= psi - 1e-4 * alpha * slope;
-                if ok {
-                    (*v, psi, g) = (vt, pt, gt);
+            if slope > 0.0 {
+                loop {
+                    let vt: Vec<f64> = (0..v.len())
+                        .map(|k| if mask[k] { v[k] + alpha * d[k] } else { 0.0 })
+                        .collect();
+                    let (pt, gt) = ip.eval(self, &vt);
+                    ok = pt <= psi - 1e-4 * alpha * slope;
+                    if ok {
+                        (*v, psi, g) = (vt, pt, gt);
+                    }
+                    if ok || alpha < 1.0 / 64.0 {
+                        break;
+                    }
+                    alpha *= 0.5;
                 }
-                if ok || alpha < 1.0 / 64.0 {
-                    break;
-                }
-                alpha *= 0.5;
             }
             if !ok {
                 // A stale factorisation may give a poor direction: retry
