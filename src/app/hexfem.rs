@@ -163,6 +163,7 @@ impl Simulation for HexSim {
                     residual: r.cg.residual,
                     converged: r.cg.converged,
                     newton_iterations: r.newton_iterations,
+                    factorizations: 0,
                 }
             }
             SolverMode::Static => {
@@ -172,6 +173,7 @@ impl Simulation for HexSim {
                     residual: r.residual,
                     converged: true,
                     newton_iterations: r.newton_iterations,
+                    factorizations: 0,
                 }
             }
         })

@@ -13,11 +13,11 @@ use faer::linalg::solvers::Solve;
 use glam::DMat3;
 
 /// Largest system (DOFs) solved directly by [`LinearSolver::Auto`].
-/// `cargo bench --bench frames` (release, 2 cores, demo steak, linearised
-/// step): direct vs CG 2145 vs 1441 steps/s at 36 DOFs, 238 vs 118 at 120,
-/// 68 vs 36 at 240 (the largest measured). Above, the O(n³) factorisation
-/// (≈ 70 Mflop at 600 DOFs) is estimated to lose to ~20 CG products; 600 is
-/// that estimate, not a measurement.
+/// `cargo bench --bench frames` (release, 2 shared cores, demo steak,
+/// linearised step, docs/bench/frames.md): direct vs CG 2.0× at 36 DOFs,
+/// 3.1× at 120, 2.9× at 240 (the largest measured). Above, the O(n³)
+/// factorisation (≈ 70 Mflop at 600 DOFs) is estimated to lose to ~20 CG
+/// products; 600 is that estimate, not a measurement.
 pub const DIRECT_MAX_DOFS: usize = 600;
 
 /// How the frame model solves its linear systems.
@@ -46,15 +46,22 @@ impl FrameModel {
 
     /// Dense `K_s = −K` (ndof × ndof, row-major) at the state of the last
     /// [`Self::forces`], assembled per sample: 9 tangent evaluations, then
-    /// one column per local DOF. Equals [`Self::assemble_stiffness`] negated.
+    /// its blocks (`frames/assemble.rs`; one column per local DOF for rigid
+    /// frames and dual quaternions). Equals [`Self::assemble_stiffness`] negated.
     /// `geometric` adds the change-of-rotation term whatever the parameters say.
     pub fn assemble_positive_stiffness(&self, geometric: bool) -> Vec<f64> {
+        self.assemble_ks(geometric, false)
+    }
+
+    /// [`Self::assemble_positive_stiffness`]; with `symmetrise` its
+    /// symmetric part (linear blending: each sample's tangent symmetrised).
+    fn assemble_ks(&self, geometric: bool, symmetrise: bool) -> Vec<f64> {
         let n = self.ndof();
         // Enhanced strain (corotational Hooke, no geometric term): the plain
         // per-sample assembly plus its condensed correction per group.
         let geometric = geometric && self.enhanced.is_none();
         let nd = self.params.frame_type.dofs();
-        let mut k = vec![0.0; n * n];
+        let mut acc = super::assemble::Blocked::new(n, nd);
         let linear = self.params.blending == super::Blending::Linear
             && self.params.frame_type != super::FrameType::Rigid;
         let mut e = vec![0.0; n];
@@ -75,34 +82,7 @@ impl FrameModel {
                 })
                 .collect();
             if linear {
-                // DOFs are the entries of A: a unit (r', c') of frame k gives
-                // δF = e_r' ⊗ G_k[c'], and K_s[(j,r,c),(k,r',c')] = vol δP_r · G_j[c].
-                let d = self.state.d();
-                for (kk, &(fk, _, _)) in s.influences.iter().enumerate() {
-                    let gk = &self.g[si][kk];
-                    for cp in 0..d {
-                        for rp in 0..3 {
-                            let dp = (0..3).fold(DMat3::ZERO, |acc, bp| {
-                                acc + t[bp * 3 + rp] * gk[cp * 3 + bp]
-                            });
-                            let col = fk as usize * nd + rp * d + cp;
-                            for (j, &(fj, _, _)) in s.influences.iter().enumerate() {
-                                let gj = &self.g[si][j];
-                                for r in 0..3 {
-                                    let row = dp.row(r) * s.volume;
-                                    for c in 0..d {
-                                        let gc = glam::DVec3::new(
-                                            gj[c * 3],
-                                            gj[c * 3 + 1],
-                                            gj[c * 3 + 2],
-                                        );
-                                        k[(fj as usize * nd + r * d + c) * n + col] += row.dot(gc);
-                                    }
-                                }
-                            }
-                        }
-                    }
-                }
+                self.add_sample_blocks(si, &t, symmetrise, &mut acc);
                 continue;
             }
             for &(fr, _, _) in &s.influences {
@@ -117,37 +97,36 @@ impl FrameModel {
                     for &(fr2, _, _) in &s.influences {
                         let fr2 = fr2 as usize;
                         for r in fr2 * nd..(fr2 + 1) * nd {
-                            k[r * n + fr * nd + kk] -= col[r];
+                            acc.full[r * n + fr * nd + kk] -= col[r];
                             col[r] = 0.0;
                         }
                     }
                 }
             }
         }
+        let mut k = acc.finish();
         self.add_enhanced_stiffness(&mut k);
         k
     }
 
-    /// Solves `(cm M + ck K_s) x = rhs` on free DOFs (held DOFs: x = 0) by a
-    /// dense factorisation of the assembled system. With `exact` the tangent
+    /// Factorises `cm M + ck K_s` on free DOFs (identity rows on held ones)
+    /// at the state of the last [`Self::forces`]. With `exact` the tangent
     /// includes the geometric term (the exact Hessian of the corotational
     /// energy, which Newton needs to converge near rigid parts), and `None`
     /// comes back when that system is not positive definite; otherwise
     /// Cholesky with an LU fallback.
-    pub(crate) fn direct_solve(
-        &self,
-        cm: f64,
-        ck: f64,
-        rhs: &[f64],
-        exact: bool,
-    ) -> Result<Option<Vec<f64>>> {
+    pub(crate) fn factorise(&self, cm: f64, ck: f64, exact: bool) -> Result<Option<Factor>> {
         let n = self.ndof();
         let mask = self.free_mask();
-        let ks = self.assemble_positive_stiffness(exact || self.params.geometric_stiffness);
         // The exact tangent is a Hessian (symmetric); its assembly is only up
         // to the geometric term's own asymmetry: symmetrised.
+        let blocks = self.enhanced.is_none()
+            && self.params.blending == super::Blending::Linear
+            && self.params.frame_type != super::FrameType::Rigid;
+        let ks = self.assemble_ks(exact || self.params.geometric_stiffness, exact && blocks);
+        let sym = exact && !blocks;
         let a = self.shifted_dense(cm, &mask, |r, c| {
-            ck * if exact {
+            ck * if sym {
                 0.5 * (ks[r * n + c] + ks[c * n + r])
             } else {
                 ks[r * n + c]
@@ -160,16 +139,13 @@ impl FrameModel {
         let symmetric =
             (0..n).all(|r| (0..r).all(|c| (a[(r, c)] - a[(c, r)]).abs() <= 1e-10 * ck * big));
         if !exact && !symmetric {
-            let x = a.partial_piv_lu().solve(&b_of(rhs, &mask));
-            return finite((0..n).map(|r| x[(r, 0)]).collect()).map(Some);
+            return Ok(Some(Factor::Lu(a.partial_piv_lu())));
         }
-        let b = b_of(rhs, &mask);
-        let x = match a.llt(faer::Side::Lower) {
-            Ok(llt) => llt.solve(&b),
-            Err(_) if exact => return Ok(None),
-            Err(_) => a.partial_piv_lu().solve(&b),
-        };
-        finite((0..n).map(|r| x[(r, 0)]).collect()).map(Some)
+        Ok(match a.llt(faer::Side::Lower) {
+            Ok(llt) => Some(Factor::Llt(llt)),
+            Err(_) if exact => None,
+            Err(_) => Some(Factor::Lu(a.partial_piv_lu())),
+        })
     }
 
     /// The dense system `cm M + k(r, c)` on the free DOFs, identity rows and
@@ -194,6 +170,26 @@ impl FrameModel {
             };
             cm * m + k(r, c)
         })
+    }
+}
+
+/// A factorised frame system (Cholesky, or LU where it is not symmetric
+/// positive definite): kept across a step's Newton iterations, which reuse
+/// it while it converges fast enough ([`FrameModel::step`]).
+pub(crate) enum Factor {
+    Llt(faer::linalg::solvers::Llt<f64>),
+    Lu(faer::linalg::solvers::PartialPivLu<f64>),
+}
+
+impl Factor {
+    /// `x` with `A x = rhs` on free DOFs (`mask`), zero on held ones.
+    pub(crate) fn solve(&self, rhs: &[f64], mask: &[bool]) -> Result<Vec<f64>> {
+        let b = b_of(rhs, mask);
+        let x = match self {
+            Factor::Llt(f) => f.solve(&b),
+            Factor::Lu(f) => f.solve(&b),
+        };
+        finite((0..rhs.len()).map(|r| x[(r, 0)]).collect())
     }
 }
 

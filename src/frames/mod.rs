@@ -12,6 +12,7 @@
 //! - Elastic forces are `f = −∂W/∂q`; [`model::FrameModel::stiffness_product`]
 //!   returns `K v` with `K = ∂f/∂q` (negative semi-definite).
 
+mod assemble;
 pub mod basis;
 pub mod cut;
 pub mod direct;
@@ -25,6 +26,7 @@ pub mod linalg;
 pub mod mapping;
 pub mod mass;
 pub mod model;
+mod newton;
 pub mod skin;
 pub mod state;
 
