@@ -27,6 +27,7 @@ pub mod scene;
 pub mod shape;
 pub mod solve;
 pub mod stages;
+pub mod view;
 pub mod voxel;
 pub mod vtk;
 

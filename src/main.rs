@@ -1,4 +1,4 @@
-//! The `voxframe` command line: run, prepare, demo, info.
+//! The `voxframe` command line: run, prepare, demo, info, bench, view.
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -60,6 +60,23 @@ enum Cmd {
     },
     /// List the GPU adapters wgpu finds (honours WGPU_BACKEND).
     Info,
+    /// Open SCENE in a window: orbit, pull the body with the mouse, play and step.
+    #[cfg(feature = "viewer")]
+    View {
+        scene: PathBuf,
+        /// auto simulates on the window's adapter unless it is a software one.
+        #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+        backend: BackendChoice,
+        /// Start playing at once.
+        #[arg(long)]
+        play: bool,
+        /// Quit after N frames, printing the mean frame and step times.
+        #[arg(long)]
+        frames: Option<usize>,
+        /// Write the last frame (panel included) to this PNG (default: after 60 frames).
+        #[arg(long)]
+        screenshot: Option<PathBuf>,
+    },
     /// Speed against error on the validation scenes: bench.json, bench.md, speed_vs_error.png.
     Bench {
         #[arg(long)]
@@ -96,6 +113,20 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.cmd {
         Cmd::Info => voxframe::app::info(),
+        #[cfg(feature = "viewer")]
+        Cmd::View {
+            scene,
+            backend,
+            play,
+            frames,
+            screenshot,
+        } => voxframe::view::window::run(voxframe::view::window::ViewOptions {
+            scene,
+            backend,
+            play,
+            frames: frames.or(screenshot.as_ref().map(|_| 60)),
+            screenshot,
+        }),
         Cmd::Run {
             scene,
             out,

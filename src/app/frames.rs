@@ -264,6 +264,10 @@ pub struct FrameSim {
     pub model: FrameModel,
     pub shapes: Shapes,
     mesh: usize,
+    /// The surface's index buffer (GPU path, see [`Simulation::surface_indices`]).
+    indices: Option<wgpu::Buffer>,
+    /// Number of the scene's own point loads (a drag load comes after them).
+    scene_loads: usize,
 }
 
 impl FrameSim {
@@ -292,11 +296,28 @@ impl FrameSim {
             }
         }
         let mesh = model.attach_mesh(surface_rest)?;
+        let scene_loads = model.loads.len();
         Ok(FrameSim {
             model,
             shapes,
             mesh,
+            indices: None,
+            scene_loads,
         })
+    }
+
+    /// Uploads the surface's triangles as an index buffer (GPU path only).
+    pub fn with_indices(mut self, exec: &Exec, triangles: &[[u32; 3]]) -> FrameSim {
+        if let (Exec::Gpu(g), false) = (exec, triangles.is_empty()) {
+            let usage = wgpu::BufferUsages::INDEX;
+            self.indices = Some(crate::gpu::buffer::with_usage(
+                g,
+                "surface-indices",
+                triangles,
+                usage,
+            ));
+        }
+        self
     }
 }
 
@@ -356,6 +377,25 @@ impl Simulation for FrameSim {
     }
     fn surface_vertices(&self) -> Option<&wgpu::Buffer> {
         self.model.mesh_vertex_buffer(self.mesh)
+    }
+    fn surface_indices(&self) -> Option<&wgpu::Buffer> {
+        self.surface_vertices().and(self.indices.as_ref())
+    }
+    fn set_drag_load(&mut self, drag: Option<([f64; 3], [f64; 3])>) -> Result<()> {
+        self.model.truncate_loads(self.scene_loads);
+        match drag {
+            Some((x, f)) => self.model.add_load(x, f),
+            None => Ok(()),
+        }
+    }
+    fn set_time_step(&mut self, dt: f64) -> Result<()> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(crate::error::Error::Model(format!(
+                "dt must be > 0, got {dt}"
+            )));
+        }
+        self.model.params.dt = dt;
+        Ok(())
     }
     fn deform(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]> {
         self.model

@@ -328,9 +328,16 @@ pub fn build_model(
         ModelKind::Frames => {
             let sh = frames::shapes(scene, exec, &p.grid, &p.lame.compliance, &mut p.stages)?;
             let grid = &p.grid;
+            // Indices only for the mesh whose vertices the model skins.
+            let same = rest.len() == p.surface.visual.positions.len();
+            let tris: &[[u32; 3]] = if same {
+                &p.surface.visual.triangles
+            } else {
+                &[]
+            };
             Ok(p.stages.run("model", || {
                 frames::FrameSim::build(scene, exec, grid, sh, rest)
-                    .map(|m| Box::new(m) as Box<dyn Simulation>)
+                    .map(|m| Box::new(m.with_indices(exec, tris)) as Box<dyn Simulation>)
             })?)
         }
     }

@@ -12,13 +12,31 @@ pub struct StepInfo {
     pub newton_iterations: usize,
 }
 
+/// How a render pipeline reads [`Simulation::surface_vertices`]: one
+/// `vec4<f32>` per vertex (stride 16), xyz at `@location(0)` as `vec3<f32>`.
+pub const SURFACE_VERTEX_LAYOUT: wgpu::VertexBufferLayout<'static> = wgpu::VertexBufferLayout {
+    array_stride: 16,
+    step_mode: wgpu::VertexStepMode::Vertex,
+    attributes: &[wgpu::VertexAttribute {
+        format: wgpu::VertexFormat::Float32x3,
+        offset: 0,
+        shader_location: 0,
+    }],
+};
+
 /// A model the run loop can drive.
 pub trait Simulation {
     fn frames(&self) -> usize;
     fn integration_points(&self) -> usize;
     /// Model-specific facts for report.json.
     fn extra(&self) -> serde_json::Value;
-    /// One implicit Euler step, or (static) a solve to equilibrium.
+    /// One implicit Euler step, or (static) a solve to equilibrium. On the GPU
+    /// path the step records and submits its own command buffers on the
+    /// queue voxframe was given ([`crate::gpu::Gpu::from_device`]: the
+    /// application's), so work the application submits afterwards sees the
+    /// new state in queue order. It cannot record into the application's
+    /// encoder: the CG solve reads a few residual scalars back every
+    /// `check_every` iterations to decide when to stop.
     fn step(&mut self, mode: SolverMode) -> Result<StepInfo>;
     /// Brings GPU-resident state to the host (no-op on the CPU path).
     fn sync(&mut self) -> Result<()>;
@@ -33,6 +51,28 @@ pub trait Simulation {
     /// deforms the surface on the host (hexfem; use [`Self::deform`]).
     fn surface_vertices(&self) -> Option<&wgpu::Buffer> {
         None
+    }
+    /// With [`Self::surface_vertices`], the surface's triangles as an index
+    /// buffer: `3 × triangles` `u32` (`wgpu::IndexFormat::Uint32`), in the
+    /// mesh's triangle order, with `INDEX` usage; draw with
+    /// `draw_indexed(0..3 * triangles, 0, 0..1)`. `None` where the vertices are not
+    /// on the GPU.
+    fn surface_indices(&self) -> Option<&wgpu::Buffer> {
+        None
+    }
+    /// Sets (or, with `None`, removes) one extra world force `(rest point,
+    /// force N)` on top of the scene's `[[load]]`s, through the same path (the
+    /// viewer's drag spring). Takes effect at the next step.
+    fn set_drag_load(&mut self, _drag: Option<([f64; 3], [f64; 3])>) -> Result<()> {
+        Err(crate::error::Error::Model(
+            "drag: this model takes no runtime loads (frames models do)".into(),
+        ))
+    }
+    /// Changes the time step of the following dynamic steps.
+    fn set_time_step(&mut self, _dt: f64) -> Result<()> {
+        Err(crate::error::Error::Model(
+            "this model's time step is fixed at build (edit [solver] dt)".into(),
+        ))
     }
     /// Writes the model's own fields for inspection (frames: distance, cells, weights).
     fn inspect(&self, _dir: &std::path::Path, _grid: &crate::voxel::VoxelGrid) -> Result<()> {

@@ -619,6 +619,16 @@ impl FrameModel {
         Ok(())
     }
 
+    /// Keeps the first `keep` point loads and drops the rest (how a changing
+    /// force, the viewer's drag, is replaced); the GPU's external force is
+    /// rebuilt at the next step.
+    pub fn truncate_loads(&mut self, keep: usize) {
+        self.loads.truncate(keep);
+        if let Some(g) = &mut self.gpu {
+            g.loads_uploaded = None;
+        }
+    }
+
     /// Per-vertex weights of rest points (e.g. a surface mesh).
     pub fn skin_weights(&self, points: &[[f32; 3]]) -> Result<SkinWeights> {
         let rest: Vec<DVec3> = points

@@ -18,6 +18,7 @@ use crate::error::{Error, Result};
 use crate::gpu::{buffer, Gpu};
 use crate::mesh::TriMesh;
 use crate::render::slices::{colormap, write_rgb};
+use crate::render::target::{surface_pipeline, Offscreen, COLOR_FORMAT};
 use glam::{Mat4, Vec3, Vec4};
 use std::path::Path;
 
@@ -257,148 +258,29 @@ pub fn render_rgb(gpu: &Gpu, mesh: &TriMesh, o: &RenderOptions) -> Result<(Vec<u
     let vbuf = buffer::with_usage(gpu, "render-vertices", &verts, wgpu::BufferUsages::VERTEX);
     let dev = &gpu.device;
     let scope = dev.push_error_scope(wgpu::ErrorFilter::Validation);
-    let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("render/mesh"),
-        source: wgpu::ShaderSource::Wgsl(SHADER.into()),
-    });
-    let color_fmt = wgpu::TextureFormat::Rgba8Unorm;
-    let depth_fmt = wgpu::TextureFormat::Depth32Float;
     let attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x3];
-    let pipe = dev.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some("render/mesh"),
-        layout: None,
-        vertex: wgpu::VertexState {
-            module: &module,
-            entry_point: Some("vs"),
-            compilation_options: Default::default(),
-            buffers: &[Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<Vertex>() as u64,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &attrs,
-            })],
-        },
-        primitive: wgpu::PrimitiveState {
-            topology: wgpu::PrimitiveTopology::TriangleList,
-            cull_mode: None,
-            ..Default::default()
-        },
-        depth_stencil: Some(wgpu::DepthStencilState {
-            format: depth_fmt,
-            depth_write_enabled: Some(true),
-            depth_compare: Some(wgpu::CompareFunction::Less),
-            stencil: Default::default(),
-            bias: Default::default(),
-        }),
-        multisample: Default::default(),
-        fragment: Some(wgpu::FragmentState {
-            module: &module,
-            entry_point: Some("fs"),
-            compilation_options: Default::default(),
-            targets: &[Some(wgpu::ColorTargetState {
-                format: color_fmt,
-                blend: None,
-                write_mask: wgpu::ColorWrites::ALL,
-            })],
-        }),
-        multiview_mask: None,
-        cache: None,
-    });
-    let tex = |fmt, usage| {
-        dev.create_texture(&wgpu::TextureDescriptor {
-            label: Some("render-target"),
-            size: wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: fmt,
-            usage,
-            view_formats: &[],
-        })
+    let layout = wgpu::VertexBufferLayout {
+        array_stride: std::mem::size_of::<Vertex>() as u64,
+        step_mode: wgpu::VertexStepMode::Vertex,
+        attributes: &attrs,
     };
-    let color = tex(
-        color_fmt,
-        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-    );
-    let depth = tex(depth_fmt, wgpu::TextureUsages::RENDER_ATTACHMENT);
-    let cview = color.create_view(&Default::default());
-    let dview = depth.create_view(&Default::default());
+    let pipe = surface_pipeline(dev, "render/mesh", SHADER, &[Some(layout)], COLOR_FORMAT);
+    let target = Offscreen::new(gpu, w, h)?;
     let bg = kernel_bind(gpu, &pipe, &ubuf);
-    let row = (w * 4).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
-    let readback = buffer::storage_zeroed(gpu, "render-readback", (row * h) as usize);
     let mut enc = dev.create_command_encoder(&Default::default());
     {
-        let b = o.background.map(|c| c as f64 / 255.0);
-        let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("render/mesh"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: &cview,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(wgpu::Color {
-                        r: b[0],
-                        g: b[1],
-                        b: b[2],
-                        a: 1.0,
-                    }),
-                    store: wgpu::StoreOp::Store,
-                },
-            })],
-            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &dview,
-                depth_ops: Some(wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(1.0),
-                    store: wgpu::StoreOp::Store,
-                }),
-                stencil_ops: None,
-            }),
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
+        let mut pass = target.clear_pass(&mut enc, o.background.map(|c| c as f64 / 255.0));
         pass.set_viewport(0.0, 0.0, vw as f32, h as f32, 0.0, 1.0);
         pass.set_pipeline(&pipe);
         pass.set_bind_group(0, &bg, &[]);
         pass.set_vertex_buffer(0, vbuf.slice(..));
         pass.draw(0..verts.len() as u32, 0..1);
     }
-    enc.copy_texture_to_buffer(
-        wgpu::TexelCopyTextureInfo {
-            texture: &color,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
-        wgpu::TexelCopyBufferInfo {
-            buffer: &readback,
-            layout: wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(row),
-                rows_per_image: Some(h),
-            },
-        },
-        wgpu::Extent3d {
-            width: w,
-            height: h,
-            depth_or_array_layers: 1,
-        },
-    );
     gpu.queue.submit([enc.finish()]);
     if let Some(e) = pollster::block_on(scope.pop()) {
         return Err(Error::Gpu(format!("render: {e}")));
     }
-    let raw = buffer::read::<u8>(gpu, &readback, (row * h) as usize)?;
-    let mut rgb = vec![0u8; (w * h * 3) as usize];
-    for y in 0..h as usize {
-        for x in 0..w as usize {
-            let s = y * row as usize + x * 4;
-            rgb[(y * w as usize + x) * 3..][..3].copy_from_slice(&raw[s..s + 3]);
-        }
-    }
+    let mut rgb = target.read_rgb(gpu)?;
     if bar > 0 {
         // Colour bar: a strip with a 2-pixel background gap, min at the bottom.
         let margin = h as usize / 10;
