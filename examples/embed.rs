@@ -7,12 +7,13 @@
 use std::sync::Arc;
 use voxframe::app::sim::SURFACE_VERTEX_LAYOUT;
 use voxframe::gpu::{buffer, counters, required_limits, Exec, Gpu};
-use voxframe::render::mesh::view_projection;
+use voxframe::render::mesh::{view_projection, View as Cam};
 use voxframe::render::target::{clear_pass, depth_state, Offscreen, COLOR_FORMAT};
 use voxframe::{scene::Scene, view::session::Session};
 use wgpu::{InstanceDescriptor as Desc, TextureView as View};
 
 type Res<T> = Result<T, Box<dyn std::error::Error>>;
+type Opened = (Arc<Gpu>, wgpu::Adapter, Session);
 
 const SHADER: &str = r#"
 @group(0) @binding(0) var<uniform> mvp: mat4x4<f32>;
@@ -98,11 +99,11 @@ pub fn open(inst: &wgpu::Instance, surf: Option<&wgpu::Surface>, scene: &str) ->
     desc.required_limits = required_limits(&adapter.limits(), None);
     let (device, queue) = pollster::block_on(adapter.request_device(&desc))?;
     let gpu = Arc::new(Gpu::from_device(device, queue, adapter.get_info())?);
-    let s = Session::open(&Scene::from_file(scene.as_ref())?, &Exec::Gpu(gpu.clone()))?;
+    let scene = Scene::from_file(std::path::Path::new(scene))?;
+    let s = Session::open(&scene, &Exec::Gpu(gpu.clone()))?;
     Ok((gpu, adapter, s))
 }
 
-#[allow(dead_code)]
 fn main() -> Res<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let flag = |f: &str| args.windows(2).find(|w| w[0] == f).map(|w| w[1].as_str());

@@ -314,7 +314,7 @@ impl Running {
         self.shown = p.colour;
         let raw = self.ui.state.take_egui_input(&g.window);
         let session = &self.session;
-        let out = self
+        let mut out = self
             .ui
             .ctx
             .run_ui(raw, |ui| panel::show(ui, &mut self.ui.panel, session));
@@ -328,6 +328,9 @@ impl Running {
                 self.ui.renderer.update_texture(dev, queue, *id, d);
             }
         }
+        // Applied: freed after this frame is submitted.
+        let free: Vec<egui::TextureId> = out.textures_delta.free.iter().copied().collect();
+        out.textures_delta.clear();
         let tex = match g.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(t)
             | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
@@ -388,7 +391,7 @@ impl Running {
             super::shot::write(&g.gpu, &buf, &tex.texture, path)?;
         }
         queue.present(tex);
-        for id in &out.textures_delta.free {
+        for id in &free {
             self.ui.renderer.free_texture(id);
         }
         self.frames += 1;
