@@ -128,7 +128,7 @@ fn positive_definite(k: &[f64], shift: f64) -> bool {
     (0..24).for_each(|i| a[i * 24 + i] += shift);
     for i in 0..24 {
         let piv = a[i * 24 + i];
-        if !(piv > 0.0) {
+        if piv.is_nan() || piv <= 0.0 {
             return false;
         }
         for r in i + 1..24 {

@@ -84,6 +84,8 @@ const LOCAL: usize = 14;
 
 /// Stiffness (24×24, added into `kout`) and lumped corner masses (added into
 /// `mout`) of the level-`level` element at `cell` holding `voxels`.
+// The element's voxels, cell, level and kind, and the two outputs.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn element_matrices(
     mat: &Material,
     grid: &VoxelGrid,
