@@ -48,7 +48,10 @@ impl FrameSim {
         p.origin.clear();
         for f in 0..old.frames.len() {
             let v = old.voxel[f] as usize;
-            if !grid.is_material(v) {
+            // The shape stage finds a frame's voxel from its position (which
+            // medial placement may snap off its voxel's centre): both must stay.
+            let at = grid.voxel_at(old.frames[f]);
+            if !grid.is_material(v) || !at.is_some_and(|a| grid.is_material(a)) {
                 rep.frames_removed += 1;
                 continue;
             }
