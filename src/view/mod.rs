@@ -12,7 +12,7 @@
 //!
 //! ```no_run
 //! # use voxframe::{gpu::Exec, scene::Scene, view::{session::Session, input::*, camera::Camera}};
-//! let scene = Scene::from_file("assets/steak.toml".as_ref()).unwrap();
+//! let scene = Scene::from_file("assets/steak.toml").unwrap();
 //! let mut s = Session::open(&scene, &Exec::Cpu).unwrap();
 //! let mut c = Controls::new(Camera::framing(s.rest.bounds().unwrap()), [800, 600]);
 //! c.handle(Input::Press(Button::Left, [400.0, 300.0]), &mut s).unwrap(); // picks the body

@@ -4,7 +4,7 @@
 //!
 //! ```no_run
 //! # use voxframe::{gpu::Exec, scene::Scene, view::session::Session};
-//! let scene = Scene::from_file("assets/steak.toml".as_ref()).unwrap();
+//! let scene = Scene::from_file("assets/steak.toml").unwrap();
 //! let mut s = Session::open(&scene, &Exec::Cpu).unwrap();
 //! s.step_once().unwrap();
 //! println!("{} steps, {:.2} ms/step", s.steps, s.step_ms);
