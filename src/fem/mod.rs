@@ -59,6 +59,7 @@ pub mod coarse;
 pub mod cutting;
 pub mod direct;
 pub mod dynamics;
+pub mod gather;
 pub(crate) mod gpu;
 pub mod hex;
 pub mod local;

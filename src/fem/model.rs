@@ -244,6 +244,9 @@ pub struct HexModel {
     pub u: Vec<f64>,
     pub v: Vec<f64>,
     pub(crate) rot: Vec<M3>,
+    /// Node-to-element-corner lists of the simulated level, for the
+    /// deterministic parallel element loops ([`super::gather`]).
+    pub(crate) gather: super::gather::NodeGather,
     /// Linearisation point of the St Venant-Kirchhoff law.
     pub(crate) lin_u: Vec<f64>,
     /// Largest over smallest shear modulus of the material voxels (set by
@@ -290,6 +293,7 @@ impl HexModel {
             u: Vec::new(),
             v: Vec::new(),
             rot: Vec::new(),
+            gather: Default::default(),
             lin_u: Vec::new(),
             contrast: 1.0,
             gpu: None,
@@ -340,6 +344,7 @@ impl HexModel {
     pub(crate) fn derive(&mut self) -> Result<()> {
         let top = self.levels.last().unwrap();
         let nn = top.node_count;
+        self.gather = super::gather::NodeGather::new(top);
         let o = self.grid.origin;
         self.rest = top
             .node_lattice
@@ -595,28 +600,33 @@ impl HexModel {
 
     /// Element rotations from the polar decomposition of F at the centre.
     pub(crate) fn update_rotations(&mut self, u: &[f64]) {
-        for e in 0..self.element_count() {
-            let x = self.local_positions(e, u);
-            self.rot[e] = hex::polar_rotation(&hex::centre_gradient(&x, self.size));
-        }
+        use rayon::prelude::*;
+        let mut rot = std::mem::take(&mut self.rot);
+        rot.resize(self.element_count(), [0.0; 9]);
+        rot.par_iter_mut()
+            .with_min_len(64)
+            .enumerate()
+            .for_each(|(e, r)| {
+                let x = self.local_positions(e, u);
+                *r = hex::polar_rotation(&hex::centre_gradient(&x, self.size));
+            });
+        self.rot = rot;
     }
 
-    /// Adds `sign · R K Rᵀ w` (corotational) for element `e` into `out`, where
-    /// `w` gathers element-corner vectors already rotated if `pre_rotate`.
-    fn corot_apply(&self, e: usize, local: &[f64; 24], out: &mut [f64], sign: f64) {
+    /// Writes `−R K w` (corotational) for element `e` into its corners' slice
+    /// `out` (24 values), where `w` holds the element's corner vectors in its
+    /// rotated frame.
+    fn corot_apply(&self, e: usize, local: &[f64; 24], out: &mut [f64]) {
         let r = &self.rot[e];
         let k = &self.matrices.stiffness[e * 576..(e + 1) * 576];
-        let el = &self.topology().elements[e];
         for i in 0..8 {
             let mut g = [0.0; 3];
             for a in 0..3 {
                 let row = &k[(3 * i + a) * 24..(3 * i + a + 1) * 24];
                 g[a] = row.iter().zip(local).map(|(x, y)| x * y).sum();
             }
-            let n = el.nodes[i] as usize;
             for a in 0..3 {
-                out[3 * n + a] +=
-                    sign * (r[a * 3] * g[0] + r[a * 3 + 1] * g[1] + r[a * 3 + 2] * g[2]);
+                out[3 * i + a] = -(r[a * 3] * g[0] + r[a * 3 + 1] * g[1] + r[a * 3 + 2] * g[2]);
             }
         }
     }
@@ -627,25 +637,23 @@ impl HexModel {
     /// is the corotational force; St Venant-Kirchhoff: `∫ μ E:E + λ/2 tr(E)²`.
     pub fn elastic_energy(&self, u: &[f64]) -> f64 {
         match self.params.law {
-            Law::Corotational => (0..self.element_count())
-                .map(|e| {
-                    let x = self.local_positions(e, u);
-                    let r = hex::polar_rotation(&hex::centre_gradient(&x, self.size));
-                    let mut w = [0.0; 24];
-                    for k in 0..8 {
-                        let c = hex::corner(k);
-                        for a in 0..3 {
-                            w[3 * k + a] = r[a] * x[k][0] + r[3 + a] * x[k][1] + r[6 + a] * x[k][2]
-                                - c[a] * self.size;
-                        }
+            Law::Corotational => super::gather::sum_elements(self.element_count(), |e| {
+                let x = self.local_positions(e, u);
+                let r = hex::polar_rotation(&hex::centre_gradient(&x, self.size));
+                let mut w = [0.0; 24];
+                for k in 0..8 {
+                    let c = hex::corner(k);
+                    for a in 0..3 {
+                        w[3 * k + a] = r[a] * x[k][0] + r[3 + a] * x[k][1] + r[6 + a] * x[k][2]
+                            - c[a] * self.size;
                     }
-                    let k = &self.matrices.stiffness[e * 576..(e + 1) * 576];
-                    let kw: f64 = (0..24)
-                        .map(|i| w[i] * (0..24).map(|j| k[i * 24 + j] * w[j]).sum::<f64>())
-                        .sum();
-                    0.5 * kw
-                })
-                .sum(),
+                }
+                let k = &self.matrices.stiffness[e * 576..(e + 1) * 576];
+                let kw: f64 = (0..24)
+                    .map(|i| w[i] * (0..24).map(|j| k[i * 24 + j] * w[j]).sum::<f64>())
+                    .sum();
+                0.5 * kw
+            }),
             Law::StVenantKirchhoff => super::stvk::energy(self, u),
         }
     }
@@ -667,7 +675,7 @@ impl HexModel {
         match self.params.law {
             Law::Corotational => {
                 self.update_rotations(u);
-                for e in 0..self.element_count() {
+                let local = super::gather::per_element(self.element_count(), 3, |e, out| {
                     let x = self.local_positions(e, u);
                     let r = self.rot[e];
                     let mut w = [0.0; 24];
@@ -679,8 +687,9 @@ impl HexModel {
                                 - c[a] * self.size;
                         }
                     }
-                    self.corot_apply(e, &w, f, -1.0);
-                }
+                    self.corot_apply(e, &w, out);
+                });
+                self.gather.add_into(&local, 3, f);
             }
             Law::StVenantKirchhoff => {
                 self.lin_u.copy_from_slice(u);
@@ -693,7 +702,7 @@ impl HexModel {
     pub(crate) fn elastic_df(&self, v: &[f64], out: &mut [f64]) {
         match self.params.law {
             Law::Corotational => {
-                for e in 0..self.element_count() {
+                let local = super::gather::per_element(self.element_count(), 3, |e, lo| {
                     let el = &self.topology().elements[e];
                     let r = &self.rot[e];
                     let mut w = [0.0; 24];
@@ -704,8 +713,9 @@ impl HexModel {
                                 r[a] * v[3 * n] + r[3 + a] * v[3 * n + 1] + r[6 + a] * v[3 * n + 2];
                         }
                     }
-                    self.corot_apply(e, &w, out, -1.0);
-                }
+                    self.corot_apply(e, &w, lo);
+                });
+                self.gather.add_into(&local, 3, out);
             }
             Law::StVenantKirchhoff => super::stvk::df(self, &self.lin_u, v, out),
         }
@@ -714,11 +724,10 @@ impl HexModel {
     /// Diagonal 3×3 blocks of `R K Rᵀ` (rest-frame blocks for St Venant-Kirchhoff).
     pub(crate) fn diagonal_blocks(&self) -> Vec<f64> {
         let mut b = vec![0.0; 9 * self.node_count()];
-        for (e, el) in self.topology().elements.iter().enumerate() {
+        let local = super::gather::per_element(self.element_count(), 9, |e, out| {
             let r = &self.rot[e];
             let k = &self.matrices.stiffness[e * 576..(e + 1) * 576];
             for c in 0..8 {
-                let n = el.nodes[c] as usize;
                 let mut kb = [0.0; 9];
                 for a in 0..3 {
                     for bb in 0..3 {
@@ -726,12 +735,10 @@ impl HexModel {
                     }
                 }
                 let rt = [r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]];
-                let m = hex::mul(&hex::mul(r, &kb), &rt);
-                for i in 0..9 {
-                    b[9 * n + i] += m[i];
-                }
+                out[9 * c..9 * c + 9].copy_from_slice(&hex::mul(&hex::mul(r, &kb), &rt));
             }
-        }
+        });
+        self.gather.add_into(&local, 9, &mut b);
         b
     }
 }

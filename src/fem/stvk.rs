@@ -3,6 +3,7 @@
 //! directional derivative `dP = dF S + F dS`, `dS = λ tr(dE) I + 2μ dE`,
 //! `dE = sym(Fᵀ dF)`. Each link is its own function.
 
+use super::gather::{per_element, sum_elements};
 use super::hex::{self, M3};
 use super::model::HexModel;
 
@@ -56,13 +57,12 @@ fn nodal(model: &HexModel, e: usize, w: &[f64]) -> [[f64; 3]; 8] {
     x
 }
 
-fn scatter(model: &HexModel, e: usize, p: &M3, g: &[[f64; 3]; 8], scale: f64, out: &mut [f64]) {
-    let el = &model.topology().elements[e];
+/// Subtracts `scale · P ∇N_k` from the element's corner values `out` (24).
+fn scatter(p: &M3, g: &[[f64; 3]; 8], scale: f64, out: &mut [f64]) {
     for k in 0..8 {
-        let n = el.nodes[k] as usize;
         for a in 0..3 {
             let v: f64 = (0..3).map(|b| p[a * 3 + b] * g[k][b]).sum();
-            out[3 * n + a] -= scale * v;
+            out[3 * k + a] -= scale * v;
         }
     }
 }
@@ -70,7 +70,7 @@ fn scatter(model: &HexModel, e: usize, p: &M3, g: &[[f64; 3]; 8], scale: f64, ou
 /// Adds the elastic force at `u` into `f`.
 pub fn force(model: &HexModel, u: &[f64], f: &mut [f64]) {
     let h = model.size;
-    for e in 0..model.element_count() {
+    let local = per_element(model.element_count(), 3, |e, out| {
         let v = model.topology().elements[e].voxels[0] as usize;
         let (l, m) = (model.material.lambda[v], model.material.mu[v]);
         let x = nodal(model, e, u);
@@ -79,16 +79,17 @@ pub fn force(model: &HexModel, u: &[f64], f: &mut [f64]) {
             let fm = gradient(&x, &g, h, true);
             let s = stress(&green_strain(&fm), l, m);
             let p = hex::mul(&fm, &s);
-            scatter(model, e, &p, &g, 0.125 * h * h, f);
+            scatter(&p, &g, 0.125 * h * h, out);
         }
-    }
+    });
+    model.gather.add_into(&local, 3, f);
 }
 
 /// Elastic energy `Σ_g w_g h³ (μ E:E + λ/2 tr(E)²)` at `u` (the potential of [`force`]).
 pub fn energy(model: &HexModel, u: &[f64]) -> f64 {
     let h = model.size;
-    let mut w = 0.0;
-    for e in 0..model.element_count() {
+    sum_elements(model.element_count(), |e| {
+        let mut w = 0.0;
         let v = model.topology().elements[e].voxels[0] as usize;
         let (l, m) = (model.material.lambda[v], model.material.mu[v]);
         let x = nodal(model, e, u);
@@ -99,14 +100,14 @@ pub fn energy(model: &HexModel, u: &[f64]) -> f64 {
             let ee: f64 = g.iter().map(|a| a * a).sum();
             w += 0.125 * h * h * h * (m * ee + 0.5 * l * tr * tr);
         }
-    }
-    w
+        w
+    })
 }
 
 /// Adds `(∂f/∂u)(u) · dv` into `out`.
 pub fn df(model: &HexModel, u: &[f64], dv: &[f64], out: &mut [f64]) {
     let h = model.size;
-    for e in 0..model.element_count() {
+    let local = per_element(model.element_count(), 3, |e, lo| {
         let v = model.topology().elements[e].voxels[0] as usize;
         let (l, m) = (model.material.lambda[v], model.material.mu[v]);
         let x = nodal(model, e, u);
@@ -122,9 +123,10 @@ pub fn df(model: &HexModel, u: &[f64], dv: &[f64], out: &mut [f64]) {
             let a = hex::mul(&dfm, &s);
             let b = hex::mul(&fm, &ds);
             let dp: M3 = std::array::from_fn(|i| a[i] + b[i]);
-            scatter(model, e, &dp, &g, 0.125 * h * h, out);
+            scatter(&dp, &g, 0.125 * h * h, lo);
         }
-    }
+    });
+    model.gather.add_into(&local, 3, out);
 }
 
 /// Element `e`'s tangent `K̂_e = −∂f_e/∂u_e` at `u` (24×24, row-major), column

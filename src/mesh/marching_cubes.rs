@@ -42,6 +42,7 @@ use super::TriMesh;
 use crate::error::{Error, Result};
 use crate::gpu::{buffer, kernel, Exec, Gpu};
 use crate::prim::scan::Scan;
+use rayon::prelude::*;
 use std::sync::OnceLock;
 use std::time::Instant;
 
@@ -175,96 +176,133 @@ pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
     let cd = vol.cell_dims();
     let pd = vol.dims.map(|d| d + 2);
     let ncell = cd.iter().product::<usize>();
-    // Inside bits on the padded sample lattice.
+    // Inside bits on the padded sample lattice, one z plane per task.
     let mut ins = vec![false; pd.iter().product()];
-    for z in 1..=vol.dims[2] {
-        for y in 1..=vol.dims[1] {
-            let row = vol.dims[0] * ((y - 1) + vol.dims[1] * (z - 1));
-            let base = pd[0] * (y + pd[1] * z);
-            for x in 1..=vol.dims[0] {
-                ins[base + x] = vol.values[row + x - 1] > vol.level;
+    let plane = pd[0] * pd[1];
+    ins.par_chunks_mut(plane)
+        .enumerate()
+        .filter(|(z, _)| (1..=vol.dims[2]).contains(z))
+        .for_each(|(z, pl)| {
+            for y in 1..=vol.dims[1] {
+                let row = vol.dims[0] * ((y - 1) + vol.dims[1] * (z - 1));
+                for x in 1..=vol.dims[0] {
+                    pl[pd[0] * y + x] = vol.values[row + x - 1] > vol.level;
+                }
             }
-        }
-    }
+        });
     let sidx = |p: [usize; 3]| p[0] + pd[0] * (p[1] + pd[1] * p[2]);
     let (sx, sy, sz) = (1, pd[0], pd[0] * pd[1]);
-    // Pass 1: cases and owned masks, vertex offsets.
+    let table = packed_table();
+    // Pass 1: cases and owned masks per cell, vertex offsets within each z
+    // slice of cells (one task each), then the slices' offsets by a scan.
+    let slice = cd[0] * cd[1];
     let mut info = vec![0u16; ncell];
     let mut vert_off = vec![0u32; ncell];
-    let (mut nv, mut nt, mut na) = (0u32, 0usize, 0usize);
-    let table = packed_table();
-    for z in 0..cd[2] {
-        for y in 0..cd[1] {
-            for x in 0..cd[0] {
-                let s = sidx([x, y, z]);
-                let b = [
-                    ins[s],
-                    ins[s + sx],
-                    ins[s + sy],
-                    ins[s + sx + sy],
-                    ins[s + sz],
-                    ins[s + sx + sz],
-                    ins[s + sy + sz],
-                    ins[s + sx + sy + sz],
-                ];
-                let case = b
-                    .iter()
-                    .enumerate()
-                    .fold(0usize, |c, (k, &v)| c | (v as usize) << k);
-                let mask = (b[0] != b[1]) as usize
-                    | ((b[0] != b[2]) as usize) << 1
-                    | ((b[0] != b[4]) as usize) << 2;
-                let ci = x + cd[0] * (y + cd[1] * z);
-                info[ci] = (case | mask << 8) as u16;
-                vert_off[ci] = nv;
-                nv += mask.count_ones();
-                let c = tables::packed_count(table[case]);
-                nt += c;
-                na += (c > 0) as usize;
+    let counts: Vec<[usize; 3]> = info
+        .par_chunks_mut(slice.max(1))
+        .zip(vert_off.par_chunks_mut(slice.max(1)))
+        .enumerate()
+        .map(|(z, (info, off))| {
+            let (mut nv, mut nt, mut na) = (0usize, 0usize, 0usize);
+            for y in 0..cd[1] {
+                for x in 0..cd[0] {
+                    let s = sidx([x, y, z]);
+                    let b = [
+                        ins[s],
+                        ins[s + sx],
+                        ins[s + sy],
+                        ins[s + sx + sy],
+                        ins[s + sz],
+                        ins[s + sx + sz],
+                        ins[s + sy + sz],
+                        ins[s + sx + sy + sz],
+                    ];
+                    let case = b
+                        .iter()
+                        .enumerate()
+                        .fold(0usize, |c, (k, &v)| c | (v as usize) << k);
+                    let mask = (b[0] != b[1]) as usize
+                        | ((b[0] != b[2]) as usize) << 1
+                        | ((b[0] != b[4]) as usize) << 2;
+                    let ci = x + cd[0] * y;
+                    info[ci] = (case | mask << 8) as u16;
+                    off[ci] = nv as u32;
+                    nv += mask.count_ones() as usize;
+                    let c = tables::packed_count(table[case]);
+                    nt += c;
+                    na += (c > 0) as usize;
+                }
             }
-        }
+            [nv, nt, na]
+        })
+        .collect();
+    let mut base = Vec::with_capacity(counts.len());
+    let (mut nv, mut nt, mut na) = (0usize, 0usize, 0usize);
+    for c in &counts {
+        base.push(nv as u32);
+        nv += c[0];
+        nt += c[1];
+        na += c[2];
     }
-    // Pass 2: emit.
+    vert_off
+        .par_chunks_mut(slice.max(1))
+        .zip(&base)
+        .for_each(|(off, &b)| off.iter_mut().for_each(|o| *o += b));
+    // Pass 2: emit per slice, concatenated in slice order (the serial order).
+    let parts: Vec<McMesh> = (0..cd[2])
+        .into_par_iter()
+        .map(|z| {
+            let mut part = McMesh::default();
+            for ci in z * slice..(z + 1) * slice {
+                let case = (info[ci] & 255) as usize;
+                if tables::packed_count(table[case]) == 0 {
+                    continue;
+                }
+                let c = cell_coords(cd, ci);
+                let mask = (info[ci] >> 8) as usize;
+                for a in 0..3 {
+                    if mask >> a & 1 == 1 {
+                        let (p, l) = edge_vertex(vol, c, a);
+                        part.mesh.positions.push(p);
+                        part.mesh.labels.push(l);
+                        part.vertex_edge.push((ci * 3 + a) as u32);
+                    }
+                }
+                for tri in cell_triangles(case) {
+                    let ids = tri.map(|e| {
+                        let (off, a) = edge_owner(e);
+                        let oi = cell_index(cd, [c[0] + off[0], c[1] + off[1], c[2] + off[2]]);
+                        let m = (info[oi] >> 8) as u32;
+                        vert_off[oi] + (m & ((1 << a) - 1)).count_ones()
+                    });
+                    part.mesh.triangles.push(ids);
+                    part.triangle_cell.push(ci as u32);
+                }
+            }
+            part
+        })
+        .collect();
     let mut out = McMesh {
         mesh: TriMesh {
-            positions: Vec::with_capacity(nv as usize),
+            positions: Vec::with_capacity(nv),
             triangles: Vec::with_capacity(nt),
-            labels: Vec::with_capacity(nv as usize),
+            labels: Vec::with_capacity(nv),
         },
-        vertex_edge: Vec::with_capacity(nv as usize),
+        vertex_edge: Vec::with_capacity(nv),
         triangle_cell: Vec::with_capacity(nt),
         stats: McStats::default(),
     };
-    for ci in 0..ncell {
-        let case = (info[ci] & 255) as usize;
-        if tables::packed_count(table[case]) == 0 {
-            continue;
-        }
-        let c = cell_coords(cd, ci);
-        let mask = (info[ci] >> 8) as usize;
-        for a in 0..3 {
-            if mask >> a & 1 == 1 {
-                let (p, l) = edge_vertex(vol, c, a);
-                out.mesh.positions.push(p);
-                out.mesh.labels.push(l);
-                out.vertex_edge.push((ci * 3 + a) as u32);
-            }
-        }
-        for tri in cell_triangles(case) {
-            let ids = tri.map(|e| {
-                let (off, a) = edge_owner(e);
-                let oi = cell_index(cd, [c[0] + off[0], c[1] + off[1], c[2] + off[2]]);
-                let m = (info[oi] >> 8) as u32;
-                vert_off[oi] + (m & ((1 << a) - 1)).count_ones()
-            });
-            out.mesh.triangles.push(ids);
-            out.triangle_cell.push(ci as u32);
-        }
+    for p in parts {
+        out.mesh.positions.extend(p.mesh.positions);
+        out.mesh.labels.extend(p.mesh.labels);
+        out.mesh.triangles.extend(p.mesh.triangles);
+        out.vertex_edge.extend(p.vertex_edge);
+        out.triangle_cell.extend(p.triangle_cell);
     }
     out.stats = McStats {
         cells: ncell,
         active_cells: na,
-        vertices: nv as usize,
+        vertices: nv,
         triangles: nt,
         ms: t0.elapsed().as_secs_f64() * 1e3,
         ..Default::default()

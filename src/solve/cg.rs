@@ -132,15 +132,15 @@ impl BlockJacobi {
     /// `z = P r`.
     pub fn apply(&self, r: &[f64], z: &mut [f64]) {
         let b = self.block;
-        for (k, m) in self.inv.chunks(b * b).enumerate() {
-            for i in 0..b {
-                let mut s = 0.0;
-                for j in 0..b {
-                    s += m[i * b + j] * r[k * b + j];
+        z.par_chunks_mut(b)
+            .zip(self.inv.par_chunks(b * b))
+            .zip(r.par_chunks(b))
+            .with_min_len(par::CHUNK / b)
+            .for_each(|((z, m), r)| {
+                for i in 0..b {
+                    z[i] = (0..b).map(|j| m[i * b + j] * r[j]).sum();
                 }
-                z[k * b + i] = s;
-            }
-        }
+            });
     }
 
     /// The inverses in f32 for the GPU.
@@ -191,9 +191,8 @@ pub fn invert_dense(n: usize, a: &[f64], out: &mut [f64]) -> Option<()> {
     Some(())
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
+use super::par::{self, dot};
+use rayon::prelude::*;
 
 /// Solves `A x = b` by PCG starting from the given `x` (warm start).
 ///
@@ -246,18 +245,20 @@ pub fn pcg<A: LinearOperator + ?Sized>(
             break;
         }
         let alpha = rho / pq;
-        for i in 0..n {
-            x[i] += alpha * p[i];
-            r[i] -= alpha * q[i];
-        }
+        x.par_iter_mut()
+            .zip(r.par_iter_mut())
+            .zip(p.par_iter().zip(&q))
+            .with_min_len(par::CHUNK)
+            .for_each(|((x, r), (p, q))| {
+                *x += alpha * p;
+                *r -= alpha * q;
+            });
         pre.apply(&r, &mut z);
         let rho_new = dot(&r, &z);
         rr = dot(&r, &r);
         let beta = if rho != 0.0 { rho_new / rho } else { 0.0 };
         rho = rho_new;
-        for i in 0..n {
-            p[i] = z[i] + beta * p[i];
-        }
+        par::map_in_place(&mut p, |i, p| z[i] + beta * p);
         it += 1;
     }
     let res = CgResult {

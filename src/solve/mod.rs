@@ -11,6 +11,7 @@
 pub mod cg;
 pub mod gpu_cg;
 pub mod implicit;
+pub mod par;
 pub mod spmv;
 
 pub use cg::{invert_dense, pcg, BlockJacobi, CgParams, CgResult, Csr, LinearOperator};
