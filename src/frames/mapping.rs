@@ -7,21 +7,20 @@ use super::basis;
 use super::state::FrameState;
 use glam::{DMat3, DVec3};
 
-/// `A (3×d) · G (d×3)`.
+/// `A (3×d) · G (d×3)`: each row of `F` is `Σ_c A[r][c] G[c]`, summed in
+/// `c` order (row vectors, no per-entry branch: the hot loop of every force
+/// and stiffness pass).
 pub fn a_times_g(a: &[f64], g: &[f64], d: usize) -> DMat3 {
-    let mut m = [[0.0f64; 3]; 3]; // m[col][row]
-    for r in 0..3 {
-        for c in 0..d {
-            let arc = a[r * d + c];
-            if arc == 0.0 {
-                continue;
-            }
-            for k in 0..3 {
-                m[k][r] += arc * g[c * 3 + k];
-            }
+    let (a, g) = (&a[..3 * d], &g[..3 * d]);
+    let row = |r: usize| {
+        let ar = &a[r * d..r * d + d];
+        let mut x = DVec3::ZERO;
+        for (c, &arc) in ar.iter().enumerate() {
+            x += DVec3::new(g[c * 3], g[c * 3 + 1], g[c * 3 + 2]) * arc;
         }
-    }
-    DMat3::from_cols_array_2d(&m)
+        x
+    };
+    DMat3::from_cols(row(0), row(1), row(2)).transpose()
 }
 
 /// `out += s · P Gᵀ` (3×d, row-major).

@@ -242,6 +242,10 @@ impl FrameModel {
                     for k in 0..6 {
                         f[fr * nd + k] -= s.volume * ddot(ps.piola, self.dq_df[si][j][k]);
                     }
+                } else if self.state.ty != FrameType::Rigid {
+                    // A-form DOFs: the projection is the identity.
+                    let out = &mut f[fr * nd..(fr + 1) * nd];
+                    mapping::add_p_gt(ps.piola, &self.g[si][j], d, -s.volume, out);
                 } else {
                     fa.fill(0.0);
                     mapping::add_p_gt(ps.piola, &self.g[si][j], d, -s.volume, &mut fa);
@@ -365,6 +369,9 @@ impl FrameModel {
                 for k in 0..6 {
                     out[fr * nd + k] -= s.volume * ddot(dp, self.dq_df[si][j][k]);
                 }
+            } else if self.state.ty != FrameType::Rigid {
+                let out = &mut out[fr * nd..(fr + 1) * nd];
+                mapping::add_p_gt(dp, &self.g[si][j], d, -s.volume, out);
             } else {
                 fa.fill(0.0);
                 mapping::add_p_gt(dp, &self.g[si][j], d, -s.volume, fa);
