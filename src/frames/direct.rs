@@ -61,7 +61,7 @@ impl FrameModel {
         // per-sample assembly plus its condensed correction per group.
         let geometric = geometric && self.enhanced.is_none();
         let nd = self.params.frame_type.dofs();
-        let mut acc = super::assemble::Blocked::new(n, nd);
+        let mut acc = super::assemble::Blocked::new(n, nd, self.state.d());
         let linear = self.params.blending == super::Blending::Linear
             && self.params.frame_type != super::FrameType::Rigid;
         let mut e = vec![0.0; n];
