@@ -5,7 +5,9 @@
 //! quaternion updates, so it always returns a proper rotation, needs no SVD,
 //! equals the polar rotation when `det F > 0`, and degrades gracefully when an
 //! element is flat or inverted (where the polar decomposition is undefined). The
-//! same iteration runs in WGSL, warm-started from the previous step's rotation.
+//! same iteration runs in WGSL, warm-started from the previous step's rotation;
+//! the CPU takes exact Newton steps near the optimum ([`rotation`]), which
+//! reach the same fixed point in fewer iterations.
 
 use glam::{DMat3, DQuat, DVec3};
 
