@@ -155,6 +155,23 @@ fn frames_static_matches() {
     assert!(e < TOL, "frames static: {e:.2e}");
 }
 
+/// The frame defaults (per-voxel integration, corotational Hooke, enhanced
+/// strain) on both paths: the GPU runs the same condensed model as the CPU.
+#[test]
+fn frames_enhanced_dynamic_matches() {
+    let s = beam(
+        "kind = \"frames\"\nframes = 4\nframe_type = \"affine\"\nenhanced_strain = true",
+        "dynamic",
+    );
+    assert_eq!(
+        s.model.integration_points,
+        voxframe::scene::IntegrationPoints::Voxels
+    );
+    assert!(s.model.enhanced_or_default());
+    let e = compare(&s, "frames-eas-dyn");
+    assert!(e < TOL, "frames enhanced dynamic: {e:.2e}");
+}
+
 /// A fixed CG budget is a valid setting (SOFA's benchmarks run exactly 25 CG
 /// iterations per step): `cg_tolerance = 0` with `cg_iterations = N` runs N
 /// iterations per step on both paths, and a step that stops at its budget is a

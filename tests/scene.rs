@@ -220,8 +220,7 @@ fn every_example_key_parses() {
     assert_eq!(d.model.integration_points, IntegrationPoints::Voxels);
     // The measured frame defaults (docs/bench/frames_accuracy.md).
     assert_eq!(d.model.strain_or_default(), StrainMeasure::Corotational);
-    assert!(d.model.enhanced_or_default(false));
-    assert!(!d.model.enhanced_or_default(true), "the GPU path lacks EAS");
+    assert!(d.model.enhanced_or_default(), "both backends have EAS");
     assert_eq!(d.shape.kind, ShapeKind::Border);
     assert_eq!(d.shape.placement, Placement::Medial);
     assert_eq!(d.solver.gravity, [0.0, -9.81, 0.0]);

@@ -7,8 +7,10 @@
 // dual quaternions write the DOF form -vol P : dF/dq_jk (6 values, rest 0).
 // The laws are coefficient-driven (host sets lambda, mu = 0 for non-Hooke
 // laws and c10, c01, kappa = 0 where a term is absent), as in law.rs.
+// With enhanced strain (`eas`), the pass stops at eps (written to `eas_eps`,
+// with F and R to pstate): enhanced.wgsl relaxes it and finishes the sample.
 
-struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32, dq: u32, pad1: u32 }
+struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32, dq: u32, eas: u32 }
 
 @group(0) @binding(0) var<uniform> prm: Params;
 @group(0) @binding(1) var<storage, read> frames: array<f32>;
@@ -22,6 +24,8 @@ struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32,
 @group(0) @binding(6) var<storage, read_write> pstate: array<f32>;
 @group(0) @binding(7) var<storage, read_write> contrib: array<f32>;
 @group(0) @binding(8) var<storage, read_write> energy: array<f32>;
+// Enhanced strain: the compatible strain per sample (column-major 3x3).
+@group(0) @binding(9) var<storage, read_write> eas_eps: array<f32>;
 
 const NONE: u32 = 0xffffffffu;
 
@@ -205,6 +209,16 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
         r = quat_mat(q);
     }
     let st = strain_eval(f, r);
+    if (prm.eas == 1u) {
+        for (var c = 0u; c < 3u; c++) {
+            for (var k = 0u; k < 3u; k++) {
+                pstate[s * 27u + c * 3u + k] = f[c][k];
+                pstate[s * 27u + 9u + c * 3u + k] = r[c][k];
+                eas_eps[s * 9u + c * 3u + k] = st.eps[c][k];
+            }
+        }
+        return;
+    }
     let sig = law_stress(st, m0, m1);
     let p = strain_pull(st, sig);
     energy[s] = m0.x * law_energy(st, m0, m1);

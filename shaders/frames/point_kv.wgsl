@@ -5,8 +5,10 @@
 // dP = pull(d sigma) (+ the geometric term: dF sigma for Green-Lagrange; for
 // corotational the rotation rate's change of d eps and R [omega]x sigma). The
 // strain state is rebuilt from F, R, sigma stored by the force pass.
+// With enhanced strain (`eas`), the pass stops at d eps (written to
+// `eas_eps`): enhanced.wgsl relaxes it and finishes the sample.
 
-struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32, dq: u32, pad1: u32 }
+struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32, dq: u32, eas: u32 }
 
 @group(0) @binding(0) var<uniform> prm: Params;
 @group(0) @binding(1) var<storage, read> da: array<f32>;
@@ -15,6 +17,8 @@ struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32,
 @group(0) @binding(4) var<storage, read> gmat: array<f32>;
 @group(0) @binding(5) var<storage, read> pstate: array<f32>;
 @group(0) @binding(6) var<storage, read_write> contrib: array<f32>;
+// Enhanced strain: the strain change per sample (column-major 3x3).
+@group(0) @binding(7) var<storage, read_write> eas_eps: array<f32>;
 
 const NONE: u32 = 0xffffffffu;
 
@@ -240,6 +244,14 @@ fn kv(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nw
     let sig = load(s, 18u);
     var de: mat3x3<f32>;
     if (prm.geometric == 1u) { de = strain_push_exact(st, df); } else { de = strain_push(st, df); }
+    if (prm.eas == 1u) {
+        for (var c = 0u; c < 3u; c++) {
+            for (var k = 0u; k < 3u; k++) {
+                eas_eps[s * 9u + c * 3u + k] = de[c][k];
+            }
+        }
+        return;
+    }
     let ds = law_stress_delta(st, m0, m1, de);
     var dp = strain_pull(st, ds);
     if (prm.geometric == 1u) { dp += strain_geometric(st, df, sig); }

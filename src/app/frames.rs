@@ -261,7 +261,7 @@ pub fn params(scene: &Scene) -> FrameParams {
         static_tolerance: s.residual_tolerance,
         newton_iterations: s.newton_iterations as usize,
         load_steps: s.load_steps as usize,
-        enhanced_strain: m.enhanced_or_default(false),
+        enhanced_strain: m.enhanced_or_default(),
         newton_steps: s.step_newton_iterations as usize,
         newton_tolerance: s.step_newton_tolerance,
         // `cg_tolerance = 0` asks for a fixed CG budget (SOFA's benchmarks):
@@ -301,12 +301,7 @@ impl FrameSim {
             &shapes.shape.weights,
             &p.frames,
             &p.fixed,
-            FrameParams {
-                enhanced_strain: scene
-                    .model
-                    .enhanced_or_default(matches!(exec, Exec::Gpu(_))),
-                ..params(scene)
-            },
+            params(scene),
         )?;
         for (k, l) in scene.loads.iter().enumerate() {
             for (v, f) in l

@@ -262,11 +262,17 @@ pub fn frames_matrix(quick: bool, backends: &[Backend]) -> Vec<Config> {
                 b,
             ));
         }
-        if b == Backend::Cpu {
-            // Enhanced assumed strain (CPU only): the Poisson-locking remedy,
-            // per voxel (the scene defaults' combination) and on counted points.
+        {
+            // Enhanced assumed strain: the Poisson-locking remedy, per voxel
+            // (the scene defaults' combination, both backends) and, on the
+            // CPU, on counted points.
             for &n in counts {
-                for ip in [Voxels, Count(6 * n)] {
+                let ips = if b == Backend::Cpu {
+                    vec![Voxels, Count(6 * n)]
+                } else {
+                    vec![Voxels]
+                };
+                for ip in ips {
                     out.push(
                         Config::frames(
                             FrameType::Affine,

@@ -41,6 +41,19 @@ struct Point {
     modes: Vec<[DMat3; 4]>,
     /// `K_αα⁻¹` (4×4 row-major).
     kinv: Vec<f64>,
+    /// The transverse directions `n_1, n_2` and, per sample, `n_b · d_s`
+    /// (the modes' factors, uploaded by the GPU path).
+    n: [DVec3; 2],
+    t: Vec<[f64; 2]>,
+}
+
+/// One group's static condensation data (the GPU path uploads it):
+/// `E_{2a+b}(d_s) = (n_a ⊗ n_a) t_s[b]`.
+pub(crate) struct Group<'a> {
+    pub samples: &'a [usize],
+    pub n: [DVec3; 2],
+    pub t: &'a [[f64; 2]],
+    pub kinv: &'a [f64],
 }
 
 /// Enhanced-strain data of a model (points mode).
@@ -133,6 +146,13 @@ impl Enhanced {
                     .max_by(|&a, &b| vals[a].total_cmp(&vals[b]))
                     .unwrap_or(0);
                 let n: Vec<DVec3> = (0..3).filter(|&j| j != k).map(|j| vecs.col(j)).collect();
+                let t: Vec<[f64; 2]> = idx
+                    .iter()
+                    .map(|&s| {
+                        let d = samples.samples[s].x - centroid;
+                        [n[0].dot(d), n[1].dot(d)]
+                    })
+                    .collect();
                 let modes: Vec<[DMat3; 4]> = idx
                     .iter()
                     .map(|&s| {
@@ -173,6 +193,8 @@ impl Enhanced {
                     samples: idx,
                     modes,
                     kinv,
+                    n: [n[0], n[1]],
+                    t,
                 }
             })
             .collect();
@@ -203,6 +225,19 @@ impl Enhanced {
             }
         }
         out
+    }
+
+    /// The groups that enhance (a zero `K_αα⁻¹` relaxes nothing).
+    pub(crate) fn groups(&self) -> impl Iterator<Item = Group<'_>> {
+        self.points
+            .iter()
+            .filter(|p| p.kinv.iter().any(|&x| x != 0.0))
+            .map(|p| Group {
+                samples: &p.samples,
+                n: p.n,
+                t: &p.t,
+                kinv: &p.kinv,
+            })
     }
 
     /// `C ε` of a sample's law (Hooke).

@@ -5,6 +5,9 @@
 //!   [`FrameModel::forces`]);
 //! - `point_kv.wgsl` — per-slot stiffness product (CPU twin
 //!   [`FrameModel::stiffness_product`]);
+//! - `enhanced.wgsl` — enhanced assumed strain, condensed per group of
+//!   samples between the two kernels above and the gather (host
+//!   [`super::gpu_enhanced`], CPU twin [`super::enhanced`]);
 //! - `gather.wgsl` — one thread per frame component sums its slots (no float
 //!   atomics);
 //! - `frame_ops.wgsl` — lift / combine of the PCG operator `(cm M + ck K_s) x`;
@@ -16,7 +19,7 @@
 //! Every frame type, both blendings (dual quaternions for rigid frames), both
 //! strain measures and every law (Hooke, volume, neo-Hookean, Mooney-Rivlin,
 //! plus the extra volume term) run on the GPU, with or without the geometric
-//! stiffness. Not on the GPU, with a clear error: dual-quaternion models with
+//! stiffness, and enhanced strain where the model takes it. Not on the GPU, with a clear error: dual-quaternion models with
 //! more than 8 influences per sample (or per point load). Point loads of
 //! dual-quaternion models, whose `Jᵀf` depends on the state, are evaluated
 //! each step by `dq_map.wgsl::dq_loads`. The external force is re-uploaded
@@ -86,7 +89,8 @@ struct PassParams {
     iters: u32,
     geometric: u32,
     dq: u32,
-    pad1: u32,
+    /// 1: enhanced strain (the kernels stop at ε / δε, see `enhanced.wgsl`).
+    eas: u32,
 }
 
 #[repr(C)]
@@ -160,6 +164,8 @@ pub struct GpuFrames {
     pub(super) dq_pass: Option<Pass>,
     pub(super) force: Pass,
     pub(super) kv: Pass,
+    /// Enhanced-strain passes (`FrameParams::enhanced_strain`).
+    pub(super) eas: Option<super::gpu_enhanced::GpuEnhanced>,
     pub(super) gather: Pass,
     pub(super) lift: Pass,
     pub(super) lift_vel: Pass,
@@ -274,7 +280,7 @@ impl GpuFrames {
             iters: POLAR_ITERS,
             geometric: m.params.geometric_stiffness as u32,
             dq: dq as u32,
-            pad1: 0,
+            eas: m.enhanced.is_some() as u32,
         };
         let params = uniform(&gpu, "frames params", &pp);
         let gparams = uniform(
@@ -308,6 +314,11 @@ impl GpuFrames {
         let pstate = storage_zeroed(&gpu, "sample state", n * 27 * 4);
         let contrib = storage_zeroed(&gpu, "slot contributions", n * k * nd * 4);
         let energy = storage_zeroed(&gpu, "sample energy", n * 4);
+        let eas_eps = storage_zeroed(
+            &gpu,
+            "sample enhanced-strain input",
+            if m.enhanced.is_some() { n * 36 } else { 16 },
+        );
         let offsets_b = storage(&gpu, "gather offsets", &offsets);
         let list_b = storage(&gpu, "gather list", &list);
         let out = storage_zeroed(&gpu, "frame forces", nf * nd * 4);
@@ -362,7 +373,8 @@ impl GpuFrames {
                 &p,
                 0,
                 &[
-                    &params, &frames, &mat_b, &slots_b, &gmat_b, &rot_b, &pstate, &contrib, &energy,
+                    &params, &frames, &mat_b, &slots_b, &gmat_b, &rot_b, &pstate, &contrib,
+                    &energy, &eas_eps,
                 ],
             );
             (p, bg)
@@ -373,9 +385,30 @@ impl GpuFrames {
                 &gpu,
                 &p,
                 0,
-                &[&params, &da, &mat_b, &slots_b, &gmat_b, &pstate, &contrib],
+                &[
+                    &params, &da, &mat_b, &slots_b, &gmat_b, &pstate, &contrib, &eas_eps,
+                ],
             );
             (p, bg)
+        };
+        let eas = match &m.enhanced {
+            Some(en) => Some(super::gpu_enhanced::GpuEnhanced::new(
+                &gpu,
+                en,
+                n,
+                k,
+                d,
+                super::gpu_enhanced::Shared {
+                    mat: &mat_b,
+                    slots: &slots_b,
+                    gmat: &gmat_b,
+                    pstate: &pstate,
+                    eps: &eas_eps,
+                    contrib: &contrib,
+                    energy: &energy,
+                },
+            )?),
+            None => None,
         };
         let gather = {
             let p = gpu.pipeline(&GATHER, "gather")?;
@@ -587,6 +620,7 @@ impl GpuFrames {
             dq_pass,
             force,
             kv,
+            eas,
             gather,
             lift,
             lift_vel,
@@ -615,14 +649,25 @@ impl GpuFrames {
             Self::pass(enc, p, self.n);
         }
         Self::pass(enc, &self.force, self.n);
+        if let Some(e) = &self.eas {
+            e.encode_force(enc);
+        }
+        Self::pass(enc, &self.gather, self.nf * self.nd);
+    }
+
+    /// Records kv (+ enhanced strain) + gather into `out`, for the direction in `da`.
+    fn encode_kv(&self, enc: &mut wgpu::CommandEncoder) {
+        Self::pass(enc, &self.kv, self.n);
+        if let Some(e) = &self.eas {
+            e.encode_kv(enc);
+        }
         Self::pass(enc, &self.gather, self.nf * self.nd);
     }
 
     /// Records `lift` (with the given bind group) + kv + gather into `out`.
     pub(super) fn encode_product(&self, enc: &mut wgpu::CommandEncoder, lift: &Pass) {
         Self::pass(enc, lift, self.nf);
-        Self::pass(enc, &self.kv, self.n);
-        Self::pass(enc, &self.gather, self.nf * self.nd);
+        self.encode_kv(enc);
     }
 
     /// Uploads frame transforms (A-form; rigid: also `t`, quaternion) and velocities.
@@ -662,8 +707,7 @@ impl GpuFrames {
         let d32: Vec<f32> = da.iter().map(|v| *v as f32).collect();
         write(&self.gpu, &self.da, &d32);
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
-        Self::pass(&mut enc, &self.kv, self.n);
-        Self::pass(&mut enc, &self.gather, self.nf * self.nd);
+        self.encode_kv(&mut enc);
         self.gpu.queue.submit([enc.finish()]);
         read::<f32>(&self.gpu, &self.out, self.nf * self.nd)
     }

@@ -20,6 +20,7 @@ pub mod dual_quat;
 pub mod dynamics;
 pub mod enhanced;
 pub mod gpu;
+pub mod gpu_enhanced;
 pub mod gpu_euler;
 pub mod integration;
 pub mod linalg;
@@ -123,7 +124,7 @@ pub struct FrameParams {
     pub weight_gradients: WeightGradients,
     /// Enhanced assumed strain per integration point against Poisson locking
     /// ([`enhanced`]): points or voxels mode, corotational strain, Hooke law, linear
-    /// blending, no volume term or geometric stiffness, CPU only.
+    /// blending, no volume term or geometric stiffness; CPU and GPU.
     pub enhanced_strain: bool,
     /// Extra volume term `k/2 (J−1)²` added to any law, as a multiple of the
     /// point's bulk modulus (0 = none).

@@ -157,11 +157,10 @@ impl FrameModel {
                 && params.law == crate::material::Law::Hooke
                 && params.blending == Blending::Linear
                 && params.volume_factor == 0.0
-                && !params.geometric_stiffness
-                && matches!(exec, Exec::Cpu);
+                && !params.geometric_stiffness;
             if !ok {
                 return Err(Error::Model(
-                    "enhanced_strain needs corotational strain, the Hooke law, linear blending, no volume term or geometric stiffness, and the CPU".into(),
+                    "enhanced_strain needs corotational strain, the Hooke law, linear blending, and no volume term or geometric stiffness".into(),
                 ));
             }
             Some(super::enhanced::Enhanced::build(&samples))

@@ -322,8 +322,8 @@ pub struct ModelSpec {
     #[serde(deserialize_with = "de::opt_non_negative")]
     pub volume_stiffness: Option<f64>,
     /// Frames: enhanced assumed strain against Poisson locking of affine
-    /// cross-sections (`frames::enhanced`); CPU, counted or per-voxel integration points,
-    /// linear blending, corotational Hooke only. `None`: [`ModelSpec::enhanced_or_default`].
+    /// cross-sections (`frames::enhanced`); CPU and GPU, counted or per-voxel integration
+    /// points, linear blending, corotational Hooke only. `None`: [`ModelSpec::enhanced_or_default`].
     pub enhanced_strain: Option<bool>,
 }
 
@@ -364,11 +364,12 @@ impl ModelSpec {
     }
     /// Enhanced strain: the scene's, else on exactly where it was measured to
     /// converge (per-voxel integration of affine or quadratic frames, linear
-    /// blending, corotational Hooke, no volume term) and the path has it (CPU);
-    /// with counted points it is spuriously soft (docs/bench/frames_accuracy.md).
-    pub fn enhanced_or_default(&self, gpu: bool) -> bool {
+    /// blending, corotational Hooke, no volume term), the same on both
+    /// backends; with counted points it is spuriously soft
+    /// (docs/bench/frames_accuracy.md).
+    pub fn enhanced_or_default(&self) -> bool {
         self.enhanced_strain.unwrap_or(
-            !gpu && self.integration_points == IntegrationPoints::Voxels
+            self.integration_points == IntegrationPoints::Voxels
                 && self.frame_type != FrameType::Rigid
                 && self.blending == Blending::Linear
                 && self.strain_or_default() == StrainMeasure::Corotational
