@@ -170,6 +170,31 @@ fn frames_enhanced_dynamic_matches() {
     assert!(s.model.enhanced_or_default());
     let e = compare(&s, "frames-eas-dyn");
     assert!(e < TOL, "frames enhanced dynamic: {e:.2e}");
+    // The bound means something: without the enhancement the run moves
+    // differently by far more than TOL (a GPU path that ignored it would fail).
+    let mut plain = s.clone();
+    plain.model.enhanced_strain = Some(false);
+    let dir = std::env::temp_dir().join("voxframe-run-eas-effect");
+    let opts = RunOptions::default();
+    let (a, b) = (
+        run(&s, &dir.join("on"), &Exec::Cpu, &opts).unwrap(),
+        run(&plain, &dir.join("off"), &Exec::Cpu, &opts).unwrap(),
+    );
+    let (ta, tb) = (trajectory(&a, "tip"), trajectory(&b, "tip"));
+    let scale = ta.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    let diff = ta
+        .iter()
+        .zip(&tb)
+        .flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs()))
+        .fold(0.0f64, f64::max);
+    eprintln!(
+        "enhancement's effect on the tip: {:.2e} of the motion",
+        diff / scale
+    );
+    assert!(
+        diff > 10.0 * TOL * scale,
+        "the enhancement changed little: {diff:.2e} m"
+    );
 }
 
 /// A fixed CG budget is a valid setting (SOFA's benchmarks run exactly 25 CG
