@@ -260,9 +260,9 @@ fn beam_pair(exec: &Exec, ty: FrameType, ip: IntegrationCount, eas: bool) -> [Fr
 /// as the plain kernels, except where the plain model is itself off by more
 /// in f32 (then 2× the plain GPU model's error at the same state); the
 /// enhancement's own share (enhanced minus plain, on each backend) to 1e-3 of
-/// its scale (measured on lavapipe: ≤ 1.4e-4). It can fail: that share is
-/// > 1e-3 of the total, so a GPU model without it misses by more than the
-/// bounds.
+/// its scale (measured on lavapipe and llvmpipe: ≤ 1.4e-4). It can fail:
+/// that share is over 1e-3 of the total, so a GPU model without it misses
+/// by more than the bounds.
 #[test]
 fn enhanced_strain_matches_cpu() {
     let Some(gpu) = common::gpu() else { return };
