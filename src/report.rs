@@ -47,6 +47,31 @@ pub struct Timings {
     /// Milliseconds per init stage, by stage name.
     pub init: BTreeMap<String, f64>,
     pub step: StepTimes,
+    /// Milliseconds per step of the loop's own stages (`collision`: the
+    /// detection after each step), by stage name; absent when none ran.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub step_stages: BTreeMap<String, StepTimes>,
+}
+
+impl StepTimes {
+    /// Mean and median of `ms` (zeros when empty).
+    pub fn of(ms: &[f64]) -> StepTimes {
+        if ms.is_empty() {
+            return StepTimes::default();
+        }
+        let mut s = ms.to_vec();
+        s.sort_by(f64::total_cmp);
+        let mid = s.len() / 2;
+        let median = if s.len() % 2 == 1 {
+            s[mid]
+        } else {
+            0.5 * (s[mid - 1] + s[mid])
+        };
+        StepTimes {
+            mean: ms.iter().sum::<f64>() / ms.len() as f64,
+            median,
+        }
+    }
 }
 
 #[derive(Clone, Debug, Default, Serialize)]
@@ -77,18 +102,7 @@ impl Report {
         if ms.is_empty() {
             return;
         }
-        let mut s = ms.to_vec();
-        s.sort_by(f64::total_cmp);
-        let mid = s.len() / 2;
-        let median = if s.len() % 2 == 1 {
-            s[mid]
-        } else {
-            0.5 * (s[mid - 1] + s[mid])
-        };
-        self.timings_ms.step = StepTimes {
-            mean: ms.iter().sum::<f64>() / ms.len() as f64,
-            median,
-        };
+        self.timings_ms.step = StepTimes::of(ms);
     }
 
     /// Adds or replaces an extra top-level key.

@@ -327,6 +327,13 @@ impl FrameSim {
         })
     }
 
+    /// The state one step ahead along the velocity, `q + h v` (A-form).
+    fn predicted_state(&self) -> frames::FrameState {
+        let mut st = self.model.state.clone();
+        st.apply(&self.model.velocity, self.model.params.dt);
+        st
+    }
+
     /// Uploads the surface's triangles as an index buffer (GPU path only).
     pub fn with_indices(mut self, exec: &Exec, triangles: &[[u32; 3]]) -> FrameSim {
         if let (Exec::Gpu(g), false) = (exec, triangles.is_empty()) {
@@ -425,6 +432,23 @@ impl Simulation for FrameSim {
             .mesh_positions(self.mesh)
             .unwrap_or_else(|_| rest.to_vec())
     }
+    fn deform_predicted(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]> {
+        let m = &self.model;
+        if m.params.blending != frames::Blending::Linear || m.gpu_state_ahead() {
+            return self.deform(rest);
+        }
+        let st = self.predicted_state();
+        let sw = &m.meshes[self.mesh].0;
+        sw.rest
+            .iter()
+            .zip(&sw.influences)
+            .map(|(&x, inf)| frames::mapping::position(&st, x, inf).as_vec3().to_array())
+            .collect()
+    }
+    fn contact_energy(&self) -> f64 {
+        let a = &self.model.state.a;
+        self.model.contact.iter().map(|t| t.energy_at(a)).sum()
+    }
     fn energy(&self) -> Result<f64> {
         // Kinetic, elastic (recomputed on the host in f64 after `sync`) and the
         // exact potential of the generalised external forces.
@@ -437,6 +461,57 @@ impl Simulation for FrameSim {
     fn remove_voxels(&mut self, cut: &super::sim::CutInput) -> Result<serde_json::Value> {
         let r = self.follow_cut(cut)?;
         Ok(serde_json::to_value(r).unwrap_or_default())
+    }
+    fn set_contact(&mut self, contacts: &[super::sim::VertexContact]) -> Result<()> {
+        use crate::frames::{Blending, FrameType};
+        let m = &self.model;
+        if contacts.is_empty() && m.contact.is_empty() {
+            return Ok(());
+        }
+        // A-form DOFs are what the linearised volume `V₀ + g·(q − q₀)` needs;
+        // rigid frames' rotations are not linear in their DOFs.
+        if m.params.frame_type == FrameType::Rigid
+            || m.params.blending != Blending::Linear
+            || m.gpu_state_ahead()
+            || matches!(m.exec(), Exec::Gpu(_))
+        {
+            return Err(crate::error::Error::Model(
+                "collision: frames contact needs affine or quadratic frames with linear blending on the CPU path".into(),
+            ));
+        }
+        let sw = &m.meshes[self.mesh].0;
+        let pred = self.predicted_state();
+        let n = m.ndof();
+        let mut terms = Vec::with_capacity(contacts.len());
+        for c in contacts {
+            // g = Jᵀ dV/dx through the skinning (constant in A-form).
+            let mut g = vec![0.0; n];
+            for &(v, d) in &c.gradient {
+                let (Some(&x), Some(inf)) = (sw.rest.get(v), sw.influences.get(v)) else {
+                    continue;
+                };
+                let add = m.point_force(x, inf, glam::DVec3::from_array(d));
+                for (a, b) in g.iter_mut().zip(&add) {
+                    *a += b;
+                }
+            }
+            let mut t = crate::solve::ContactTerm {
+                stiffness: c.stiffness,
+                volume: c.volume,
+                gradient: g
+                    .into_iter()
+                    .enumerate()
+                    .filter(|(_, x)| *x != 0.0)
+                    .collect(),
+                offset: 0.0,
+            };
+            t.offset = t.dot(&pred.a);
+            terms.push(t);
+        }
+        // A kept factorisation lacks the new rank-1 terms.
+        self.model.kept_factor = None;
+        self.model.contact = terms;
+        Ok(())
     }
     fn displacement_bound(&self) -> f64 {
         self.model.displacement_bound()

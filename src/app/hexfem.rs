@@ -114,7 +114,7 @@ impl HexSim {
         let model = HexModel::build(exec, grid, &params(scene, grid)?)?;
         let attach = surface_rest
             .iter()
-            .map(|p| model.locate(p.map(|x| x as f64)))
+            .map(|p| model.locate_near(p.map(|x| x as f64)))
             .collect();
         let mut warnings = Vec::new();
         let c = model.stiffness_contrast();
@@ -135,6 +135,41 @@ impl HexSim {
             warnings,
         })
     }
+}
+
+impl HexSim {
+    /// `u + h v`: the state one step ahead along the velocity.
+    fn predicted(&self) -> Vec<f64> {
+        let h = self.model.params.euler.dt;
+        self.model
+            .u
+            .iter()
+            .zip(&self.model.v)
+            .map(|(u, v)| u + h * v)
+            .collect()
+    }
+
+    /// Surface vertices given at rest, displaced by the nodal field `u`.
+    fn deform_at(&self, rest: &[[f32; 3]], u: &[f64]) -> Vec<[f32; 3]> {
+        let top = self.model.topology();
+        rest.iter()
+            .zip(&self.attach)
+            .map(|(p, a)| match a {
+                None => *p,
+                Some((e, w)) => {
+                    let mut d = [0.0f64; 3];
+                    for k in 0..8 {
+                        let n = top.elements[*e].nodes[k] as usize;
+                        for c in 0..3 {
+                            d[c] += w[k] * u[3 * n + c];
+                        }
+                    }
+                    [0, 1, 2].map(|c| (p[c] as f64 + d[c]) as f32)
+                }
+            })
+            .collect()
+    }
+
 }
 
 impl Simulation for HexSim {
@@ -188,23 +223,13 @@ impl Simulation for HexSim {
         self.model.probe(p)
     }
     fn deform(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]> {
-        let top = self.model.topology();
-        rest.iter()
-            .zip(&self.attach)
-            .map(|(p, a)| match a {
-                None => *p,
-                Some((e, w)) => {
-                    let mut d = [0.0f64; 3];
-                    for k in 0..8 {
-                        let n = top.elements[*e].nodes[k] as usize;
-                        for c in 0..3 {
-                            d[c] += w[k] * self.model.u[3 * n + c];
-                        }
-                    }
-                    [0, 1, 2].map(|c| (p[c] as f64 + d[c]) as f32)
-                }
-            })
-            .collect()
+        self.deform_at(rest, &self.model.u)
+    }
+    fn deform_predicted(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]> {
+        self.deform_at(rest, &self.predicted())
+    }
+    fn contact_energy(&self) -> f64 {
+        self.model.contact.iter().map(|t| t.energy_at(&self.model.u)).sum()
     }
     fn energy(&self) -> Result<f64> {
         // A query on the host state (after `sync`), exact for both laws; it
@@ -219,9 +244,41 @@ impl Simulation for HexSim {
         self.attach = cut
             .surface_rest
             .iter()
-            .map(|p| self.model.locate(p.map(|x| x as f64)))
+            .map(|p| self.model.locate_near(p.map(|x| x as f64)))
             .collect();
         Ok(serde_json::to_value(rep).unwrap_or_default())
+    }
+    fn set_contact(&mut self, contacts: &[super::sim::VertexContact]) -> Result<()> {
+        // g = Jᵀ dV/dx through the trilinear embedding of each vertex.
+        let top = self.model.topology();
+        let pred = self.predicted();
+        let terms = contacts
+            .iter()
+            .map(|c| {
+                let mut g: std::collections::BTreeMap<usize, f64> = Default::default();
+                for &(v, d) in &c.gradient {
+                    let Some(Some((e, w))) = self.attach.get(v) else {
+                        continue;
+                    };
+                    for k in 0..8 {
+                        let n = top.elements[*e].nodes[k] as usize;
+                        for a in 0..3 {
+                            *g.entry(3 * n + a).or_default() += w[k] * d[a];
+                        }
+                    }
+                }
+                let mut t = crate::solve::ContactTerm {
+                    stiffness: c.stiffness,
+                    volume: c.volume,
+                    gradient: g.into_iter().filter(|(_, x)| *x != 0.0).collect(),
+                    offset: 0.0,
+                };
+                t.offset = t.dot(&pred);
+                t
+            })
+            .collect();
+        self.model.contact = terms;
+        Ok(())
     }
     fn displacement_bound(&self) -> f64 {
         // Trilinear interpolation is a convex combination of nodal values.

@@ -20,6 +20,7 @@ use sim::Simulation;
 use std::path::Path;
 use std::time::Instant;
 
+pub mod contact;
 pub mod cut;
 pub mod frames;
 pub mod frames_cut;
@@ -490,6 +491,23 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
         };
         cut::CutStage::new(&p, tools.len(), law, crate::cut::CutParams::default())
     });
+    // `[collision] enabled`: detection at each step's start (see `contact`).
+    let mut contact = contact::ContactStage::new(scene, &p.grid, &p.surface.visual)?;
+    if let Some(cs) = &mut contact {
+        if exec.gpu().is_some() {
+            return Err(scene.err_at(
+                "collision.enabled",
+                "the contact response runs on the CPU path only (--backend cpu)",
+            ));
+        }
+        if mode == SolverMode::Static {
+            return Err(scene.err_at(
+                "collision.enabled",
+                "contact needs dynamic mode (the penalty is linearised per step)",
+            ));
+        }
+        cs.detect(&mut *sim, &rest, step_time(scene, 1))?;
+    }
     let bar = p.stages.progress(steps as u64, "steps");
     let steps_start = crate::gpu::counters::snapshot();
     for k in 0..steps {
@@ -511,7 +529,7 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
             }
             Ok((info, e))
         });
-        let (info, e) = match stepped {
+        let (info, mut e) = match stepped {
             Ok(x) => x,
             Err(err) => {
                 // The run is not lost: the partial report gets the state reached
@@ -532,10 +550,29 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
                 .map(|t| t.at(step_time(scene, k + 1)))
                 .collect();
             let refs: Vec<&dyn CutTool> = placed.iter().map(|t| t as &dyn CutTool).collect();
-            if let Err(err) = cs.apply_step(k + 1, &refs, scene, exec, &mut p, &mut *sim, &mut rest)
-            {
-                p.report.put("model", sim.extra());
-                return Err(write_partial(&mut p.report, dir, k, &times, err));
+            match cs.apply_step(k + 1, &refs, scene, exec, &mut p, &mut *sim, &mut rest) {
+                Ok(n) if n > 0 => {
+                    if let Some(c) = &mut contact {
+                        c.rebuild(&p.grid, &p.surface.visual);
+                    }
+                }
+                Ok(_) => {}
+                Err(err) => {
+                    p.report.put("model", sim.extra());
+                    return Err(write_partial(&mut p.report, dir, k, &times, err));
+                }
+            }
+        }
+        // The energy gains the penalty `Σ ½ K V(u)²` of this step's contacts
+        // at its end state; then the next step's contacts.
+        if let Some(cs) = &mut contact {
+            e += sim.contact_energy();
+            match cs.detect(&mut *sim, &rest, step_time(scene, k + 2)) {
+                Ok(_) => {}
+                Err(err) => {
+                    p.report.put("model", sim.extra());
+                    return Err(write_partial(&mut p.report, dir, k, &times, err));
+                }
             }
         }
         times.push(t.elapsed().as_secs_f64() * 1e3);
@@ -581,6 +618,13 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     p.stages.finish();
     if let Some(cs) = &mut cutting {
         p.report.put("cut", cs.report_finish(&p));
+    }
+    if let Some(cs) = &contact {
+        p.report.put("collision", cs.report());
+        p.report.timings_ms.step_stages.insert(
+            "collision".into(),
+            crate::report::StepTimes::of(&cs.ms[1..]),
+        );
     }
     p.report.counts.voxels_final = p.grid.material_count();
     p.report.counts.frames = sim.frames();
@@ -679,7 +723,14 @@ fn write_partial(report: &mut Report, dir: &Path, k: usize, times: &[f64], err: 
 
 pub fn prepare_file(scene: &Path, dir: &Path, backend: BackendChoice, vtk: bool) -> Result<()> {
     let scene = Scene::from_file(scene)?;
-    let chosen = Exec::choose(backend)?;
+    let chosen = if backend == BackendChoice::Auto && scene.collision.enabled {
+        crate::gpu::Chosen {
+            exec: Exec::Cpu,
+            reason: "auto: [collision] runs on the CPU path".into(),
+        }
+    } else {
+        Exec::choose(backend)?
+    };
     let mut r = prepare_with(&scene, dir, &chosen.exec, vtk)?;
     r.backend.reason = chosen.reason.clone();
     r.write(dir)?;

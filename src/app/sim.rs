@@ -19,6 +19,19 @@ pub struct CutInput<'a> {
     pub surface_rest: &'a [[f32; 3]],
 }
 
+/// One pair's penalty at the surface vertices the model was built with (see
+/// [`crate::collide::penalty`]), frozen for a step: the model maps `dV/dx`
+/// to its unknowns (`g = Jᵀ dV/dx`) and linearises `V` at its state.
+#[derive(Clone, Debug, Default)]
+pub struct VertexContact {
+    /// `K` (N/m⁵).
+    pub stiffness: f64,
+    /// `V₀` (m³).
+    pub volume: f64,
+    /// `(surface vertex, dV/dx)` (m²); obstacles' vertices are left out.
+    pub gradient: Vec<(usize, [f64; 3])>,
+}
+
 /// What one step (dynamic) or one solve (static) did.
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
 pub struct StepInfo {
@@ -111,6 +124,22 @@ pub trait Simulation {
     /// state over and re-attaches the surface. Returns what changed, for the report.
     fn remove_voxels(&mut self, _cut: &CutInput) -> Result<serde_json::Value> {
         Err(Error::Model("this model cannot be cut".into()))
+    }
+    /// Surface vertices given at rest at the state one step ahead along the
+    /// current velocity, `u + h v`: where the contact of the next step is
+    /// detected (and linearised, by [`Self::set_contact`]).
+    fn deform_predicted(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]> {
+        self.deform(rest)
+    }
+    /// Penalty energy `Σ ½ K V(u)²` of the contacts set, at the host state.
+    fn contact_energy(&self) -> f64 {
+        0.0
+    }
+    /// Sets the penalty contacts of the following dynamic steps (replacing
+    /// the last ones; empty: no contact), detected at
+    /// [`Self::deform_predicted`] and linearised there.
+    fn set_contact(&mut self, _contacts: &[VertexContact]) -> Result<()> {
+        Err(Error::Model("this model has no contact response".into()))
     }
     /// An upper bound of the displacement of any material point (m), which
     /// bounds where the deformed body can meet a tool.

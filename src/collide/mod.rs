@@ -13,9 +13,10 @@
 //! - [`broad`]: pairs by overlapping boxes, and detection over all pairs;
 //! - [`penalty`]: `½ K V²`, its forces and implicit stiffness at the vertices.
 //!
-//! Not built yet: the response inside the models' steps (frames through `Jᵀ`
-//! of the skinning, hexfem through the trilinear embedding), self-collision,
-//! friction (none: the contact is frictionless).
+//! The response inside the models' steps is `app::contact` (bodies,
+//! detection per step) and [`crate::solve::contact`] (the linearised penalty
+//! in model unknowns), CPU path only. Not built: the GPU response,
+//! self-collision, friction (none: the contact is frictionless).
 
 pub mod aabb;
 pub mod broad;

@@ -77,6 +77,12 @@ impl HexModel {
         p.cg.tolerance = self.step_cg_tolerance();
         let mut rep = HexStepReport::default();
         if let Some(g) = &self.gpu {
+            if !self.contact.is_empty() {
+                return Err(Error::Model(
+                    "hexfem: the contact response runs on the CPU path only (--backend cpu)"
+                        .into(),
+                ));
+            }
             solve::implicit::euler_check(3 * self.node_count(), &self.u, &self.v, &p)?;
             let (h, a, b) = (p.dt, p.rayleigh_mass, p.rayleigh_stiffness);
             let cgp = gpu_cg(&p.cg);
@@ -137,7 +143,14 @@ impl HexModel {
             }
         } else {
             let (mut u, mut v) = (std::mem::take(&mut self.u), std::mem::take(&mut self.v));
-            let r = solve::implicit_euler_step(self, &mut u, &mut v, &p);
+            let terms = std::mem::take(&mut self.contact);
+            let r = solve::implicit_euler_step(
+                &mut solve::WithContact::new(self, &terms),
+                &mut u,
+                &mut v,
+                &p,
+            );
+            self.contact = terms;
             self.u = u;
             self.v = v;
             let r = r?;

@@ -251,6 +251,9 @@ pub struct HexModel {
     pub(crate) contrast: f64,
     pub(crate) gpu: Option<super::gpu::GpuHex>,
     pub(crate) exec: crate::gpu::Exec,
+    /// Penalty contact of the next dynamic steps (CPU path; set by the run
+    /// loop's detection, see [`crate::solve::contact`]).
+    pub contact: Vec<crate::solve::ContactTerm>,
 }
 
 impl HexModel {
@@ -294,6 +297,7 @@ impl HexModel {
             contrast: 1.0,
             gpu: None,
             exec: exec.clone(),
+            contact: Vec::new(),
         };
         m.derive()?;
         m.upload()?;
@@ -563,6 +567,39 @@ impl HexModel {
             }
         }
         best.map(|v| self.locate_in(v, p))
+    }
+
+    /// [`Self::locate`], else the element of the nearest material voxel among
+    /// the 27 around `p` (weights of `p` clamped into it): a smoothed surface's
+    /// vertex that bulges just off the material still follows it (it stayed
+    /// at rest, and tore the surface, before). `None` farther than a voxel.
+    pub fn locate_near(&self, p: [f64; 3]) -> Option<(usize, [f64; 8])> {
+        if let Some(x) = self.locate(p) {
+            return Some(x);
+        }
+        let g = &self.grid;
+        let f = [0, 1, 2].map(|a| ((p[a] - g.origin[a]) / g.spacing).floor() as i64);
+        let mut best: Option<(f64, usize)> = None;
+        for dz in -1i64..=1 {
+            for dy in -1i64..=1 {
+                for dx in -1i64..=1 {
+                    let c = [f[0] + dx, f[1] + dy, f[2] + dz];
+                    if (0..3).any(|a| c[a] < 0 || c[a] >= g.dims[a] as i64) {
+                        continue;
+                    }
+                    let v = g.index(c[0] as usize, c[1] as usize, c[2] as usize);
+                    if self.voxel_element[v] == u32::MAX {
+                        continue;
+                    }
+                    let q = g.centre(v);
+                    let d: f64 = (0..3).map(|a| (q[a] - p[a]).powi(2)).sum();
+                    if best.is_none_or(|(b, _)| d < b) {
+                        best = Some((d, v));
+                    }
+                }
+            }
+        }
+        best.map(|(_, v)| self.locate_in(v, p))
     }
 
     /// Displacement at a point (trilinear inside its element), `None` off material.

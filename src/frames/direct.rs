@@ -106,6 +106,7 @@ impl FrameModel {
         }
         let mut k = acc.finish();
         self.add_enhanced_stiffness(&mut k);
+        self.add_contact_dense(&mut k);
         k
     }
 

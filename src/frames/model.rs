@@ -91,6 +91,10 @@ pub struct FrameModel {
     pub(crate) enhanced: Option<super::enhanced::Enhanced>,
     /// The last Newton factorisation, reused by the next step (`frames/newton.rs`).
     pub(crate) kept_factor: Option<super::direct::Factor>,
+    /// Penalty contact of the next CPU steps, in A-form DOFs (linearised at
+    /// detection, see [`crate::solve::contact`]): its force and energy join
+    /// [`Self::forces`], its rank-1 stiffness the products and assemblies.
+    pub contact: Vec<crate::solve::ContactTerm>,
     grid: VoxelGrid,
     weights: Weights,
 }
@@ -190,6 +194,7 @@ impl FrameModel {
             last_energy: 0.0,
             enhanced,
             kept_factor: None,
+            contact: Vec::new(),
             grid: grid.clone(),
             weights: weights.clone(),
             params,
@@ -253,7 +258,41 @@ impl FrameModel {
             }
         }
         self.last_energy = energy;
+        // Contact: `−K V(q) g` and `½ K V(q)²` at the A-form state.
+        for t in &self.contact {
+            let v = t.volume_at(&self.state.a);
+            energy += 0.5 * t.stiffness * v * v;
+            for &(i, g) in &t.gradient {
+                f[i] -= t.stiffness * v * g;
+            }
+        }
         (f, energy)
+    }
+
+    /// `out += −K g (g·v)` of each contact pressed at the current state.
+    fn add_contact_product(&self, v: &[f64], out: &mut [f64]) {
+        for t in &self.contact {
+            if t.volume_at(&self.state.a) > 0.0 {
+                let s = -t.stiffness * t.dot(v);
+                for &(i, g) in &t.gradient {
+                    out[i] += s * g;
+                }
+            }
+        }
+    }
+
+    /// `K_s += K g gᵀ` (dense, row-major) of each pressed contact.
+    pub(crate) fn add_contact_dense(&self, k: &mut [f64]) {
+        let n = self.ndof();
+        for t in &self.contact {
+            if t.volume_at(&self.state.a) > 0.0 {
+                for &(r, gr) in &t.gradient {
+                    for &(c, gc) in &t.gradient {
+                        k[r * n + c] += t.stiffness * gr * gc;
+                    }
+                }
+            }
+        }
     }
 
     /// Elastic energy W at the current host state, recomputed; a query (no
@@ -392,6 +431,7 @@ impl FrameModel {
                 let dp = self.cache[si].strain.pull(ds);
                 self.scatter(si, dp, &mut out, None);
             }
+            self.add_contact_product(v, &mut out);
             return out;
         }
         for si in 0..self.samples.samples.len() {
@@ -406,6 +446,7 @@ impl FrameModel {
             );
             self.scatter(si, dp, &mut out, None);
         }
+        self.add_contact_product(v, &mut out);
         out
     }
 
@@ -437,6 +478,15 @@ impl FrameModel {
                         blocks[fr][r * nd + k] -= col[fr * nd + r];
                     }
                     e[fr * nd + k] = 0.0;
+                }
+            }
+        }
+        for t in &self.contact {
+            if t.volume_at(&self.state.a) > 0.0 {
+                for &(r, gr) in &t.gradient {
+                    for &(c, gc) in t.gradient.iter().filter(|(c, _)| c / nd == r / nd) {
+                        blocks[r / nd][(r % nd) * nd + c % nd] += t.stiffness * gr * gc;
+                    }
                 }
             }
         }

@@ -10,6 +10,9 @@
 //!    `E > rigid_ratio · E_min`, or a label in `rigid_labels`) that has none yet:
 //!    a rigid part is a point in compliance space and moves rigidly (§4.3).
 //!
+//! 4. one frame per connected component of the material that has none yet
+//!    (at its central voxel, not locked): every body moves.
+//!
 //! The rest (up to `frames` in total) are inserted one at a time at the voxel
 //! farthest from all frames (finite distances only: components no frame reaches
 //! get no frame unless a rule above puts one there; they are reported in
@@ -209,9 +212,30 @@ pub fn place(
             FrameOrigin::Rigid,
         );
     }
+    // Every connected component of the material is a body of its own (the
+    // compliance distance never crosses empty space): one that no rule above
+    // reached gets a frame at its centre, so none is left without weights.
+    if params.frames > 0 {
+        let material: Vec<bool> = (0..n).map(|i| grid.is_material(i)).collect();
+        for comp in rigid::components(grid.dims, &material) {
+            let set: std::collections::HashSet<u32> = comp.iter().copied().collect();
+            if pl.voxel.iter().any(|v| set.contains(v)) {
+                continue;
+            }
+            let v = rigid::central_voxel(grid, &comp, |_| 1.0).unwrap();
+            push(
+                &mut pl,
+                grid.centre(v as usize),
+                v,
+                false,
+                false,
+                FrameOrigin::Sampled,
+            );
+        }
+    }
     if pl.frames.len() > params.frames {
         return Err(Error::Model(format!(
-            "frames = {} but {} are required (user frames, fixed regions, rigid parts)",
+            "frames = {} but {} are required (user frames, fixed regions, rigid parts, one per material component)",
             params.frames,
             pl.frames.len()
         )));

@@ -160,11 +160,13 @@ impl CollisionSpec {
     }
 }
 
-/// The default penalty of a pair: `K = E / (v · A²)` with `E` the stiffer
+/// The default penalty of a pair: `K = E / (v · A)` with `E` the stiffer
 /// body's Young's modulus, `v` the voxel edge and `A = |dV/dx|` the pair's
-/// contact area (the gradient's norm). A penetration `δ` over the contact gives
-/// `V ≈ A δ` and a force `K V A = E A δ / v`: one voxel of penetration costs a
-/// pressure `E`, the stress of a unit strain of the surface voxel layer.
+/// contact area (the gradient's norm, at least one voxel face). A penetration
+/// `δ` over the contact gives `V ≈ A δ` and a total force
+/// `K V A = E A δ / v` (N): one voxel of penetration costs a pressure `E`,
+/// the stress of a unit strain of the surface voxel layer. Units:
+/// Pa / (m · m²) = N/m⁵, those of `K` in `½ K V²`.
 pub fn default_stiffness(young: f64, voxel: f64, area: f64) -> f64 {
-    young / (voxel * area.max(voxel * voxel).powi(2))
+    young / (voxel * area.max(voxel * voxel))
 }

@@ -110,7 +110,7 @@
 //! - `[collision]`: `enabled` = `false`; `resolution` = `64` pixels along the
 //!   longest side of each pair's overlap box; `slots` = `32` crossings per pixel
 //!   (more drop the pixel, counted in report.json); `stiffness` = per pair
-//!   `E / (voxel · A²)` ([`default_stiffness`]); `self` = `false` (self-collision
+//!   `E / (voxel · A)` ([`default_stiffness`]); `self` = `false` (self-collision
 //!   is not built; `true` is refused).
 //! - `[[tool]]`: `kind` = "blade" | "pusher", `threshold` (Pa, blades only:
 //!   the contact pressure above which the blade cuts), then an obstacle's

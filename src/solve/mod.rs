@@ -9,10 +9,12 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod cg;
+pub mod contact;
 pub mod gpu_cg;
 pub mod implicit;
 pub mod spmv;
 
+pub use contact::{ContactTerm, WithContact};
 pub use cg::{invert_dense, pcg, BlockJacobi, CgParams, CgResult, Csr, LinearOperator};
 pub use gpu_cg::{GpuOperator, GpuPcg};
 pub use implicit::{

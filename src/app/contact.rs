@@ -1,0 +1,258 @@
+//! The run loop's collision stage (`[collision] enabled`): the bodies (one
+//! per connected component of the material, each with its part of the
+//! surface), the `[[obstacle]]`s, and once per step the detection
+//! ([`crate::collide::broad::detect`]) at the step's start configuration whose
+//! penalties the model's next step carries ([`Simulation::set_contact`]).
+//! Per-step volume, pairs and timing go to report.json's `collision` object.
+
+use super::sim::{Simulation, VertexContact};
+use crate::collide::ldi::LdiParams;
+use crate::collide::penalty::Penalty;
+use crate::collide::{broad, Obstacle};
+use crate::error::{Error, Result};
+use crate::mesh::TriMesh;
+use crate::scene::Scene;
+use crate::voxel::VoxelGrid;
+
+/// One body: a connected component of the material and its surface.
+#[derive(Clone, Debug)]
+pub struct Body {
+    /// The model surface's vertices this body's mesh uses (its local order).
+    pub vertices: Vec<usize>,
+    /// The body's surface, local indices (positions set per detection).
+    pub mesh: TriMesh,
+    /// Largest Young's modulus of its voxels (Pa), for the default stiffness.
+    pub young: f64,
+}
+
+/// Splits `surface` into bodies: triangles joined by shared vertices form
+/// shells, and shells whose material lies in the same connected component
+/// of the map (`cut::removal::components`, 26-neighbourhood) form one body (a
+/// hollow component keeps its cavity's shell). A shell next to no material
+/// voxel (a `[surface] file` off the map) is a body of its own.
+pub fn bodies(grid: &VoxelGrid, surface: &TriMesh) -> Vec<Body> {
+    let n = surface.positions.len();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    for t in &surface.triangles {
+        let a = root(&mut parent, t[0] as usize);
+        for &v in &t[1..] {
+            let b = root(&mut parent, v as usize);
+            parent[b] = a;
+        }
+    }
+    let (comp, _) = crate::cut::removal::components(grid);
+    let h = grid.spacing;
+    // Material component next to a vertex (marching-cubes vertices lie on
+    // the faces between material and empty voxels).
+    let near = |p: [f32; 3]| -> Option<u32> {
+        for dx in [-0.25, 0.25] {
+            for dy in [-0.25, 0.25] {
+                for dz in [-0.25, 0.25] {
+                    let q = [p[0] as f64 + dx * h, p[1] as f64 + dy * h, p[2] as f64 + dz * h];
+                    if let Some(v) = grid.voxel_at(q) {
+                        if comp[v] != u32::MAX {
+                            return Some(comp[v]);
+                        }
+                    }
+                }
+            }
+        }
+        None
+    };
+    // Body key of each shell: its material component, else the shell itself.
+    let mut key_of_root: std::collections::HashMap<usize, (u8, usize)> = Default::default();
+    let mut keys: Vec<(u8, usize)> = Vec::new();
+    let mut tri_body = Vec::with_capacity(surface.triangles.len());
+    for t in &surface.triangles {
+        let r = root(&mut parent, t[0] as usize);
+        let k = *key_of_root.entry(r).or_insert_with(|| {
+            t.iter()
+                .find_map(|&v| near(surface.positions[v as usize]))
+                .map(|c| (0, c as usize))
+                .unwrap_or((1, r))
+        });
+        let b = match keys.iter().position(|x| *x == k) {
+            Some(b) => b,
+            None => {
+                keys.push(k);
+                keys.len() - 1
+            }
+        };
+        tri_body.push(b);
+    }
+    let emax = grid.young.iter().map(|&y| y as f64).fold(0.0, f64::max);
+    let mut comp_young: Vec<f64> = Vec::new();
+    for (v, &c) in comp.iter().enumerate() {
+        if c != u32::MAX {
+            let c = c as usize;
+            if comp_young.len() <= c {
+                comp_young.resize(c + 1, 0.0);
+            }
+            comp_young[c] = comp_young[c].max(grid.young[v] as f64);
+        }
+    }
+    let young: Vec<f64> = keys
+        .iter()
+        .map(|&(kind, c)| match (kind, comp_young.get(c)) {
+            (0, Some(&e)) if e > 0.0 => e,
+            _ => emax,
+        })
+        .collect();
+    let mut out: Vec<Body> = young
+        .into_iter()
+        .map(|young| Body {
+            vertices: Vec::new(),
+            mesh: TriMesh::default(),
+            young,
+        })
+        .collect();
+    let mut local = vec![(usize::MAX, 0u32); n];
+    for (t, &b) in surface.triangles.iter().zip(&tri_body) {
+        let body = &mut out[b];
+        let tri = t.map(|v| {
+            let v = v as usize;
+            if local[v].0 != b {
+                local[v] = (b, body.vertices.len() as u32);
+                body.vertices.push(v);
+                body.mesh.positions.push(surface.positions[v]);
+            }
+            local[v].1
+        });
+        body.mesh.triangles.push(tri);
+    }
+    out
+}
+
+/// Per-run collision state.
+pub struct ContactStage {
+    pub bodies: Vec<Body>,
+    pub obstacles: Vec<Obstacle>,
+    pub params: LdiParams,
+    /// `[collision] stiffness`, else per pair [`crate::scene::default_stiffness`].
+    pub stiffness: Option<f64>,
+    pub voxel: f64,
+    /// Per detection (one before the first step, one after each): summed
+    /// volume (m³), pairs in contact (`V > 0`), milliseconds.
+    pub volume: Vec<f64>,
+    pub pairs: Vec<usize>,
+    pub ms: Vec<f64>,
+    /// Penalty energy `Σ ½ K V²` of the last detection (J).
+    pub energy: f64,
+    /// Fragments dropped with their pixels, over the run.
+    pub overflow: u64,
+}
+
+impl ContactStage {
+    /// `None` unless `[collision] enabled`.
+    pub fn new(scene: &Scene, grid: &VoxelGrid, surface: &TriMesh) -> Result<Option<Self>> {
+        if !scene.collision.enabled {
+            return Ok(None);
+        }
+        let obstacles = scene
+            .obstacles
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                o.build(|f| scene.resolve(f))
+                    .map_err(|e| scene.err_at(&format!("obstacle[{i}]"), e))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Some(ContactStage {
+            bodies: bodies(grid, surface),
+            obstacles,
+            params: scene.collision.ldi(),
+            stiffness: scene.collision.stiffness,
+            voxel: grid.spacing,
+            volume: Vec::new(),
+            pairs: Vec::new(),
+            ms: Vec::new(),
+            energy: 0.0,
+            overflow: 0,
+        }))
+    }
+
+    /// Re-splits the bodies after a cut changed the map and the surface.
+    pub fn rebuild(&mut self, grid: &VoxelGrid, surface: &TriMesh) {
+        self.bodies = bodies(grid, surface);
+    }
+
+    /// Detects the contacts of the surface one step ahead,
+    /// `sim.deform_predicted(rest)` (the state `u + h v` the next step starts
+    /// its linearisation from, so a contact is caught in the step it starts),
+    /// with the obstacles placed at time `t` (the next step's end), and hands
+    /// their penalties to the model for its next step. Returns the penalty
+    /// energy at the predicted state.
+    pub fn detect(&mut self, sim: &mut dyn Simulation, rest: &[[f32; 3]], t: f64) -> Result<f64> {
+        let t0 = std::time::Instant::now();
+        let x = sim.deform_predicted(rest);
+        for b in &mut self.bodies {
+            for (p, &v) in b.mesh.positions.iter_mut().zip(&b.vertices) {
+                *p = *x.get(v).ok_or_else(|| {
+                    Error::Model("collision: the surface changed under the bodies".into())
+                })?;
+            }
+        }
+        let placed: Vec<TriMesh> = self.obstacles.iter().map(|o| o.surface_at(t)).collect();
+        let nb = self.bodies.len();
+        let meshes: Vec<&TriMesh> = self
+            .bodies
+            .iter()
+            .map(|b| &b.mesh)
+            .chain(placed.iter())
+            .collect();
+        let found = broad::detect(None, &meshes, &self.params, |i, j| i >= nb && j >= nb)?;
+        let mut out = Vec::new();
+        let mut energy = 0.0;
+        for (i, j, c) in &found.pairs {
+            if !(c.volume > 0.0) {
+                continue;
+            }
+            let young = [*i, *j]
+                .iter()
+                .filter(|&&k| k < nb)
+                .map(|&k| self.bodies[k].young)
+                .fold(0.0, f64::max);
+            let pen = Penalty::new(c, self.stiffness, young, self.voxel);
+            energy += pen.energy();
+            let mut gradient = Vec::new();
+            for (side, &k) in [*i, *j].iter().enumerate() {
+                if k < nb {
+                    let b = &self.bodies[k];
+                    gradient.extend(b.vertices.iter().copied().zip(pen.gradient[side].iter().copied()));
+                }
+            }
+            out.push(VertexContact {
+                stiffness: pen.stiffness,
+                volume: pen.volume,
+                gradient,
+            });
+        }
+        sim.set_contact(&out)?;
+        self.volume.push(found.volume);
+        self.pairs.push(out.len());
+        self.overflow += found.overflow;
+        self.energy = energy;
+        self.ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        Ok(energy)
+    }
+
+    /// report.json's `collision` object.
+    pub fn report(&self) -> serde_json::Value {
+        serde_json::json!({
+            "resolution": self.params.resolution,
+            "slots": self.params.slots,
+            "bodies": self.bodies.len(),
+            "obstacles": self.obstacles.len(),
+            "volume": self.volume,
+            "pairs": self.pairs,
+            "overflow": self.overflow,
+        })
+    }
+}

@@ -1,0 +1,275 @@
+//! The penalty response inside the models' steps (issue 15, "Response" and
+//! its dynamic tests): a soft box dropped onto a held one rests on it (and
+//! falls through without collision), two free bodies meeting head-on keep
+//! their total momentum, a keyframed plane pushes a body along, and the rest
+//! penetration against the resolution. Small voxel counts, CPU path.
+
+use voxframe::app::{self, contact::ContactStage, hexfem::HexSim, run, sim::Simulation, RunOptions};
+use voxframe::gpu::Exec;
+use voxframe::scene::{Scene, SolverMode};
+
+/// One 4 × 12 × 4 column of 1 cm voxels cut in two by a 5 cm gap: a 4 cm
+/// lower box held at its base and a 3 cm upper box above it, under gravity.
+fn drop_scene(model: &str, collision: &str, steps: usize) -> String {
+    format!(
+        r#"
+name = "drop"
+[volume]
+shape = "box"
+size = [0.04, 0.12, 0.04]
+voxel = 0.01
+[material]
+young = 2e5
+poisson = 0.3
+density = 1000.0
+[[material.region]]
+box = [[-1.0, 0.04, -1.0], [1.0, 0.09, 1.0]]
+empty = true
+[model]
+{model}
+[solver]
+mode = "dynamic"
+dt = 0.005
+steps = {steps}
+gravity = [0.0, -9.81, 0.0]
+rayleigh_mass = 2.0
+rayleigh_stiffness = 0.0
+[collision]
+{collision}
+[[fixed]]
+box = [[-1.0, -1.0, -1.0], [1.0, 0.005, 1.0]]
+[[probe]]
+name = "upper"
+point = [0.02, 0.09, 0.02]
+[[probe]]
+name = "lower"
+point = [0.02, 0.04, 0.02]
+"#
+    )
+}
+
+fn run_scene(text: &str, tag: &str) -> serde_json::Value {
+    let sc = Scene::from_str(text, "collide_response.toml").unwrap();
+    let dir = std::env::temp_dir().join(format!("voxframe-collide-response-{tag}"));
+    run(&sc, &dir, &Exec::Cpu, &RunOptions::default()).unwrap();
+    serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap()
+}
+
+/// The final world `y` of a probe.
+fn probe_y(r: &serde_json::Value, name: &str) -> f64 {
+    let p = r["probes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == name)
+        .unwrap();
+    p["position"][1].as_f64().unwrap()
+}
+
+const HEX: &str = "kind = \"hexfem\"\nlevels = 0";
+
+#[test]
+fn a_dropped_box_rests_on_the_held_one_and_falls_through_without_collision() {
+    let steps = 100;
+    let on = run_scene(
+        &drop_scene(HEX, "enabled = true\nresolution = 32", steps),
+        "drop-on",
+    );
+    let off = run_scene(&drop_scene(HEX, "enabled = false", steps), "drop-off");
+    let pen = |r: &serde_json::Value| probe_y(r, "lower") - probe_y(r, "upper");
+    let (p_on, p_off) = (pen(&on), pen(&off));
+    eprintln!("volumes {}", on["collision"]["volume"]);
+    eprintln!("energy {:?}", &on["energy"].as_array().unwrap()[15..45]);
+    eprintln!("upper {:?}", on["probe_trajectory"]["upper"].as_array().unwrap().iter().skip(15).take(30).map(|p| p[1].as_f64().unwrap()).collect::<Vec<_>>());
+    eprintln!("penetration: with collision {p_on:.3e} m, without {p_off:.3e} m");
+    // Resting on it: at most one voxel into it, and not hovering above it.
+    assert!(p_on <= 0.01 && p_on > -0.002, "{p_on}");
+    // Without collision the upper box has fallen well into (through) the lower one.
+    assert!(p_off > 0.03, "{p_off}");
+    // Two bodies, one pair in contact at the end, nothing dropped.
+    let c = &on["collision"];
+    assert_eq!(c["bodies"], 2);
+    assert_eq!(c["overflow"], 0);
+    assert_eq!(c["volume"].as_array().unwrap().len(), steps + 1);
+    assert_eq!(c["pairs"].as_array().unwrap().last().unwrap(), 1);
+    assert!(on["timings_ms"]["step_stages"]["collision"]["median"].as_f64().unwrap() > 0.0);
+    // Energy bounded: never above the start (0 J) by more than 2 % of the
+    // drop's potential energy m g h, and at rest at the end.
+    let e: Vec<f64> = on["energy"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let mgh = 0.04 * 0.04 * 0.03 * 1000.0 * 9.81 * 0.05;
+    let top = e.iter().cloned().fold(f64::MIN, f64::max);
+    eprintln!("energy max {top:.3e} J, last {:.3e} J, mgh {mgh:.3e} J", e[e.len() - 1]);
+    assert!(top <= 0.02 * mgh, "energy rose to {top}");
+    let last = &e[e.len() - 10..];
+    let spread = last.iter().cloned().fold(f64::MIN, f64::max)
+        - last.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(spread < 0.01 * mgh, "not at rest: {spread}");
+}
+
+#[test]
+fn a_frames_box_dropped_on_the_held_one_rests_on_it() {
+    // Affine frames, linear blending: contact through Jᵀ of the skinning.
+    let frames = "kind = \"frames\"\nframes = 4\nframe_type = \"affine\"";
+    let r = run_scene(
+        &drop_scene(frames, "enabled = true\nresolution = 32", 100),
+        "drop-frames",
+    );
+    let pen = probe_y(&r, "lower") - probe_y(&r, "upper");
+    eprintln!("frames penetration {pen:.3e} m");
+    assert!(pen <= 0.01 && pen > -0.002, "{pen}");
+    let e: Vec<f64> = r["energy"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let mgh = 0.04 * 0.04 * 0.03 * 1000.0 * 9.81 * 0.05;
+    let top = e.iter().cloned().fold(f64::MIN, f64::max);
+    assert!(top <= 0.02 * mgh, "energy rose to {top}");
+}
+
+/// Two free blocks along x (3 and 5 voxels long, 2 cm apart), no gravity and
+/// no damping: the short one moves at 1 m/s onto the long one at rest.
+#[test]
+fn two_free_bodies_head_on_conserve_momentum() {
+    let text = r#"
+name = "head_on"
+[volume]
+shape = "box"
+size = [0.10, 0.03, 0.03]
+voxel = 0.01
+[material]
+young = 1e5
+poisson = 0.3
+density = 1000.0
+[[material.region]]
+box = [[0.03, -1.0, -1.0], [0.05, 1.0, 1.0]]
+empty = true
+[model]
+kind = "hexfem"
+levels = 0
+[solver]
+mode = "dynamic"
+dt = 0.002
+gravity = [0.0, 0.0, 0.0]
+rayleigh_mass = 0.0
+rayleigh_stiffness = 0.0
+cg_tolerance = 1e-10
+[collision]
+enabled = true
+resolution = 32
+"#;
+    let sc = Scene::from_str(text, "head_on.toml").unwrap();
+    let mut p = app::init(&sc, &Exec::Cpu).unwrap();
+    let rest = p.surface.visual.positions.clone();
+    let mut sim = HexSim::build(&sc, &Exec::Cpu, &p.grid, &rest).unwrap();
+    let mut cs = ContactStage::new(&sc, &p.grid, &p.surface.visual)
+        .unwrap()
+        .unwrap();
+    assert_eq!(cs.bodies.len(), 2);
+    let n = sim.model.node_count();
+    for i in 0..n {
+        if sim.model.rest[i][0] < 0.035 {
+            sim.model.v[3 * i] = 1.0;
+        }
+    }
+    let momentum = |s: &HexSim| -> [f64; 3] {
+        let m = s.model.mass_per_dof();
+        [0, 1, 2].map(|a| (0..n).map(|i| m[3 * i + a] * s.model.v[3 * i + a]).sum())
+    };
+    let split = |s: &HexSim| -> f64 {
+        let m = s.model.mass_per_dof();
+        (0..n)
+            .filter(|&i| s.model.rest[i][0] > 0.045)
+            .map(|i| m[3 * i] * s.model.v[3 * i])
+            .sum()
+    };
+    let p0 = momentum(&sim);
+    let mut touched = 0;
+    let mut worst = 0.0f64;
+    for k in 0..40 {
+        cs.detect(&mut sim, &rest, k as f64 * 0.002).unwrap();
+        touched += cs.pairs.last().copied().unwrap_or(0);
+        sim.step(SolverMode::Dynamic).unwrap();
+        let pk = momentum(&sim);
+        worst = worst.max((pk[0] - p0[0]).abs() / p0[0]);
+        assert!(pk[1].abs() + pk[2].abs() < 0.01 * p0[0], "{pk:?}");
+    }
+    let got = split(&sim) / p0[0];
+    eprintln!("momentum error {worst:.2e}, long block got {got:.3} of it, {touched} contact steps");
+    assert!(touched > 0);
+    // The contact happened: the long block carries a good share of the momentum.
+    assert!(got > 0.3, "{got}");
+    assert!(worst < 0.01, "{worst}");
+    let _ = &mut p;
+}
+
+/// A free 3 cm block (no gravity) and a plane obstacle 5 mm behind it moving
+/// +x at 0.2 m/s: the block's back face follows the plane.
+#[test]
+fn a_keyframed_plane_pushes_a_body_along() {
+    let text = r#"
+name = "pushed"
+[volume]
+shape = "box"
+size = [0.03, 0.03, 0.03]
+voxel = 0.01
+[material]
+young = 1e5
+poisson = 0.3
+density = 1000.0
+[model]
+kind = "hexfem"
+levels = 0
+[solver]
+mode = "dynamic"
+dt = 0.005
+steps = 50
+gravity = [0.0, 0.0, 0.0]
+rayleigh_mass = 0.5
+rayleigh_stiffness = 0.0
+[collision]
+enabled = true
+resolution = 32
+[[obstacle]]
+shape = "plane"
+point = [-0.005, 0.015, 0.015]
+normal = [1.0, 0.0, 0.0]
+extent = 0.2
+[[obstacle.key]]
+time = 0.0
+[[obstacle.key]]
+time = 0.3
+translate = [0.06, 0.0, 0.0]
+[[probe]]
+name = "back"
+point = [0.0, 0.015, 0.015]
+"#;
+    let r = run_scene(text, "plane");
+    let d = r["probes"][0]["displacement"][0].as_f64().unwrap();
+    // At t = 0.25 s the plane has moved 5 cm: its face is at x = 0.045.
+    eprintln!("back face moved {d:.4} m (plane face at 0.045)");
+    assert!((d - 0.045).abs() < 0.005, "{d}");
+    assert_eq!(r["collision"]["obstacles"], 1);
+}
+
+/// The default stiffness costs a pressure `E` per voxel of penetration over
+/// any contact area: a 0.2 × 0.5 m face (A = 0.1 m²) pressed 1 cm at
+/// E = 1e5 Pa with 1 cm voxels pushes back with E A δ / v = 1e4 N.
+#[test]
+fn default_stiffness_gives_the_modulus_as_pressure_per_voxel() {
+    use voxframe::collide::{ldi, penalty::Penalty, Shape};
+    let a = Shape::cuboid([0.0; 3], [0.3, 0.2, 0.5]).unwrap().surface();
+    let b = Shape::cuboid([0.29, 0.0, 0.0], [0.6, 0.2, 0.5])
+        .unwrap()
+        .surface();
+    let c = ldi::pair_cpu(&a, &b, &Default::default());
+    let p = Penalty::new(&c, None, 1e5, 0.01);
+    let fx: f64 = p.forces()[0].iter().map(|v| v[0]).sum();
+    assert!((fx + 1e4).abs() < 1e2, "{fx}");
+}
