@@ -4,7 +4,9 @@
 //! their total momentum, a keyframed plane pushes a body along, and the rest
 //! penetration against the resolution. Small voxel counts, CPU path.
 
-use voxframe::app::{self, contact::ContactStage, hexfem::HexSim, run, sim::Simulation, RunOptions};
+use voxframe::app::{
+    self, contact::ContactStage, hexfem::HexSim, run, sim::Simulation, RunOptions,
+};
 use voxframe::gpu::Exec;
 use voxframe::scene::{Scene, SolverMode};
 
@@ -25,6 +27,8 @@ density = 1000.0
 [[material.region]]
 box = [[-1.0, 0.04, -1.0], [1.0, 0.09, 1.0]]
 empty = true
+[surface]
+smooth_iterations = 0
 [model]
 {model}
 [solver]
@@ -78,9 +82,6 @@ fn a_dropped_box_rests_on_the_held_one_and_falls_through_without_collision() {
     let off = run_scene(&drop_scene(HEX, "enabled = false", steps), "drop-off");
     let pen = |r: &serde_json::Value| probe_y(r, "lower") - probe_y(r, "upper");
     let (p_on, p_off) = (pen(&on), pen(&off));
-    eprintln!("volumes {}", on["collision"]["volume"]);
-    eprintln!("energy {:?}", &on["energy"].as_array().unwrap()[15..45]);
-    eprintln!("upper {:?}", on["probe_trajectory"]["upper"].as_array().unwrap().iter().skip(15).take(30).map(|p| p[1].as_f64().unwrap()).collect::<Vec<_>>());
     eprintln!("penetration: with collision {p_on:.3e} m, without {p_off:.3e} m");
     // Resting on it: at most one voxel into it, and not hovering above it.
     assert!(p_on <= 0.01 && p_on > -0.002, "{p_on}");
@@ -92,7 +93,12 @@ fn a_dropped_box_rests_on_the_held_one_and_falls_through_without_collision() {
     assert_eq!(c["overflow"], 0);
     assert_eq!(c["volume"].as_array().unwrap().len(), steps + 1);
     assert_eq!(c["pairs"].as_array().unwrap().last().unwrap(), 1);
-    assert!(on["timings_ms"]["step_stages"]["collision"]["median"].as_f64().unwrap() > 0.0);
+    assert!(
+        on["timings_ms"]["step_stages"]["collision"]["median"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
     // Energy bounded: never above the start (0 J) by more than 2 % of the
     // drop's potential energy m g h, and at rest at the end.
     let e: Vec<f64> = on["energy"]
@@ -103,7 +109,10 @@ fn a_dropped_box_rests_on_the_held_one_and_falls_through_without_collision() {
         .collect();
     let mgh = 0.04 * 0.04 * 0.03 * 1000.0 * 9.81 * 0.05;
     let top = e.iter().cloned().fold(f64::MIN, f64::max);
-    eprintln!("energy max {top:.3e} J, last {:.3e} J, mgh {mgh:.3e} J", e[e.len() - 1]);
+    eprintln!(
+        "energy max {top:.3e} J, last {:.3e} J, mgh {mgh:.3e} J",
+        e[e.len() - 1]
+    );
     assert!(top <= 0.02 * mgh, "energy rose to {top}");
     let last = &e[e.len() - 10..];
     let spread = last.iter().cloned().fold(f64::MIN, f64::max)
@@ -231,7 +240,7 @@ mode = "dynamic"
 dt = 0.005
 steps = 50
 gravity = [0.0, 0.0, 0.0]
-rayleigh_mass = 0.5
+rayleigh_mass = 20.0
 rayleigh_stiffness = 0.0
 [collision]
 enabled = true

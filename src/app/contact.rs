@@ -55,7 +55,11 @@ pub fn bodies(grid: &VoxelGrid, surface: &TriMesh) -> Vec<Body> {
         for dx in [-0.25, 0.25] {
             for dy in [-0.25, 0.25] {
                 for dz in [-0.25, 0.25] {
-                    let q = [p[0] as f64 + dx * h, p[1] as f64 + dy * h, p[2] as f64 + dz * h];
+                    let q = [
+                        p[0] as f64 + dx * h,
+                        p[1] as f64 + dy * h,
+                        p[2] as f64 + dz * h,
+                    ];
                     if let Some(v) = grid.voxel_at(q) {
                         if comp[v] != u32::MAX {
                             return Some(comp[v]);
@@ -225,7 +229,12 @@ impl ContactStage {
             for (side, &k) in [*i, *j].iter().enumerate() {
                 if k < nb {
                     let b = &self.bodies[k];
-                    gradient.extend(b.vertices.iter().copied().zip(pen.gradient[side].iter().copied()));
+                    gradient.extend(
+                        b.vertices
+                            .iter()
+                            .copied()
+                            .zip(pen.gradient[side].iter().copied()),
+                    );
                 }
             }
             out.push(VertexContact {

@@ -169,7 +169,6 @@ impl HexSim {
             })
             .collect()
     }
-
 }
 
 impl Simulation for HexSim {
@@ -229,7 +228,11 @@ impl Simulation for HexSim {
         self.deform_at(rest, &self.predicted())
     }
     fn contact_energy(&self) -> f64 {
-        self.model.contact.iter().map(|t| t.energy_at(&self.model.u)).sum()
+        self.model
+            .contact
+            .iter()
+            .map(|t| t.energy_at(&self.model.u))
+            .sum()
     }
     fn energy(&self) -> Result<f64> {
         // A query on the host state (after `sync`), exact for both laws; it

@@ -79,8 +79,7 @@ impl HexModel {
         if let Some(g) = &self.gpu {
             if !self.contact.is_empty() {
                 return Err(Error::Model(
-                    "hexfem: the contact response runs on the CPU path only (--backend cpu)"
-                        .into(),
+                    "hexfem: the contact response runs on the CPU path only (--backend cpu)".into(),
                 ));
             }
             solve::implicit::euler_check(3 * self.node_count(), &self.u, &self.v, &p)?;

@@ -14,8 +14,8 @@ pub mod gpu_cg;
 pub mod implicit;
 pub mod spmv;
 
-pub use contact::{ContactTerm, WithContact};
 pub use cg::{invert_dense, pcg, BlockJacobi, CgParams, CgResult, Csr, LinearOperator};
+pub use contact::{ContactTerm, WithContact};
 pub use gpu_cg::{GpuOperator, GpuPcg};
 pub use implicit::{
     implicit_euler_step, solve_static, EulerParams, Mechanical, StaticParams, StaticResult,
