@@ -1,8 +1,10 @@
 //! The penalty response inside the models' steps (issue 15, "Response" and
 //! its dynamic tests): a soft box dropped onto a held one rests on it (and
 //! falls through without collision), two free bodies meeting head-on keep
-//! their total momentum, a keyframed plane pushes a body along, and the rest
-//! penetration against the resolution. Small voxel counts, CPU path.
+//! their total momentum, a keyframed plane and a `[[tool]]` push a body
+//! along, and the GPU path refuses collision. Small voxel counts, CPU path.
+
+mod common;
 
 use voxframe::app::{
     self, contact::ContactStage, hexfem::HexSim, run, sim::Simulation, RunOptions,
@@ -281,4 +283,74 @@ fn default_stiffness_gives_the_modulus_as_pressure_per_voxel() {
     let p = Penalty::new(&c, None, 1e5, 0.01);
     let fx: f64 = p.forces()[0].iter().map(|v| v[0]).sum();
     assert!((fx + 1e4).abs() < 1e2, "{fx}");
+}
+
+/// The GPU path has no contact response: `[collision] enabled` is refused
+/// there with one line, before any step (never a silently wrong run).
+#[test]
+fn collision_on_the_gpu_is_refused_in_one_line() {
+    let Some(g) = common::gpu() else { return };
+    let sc = Scene::from_str(
+        &drop_scene(HEX, "enabled = true", 3),
+        "collide_response.toml",
+    )
+    .unwrap();
+    let dir = std::env::temp_dir().join("voxframe-collide-response-gpu");
+    let e = run(&sc, &dir, &Exec::Gpu(g.gpu.clone()), &RunOptions::default())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        e.contains("collision.enabled") && e.contains("CPU path"),
+        "{e}"
+    );
+    assert_eq!(e.lines().count(), 1, "{e}");
+}
+
+/// With `[collision] enabled`, a `[[tool]]` pushes through the contact
+/// response: a pusher box moving +x at 0.2 m/s drives the free block (the
+/// plane test's scene with a tool for the plane).
+#[test]
+fn a_pusher_tool_pushes_through_the_contact() {
+    let text = r#"
+name = "pusher"
+[volume]
+shape = "box"
+size = [0.03, 0.03, 0.03]
+voxel = 0.01
+[material]
+young = 1e5
+poisson = 0.3
+density = 1000.0
+[model]
+kind = "hexfem"
+levels = 0
+[solver]
+mode = "dynamic"
+dt = 0.005
+steps = 50
+gravity = [0.0, 0.0, 0.0]
+rayleigh_mass = 20.0
+rayleigh_stiffness = 0.0
+[collision]
+enabled = true
+resolution = 32
+[[tool]]
+kind = "pusher"
+shape = "box"
+box = [[-0.025, -0.01, -0.01], [-0.005, 0.04, 0.04]]
+[[tool.key]]
+time = 0.0
+[[tool.key]]
+time = 0.3
+translate = [0.06, 0.0, 0.0]
+[[probe]]
+name = "back"
+point = [0.0, 0.015, 0.015]
+"#;
+    let r = run_scene(text, "pusher");
+    let d = r["probes"][0]["displacement"][0].as_f64().unwrap();
+    eprintln!("pushed by the tool: {d:.4} m (tool face at 0.045)");
+    assert!((d - 0.045).abs() < 0.005, "{d}");
+    assert_eq!(r["cut"]["removed_voxels"], 0);
 }

@@ -1,6 +1,6 @@
 //! The run loop's collision stage (`[collision] enabled`): the bodies (one
 //! per connected component of the material, each with its part of the
-//! surface), the `[[obstacle]]`s, and once per step the detection
+//! surface), the `[[obstacle]]`s and `[[tool]]`s, and once per step the detection
 //! ([`crate::collide::broad::detect`]) at the step's start configuration whose
 //! penalties the model's next step carries ([`Simulation::set_contact`]).
 //! Per-step volume, pairs and timing go to report.json's `collision` object.
@@ -168,6 +168,14 @@ impl ContactStage {
                     .map_err(|e| scene.err_at(&format!("obstacle[{i}]"), e))
             })
             .collect::<Result<Vec<_>>>()?;
+        // `[[tool]]`s are kinematic obstacles too: they push through the
+        // contact response (blades then cut after the step, `app::cut`).
+        let mut obstacles = obstacles;
+        obstacles.extend(
+            crate::cut::tool::Tool::from_scene(scene)?
+                .into_iter()
+                .map(|t| t.obstacle),
+        );
         Ok(Some(ContactStage {
             bodies: bodies(grid, surface),
             obstacles,
