@@ -111,7 +111,9 @@
 //!   longest side of each pair's overlap box; `slots` = `32` crossings per pixel
 //!   (more drop the pixel, counted in report.json); `stiffness` = per pair
 //!   `E / (voxel · A)` ([`default_stiffness`]); `self` = `false` (self-collision
-//!   is not built; `true` is refused).
+//!   is not built; `true` is refused). `enabled` runs the penalty response
+//!   (`app::contact`) on the CPU path, in dynamic mode; `--backend gpu`
+//!   refuses it, `auto` picks the CPU. Tools then push through it too.
 //! - `[[tool]]`: `kind` = "blade" | "pusher", `threshold` (Pa, blades only:
 //!   the contact pressure above which the blade cuts), then an obstacle's
 //!   shape keys and `[[tool.key]]` path ([`tool::ToolSpec`], [`crate::cut`]).
