@@ -80,10 +80,15 @@ fn placement_rules_and_lloyd() {
     );
     assert!(pl.locked[..3].iter().all(|&l| l) && !pl.locked[3..].iter().any(|&l| l));
     check_lloyd(&pl, &g);
-    // The island is not reached and not sampled.
-    assert_eq!(pl.unreachable_voxels, 27);
-    assert!(pl.warnings.iter().any(|w| w.contains("no frame reaches")));
-    assert!(pl.voxel.iter().all(|&v| g.label[v as usize] != 2));
+    // The island, a material component of its own, gets exactly one frame
+    // (placement rule 4, issue 15: every body moves); none is unreached.
+    assert_eq!(pl.unreachable_voxels, 0);
+    assert!(!pl.warnings.iter().any(|w| w.contains("no frame reaches")));
+    let on_island: Vec<usize> = (0..pl.frames.len())
+        .filter(|&f| g.label[pl.voxel[f] as usize] == 2)
+        .collect();
+    assert_eq!(on_island.len(), 1, "{on_island:?}");
+    assert_eq!(pl.origin[on_island[0]], FrameOrigin::Sampled);
     eprintln!("lloyd energy {:?}", pl.lloyd_energy);
 
     // A fixed region on the island forces a frame there.
