@@ -223,7 +223,7 @@ impl ContactStage {
         let mut out = Vec::new();
         let mut energy = 0.0;
         for (i, j, c) in &found.pairs {
-            if !(c.volume > 0.0) {
+            if c.volume.is_nan() || c.volume <= 0.0 {
                 continue;
             }
             let young = [*i, *j]

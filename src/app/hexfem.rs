@@ -251,6 +251,7 @@ impl Simulation for HexSim {
             .collect();
         Ok(serde_json::to_value(rep).unwrap_or_default())
     }
+    #[allow(clippy::needless_range_loop)]
     fn set_contact(&mut self, contacts: &[super::sim::VertexContact]) -> Result<()> {
         // g = Jᵀ dV/dx through the trilinear embedding of each vertex.
         let top = self.model.topology();
