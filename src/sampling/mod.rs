@@ -10,8 +10,9 @@
 //!    `E > rigid_ratio · E_min`, or a label in `rigid_labels`) that has none yet:
 //!    a rigid part is a point in compliance space and moves rigidly (§4.3).
 //!
-//! 4. one frame per connected component of the material that has none yet
-//!    (at its central voxel, not locked): every body moves.
+//! 4. when the material has several connected components, one frame per
+//!    component that has none yet (at its central voxel, not locked): every
+//!    body moves. A single body is seeded by the insertion below.
 //!
 //! The rest (up to `frames` in total) are inserted one at a time at the voxel
 //! farthest from all frames (finite distances only: components no frame reaches
@@ -215,9 +216,12 @@ pub fn place(
     // Every connected component of the material is a body of its own (the
     // compliance distance never crosses empty space): one that no rule above
     // reached gets a frame at its centre, so none is left without weights.
-    if params.frames > 0 {
-        let material: Vec<bool> = (0..n).map(|i| grid.is_material(i)).collect();
-        for comp in rigid::components(grid.dims, &material) {
+    // A single body is left to the farthest-point insertion below, which
+    // always seeds it (and puts that frame on the medial axis).
+    let material: Vec<bool> = (0..n).map(|i| grid.is_material(i)).collect();
+    let comps = rigid::components(grid.dims, &material);
+    if params.frames > 0 && comps.len() > 1 {
+        for comp in comps {
             let set: std::collections::HashSet<u32> = comp.iter().copied().collect();
             if pl.voxel.iter().any(|v| set.contains(v)) {
                 continue;
