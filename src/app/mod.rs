@@ -491,7 +491,7 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
         };
         cut::CutStage::new(&p, tools.len(), law, crate::cut::CutParams::default())
     });
-    // `[collision] enabled`: detection at each step's start (see `contact`).
+    // `[collision] enabled`: detection one step ahead, on `u + h v` (see `contact`).
     let mut contact = contact::ContactStage::new(scene, &p.grid, &p.surface.visual)?;
     if let Some(cs) = &mut contact {
         if exec.gpu().is_some() {
