@@ -650,6 +650,20 @@ impl HexModel {
         self.rot = rot;
     }
 
+    /// `Rᵀ x − X` per corner: the element's deformed corners brought back by
+    /// its rotation, less their rest offsets (what `K` acts on).
+    fn unrotated_offsets(&self, x: &[[f64; 3]; 8], r: &M3) -> [f64; 24] {
+        let mut w = [0.0; 24];
+        for k in 0..8 {
+            let c = hex::corner(k);
+            for a in 0..3 {
+                w[3 * k + a] =
+                    r[a] * x[k][0] + r[3 + a] * x[k][1] + r[6 + a] * x[k][2] - c[a] * self.size;
+            }
+        }
+        w
+    }
+
     /// Writes `−R K w` (corotational) for element `e` into its corners' slice
     /// `out` (24 values), where `w` holds the element's corner vectors in its
     /// rotated frame.
@@ -677,14 +691,7 @@ impl HexModel {
             Law::Corotational => super::gather::sum_elements(self.element_count(), |e| {
                 let x = self.local_positions(e, u);
                 let r = hex::polar_rotation(&hex::centre_gradient(&x, self.size));
-                let mut w = [0.0; 24];
-                for k in 0..8 {
-                    let c = hex::corner(k);
-                    for a in 0..3 {
-                        w[3 * k + a] = r[a] * x[k][0] + r[3 + a] * x[k][1] + r[6 + a] * x[k][2]
-                            - c[a] * self.size;
-                    }
-                }
+                let w = self.unrotated_offsets(&x, &r);
                 let k = &self.matrices.stiffness[e * 576..(e + 1) * 576];
                 let kw: f64 = (0..24)
                     .map(|i| w[i] * (0..24).map(|j| k[i * 24 + j] * w[j]).sum::<f64>())
@@ -714,16 +721,7 @@ impl HexModel {
                 self.update_rotations(u);
                 let local = super::gather::per_element(self.element_count(), 3, |e, out| {
                     let x = self.local_positions(e, u);
-                    let r = self.rot[e];
-                    let mut w = [0.0; 24];
-                    for k in 0..8 {
-                        let c = hex::corner(k);
-                        for a in 0..3 {
-                            // Rᵀ x − X
-                            w[3 * k + a] = r[a] * x[k][0] + r[3 + a] * x[k][1] + r[6 + a] * x[k][2]
-                                - c[a] * self.size;
-                        }
-                    }
+                    let w = self.unrotated_offsets(&x, &self.rot[e]);
                     self.corot_apply(e, &w, out);
                 });
                 self.gather.add_into(&local, 3, f);

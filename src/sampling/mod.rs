@@ -199,19 +199,16 @@ pub fn place(
         if comp.len() < params.min_rigid_voxels.max(1) {
             continue;
         }
-        let set: std::collections::HashSet<u32> = comp.iter().copied().collect();
-        if pl.voxel.iter().any(|v| set.contains(v)) {
-            continue;
+        if let Some(v) = unseeded_centre(&pl.voxel, grid, &comp) {
+            push(
+                &mut pl,
+                grid.centre(v as usize),
+                v,
+                false,
+                true,
+                FrameOrigin::Rigid,
+            );
         }
-        let v = rigid::central_voxel(grid, &comp, |_| 1.0).unwrap();
-        push(
-            &mut pl,
-            grid.centre(v as usize),
-            v,
-            false,
-            true,
-            FrameOrigin::Rigid,
-        );
     }
     // Every connected component of the material is a body of its own (the
     // compliance distance never crosses empty space): one that no rule above
@@ -222,19 +219,16 @@ pub fn place(
     let comps = rigid::components(grid.dims, &material);
     if params.frames > 0 && comps.len() > 1 {
         for comp in comps {
-            let set: std::collections::HashSet<u32> = comp.iter().copied().collect();
-            if pl.voxel.iter().any(|v| set.contains(v)) {
-                continue;
+            if let Some(v) = unseeded_centre(&pl.voxel, grid, &comp) {
+                push(
+                    &mut pl,
+                    grid.centre(v as usize),
+                    v,
+                    false,
+                    false,
+                    FrameOrigin::Sampled,
+                );
             }
-            let v = rigid::central_voxel(grid, &comp, |_| 1.0).unwrap();
-            push(
-                &mut pl,
-                grid.centre(v as usize),
-                v,
-                false,
-                false,
-                FrameOrigin::Sampled,
-            );
         }
     }
     if pl.frames.len() > params.frames {
@@ -426,4 +420,14 @@ pub fn place(
     pl.distance = field;
     pl.seconds = t0.elapsed().as_secs_f64();
     Ok(pl)
+}
+
+/// The central voxel of `comp` when none of the frames placed so far (their
+/// voxels `placed`) lies in it: the seed of a component no rule reached yet.
+fn unseeded_centre(placed: &[u32], grid: &VoxelGrid, comp: &[u32]) -> Option<u32> {
+    let set: std::collections::HashSet<u32> = comp.iter().copied().collect();
+    if placed.iter().any(|v| set.contains(v)) {
+        return None;
+    }
+    rigid::central_voxel(grid, comp, |_| 1.0)
 }
