@@ -89,6 +89,10 @@ enum Cmd {
         /// Also run the stability cases at full size.
         #[arg(long)]
         stability: bool,
+        /// The device matrix instead (steak table 6.1, SofaCUDA beam, dragon
+        /// init, marching cubes, LDI) on one backend: device.json + device.md.
+        #[arg(long)]
+        device: bool,
     },
 }
 
@@ -158,7 +162,30 @@ fn main() -> ExitCode {
             quick,
             out,
             backend,
+            device: true,
+            ..
+        } => voxframe::bench::device::run(&voxframe::bench::device::DeviceOptions {
+            quick,
+            cpu: backend == BackendChoice::Cpu,
+            out,
+            ..Default::default()
+        })
+        .map(|r| {
+            let met = r.rows.iter().filter(|x| x.met() == Some(true)).count();
+            let aimed = r.rows.iter().filter(|x| x.met().is_some()).count();
+            println!(
+                "bench --device: {} rows in {:.1} s on {}; {met} of {aimed} targets met",
+                r.rows.len(),
+                r.seconds,
+                r.adapter
+            )
+        }),
+        Cmd::Bench {
+            quick,
+            out,
+            backend,
             stability,
+            ..
         } => voxframe::bench::run(&voxframe::bench::BenchOptions {
             quick,
             out,

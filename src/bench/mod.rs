@@ -57,6 +57,7 @@
 
 pub mod auto;
 pub mod config;
+pub mod device;
 pub mod measure;
 pub mod plot;
 pub mod scenes;
