@@ -169,6 +169,19 @@ pub fn cell_triangles(case: usize) -> impl Iterator<Item = [usize; 3]> {
     (0..tables::packed_count(w)).map(move |t| [0, 1, 2].map(|k| tables::packed_edge(w, 3 * t + k)))
 }
 
+/// A column code (bits: the samples at `(y, z)` = `(0,0)`, `(1,0)`, `(0,1)`,
+/// `(1,1)` of one x plane of a cell) spread onto the cube's corners 0, 2, 4, 6;
+/// shifted left by one, onto corners 1, 3, 5, 7.
+const SPREAD: [u8; 16] = {
+    let mut t = [0u8; 16];
+    let mut c = 0;
+    while c < 16 {
+        t[c] = ((c & 1) | (c & 2) << 1 | (c & 4) << 2 | (c & 8) << 3) as u8;
+        c += 1;
+    }
+    t
+};
+
 /// CPU twin: the same arrays as the GPU pipeline, in the same order.
 pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
     vol.validate()?;
@@ -205,25 +218,26 @@ pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
         .map(|(z, (info, off))| {
             let (mut nv, mut nt, mut na) = (0usize, 0usize, 0usize);
             for y in 0..cd[1] {
+                // A cell's x+1 corners are the next cell's x corners: read each
+                // column of four samples once, as a 4-bit code.
+                let s0 = sidx([0, y, z]);
+                let column = |x: usize| {
+                    let s = s0 + x * sx;
+                    ins[s] as usize
+                        | (ins[s + sy] as usize) << 1
+                        | (ins[s + sz] as usize) << 2
+                        | (ins[s + sy + sz] as usize) << 3
+                };
+                let mut left = column(0);
                 for x in 0..cd[0] {
-                    let s = sidx([x, y, z]);
-                    let b = [
-                        ins[s],
-                        ins[s + sx],
-                        ins[s + sy],
-                        ins[s + sx + sy],
-                        ins[s + sz],
-                        ins[s + sx + sz],
-                        ins[s + sy + sz],
-                        ins[s + sx + sy + sz],
-                    ];
-                    let case = b
-                        .iter()
-                        .enumerate()
-                        .fold(0usize, |c, (k, &v)| c | (v as usize) << k);
-                    let mask = (b[0] != b[1]) as usize
-                        | ((b[0] != b[2]) as usize) << 1
-                        | ((b[0] != b[4]) as usize) << 2;
+                    let right = column(x + 1);
+                    let case = SPREAD[left] as usize | (SPREAD[right] as usize) << 1;
+                    // Owned edges leave corner 0 along x, y, z (corners 1, 2, 4).
+                    let b0 = left & 1;
+                    let mask = (b0 ^ (right & 1))
+                        | (b0 ^ (left >> 1 & 1)) << 1
+                        | (b0 ^ (left >> 2 & 1)) << 2;
+                    left = right;
                     let ci = x + cd[0] * y;
                     info[ci] = (case | mask << 8) as u16;
                     off[ci] = nv as u32;
