@@ -8,42 +8,8 @@
 use std::time::Instant;
 use voxframe::collide::{ldi, ldi_gpu};
 use voxframe::gpu::Gpu;
-use voxframe::mesh::TriMesh;
 
 /// A closed latitude-longitude sphere of `4 n (n − 1)` triangles.
-fn uv_sphere(c: [f64; 3], r: f64, n: usize) -> TriMesh {
-    let (rings, segs) = (n, 2 * n);
-    let mut m = TriMesh::default();
-    m.positions
-        .push([c[0] as f32, c[1] as f32, (c[2] + r) as f32]);
-    for i in 1..rings {
-        let th = std::f64::consts::PI * i as f64 / rings as f64;
-        for j in 0..segs {
-            let ph = 2.0 * std::f64::consts::PI * j as f64 / segs as f64;
-            let p = [th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()];
-            m.positions
-                .push([0, 1, 2].map(|a| (c[a] + r * p[a]) as f32));
-        }
-    }
-    m.positions
-        .push([c[0] as f32, c[1] as f32, (c[2] - r) as f32]);
-    let last = m.positions.len() as u32 - 1;
-    let at = |i: usize, j: usize| (1 + (i - 1) * segs + j % segs) as u32;
-    for j in 0..segs {
-        m.triangles.push([0, at(1, j), at(1, j + 1)]);
-        m.triangles
-            .push([last, at(rings - 1, j + 1), at(rings - 1, j)]);
-    }
-    for i in 1..rings - 1 {
-        for j in 0..segs {
-            let (a, b, c, d) = (at(i, j), at(i, j + 1), at(i + 1, j), at(i + 1, j + 1));
-            m.triangles.push([a, c, d]);
-            m.triangles.push([a, d, b]);
-        }
-    }
-    m
-}
-
 fn time<T>(reps: usize, mut f: impl FnMut() -> T) -> f64 {
     std::hint::black_box(f());
     let t = Instant::now();
@@ -67,14 +33,7 @@ fn main() {
         "{:>10} {:>5} {:>10} {:>9} {:>10} {:>10}",
         "triangles", "res", "fragments", "overflow", "cpu ms", "gpu ms"
     );
-    let pair = |tris: usize| {
-        // Two spheres of 5 cm overlapping by 2 cm, tris/2 triangles each.
-        let n = ((tris / 8) as f64).sqrt().round() as usize;
-        (
-            uv_sphere([0.0; 3], 0.05, n),
-            uv_sphere([0.08, 0.004, 0.003], 0.05, n),
-        )
-    };
+    let pair = voxframe::bench::fixtures::sphere_pair;
     let mut runs: Vec<(usize, u32)> = [10_000, 100_000, 1_000_000]
         .iter()
         .map(|&t| (t, 64))

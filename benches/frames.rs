@@ -12,37 +12,19 @@
 //! "backend frames newton solver" contains that text (for profiling).
 
 use std::time::Instant;
-use voxframe::app;
 use voxframe::frames::{FrameModel, LinearSolver};
 use voxframe::gpu::{Exec, Gpu};
 use voxframe::scene::Scene;
 
 fn scene(nf: usize, np: usize) -> Scene {
-    let text = include_str!("../assets/steak.toml")
-        .replace("frames = 12", &format!("frames = {nf}"))
-        .replace(
-            "integration_points = 60",
-            &format!("integration_points = {np}"),
-        );
-    Scene::from_str(&text, "steak.toml").expect("steak scene")
+    voxframe::bench::fixtures::steak_scene(nf, np).expect("steak scene")
 }
 
 fn model(exec: &Exec, s: &Scene, newton: usize, solver: LinearSolver) -> FrameModel {
-    let mut p = app::init(s, exec).expect("init");
-    let sh =
-        app::frames::shapes(s, exec, &p.grid, &p.lame.compliance, &mut p.stages).expect("shapes");
-    let mut params = app::frames::params(s);
-    params.newton_steps = newton;
-    params.linear_solver = solver;
-    let pl = &sh.placement;
-    FrameModel::build(
-        exec,
-        &p.grid,
-        &sh.shape.weights,
-        &pl.frames,
-        &pl.fixed,
-        params,
-    )
+    voxframe::bench::fixtures::frame_model(s, exec, |p| {
+        p.newton_steps = newton;
+        p.linear_solver = solver;
+    })
     .expect("frame model")
 }
 

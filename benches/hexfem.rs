@@ -13,26 +13,11 @@
 //! (`build`: model build time per coarse element kind).
 
 use std::time::Instant;
+use voxframe::bench::fixtures::block;
 use voxframe::fem::{HexModel, HexParams, Region};
 use voxframe::gpu::{Exec, Gpu};
 use voxframe::solve::CgParams;
-use voxframe::voxel::{Material, VoxelGrid};
-
-fn block(d: [usize; 3], h: f64) -> VoxelGrid {
-    let mut g = VoxelGrid::empty(d, h, [0.0; 3]);
-    for i in 0..g.len() {
-        g.set(
-            i,
-            Material {
-                density: 1000.0,
-                young: 1e6,
-                poisson: 0.3,
-            },
-            1,
-        );
-    }
-    g
-}
+use voxframe::voxel::VoxelGrid;
 
 /// Model build time (hierarchy, condensation, boundary conditions; CPU) of
 /// each coarse element kind: incompatible modes cost a larger projection per

@@ -9,28 +9,6 @@
 use std::time::Instant;
 use voxframe::gpu::Gpu;
 use voxframe::mesh::marching_cubes::{marching_cubes_cpu, marching_cubes_gpu};
-use voxframe::mesh::volume::McVolume;
-
-fn field(n: usize, gyroid: bool) -> McVolume {
-    let h = 1.0 / n as f64;
-    let mut v = Vec::with_capacity(n * n * n);
-    for z in 0..n {
-        for y in 0..n {
-            for x in 0..n {
-                let p = [x, y, z].map(|c| (c as f64 + 0.5) * h);
-                let f = if gyroid {
-                    let q = p.map(|c| c * 2.0 * std::f64::consts::PI * 4.0);
-                    q[0].sin() * q[1].cos() + q[1].sin() * q[2].cos() + q[2].sin() * q[0].cos()
-                } else {
-                    0.4 - ((p[0] - 0.5).powi(2) + (p[1] - 0.5).powi(2) + (p[2] - 0.5).powi(2))
-                        .sqrt()
-                };
-                v.push(f as f32);
-            }
-        }
-    }
-    McVolume::scalar([n; 3], h, [0.0; 3], v, None, 0.0).unwrap()
-}
 
 fn best<F: FnMut() -> (f64, usize)>(reps: usize, mut f: F) -> (f64, usize) {
     (0..reps)
@@ -62,7 +40,7 @@ fn main() {
     );
     for &n in &sizes {
         for gyroid in [false, true] {
-            let vol = field(n, gyroid);
+            let vol = voxframe::bench::fixtures::mc_field(n, gyroid).unwrap();
             let name = if gyroid { "gyroid" } else { "sphere" };
             let cells = vol.cell_count() as f64;
             let reps = if n >= 256 { 2 } else { 3 };

@@ -67,36 +67,7 @@ use voxframe::distance::{self, DistanceParams, Method};
 use voxframe::gpu::{Exec, Gpu};
 use voxframe::sampling::{self, SamplingParams};
 use voxframe::shape::{self, ShapeParams};
-use voxframe::voxel::{lame, Material, VoxelGrid};
-
-fn blob(dims: [usize; 3]) -> VoxelGrid {
-    let mut g = VoxelGrid::empty(dims, 0.001, [0.0; 3]);
-    let c = dims.map(|d| d as f64 / 2.0);
-    for i in 0..g.len() {
-        let p = g.coords(i);
-        let r: f64 = (0..3)
-            .map(|a| ((p[a] as f64 + 0.5 - c[a]) / c[a]).powi(2))
-            .sum();
-        if r < 1.0 {
-            // Soft flesh with a stiff core (contrast 1e4) and a gradient.
-            let e = if r < 0.05 {
-                1e9
-            } else {
-                1e5 * (1.0 + 9.0 * p[0] as f64 / dims[0] as f64)
-            };
-            g.set(
-                i,
-                Material {
-                    density: 1000.0,
-                    young: e,
-                    poisson: 0.3,
-                },
-                1,
-            );
-        }
-    }
-    g
-}
+use voxframe::voxel::lame;
 
 fn row(stage: &str, backend: &str, n: usize, secs: f64, extra: &str) {
     println!(
@@ -143,7 +114,7 @@ fn main() {
     println!("| stage                  | backend                      |    voxels |      s   |    voxels/s  | notes");
     println!("|---|---|---|---|---|---|");
     for (dims, nframes) in sizes {
-        let g = blob(dims);
+        let g = voxframe::bench::fixtures::blob(dims);
         let c = lame::compute_cpu(&g).compliance;
         let n = g.len();
         let sp = SamplingParams {

@@ -294,10 +294,10 @@ fn per_step(before: &counters::Counters, steps: usize) -> (Option<f64>, Option<f
 
 mod work {
     //! The workloads, each returning its row (figure, unit, target).
+    use super::super::fixtures;
     use super::{per_step, DeviceRow};
     use crate::error::{Error, Result};
     use crate::gpu::{counters, Exec};
-    use crate::voxel::{Material, VoxelGrid};
     use std::time::Instant;
 
     /// The demo steak with `frames` and `integration_points` set, stepped as
@@ -310,28 +310,12 @@ mod work {
         newton: Option<usize>,
         target: Option<f64>,
     ) -> Result<DeviceRow> {
-        let text = include_str!("../../assets/steak.toml")
-            .replace("frames = 12", &format!("frames = {nf}"))
-            .replace(
-                "integration_points = 60",
-                &format!("integration_points = {np}"),
-            );
-        let s = crate::scene::Scene::from_str(&text, "steak.toml")?;
-        let mut p = crate::app::init(&s, exec)?;
-        let sh = crate::app::frames::shapes(&s, exec, &p.grid, &p.lame.compliance, &mut p.stages)?;
-        let pl = &sh.placement;
-        let mut params = crate::app::frames::params(&s);
-        if let Some(n) = newton {
-            params.newton_steps = n;
-        }
-        let mut m = crate::frames::FrameModel::build(
-            exec,
-            &p.grid,
-            &sh.shape.weights,
-            &pl.frames,
-            &pl.fixed,
-            params,
-        )?;
+        let s = fixtures::steak_scene(nf, np)?;
+        let mut m = fixtures::frame_model(&s, exec, |p| {
+            if let Some(n) = newton {
+                p.newton_steps = n;
+            }
+        })?;
         m.step()?; // pipelines, first large residual
         m.sync()?;
         let before = counters::snapshot();
@@ -360,17 +344,6 @@ mod work {
         })
     }
 
-    fn block(d: [usize; 3], h: f64) -> VoxelGrid {
-        let mut g = VoxelGrid::empty(d, h, [0.0; 3]);
-        let m = Material {
-            density: 1000.0,
-            young: 1e6,
-            poisson: 0.3,
-        };
-        (0..g.len()).for_each(|i| g.set(i, m, 1));
-        g
-    }
-
     /// SofaCUDA's beam benchmark: fine hexahedra clamped at x = 0, one
     /// linearised implicit Euler step of exactly 25 CG iterations each.
     pub fn beam(exec: &Exec, dims: [usize; 3], steps: usize) -> Result<DeviceRow> {
@@ -394,7 +367,7 @@ mod work {
             },
             ..Default::default()
         };
-        let mut m = HexModel::build(exec, &block(dims, 0.01), &p)?;
+        let mut m = HexModel::build(exec, &fixtures::block(dims, 0.01), &p)?;
         m.step()?;
         m.sync()?;
         let before = counters::snapshot();
@@ -421,39 +394,12 @@ mod work {
         })
     }
 
-    /// The shape bench's dragon stand-in: an ellipsoid of flesh graded along x
-    /// with a stiff core (contrast 1e4), 1 mm voxels.
-    fn blob(dims: [usize; 3]) -> VoxelGrid {
-        let mut g = VoxelGrid::empty(dims, 0.001, [0.0; 3]);
-        let c = dims.map(|d| d as f64 / 2.0);
-        for i in 0..g.len() {
-            let p = g.coords(i);
-            let r: f64 = (0..3)
-                .map(|a| ((p[a] as f64 + 0.5 - c[a]) / c[a]).powi(2))
-                .sum();
-            if r < 1.0 {
-                let young = if r < 0.05 {
-                    1e9
-                } else {
-                    1e5 * (1.0 + 9.0 * p[0] as f64 / dims[0] as f64)
-                };
-                let m = Material {
-                    density: 1000.0,
-                    young,
-                    poisson: 0.3,
-                };
-                g.set(i, m, 1);
-            }
-        }
-        g
-    }
-
     /// Placement (20 frames, farthest point + 5 Lloyd steps) and shape
     /// functions (k = 4, the scene defaults) on the adapter.
     pub fn dragon(exec: &Exec, dims: [usize; 3]) -> Result<DeviceRow> {
         use crate::sampling::{self, SamplingParams};
         use crate::shape::{self, ShapeParams};
-        let g = blob(dims);
+        let g = fixtures::blob(dims);
         let c = crate::voxel::lame::compute_cpu(&g).compliance;
         let t = Instant::now();
         let sp = SamplingParams {
@@ -483,18 +429,7 @@ mod work {
     /// Marching cubes of a sphere's signed distance on an `n³` grid (best of 3).
     pub fn marching_cubes(exec: &Exec, n: usize) -> Result<DeviceRow> {
         use crate::mesh::marching_cubes::{marching_cubes_cpu, marching_cubes_gpu};
-        use crate::mesh::volume::McVolume;
-        let h = 1.0 / n as f64;
-        let mut v = Vec::with_capacity(n * n * n);
-        for z in 0..n {
-            for y in 0..n {
-                for x in 0..n {
-                    let p = [x, y, z].map(|c| (c as f64 + 0.5) * h - 0.5);
-                    v.push((0.4 - (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()) as f32);
-                }
-            }
-        }
-        let vol = McVolume::scalar([n; 3], h, [0.0; 3], v, None, 0.0)?;
+        let vol = fixtures::mc_field(n, false)?;
         let cells = vol.cell_count() as f64;
         let mut best = f64::INFINITY;
         let mut tris = 0;
@@ -517,44 +452,10 @@ mod work {
         })
     }
 
-    /// A UV sphere of radius `r` at `c` with about `8 n²` triangles.
-    fn sphere(c: [f64; 3], r: f64, n: usize) -> crate::mesh::TriMesh {
-        let (rings, segs) = (n, 2 * n);
-        let mut m = crate::mesh::TriMesh::default();
-        let pt = |p: [f64; 3]| [0, 1, 2].map(|a| (c[a] + r * p[a]) as f32);
-        m.positions.push(pt([0.0, 0.0, 1.0]));
-        for i in 1..rings {
-            let th = std::f64::consts::PI * i as f64 / rings as f64;
-            for j in 0..segs {
-                let ph = 2.0 * std::f64::consts::PI * j as f64 / segs as f64;
-                m.positions
-                    .push(pt([th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()]));
-            }
-        }
-        m.positions.push(pt([0.0, 0.0, -1.0]));
-        let last = m.positions.len() as u32 - 1;
-        let at = |i: usize, j: usize| (1 + (i - 1) * segs + j % segs) as u32;
-        for j in 0..segs {
-            m.triangles.push([0, at(1, j), at(1, j + 1)]);
-            m.triangles
-                .push([last, at(rings - 1, j + 1), at(rings - 1, j)]);
-        }
-        for i in 1..rings - 1 {
-            for j in 0..segs {
-                let (a, b, c2, d) = (at(i, j), at(i, j + 1), at(i + 1, j), at(i + 1, j + 1));
-                m.triangles.push([a, c2, d]);
-                m.triangles.push([a, d, b]);
-            }
-        }
-        m
-    }
-
     /// Two overlapping spheres of `triangles` in all, LDI at 64² (best of 5).
     pub fn ldi(exec: &Exec, triangles: usize) -> Result<DeviceRow> {
         use crate::collide::{ldi, ldi_gpu};
-        let n = ((triangles / 8) as f64).sqrt().round().max(3.0) as usize;
-        let a = sphere([0.0; 3], 0.05, n);
-        let b = sphere([0.08, 0.004, 0.003], 0.05, n);
+        let (a, b) = fixtures::sphere_pair(triangles);
         let p = ldi::LdiParams {
             resolution: 64,
             ..Default::default()

@@ -58,6 +58,7 @@
 pub mod auto;
 pub mod config;
 pub mod device;
+pub mod fixtures;
 pub mod measure;
 pub mod plot;
 pub mod scenes;
