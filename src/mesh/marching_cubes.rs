@@ -182,6 +182,17 @@ const SPREAD: [u8; 16] = {
     t
 };
 
+/// `v` cut into consecutive chunks of the given sizes (which sum to its length).
+fn split_sizes<T>(mut v: &mut [T], sizes: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
+    let mut out = Vec::new();
+    for n in sizes {
+        let (a, b) = std::mem::take(&mut v).split_at_mut(n);
+        out.push(a);
+        v = b;
+    }
+    out
+}
+
 /// CPU twin: the same arrays as the GPU pipeline, in the same order.
 pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
     vol.validate()?;
@@ -262,11 +273,31 @@ pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
         .par_chunks_mut(slice.max(1))
         .zip(&base)
         .for_each(|(off, &b)| off.iter_mut().for_each(|o| *o += b));
-    // Pass 2: emit per slice, concatenated in slice order (the serial order).
-    let parts: Vec<McMesh> = (0..cd[2])
-        .into_par_iter()
-        .map(|z| {
-            let mut part = McMesh::default();
+    // Pass 2: each slice writes its vertices and triangles straight into its
+    // own range of the outputs (the serial order; no per-slice arrays).
+    let mut out = McMesh {
+        mesh: TriMesh {
+            positions: vec![[0.0; 3]; nv],
+            triangles: vec![[0; 3]; nt],
+            labels: vec![0; nv],
+        },
+        vertex_edge: vec![0; nv],
+        triangle_cell: vec![0; nt],
+        stats: McStats::default(),
+    };
+    let nvs = counts.iter().map(|c| c[0]);
+    let nts = counts.iter().map(|c| c[1]);
+    let jobs: Vec<_> = split_sizes(&mut out.mesh.positions, nvs.clone())
+        .into_iter()
+        .zip(split_sizes(&mut out.mesh.labels, nvs.clone()))
+        .zip(split_sizes(&mut out.vertex_edge, nvs))
+        .zip(split_sizes(&mut out.mesh.triangles, nts.clone()))
+        .zip(split_sizes(&mut out.triangle_cell, nts))
+        .enumerate()
+        .collect();
+    jobs.into_par_iter()
+        .for_each(|(z, ((((pos, lab), edge), tris), tcell))| {
+            let (mut v, mut t) = (0, 0);
             for ci in z * slice..(z + 1) * slice {
                 let case = (info[ci] & 255) as usize;
                 if tables::packed_count(table[case]) == 0 {
@@ -276,43 +307,23 @@ pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
                 let mask = (info[ci] >> 8) as usize;
                 for a in 0..3 {
                     if mask >> a & 1 == 1 {
-                        let (p, l) = edge_vertex(vol, c, a);
-                        part.mesh.positions.push(p);
-                        part.mesh.labels.push(l);
-                        part.vertex_edge.push((ci * 3 + a) as u32);
+                        (pos[v], lab[v]) = edge_vertex(vol, c, a);
+                        edge[v] = (ci * 3 + a) as u32;
+                        v += 1;
                     }
                 }
                 for tri in cell_triangles(case) {
-                    let ids = tri.map(|e| {
+                    tris[t] = tri.map(|e| {
                         let (off, a) = edge_owner(e);
                         let oi = cell_index(cd, [c[0] + off[0], c[1] + off[1], c[2] + off[2]]);
                         let m = (info[oi] >> 8) as u32;
                         vert_off[oi] + (m & ((1 << a) - 1)).count_ones()
                     });
-                    part.mesh.triangles.push(ids);
-                    part.triangle_cell.push(ci as u32);
+                    tcell[t] = ci as u32;
+                    t += 1;
                 }
             }
-            part
-        })
-        .collect();
-    let mut out = McMesh {
-        mesh: TriMesh {
-            positions: Vec::with_capacity(nv),
-            triangles: Vec::with_capacity(nt),
-            labels: Vec::with_capacity(nv),
-        },
-        vertex_edge: Vec::with_capacity(nv),
-        triangle_cell: Vec::with_capacity(nt),
-        stats: McStats::default(),
-    };
-    for p in parts {
-        out.mesh.positions.extend(p.mesh.positions);
-        out.mesh.labels.extend(p.mesh.labels);
-        out.mesh.triangles.extend(p.mesh.triangles);
-        out.vertex_edge.extend(p.vertex_edge);
-        out.triangle_cell.extend(p.triangle_cell);
-    }
+        });
     out.stats = McStats {
         cells: ncell,
         active_cells: na,
