@@ -48,7 +48,9 @@ pub struct DeviceOptions {
     pub cpu: bool,
     /// Output folder for `device.json` and `device.md`.
     pub out: PathBuf,
-    /// Wall-clock budget (s): rows that would start after it are skipped.
+    /// Wall-clock budget (s) of a full run: rows that would start after it
+    /// are skipped, so the run fits the device tool's 10-minute command. A
+    /// quick run has none (it is a check of the matrix, not a measurement).
     pub budget_s: f64,
 }
 
@@ -212,7 +214,7 @@ pub fn run(opts: &DeviceOptions) -> Result<DeviceReport> {
     ));
     for (workload, size, job) in jobs {
         let start = Instant::now();
-        let mut row = if t0.elapsed().as_secs_f64() > opts.budget_s {
+        let mut row = if !opts.quick && t0.elapsed().as_secs_f64() > opts.budget_s {
             DeviceRow {
                 error: Some(format!(
                     "skipped: the {:.0} s budget was spent",
