@@ -22,6 +22,8 @@
 
 pub mod camera;
 pub mod draw;
+#[cfg(feature = "viewer")]
+mod frame;
 pub mod input;
 #[cfg(feature = "viewer")]
 pub mod panel;

@@ -13,16 +13,15 @@
 
 use crate::error::{Error, Result};
 use crate::gpu::{required_limits, BackendChoice, Exec, Gpu};
-use crate::render::target::{clear_pass, depth_view};
+use crate::render::target::depth_view;
 use crate::scene::Scene;
 use crate::view::camera::Camera;
-use crate::view::draw::{label_colours, scalar_colours, Frame, Renderer, Shading, BACKGROUND};
+use crate::view::draw::Renderer;
 use crate::view::input::{Button, Controls, Input};
-use crate::view::panel::{self, ColourBy, PanelState};
+use crate::view::panel::{ColourBy, PanelState};
 use crate::view::session::Session;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::Instant;
 use winit::application::ApplicationHandler;
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, EventLoop};
@@ -42,34 +41,34 @@ pub struct ViewOptions {
 }
 
 /// The surface and what draws into it.
-struct Gfx {
-    window: Arc<Window>,
-    surface: wgpu::Surface<'static>,
-    config: wgpu::SurfaceConfiguration,
-    depth: wgpu::TextureView,
-    gpu: Arc<Gpu>,
-    renderer: Renderer,
+pub(super) struct Gfx {
+    pub(super) window: Arc<Window>,
+    pub(super) surface: wgpu::Surface<'static>,
+    pub(super) config: wgpu::SurfaceConfiguration,
+    pub(super) depth: wgpu::TextureView,
+    pub(super) gpu: Arc<Gpu>,
+    pub(super) renderer: Renderer,
 }
 
 /// The egui side.
-struct Ui {
-    ctx: egui::Context,
-    state: egui_winit::State,
-    renderer: egui_wgpu::Renderer,
-    panel: PanelState,
+pub(super) struct Ui {
+    pub(super) ctx: egui::Context,
+    pub(super) state: egui_winit::State,
+    pub(super) renderer: egui_wgpu::Renderer,
+    pub(super) panel: PanelState,
 }
 
 /// A window running a session.
-struct Running {
-    gfx: Gfx,
-    ui: Ui,
-    session: Session,
-    controls: Controls,
-    cursor: [f32; 2],
-    shown: ColourBy,
+pub(super) struct Running {
+    pub(super) gfx: Gfx,
+    pub(super) ui: Ui,
+    pub(super) session: Session,
+    pub(super) controls: Controls,
+    pub(super) cursor: [f32; 2],
+    pub(super) shown: ColourBy,
     /// Frames drawn, and the sums of frame and step times (ms) while playing.
-    frames: usize,
-    sums: (f64, f64, usize),
+    pub(super) frames: usize,
+    pub(super) sums: (f64, f64, usize),
 }
 
 struct App {
@@ -261,165 +260,5 @@ impl ApplicationHandler for App {
                 r.ui.panel.last_error = Some(e.to_string());
             }
         }
-    }
-}
-
-impl Running {
-    fn resize(&mut self, size: [u32; 2]) {
-        let g = &mut self.gfx;
-        g.config.width = size[0].max(1);
-        g.config.height = size[1].max(1);
-        g.surface.configure(&g.gpu.device, &g.config);
-        g.depth = depth_view(&g.gpu.device, [g.config.width, g.config.height]);
-        self.controls.size = [g.config.width, g.config.height];
-    }
-
-    /// Applies the panel's requests, steps when playing, draws.
-    fn frame(&mut self, shot: Option<&PathBuf>, last: Option<usize>) -> Result<()> {
-        let t0 = Instant::now();
-        let p = &mut self.ui.panel;
-        if std::mem::take(&mut p.reset_requested) {
-            self.session.reset()?;
-        }
-        // A refused time step or a failed step is shown, and the frame still drawn.
-        if let Err(e) = self.session.set_time_step(p.dt_ms * 1e-3) {
-            p.dt_ms = self.session.dt * 1e3;
-            p.last_error = Some(e.to_string());
-        }
-        let mut stepped = p.playing || std::mem::take(&mut p.step_requested);
-        if stepped {
-            if let Err(e) = self.session.step_once() {
-                (p.playing, stepped) = (false, false);
-                p.last_error = Some(e.to_string());
-            }
-        }
-        let g = &self.gfx;
-        if self.session.sim.surface_vertices().is_none() {
-            g.renderer
-                .upload_positions(&g.gpu, &self.session.sync_positions()?);
-        }
-        let shading = match p.colour {
-            ColourBy::Displacement => Shading::Displacement {
-                scale: p.scale_mm * 1e-3,
-            },
-            _ => Shading::Colours,
-        };
-        if p.colour == ColourBy::Stretch {
-            g.renderer
-                .set_colours(&g.gpu, &scalar_colours(&self.session.sync_stretch()?));
-        } else if self.shown == ColourBy::Stretch {
-            g.renderer
-                .set_colours(&g.gpu, &label_colours(&self.session.rest));
-        }
-        self.shown = p.colour;
-        let raw = self.ui.state.take_egui_input(&g.window);
-        let session = &self.session;
-        let mut out = self
-            .ui
-            .ctx
-            .run_ui(raw, |ui| panel::show(ui, &mut self.ui.panel, session));
-        self.ui
-            .state
-            .handle_platform_output(&g.window, out.platform_output);
-        let prims = self.ui.ctx.tessellate(out.shapes, out.pixels_per_point);
-        let (dev, queue) = (&g.gpu.device, &g.gpu.queue);
-        for (id, deltas) in &out.textures_delta.set {
-            for d in deltas {
-                self.ui.renderer.update_texture(dev, queue, *id, d);
-            }
-        }
-        // Applied: freed after this frame is submitted.
-        let free: Vec<egui::TextureId> = out.textures_delta.free.iter().copied().collect();
-        out.textures_delta.clear();
-        let tex = match g.surface.get_current_texture() {
-            wgpu::CurrentSurfaceTexture::Success(t)
-            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
-            _ => {
-                g.surface.configure(dev, &g.config);
-                return Ok(());
-            }
-        };
-        let view = tex.texture.create_view(&Default::default());
-        let size = [g.config.width, g.config.height];
-        let mut enc = dev.create_command_encoder(&Default::default());
-        {
-            let mut pass = clear_pass(&mut enc, &view, &g.depth, BACKGROUND);
-            let frame = Frame::new(&self.controls.camera, shading);
-            let sim = &self.session.sim;
-            g.renderer.draw(
-                &g.gpu,
-                &mut pass,
-                &frame,
-                sim.surface_vertices(),
-                sim.surface_indices(),
-                size,
-            );
-        }
-        let screen = egui_wgpu::ScreenDescriptor {
-            size_in_pixels: size,
-            pixels_per_point: out.pixels_per_point,
-        };
-        let extra = self
-            .ui
-            .renderer
-            .update_buffers(dev, queue, &mut enc, &prims, &screen);
-        {
-            let mut pass = enc
-                .begin_render_pass(&wgpu::RenderPassDescriptor {
-                    label: Some("view/egui"),
-                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                        view: &view,
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Load,
-                            store: wgpu::StoreOp::Store,
-                        },
-                    })],
-                    depth_stencil_attachment: None,
-                    timestamp_writes: None,
-                    occlusion_query_set: None,
-                    multiview_mask: None,
-                })
-                .forget_lifetime();
-            self.ui.renderer.render(&mut pass, &prims, &screen);
-        }
-        let grab = shot.filter(|_| last.is_some_and(|n| self.frames + 1 == n));
-        let pixels = grab.map(|_| super::shot::copy_out(&g.gpu, &mut enc, &tex.texture));
-        queue.submit(extra.into_iter().chain([enc.finish()]));
-        if let (Some(path), Some(buf)) = (grab, pixels) {
-            super::shot::write(&g.gpu, &buf, &tex.texture, path)?;
-        }
-        queue.present(tex);
-        for id in &free {
-            self.ui.renderer.free_texture(id);
-        }
-        self.frames += 1;
-        let ms = t0.elapsed().as_secs_f64() * 1e3;
-        let p = &mut self.ui.panel;
-        p.frame_ms = ms;
-        p.render_ms = ms - if stepped { self.session.step_ms } else { 0.0 };
-        if stepped {
-            self.sums.0 += ms;
-            self.sums.1 += self.session.step_ms;
-            self.sums.2 += 1;
-        }
-        Ok(())
-    }
-
-    /// Prints the mean frame and step times of the frames that stepped.
-    fn report(&self) {
-        let (f, s, n) = self.sums;
-        let n = n.max(1) as f64;
-        println!(
-            "view '{}': {} frames, {} steps on {}; {:.2} ms/frame = {:.2} ms/step + {:.2} ms other (render, panel, present)",
-            self.session.scene().name,
-            self.frames,
-            self.session.steps,
-            self.ui.panel.backend,
-            f / n,
-            s / n,
-            (f - s) / n
-        );
     }
 }
