@@ -220,13 +220,18 @@ pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
     // Pass 1: cases and owned masks per cell, vertex offsets within each z
     // slice of cells (one task each), then the slices' offsets by a scan.
     let slice = cd[0] * cd[1];
+    // Rows of cells all outside or all inside have no case and no vertex:
+    // they are skipped (their `info` stays 0, read as "no triangles", and no
+    // triangle looks up their offsets). Offsets are local to their slice.
     let mut info = vec![0u16; ncell];
     let mut vert_off = vec![0u32; ncell];
+    let mut active_row = vec![false; cd[1] * cd[2]];
     let counts: Vec<[usize; 3]> = info
         .par_chunks_mut(slice.max(1))
         .zip(vert_off.par_chunks_mut(slice.max(1)))
+        .zip(active_row.par_chunks_mut(cd[1].max(1)))
         .enumerate()
-        .map(|(z, (info, off))| {
+        .map(|(z, ((info, off), active))| {
             let (mut nv, mut nt, mut na) = (0usize, 0usize, 0usize);
             for y in 0..cd[1] {
                 // A cell's x+1 corners are the next cell's x corners: read each
@@ -240,6 +245,10 @@ pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
                         | (ins[s + sy + sz] as usize) << 3
                 };
                 let mut left = column(0);
+                if (left == 0 || left == 15) && (1..=cd[0]).all(|x| column(x) == left) {
+                    continue;
+                }
+                active[y] = true;
                 for x in 0..cd[0] {
                     let right = column(x + 1);
                     let case = SPREAD[left] as usize | (SPREAD[right] as usize) << 1;
@@ -269,10 +278,6 @@ pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
         nt += c[1];
         na += c[2];
     }
-    vert_off
-        .par_chunks_mut(slice.max(1))
-        .zip(&base)
-        .for_each(|(off, &b)| off.iter_mut().for_each(|o| *o += b));
     // Pass 2: each slice writes its vertices and triangles straight into its
     // own range of the outputs (the serial order; no per-slice arrays).
     let mut out = McMesh {
@@ -298,7 +303,11 @@ pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
     jobs.into_par_iter()
         .for_each(|(z, ((((pos, lab), edge), tris), tcell))| {
             let (mut v, mut t) = (0, 0);
-            for ci in z * slice..(z + 1) * slice {
+            let rows = (0..cd[1]).filter(|&y| active_row[y + cd[1] * z]);
+            for ci in rows.flat_map(|y| {
+                let r = z * slice + y * cd[0];
+                r..r + cd[0]
+            }) {
                 let case = (info[ci] & 255) as usize;
                 if tables::packed_count(table[case]) == 0 {
                     continue;
@@ -317,7 +326,7 @@ pub fn marching_cubes_cpu(vol: &McVolume) -> Result<McMesh> {
                         let (off, a) = edge_owner(e);
                         let oi = cell_index(cd, [c[0] + off[0], c[1] + off[1], c[2] + off[2]]);
                         let m = (info[oi] >> 8) as u32;
-                        vert_off[oi] + (m & ((1 << a) - 1)).count_ones()
+                        base[oi / slice] + vert_off[oi] + (m & ((1 << a) - 1)).count_ones()
                     });
                     tcell[t] = ci as u32;
                     t += 1;
