@@ -2,7 +2,8 @@
 //! its dynamic tests): a soft box dropped onto a held one rests on it (and
 //! falls through without collision), two free bodies meeting head-on keep
 //! their total momentum, a keyframed plane and a `[[tool]]` push a body
-//! along, and the GPU path refuses collision. Small voxel counts, CPU path.
+//! along, and static mode refuses collision. Small voxel counts, CPU path
+//! (the GPU path: `tests/collide_gpu_response.rs`).
 
 mod common;
 
@@ -298,26 +299,24 @@ fn default_stiffness_gives_the_modulus_as_pressure_per_voxel() {
     assert!((fx + 1e4).abs() < 1e2, "{fx}");
 }
 
-/// The GPU path has no contact response: `[collision] enabled` is refused
-/// there with one line, before any step (never a silently wrong run).
+/// Contact is linearised per step: static mode with `[collision] enabled`
+/// is refused with one line, before any stage runs (nothing is written).
 #[test]
-fn collision_on_the_gpu_is_refused_in_one_line() {
-    let Some(g) = common::gpu() else { return };
-    let sc = Scene::from_str(
-        &drop_scene(HEX, "enabled = true", 3),
-        "collide_response.toml",
-    )
-    .unwrap();
-    let dir = std::env::temp_dir().join("voxframe-collide-response-gpu");
-    let e = run(&sc, &dir, &Exec::Gpu(g.gpu.clone()), &RunOptions::default())
+fn collision_in_static_mode_is_refused_in_one_line() {
+    let text = drop_scene(HEX, "enabled = true", 3).replace("\"dynamic\"", "\"static\"");
+    let sc = Scene::from_str(&text, "collide_response.toml").unwrap();
+    let dir = std::env::temp_dir().join("voxframe-collide-response-static");
+    let _ = std::fs::remove_dir_all(&dir);
+    let e = run(&sc, &dir, &Exec::Cpu, &RunOptions::default())
         .err()
         .expect("refused")
         .to_string();
     assert!(
-        e.contains("collision.enabled") && e.contains("CPU path"),
+        e.contains("collision.enabled") && e.contains("dynamic mode"),
         "{e}"
     );
     assert_eq!(e.lines().count(), 1, "{e}");
+    assert!(!dir.exists(), "a stage ran before the refusal");
 }
 
 /// With `[collision] enabled`, a `[[tool]]` pushes through the contact

@@ -465,13 +465,16 @@ impl Simulation for FrameSim {
         }
         // A-form DOFs are what the linearised volume `V₀ + g·(q − q₀)` needs;
         // rigid frames' rotations are not linear in their DOFs.
-        if m.params.frame_type == FrameType::Rigid
-            || m.params.blending != Blending::Linear
-            || m.gpu_state_ahead()
-            || matches!(m.exec(), Exec::Gpu(_))
-        {
+        if m.params.frame_type == FrameType::Rigid || m.params.blending != Blending::Linear {
             return Err(crate::error::Error::Model(
-                "collision: frames contact needs affine or quadratic frames with linear blending on the CPU path".into(),
+                "collision: frames contact needs affine or quadratic frames with linear blending"
+                    .into(),
+            ));
+        }
+        // The terms are linearised at the host state (GPU: read back by `sync`).
+        if m.gpu_state_ahead() {
+            return Err(crate::error::Error::Model(
+                "collision: the GPU state was not synced before the detection".into(),
             ));
         }
         let sw = &m.meshes[self.mesh].0;

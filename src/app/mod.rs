@@ -437,6 +437,13 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     };
     let scene = auto.as_ref().map(|a| &a.0).unwrap_or(scene);
     crate::io::protect(scene.input_files());
+    // Refused before any stage runs.
+    if scene.collision.enabled && scene.solver.mode == SolverMode::Static {
+        return Err(scene.err_at(
+            "collision.enabled",
+            "contact needs dynamic mode (the penalty is linearised per step)",
+        ));
+    }
     let mut p = init(scene, exec)?;
     if let Some(r) = &opts.backend_reason {
         p.report.backend.reason = r.clone();
@@ -493,19 +500,9 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     });
     // `[collision] enabled`: detection one step ahead, on `u + h v` (see `contact`).
     let mut contact = contact::ContactStage::new(scene, &p.grid, &p.surface.visual)?;
+    // Detection reads the host state, which the loop syncs after every step
+    // (GPU: the same readback the energy needs; the terms go back up per step).
     if let Some(cs) = &mut contact {
-        if exec.gpu().is_some() {
-            return Err(scene.err_at(
-                "collision.enabled",
-                "the contact response runs on the CPU path only (--backend cpu)",
-            ));
-        }
-        if mode == SolverMode::Static {
-            return Err(scene.err_at(
-                "collision.enabled",
-                "contact needs dynamic mode (the penalty is linearised per step)",
-            ));
-        }
         cs.detect(&mut *sim, &rest, step_time(scene, 1))?;
     }
     let bar = p.stages.progress(steps as u64, "steps");
@@ -723,14 +720,7 @@ fn write_partial(report: &mut Report, dir: &Path, k: usize, times: &[f64], err: 
 
 pub fn prepare_file(scene: &Path, dir: &Path, backend: BackendChoice, vtk: bool) -> Result<()> {
     let scene = Scene::from_file(scene)?;
-    let chosen = if backend == BackendChoice::Auto && scene.collision.enabled {
-        crate::gpu::Chosen {
-            exec: Exec::Cpu,
-            reason: "auto: [collision] runs on the CPU path".into(),
-        }
-    } else {
-        Exec::choose(backend)?
-    };
+    let chosen = Exec::choose(backend)?;
     let mut r = prepare_with(&scene, dir, &chosen.exec, vtk)?;
     r.backend.reason = chosen.reason.clone();
     r.write(dir)?;

@@ -76,15 +76,29 @@ impl HexModel {
         // GPU's f32 floor (GPU_CG_FLOOR) still applies there.
         p.cg.tolerance = self.step_cg_tolerance();
         let mut rep = HexStepReport::default();
+        // The step's penalty terms go to the device once (a few kB).
+        if let Some(g) = self.gpu.as_mut() {
+            g.upload_contact(&self.contact, &self.fixed)?;
+        }
         if let Some(g) = &self.gpu {
-            if !self.contact.is_empty() {
-                return Err(Error::Model(
-                    "hexfem: the contact response runs on the CPU path only (--backend cpu)".into(),
-                ));
-            }
             solve::implicit::euler_check(3 * self.node_count(), &self.u, &self.v, &p)?;
             let (h, a, b) = (p.dt, p.rayleigh_mass, p.rayleigh_stiffness);
             let cgp = gpu_cg(&p.cg);
+            // Contact (CPU twin: `WithContact` in the CPU branch): the force
+            // `h (−K V g)` and `−c_k K g (g·v)` join the right-hand side, `kc K g gᵀ`
+            // the operator.
+            let contact = g.contact.as_ref().filter(|c| !c.is_empty());
+            let with = contact.map(|c| solve::WithContactOp {
+                inner: &g.op,
+                contact: c,
+            });
+            let op: &dyn solve::GpuOperator = match &with {
+                Some(w) => w,
+                None => &g.op,
+            };
+            if let Some(c) = contact {
+                c.set_coefficients(h, h * (b + h), h * (b + h));
+            }
             let mut prm = Params {
                 mode: 0,
                 s_f: h as f32,
@@ -98,9 +112,10 @@ impl HexModel {
                 ..g.base
             };
             g.set_params(&prm);
-            let r = g
-                .solver
-                .solve_with(&g.op, &cgp, false, |enc| g.encode_linearise(enc))?;
+            let r = g.solver.solve_with(op, &cgp, false, |enc| {
+                g.encode_linearise(enc);
+                g.encode_contact(enc);
+            })?;
             let first = g.solver.last_rhs_norm().max(f64::MIN_POSITIVE);
             let mut enc = g.gpu.device.create_command_encoder(&Default::default());
             g.encode_integrate(&mut enc);
@@ -111,15 +126,21 @@ impl HexModel {
             prm.mode = 2;
             prm.c_k = (h * b) as f32;
             prm.c_d = 1.0;
+            if let Some(c) = contact {
+                c.set_coefficients(h, h * b, h * (b + h));
+            }
             for _ in 1..p.newton_iterations {
                 g.set_params(&prm);
                 let tol = p.newton_tolerance * first;
                 let mut res = 0.0;
                 let r = g.solver.solve_gated(
-                    &g.op,
+                    op,
                     &cgp,
                     false,
-                    |enc| g.encode_linearise(enc),
+                    |enc| {
+                        g.encode_linearise(enc);
+                        g.encode_contact(enc);
+                    },
                     |bn| {
                         res = bn;
                         bn > tol

@@ -70,6 +70,8 @@ pub(crate) struct GpuHex {
     rhs: Pass,
     integrate: Pass,
     stvk: bool,
+    /// The step's penalty terms (built at the first contact).
+    pub contact: Option<crate::solve::GpuContact>,
     _keep: Vec<wgpu::Buffer>,
 }
 
@@ -274,6 +276,7 @@ impl GpuHex {
             rhs,
             integrate,
             stvk,
+            contact: None,
             _keep: vec![topo_b, node_b, kmat, lame_b],
         })
     }
@@ -312,6 +315,45 @@ impl GpuHex {
             kernel::grid_1d(self.nn, 256),
             None,
         );
+    }
+
+    /// Uploads the step's contact terms (see [`crate::solve::gpu_contact`]):
+    /// they read `u`, `v` from the state and add to the right-hand side.
+    pub fn upload_contact(
+        &mut self,
+        terms: &[crate::solve::ContactTerm],
+        fixed: &[bool],
+    ) -> Result<()> {
+        if terms.is_empty() && self.contact.as_ref().is_none_or(|c| c.is_empty()) {
+            return Ok(());
+        }
+        if self.contact.is_none() {
+            let target = crate::solve::gpu_contact::ForceTarget {
+                u: self.state.clone(),
+                v: self.state.clone(),
+                out: self.solver.rhs().clone(),
+            };
+            let off = crate::solve::gpu_contact::Offsets {
+                v: 3 * self.nn,
+                ..Default::default()
+            };
+            self.contact = Some(crate::solve::GpuContact::new(
+                &self.gpu,
+                3 * self.nn as usize,
+                vec![target],
+                off,
+                self.solver.apply_input(),
+                self.solver.apply_output(),
+            )?);
+        }
+        self.contact.as_mut().expect("built").upload(terms, fixed)
+    }
+
+    /// The contact terms' force pass (after [`Self::encode_linearise`]).
+    pub fn encode_contact(&self, enc: &mut wgpu::CommandEncoder) {
+        if let Some(c) = &self.contact {
+            c.encode_force(enc, 0);
+        }
     }
 
     /// Reads `(u, v)` back.

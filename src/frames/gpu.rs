@@ -191,6 +191,9 @@ pub struct GpuFrames {
     pub(crate) solver: crate::solve::GpuPcg,
     pub(super) ops_params: wgpu::Buffer,
     pub(super) ops_template: OpsParams,
+    /// The step's penalty terms (built at the first contact; targets: the
+    /// force pass at the start velocity, then at the trial velocity).
+    pub(super) contact: Option<crate::solve::GpuContact>,
 }
 
 impl crate::solve::GpuOperator for GpuFrames {
@@ -635,6 +638,7 @@ impl GpuFrames {
             solver,
             ops_params,
             ops_template,
+            contact: None,
         })
     }
 

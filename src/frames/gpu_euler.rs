@@ -237,6 +237,52 @@ impl FrameModel {
         Ok((cm, ck))
     }
 
+    /// Uploads the step's contact terms ([`crate::solve::gpu_contact`]): they
+    /// read the A-form state and the (start or trial) velocity and add to the
+    /// gathered force and `K v` (`fk`); `ck` scales their CG product.
+    fn upload_contact(&mut self, ck: f64) -> Result<()> {
+        let ndof = self.params.frame_type.dofs();
+        let held: Vec<bool> = self
+            .fixed
+            .iter()
+            .flat_map(|&f| std::iter::repeat_n(f, ndof))
+            .collect();
+        let g = self.gpu.as_mut().expect("checked");
+        if self.contact.is_empty() && g.contact.as_ref().is_none_or(|c| c.is_empty()) {
+            return Ok(());
+        }
+        if g.kind != 0 || g.nd != g.ndof {
+            return Err(Error::Model(
+                "collision: frames contact needs affine or quadratic frames with linear blending"
+                    .into(),
+            ));
+        }
+        if g.contact.is_none() {
+            use crate::solve::gpu_contact::{ForceTarget, Offsets};
+            let at = |v: &wgpu::Buffer| ForceTarget {
+                u: g.frames.clone(),
+                v: v.clone(),
+                out: g.fk.clone(),
+            };
+            let off = Offsets {
+                kv: (g.nf * g.nd) as u32,
+                ..Default::default()
+            };
+            g.contact = Some(crate::solve::GpuContact::new(
+                &g.gpu,
+                g.nf * g.ndof,
+                vec![at(&g.vel), at(&g.vtrial)],
+                off,
+                g.solver.apply_input(),
+                g.solver.apply_output(),
+            )?);
+        }
+        let c = g.contact.as_mut().expect("built");
+        c.upload(&self.contact, &held)?;
+        c.set_coefficients(1.0, 1.0, ck);
+        Ok(())
+    }
+
     /// One implicit Euler step on the GPU (eq. 5.5): forces, `K v`, the
     /// right-hand side, the PCG and the integration all run on the device;
     /// nothing of the state is read back (see [`Self::sync`]). The report's
@@ -245,8 +291,21 @@ impl FrameModel {
     pub(crate) fn step_gpu(&mut self) -> Result<StepReport> {
         let t0 = std::time::Instant::now();
         self.push_state()?;
-        self.refresh_gpu_constants()?;
+        let (_, ck) = self.refresh_gpu_constants()?;
+        self.upload_contact(ck)?;
         let g = self.gpu_ref()?;
+        // Contact (CPU twin: the contact terms of `forces` and
+        // `stiffness_product`): `−K V g` and `−K g (g·v)` join `fk`, `ck K g gᵀ`
+        // the operator.
+        let contact = g.contact.as_ref().filter(|c| !c.is_empty());
+        let with = contact.map(|c| crate::solve::WithContactOp {
+            inner: g,
+            contact: c,
+        });
+        let op: &dyn crate::solve::GpuOperator = match &with {
+            Some(w) => w,
+            None => g,
+        };
         let params = crate::solve::CgParams {
             max_iterations: self.params.cg_max_iterations,
             // f32 floor; 0 is a fixed budget (exactly cg_max_iterations).
@@ -260,11 +319,14 @@ impl FrameModel {
         let bytes = (g.nf * g.nd * 4) as u64;
         // Forces, K v_lift (into fk), DQ loads, rigid mass + preconditioner:
         // the linearisation at the frames' current (start or trial) state.
-        let linearise = |enc: &mut wgpu::CommandEncoder, lift: &Pass| {
+        let linearise = |enc: &mut wgpu::CommandEncoder, lift: &Pass, trial: bool| {
             g.encode_forces(enc);
             enc.copy_buffer_to_buffer(&g.out, 0, &g.fk, 0, bytes);
             g.encode_product(enc, lift);
             enc.copy_buffer_to_buffer(&g.out, 0, &g.fk, bytes, bytes);
+            if let Some(c) = contact {
+                c.encode_force(enc, trial as usize);
+            }
             if let Some(l) = &g.dq_loads {
                 GpuFrames::pass(enc, &l.jt_f, l.n);
                 GpuFrames::pass(enc, &l.gather, g.nf * g.nd);
@@ -275,12 +337,12 @@ impl FrameModel {
             }
         };
         let newton = self.params.newton_steps.max(1);
-        let mut r = g.solver.solve_with(g, &params, false, |enc| {
+        let mut r = g.solver.solve_with(op, &params, false, |enc| {
             if newton > 1 {
                 enc.copy_buffer_to_buffer(&g.frames, 0, &g.frames0, 0, bytes);
                 enc.copy_buffer_to_buffer(&g.tq, 0, &g.tq0, 0, (g.nf * 32) as u64);
             }
-            linearise(enc, &g.lift_vel);
+            linearise(enc, &g.lift_vel, false);
             GpuFrames::pass(enc, &g.rhs, g.nf);
         })?;
         // Further iterations re-linearise at q0 + h v (Newton on the backward
@@ -288,14 +350,14 @@ impl FrameModel {
         // CPU also stops early on a small increment).
         let mut iterations = r.iterations;
         for it in 1..newton {
-            r = g.solver.solve_with(g, &params, false, |enc| {
+            r = g.solver.solve_with(op, &params, false, |enc| {
                 if it == 1 {
                     let vb = (g.nf * g.ndof * 4) as u64;
                     enc.copy_buffer_to_buffer(&g.vel, 0, &g.vtrial, 0, vb);
                 }
                 GpuFrames::pass(enc, &g.accumulate, g.nf);
                 GpuFrames::pass(enc, &g.trial, g.nf);
-                linearise(enc, &g.lift_trial);
+                linearise(enc, &g.lift_trial, true);
                 GpuFrames::pass(enc, &g.residual, g.nf);
             })?;
             iterations += r.iterations;

@@ -112,8 +112,8 @@
 //!   (more drop the pixel, counted in report.json); `stiffness` = per pair
 //!   `E / (voxel · A)` ([`default_stiffness`]); `self` = `false` (self-collision
 //!   is not built; `true` is refused). `enabled` runs the penalty response
-//!   (`app::contact`) on the CPU path, in dynamic mode; `--backend gpu`
-//!   refuses it, `auto` picks the CPU. Tools then push through it too.
+//!   (`app::contact`) on either path, in dynamic mode (static is refused).
+//!   Tools then push through it too.
 //! - `[[tool]]`: `kind` = "blade" | "pusher", `threshold` (Pa, blades only:
 //!   the contact pressure above which the blade cuts), then an obstacle's
 //!   shape keys and `[[tool.key]]` path ([`tool::ToolSpec`], [`crate::cut`]).

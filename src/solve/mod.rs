@@ -11,6 +11,7 @@
 pub mod cg;
 pub mod contact;
 pub mod gpu_cg;
+pub mod gpu_contact;
 pub mod implicit;
 pub mod par;
 pub mod spmv;
@@ -18,6 +19,7 @@ pub mod spmv;
 pub use cg::{invert_dense, pcg, BlockJacobi, CgParams, CgResult, Csr, LinearOperator};
 pub use contact::{ContactTerm, WithContact};
 pub use gpu_cg::{GpuOperator, GpuPcg};
+pub use gpu_contact::{GpuContact, WithContactOp};
 pub use implicit::{
     implicit_euler_step, solve_static, EulerParams, Mechanical, StaticParams, StaticResult,
     StepResult,
