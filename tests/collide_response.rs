@@ -307,10 +307,10 @@ fn collision_in_static_mode_is_refused_in_one_line() {
     let sc = Scene::from_str(&text, "collide_response.toml").unwrap();
     let dir = std::env::temp_dir().join("voxframe-collide-response-static");
     let _ = std::fs::remove_dir_all(&dir);
-    let e = run(&sc, &dir, &Exec::Cpu, &RunOptions::default())
-        .err()
-        .expect("refused")
-        .to_string();
+    let Err(e) = run(&sc, &dir, &Exec::Cpu, &RunOptions::default()) else {
+        panic!("static mode with collision ran");
+    };
+    let e = e.to_string();
     assert!(
         e.contains("collision.enabled") && e.contains("dynamic mode"),
         "{e}"
