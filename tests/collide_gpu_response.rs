@@ -161,9 +161,9 @@ fn penalty_kernel_matches_its_cpu_twin() {
         let got_dq: Vec<f32> = (0..n).map(|i| got_q[i] - q0[i] as f32).collect();
         let (eo, eq) = (rel(&got_dout, &d_out), rel(&got_dq, &d_q));
         eprintln!("{nt} terms ({pressed} pressed): force+Kv {eo:.2e}, product {eq:.2e} of the largest entry");
-        // f32 dot products of ~150 terms and f32 inputs: ~1e-6 relative; the
-        // linearised volume V₀ + (g·u − g·u₀) cancels ~1e-5 m³ down to ~3e-7, so
-        // its error is ~30 ulp of V: 1e-4 of the largest entry.
+        // f32 dot products of up to 220 entries and f32 inputs: ~1e-6 relative;
+        // the linearised volume V₀ + (g·u − g·u₀) cancels g·u (≲ 4e-4 m³) down
+        // to V ~ 3e-7, so its rounding (ulp 3e-11) is at worst 1e-4 of V.
         assert!(eo < 1e-4 && eq < 1e-4, "force {eo:.2e} product {eq:.2e}");
         for i in (0..n).filter(|&i| held[i]) {
             assert_eq!(got_out[i], base[i] as f32, "held {i} touched");
