@@ -8,9 +8,14 @@
 //! SofaCUDA's benchmark) and also, for the coarse cases, the engine's default
 //! step: up to 4 Newton iterations, CG to 1e-5.
 //!
+//! (c) `statics`: the static solve (time, Newton iterations, load-increment
+//! cuts) of `tests/fem_plate.rs`'s contrast plates (1e4, 1e6) and the
+//! 32×4×4-voxel cantilever of `tests/fem_coarse.rs` at levels 0-3, with the
+//! default plane-hat coarse elements.
+//!
 //! `cargo bench --bench hexfem` (quick: 3 steps per path). Environment:
-//! `HEXFEM_STEPS=n` steps per path, `HEXFEM_CASES=build,coarse,beam` to choose
-//! (`build`: model build time per coarse element kind).
+//! `HEXFEM_STEPS=n` steps per path, `HEXFEM_CASES=build,coarse,beam,statics`
+//! to choose (`build`: model build time per coarse element kind).
 
 use std::time::Instant;
 use voxframe::fem::{HexModel, HexParams, Region};
@@ -128,12 +133,113 @@ fn run(
     );
 }
 
+/// `tests/fem_plate.rs`'s plate: 48×12×2 millimetre voxels, soft 1e5 Pa with
+/// a middle third `contrast` times stiffer, ν = 0.3, clamped on x = 0, 5 kPa
+/// on x = L; and the cantilever under its own weight.
+fn statics(execs: &[(String, Exec)]) {
+    use voxframe::voxel::Material as M;
+    let h = 1e-3;
+    let plate = |contrast: f64| {
+        let mut g = VoxelGrid::empty([48, 12, 2], h, [0.0; 3]);
+        for i in 0..g.len() {
+            let stiff = (16..32).contains(&g.coords(i)[0]);
+            let young = if stiff { 1e5 * contrast } else { 1e5 };
+            g.set(
+                i,
+                M {
+                    density: 1000.0,
+                    young,
+                    poisson: 0.3,
+                },
+                1 + stiff as u32,
+            );
+        }
+        g
+    };
+    let face = voxframe::scene::Load {
+        region: voxframe::scene::Region::Box {
+            min: [0.048 - 1e-6, -1.0, -1.0],
+            max: [0.048 + 1e-6, 1.0, 1.0],
+        },
+        force: [5e3 * 12.0 * 2.0 * h * h, 0.0, 0.0],
+    };
+    let mut beam = VoxelGrid::empty([32, 4, 4], 0.025, [0.0; 3]);
+    for i in 0..beam.len() {
+        beam.set(
+            i,
+            M {
+                density: 1000.0,
+                young: 5e7,
+                poisson: 0.3,
+            },
+            1,
+        );
+    }
+    let clamp = vec![Region::Box {
+        min: [-1.0; 3],
+        max: [1e-6, 1.0, 1.0],
+    }];
+    for (label, exec) in execs {
+        for (name, g, probe) in [
+            ("plate 1e4", plate(1e4), [0.048, 0.006, 0.001]),
+            ("plate 1e6", plate(1e6), [0.048, 0.006, 0.001]),
+            ("cantilever 32x4x4", beam.clone(), [0.8, 0.05, 0.05]),
+        ] {
+            for levels in 0..4 {
+                let is_plate = name.starts_with("plate");
+                let p = HexParams {
+                    levels,
+                    gravity: if is_plate {
+                        [0.0; 3]
+                    } else {
+                        [0.0, 0.0, -9.81]
+                    },
+                    fixed: clamp.clone(),
+                    node_forces: if is_plate {
+                        face.node_forces(&g).unwrap()
+                    } else {
+                        Vec::new()
+                    },
+                    ..Default::default()
+                };
+                let t = Instant::now();
+                let mut m = match HexModel::build(exec, &g, &p) {
+                    Ok(m) => m,
+                    Err(e) => {
+                        println!("{name} level {levels}, {label}: build failed: {e}");
+                        continue;
+                    }
+                };
+                let build = t.elapsed().as_secs_f64();
+                match m.solve_static() {
+                    Ok(r) => {
+                        let _ = m.sync();
+                        let d = m.probe(probe).unwrap_or([f64::NAN; 3]);
+                        println!(
+                            "static {name:<18} level {levels}, {label}: {:>6} free DOFs  build {build:.3} s  solve {:.3} s  {} Newton, {} sub-steps ({} cuts), residual {:.1e}, probe {:.5e} m",
+                            m.free_dofs(),
+                            r.seconds,
+                            r.newton_iterations,
+                            r.sub_steps,
+                            r.load_cuts,
+                            r.residual,
+                            if is_plate { d[0] } else { d[2] },
+                        );
+                    }
+                    Err(e) => println!("static {name} level {levels}, {label}: {e}"),
+                }
+            }
+        }
+    }
+}
+
 fn main() {
     let steps: usize = std::env::var("HEXFEM_STEPS")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(3);
-    let cases = std::env::var("HEXFEM_CASES").unwrap_or_else(|_| "build,coarse,beam".into());
+    let cases =
+        std::env::var("HEXFEM_CASES").unwrap_or_else(|_| "build,coarse,beam,statics".into());
     let gpu = Gpu::new().ok().map(std::sync::Arc::new);
     let mut execs = vec![("cpu".to_string(), Exec::Cpu)];
     match &gpu {
@@ -182,6 +288,9 @@ fn main() {
                 );
             }
         }
+    }
+    if cases.contains("statics") {
+        statics(&execs);
     }
     if cases.contains("beam") {
         let g = block([76, 16, 16], 0.01);

@@ -213,23 +213,26 @@ fn coarse_elements_are_rigid_invariant_and_positive() {
 }
 
 /// The bench's three-material bar (thirds of E = 1e5, 1e6, 2e5 Pa, ν = 0,
-/// clamped over its first voxel layer) through the scene path with
-/// `coarse = "plane_hats"`: relative L2 error of the probes against the analytic
-/// solution. Level 1 within 3 % (trilinear cells: 7.6 %); the table of every
-/// level with `HEXFEM_COARSE_TABLE=1`.
+/// clamped over its first voxel layer, one margin voxel around it) through the
+/// scene path: relative L2 error of the probes against the analytic solution,
+/// within 5 % at every level (issue 14) with the default plane hats. It was
+/// 20 % at level 2 and 58 % at level 3 when the coarse lattice sat on the grid
+/// origin (the clamp, ending inside a coarse cell, held the whole cell) and
+/// probes read the trilinear corner field. The table of every kind and level
+/// with `HEXFEM_COARSE_TABLE=1`.
 #[test]
-fn bar_scene_with_plane_hats() {
+fn bar_scene_within_5_percent_at_every_level() {
     use voxframe::bench::{measure, scenes};
     let v = scenes::three_material_bar(0.01, 0.005).unwrap();
     let an = v.analytic.clone().unwrap();
     let table = std::env::var("HEXFEM_COARSE_TABLE").is_ok();
     let kinds = [
-        CoarseElement::Trilinear,
-        CoarseElement::Bubble,
         CoarseElement::PlaneHats,
+        CoarseElement::Bubble,
+        CoarseElement::Trilinear,
     ];
-    for k in if table { &kinds[..] } else { &kinds[2..] } {
-        for level in if table { 0..4 } else { 1..2 } {
+    for k in if table { &kinds[..] } else { &kinds[..1] } {
+        for level in 0..4 {
             let mut s = v.scene.clone();
             s.model.levels = level;
             s.model.coarse = *k;
@@ -241,21 +244,23 @@ fn bar_scene_with_plane_hats() {
             assert!(m.solve_error.is_none(), "{:?}", m.solve_error);
             let (e, _) = measure::errors(&m.probes, &an);
             eprintln!("three-material bar scene, {k:?} level {level}: error {e:.3e}");
-            if level == 1 && *k == CoarseElement::PlaneHats {
-                assert!(e < 0.03, "level 1: {e}");
+            if *k == CoarseElement::PlaneHats {
+                assert!(e < 0.05, "level {level}: {e}");
             }
         }
     }
 }
 
-/// With `HEXFEM_COARSE_TABLE=1`: the three-material bar on a grid aligned with
-/// it, clamped on the face x = 0 only (worst probe's relative error).
+/// The three-material bar on a grid aligned with it, clamped on the face
+/// x = 0 only: every probe within 5 % of the analytic solution at every level
+/// with the default plane hats (9.0 % at level 2 and 13.5 % at level 3 when
+/// probes read the trilinear corner field, which cannot show the kink at a
+/// material interface inside a cell). `HEXFEM_COARSE_TABLE=1` prints every
+/// kind and probe.
 #[test]
-fn table_bar_aligned() {
-    if std::env::var("HEXFEM_COARSE_TABLE").is_err() {
-        return;
-    }
+fn bar_aligned_within_5_percent_at_every_level() {
     use voxframe::fem::Load;
+    let table = std::env::var("HEXFEM_COARSE_TABLE").is_ok();
     let young = |x: f64| {
         if x < 0.1 {
             1e5
@@ -284,15 +289,16 @@ fn table_bar_aligned() {
             .sum::<f64>()
     };
     let sigma = 0.09 / (0.03 * 0.03);
-    for k in [
-        CoarseElement::Trilinear,
-        CoarseElement::Bubble,
+    let kinds = [
         CoarseElement::PlaneHats,
-    ] {
+        CoarseElement::Bubble,
+        CoarseElement::Trilinear,
+    ];
+    for k in if table { &kinds[..] } else { &kinds[..1] } {
         for level in 0..4 {
             let p = HexParams {
                 levels: level,
-                coarse: k,
+                coarse: *k,
                 gravity: [0.0; 3],
                 fixed: vec![Region::Box {
                     min: [-1.0; 3],
@@ -307,17 +313,21 @@ fn table_bar_aligned() {
             };
             let mut m = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
             m.solve_static().unwrap();
-            let fixed = m.fixed_dofs().iter().filter(|&&f| f).count();
             let mut worst = 0.0f64;
             for x in [0.05, 0.1, 0.15, 0.2, 0.25, 0.28] {
                 let d = m.probe([x, 0.015, 0.015]).unwrap()[0];
-                eprintln!("    x {x}: {d:.4e} vs {:.4e}", sigma * compl(x));
+                if table {
+                    eprintln!("    x {x}: {d:.4e} vs {:.4e}", sigma * compl(x));
+                }
                 worst = worst.max((d / (sigma * compl(x)) - 1.0).abs());
             }
             eprintln!(
-                "bar2 {k:?} level {level}: fixed dofs {fixed}, worst rel err {:.2}%",
+                "aligned bar {k:?} level {level}: worst probe {:.2} %",
                 100.0 * worst
             );
+            if *k == CoarseElement::PlaneHats {
+                assert!(worst < 0.05, "level {level}: {worst}");
+            }
         }
     }
 }

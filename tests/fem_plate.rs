@@ -115,6 +115,29 @@ fn contrast_plates_converge_at_every_level() {
     }
 }
 
+/// The default plane-hat elements at level 3, contrast 1e6, in one requested
+/// load step: the Newton stalled at a residual of 1.3e-2 before load
+/// increments were cut; now it converges through cuts (reported), and the
+/// trilinear cells need none.
+#[test]
+fn stalled_load_increment_is_cut() {
+    let g = plate(1e6);
+    let p = params(3);
+    assert_eq!(p.statics.load_steps, 1);
+    let mut m = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
+    let r = m.solve_static().unwrap();
+    eprintln!("plane hats L3: {r:?}");
+    assert!(r.residual <= p.statics.tolerance);
+    assert!(r.load_cuts > 0 && r.sub_steps > 1, "{r:?}");
+    let mut t = p.clone();
+    t.coarse = voxframe::fem::CoarseElement::Trilinear;
+    let r = HexModel::build(&Exec::Cpu, &g, &t)
+        .unwrap()
+        .solve_static()
+        .unwrap();
+    assert!(r.load_cuts == 0 && r.sub_steps == 1, "{r:?}");
+}
+
 #[test]
 fn matrix_free_newton_reports_the_residual_it_reached() {
     // The former path (block-Jacobi CG Newton) on the 1e4 plate: it must fail

@@ -14,6 +14,8 @@ pub struct HexSim {
     pub model: HexModel,
     attach: Vec<Option<(usize, [f64; 8])>>,
     warnings: Vec<String>,
+    /// The last static solve's diagnostics (report.json `model.static`).
+    statics: Option<crate::fem::HexStaticReport>,
 }
 
 /// Largest stiffness contrast at which the GPU's f32 dynamic step was measured
@@ -133,6 +135,7 @@ impl HexSim {
             model,
             attach,
             warnings,
+            statics: None,
         })
     }
 }
@@ -186,6 +189,7 @@ impl Simulation for HexSim {
             "nodes": self.model.node_count(),
             "stiffness_contrast": self.model.stiffness_contrast(),
             "warnings": self.warnings,
+            "static": self.statics,
         })
     }
     fn step(&mut self, mode: SolverMode) -> Result<StepInfo> {
@@ -202,6 +206,7 @@ impl Simulation for HexSim {
             }
             SolverMode::Static => {
                 let r = self.model.solve_static()?;
+                self.statics = Some(r.clone());
                 StepInfo {
                     cg_iterations: r.cg_iterations,
                     residual: r.residual,

@@ -18,7 +18,9 @@
 //! 24 corner DOFs, `K = K_cc − K_cm K_mm⁺ K_mc`, so the rest of the engine
 //! (corotational forces, GPU kernels, direct solves) keeps its 24×24 matrices;
 //! corotation uses the condensed matrix in the element's rotated frame. The
-//! modes carry no mass, and probes read the trilinear corner field.
+//! modes carry no mass. Probes add the modes' displacement recovered from the
+//! corners ([`recover`], CPU); surface vertices and the GPU read the trilinear
+//! corner field.
 //!
 //! Why it keeps what the trilinear cells had:
 //! - **Patch test**: each mode is shifted by the linear field of its mean
@@ -33,10 +35,10 @@
 //!   and it is softer than the trilinear cell (`K_tri − K ⪰ 0`).
 //! - **Heterogeneous cells**: the voxels' own Lamé parameters enter `K_v`.
 //!
-//! Not the default yet ([`CoarseElement::Trilinear`] is): on the contrast-1e6
-//! thin plate of `tests/fem_plate.rs` at level 3 (2 mm of material in 8 mm
-//! cells) the static Newton stalls at a residual of 1.3e-2 in one load step
-//! (it converges in four); the trilinear cells converge in seven iterations.
+//! The default. On the contrast-1e6 thin plate of `tests/fem_plate.rs` at
+//! level 3 (2 mm of material in 8 mm cells) the static Newton stalled at a
+//! residual of 1.3e-2 in one load step; the direct static solve now cuts a
+//! stalling load increment ([`super::direct`]).
 //!
 //! The condensed matrix is not additive over voxels: a cell that loses voxels
 //! must be condensed afresh ([`element_matrices`]), not updated by subtraction.
@@ -50,14 +52,14 @@ use crate::voxel::VoxelGrid;
 #[serde(rename_all = "snake_case")]
 pub enum CoarseElement {
     /// Trilinear prolongation only (Nesme et al. 2009); locks in bending.
-    #[default]
     Trilinear,
     /// Plus nine condensed bubbles `e_a (1 − ξ_b²)` (Wilson's Q6 modes).
     Bubble,
     /// Plus, per axis, the `n − 1` hat functions of the fine lattice planes
     /// inside the cell (`n` voxels across), for each displacement component;
     /// they span the bubbles' interpolants and also the kinks of layered
-    /// material (`9 (n − 1)` condensed modes).
+    /// material (`9 (n − 1)` condensed modes). The default.
+    #[default]
     PlaneHats,
 }
 
@@ -82,9 +84,27 @@ fn axis_modes(kind: CoarseElement, n: usize) -> Vec<Vec<f64>> {
 /// modes per axis are non-zero on one voxel.
 const LOCAL: usize = 14;
 
+/// Where an element lies: its voxels, cell, level and the lattice anchor.
+pub(crate) struct Cell<'a> {
+    pub voxels: &'a [u32],
+    pub cell: [usize; 3],
+    pub level: u32,
+    pub anchor: [usize; 3],
+}
+
+/// The element's stiffness over corners and modes, before condensation.
+struct System {
+    /// `w`×`w`, row-major: corner DOFs 0-23, then mode DOFs `24 + 3 s + a`.
+    big: Vec<f64>,
+    w: usize,
+    modes: Vec<Vec<f64>>,
+    /// Taylor's correction per scalar mode `s = d m1 + r`.
+    g: Vec<f64>,
+}
+
 /// Stiffness (24×24, added into `kout`) and lumped corner masses (added into
 /// `mout`) of the level-`level` element at `cell` holding `voxels`.
-// The element's voxels, cell, level and kind, and the two outputs.
+// The element's voxels, cell, level, anchor and kind, and the two outputs.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn element_matrices(
     mat: &Material,
@@ -92,19 +112,117 @@ pub(crate) fn element_matrices(
     voxels: &[u32],
     cell: [usize; 3],
     level: u32,
+    anchor: [usize; 3],
     kind: CoarseElement,
     kout: &mut [f64],
     mout: &mut [f64; 8],
 ) {
+    let at = Cell {
+        voxels,
+        cell,
+        level,
+        anchor,
+    };
+    let mut sys = system(mat, grid, &at, kind, Some(mout));
+    condense_modes(&mut sys.big, sys.w, kout);
+}
+
+/// The fine displacement at `p` (a point of voxel `v`, in the element's
+/// frame, relative to the trilinear corner field) that the condensed modes
+/// add for the corner vector `wc` (24, the element's rotated frame): the
+/// static condensation's back-substitution `α = −K_mm⁺ K_mc wc`, evaluated
+/// through the modes (Taylor-shifted) at `p`. The trilinear corner field
+/// cannot show a kink inside a coarse cell (at a material interface,
+/// interpolating even the exact corner values was 9 % off).
+pub(crate) fn recover(
+    mat: &Material,
+    grid: &VoxelGrid,
+    at: &Cell,
+    kind: CoarseElement,
+    wc: &[f64; 24],
+    v: usize,
+    p: [f64; 3],
+) -> [f64; 3] {
+    let sys = system(mat, grid, at, kind, None);
+    let (w, nm) = (sys.w, sys.w - 24);
+    if nm == 0 {
+        return [0.0; 3];
+    }
+    // K_mm α = −K_mc wc by Gauss-Jordan, dropping pivots as condense_modes does.
+    let mut a: Vec<f64> = (0..nm * nm)
+        .map(|i| sys.big[(24 + i / nm) * w + 24 + i % nm])
+        .collect();
+    let mut b: Vec<f64> = (0..nm)
+        .map(|i| {
+            -(0..24)
+                .map(|c| sys.big[(24 + i) * w + c] * wc[c])
+                .sum::<f64>()
+        })
+        .collect();
+    let diag: Vec<f64> = (0..nm).map(|i| a[i * nm + i]).collect();
+    let mut alpha = vec![0.0; nm];
+    let mut used = vec![false; nm];
+    for i in 0..nm {
+        let piv = a[i * nm + i];
+        if !(piv > 1e-12 * diag[i]) {
+            continue;
+        }
+        used[i] = true;
+        for r in 0..nm {
+            if r == i {
+                continue;
+            }
+            let f = a[r * nm + i] / piv;
+            if f == 0.0 {
+                continue;
+            }
+            for c in 0..nm {
+                a[r * nm + c] -= f * a[i * nm + c];
+            }
+            b[r] -= f * b[i];
+        }
+    }
+    for i in 0..nm {
+        if used[i] {
+            alpha[i] = b[i] / a[i * nm + i];
+        }
+    }
+    // ψ_s(p) = φ_s(p) − g_s p_d, φ linear along axis d inside voxel v.
+    let n = 1usize << at.level;
+    let o = super::topology::cell_offset(grid, v, at.cell, at.level, at.anchor);
+    let h = grid.spacing;
+    let c0 = grid.coords(v);
+    let t = [0, 1, 2].map(|d| ((p[d] - grid.origin[d]) / h - c0[d] as f64).clamp(0.0, 1.0));
+    let m1 = sys.modes.len();
+    let mut out = [0.0; 3];
+    for d in 0..3 {
+        let pd = (o[d] as f64 + t[d]) / n as f64;
+        for (r, f) in sys.modes.iter().enumerate() {
+            let s = d * m1 + r;
+            let phi = f[o[d]] * (1.0 - t[d]) + f[o[d] + 1] * t[d];
+            let psi = phi - sys.g[s] * pd;
+            for (k, x) in out.iter_mut().enumerate() {
+                *x += psi * alpha[3 * s + k];
+            }
+        }
+    }
+    out
+}
+
+fn system(
+    mat: &Material,
+    grid: &VoxelGrid,
+    at: &Cell,
+    kind: CoarseElement,
+    mut mout: Option<&mut [f64; 8]>,
+) -> System {
+    let (voxels, cell, level, anchor) = (at.voxels, at.cell, at.level, at.anchor);
     let n = 1usize << level;
     let modes = axis_modes(kind, n);
     let m1 = modes.len();
     // Scalar mode `s = d m1 + r` (axis d, mode r), its DOFs `24 + 3 s + a`.
     let w = 24 + 9 * m1;
-    let offset = |v: usize| {
-        let c = grid.coords(v);
-        [0, 1, 2].map(|a| c[a] - cell[a] * n)
-    };
+    let offset = |v: usize| super::topology::cell_offset(grid, v, cell, level, anchor);
     // Taylor's correction: the mean of each mode's gradient over the voxels.
     let mut g = vec![0.0; 3 * m1];
     for &v in voxels {
@@ -146,9 +264,11 @@ pub(crate) fn element_matrices(
         }
         // Row-sum lumping of Hᵀ diag(m) H is Hᵀ m (trilinear part only).
         let mv = mat.voxel_mass(v) / 8.0;
-        for row in &q {
-            for kk in 0..8 {
-                mout[kk] += row[kk] * mv;
+        if let Some(mout) = mout.as_deref_mut() {
+            for row in &q {
+                for kk in 0..8 {
+                    mout[kk] += row[kk] * mv;
+                }
             }
         }
         kv.iter_mut().for_each(|x| *x = 0.0);
@@ -187,7 +307,7 @@ pub(crate) fn element_matrices(
             }
         }
     }
-    condense_modes(&mut big, w, kout);
+    System { big, w, modes, g }
 }
 
 /// `kout += K_cc − K_cb K_bb⁺ K_bc` of the `w`×`w` `k` (corner DOFs 0-23, mode

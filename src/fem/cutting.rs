@@ -68,13 +68,14 @@ impl HexModel {
         let mut k = vec![0.0; ne * 576];
         let mut mass = vec![[0.0; 8]; ne];
         let mut kv = vec![0.0; 576];
+        let anchor = top.anchor;
         let mut add_voxel = |v: usize,
                              cell: [usize; 3],
                              sign: f64,
                              kout: &mut [f64],
                              mout: &mut [f64; 8],
                              grid: &crate::voxel::VoxelGrid| {
-            let h = voxel_interpolation(grid, v, cell, level);
+            let h = voxel_interpolation(grid, v, cell, level, anchor);
             kv.iter_mut().for_each(|x| *x = 0.0);
             self.material.voxel_stiffness(v, &mut kv);
             if sign < 0.0 {
@@ -109,7 +110,17 @@ impl HexModel {
                     // Condensed bubbles are not additive over voxels: afresh.
                     let (vox, cell) = (&el.voxels, el.cell);
                     let (mat, g, kind) = (&self.material, &self.grid, self.params.coarse);
-                    coarse::element_matrices(mat, g, vox, cell, level, kind, ko, &mut mass[e]);
+                    coarse::element_matrices(
+                        mat,
+                        g,
+                        vox,
+                        cell,
+                        level,
+                        anchor,
+                        kind,
+                        ko,
+                        &mut mass[e],
+                    );
                 } else if lost.len() <= el.voxels.len() {
                     ko.copy_from_slice(&old_k[o * 576..(o + 1) * 576]);
                     mass[e] = old_m[o];

@@ -174,7 +174,15 @@ impl HexModel {
     /// Changes the simulation: load-stepped Newton on the host in f64, each
     /// correction from a sparse LU of the consistent tangent, with a
     /// backtracking line search (halving up to 8 times) that accepts a step
-    /// lowering the total potential or the force residual. On failure
+    /// lowering the total potential or the force residual.
+    ///
+    /// A load increment whose Newton stalls (the residual not halved over
+    /// [`STALL_WINDOW`] iterations), diverges or reaches `max_newton` is cut in
+    /// half and retried from the last converged state, up to [`MAX_CUTS`]
+    /// times (1/256 of a requested step); after a converged sub-step the
+    /// increment doubles again, up to the requested one. Why: with condensed
+    /// incompatible modes the contrast-1e6 thin plate at level 3 stalled at a
+    /// residual of 1.3e-2 in one load step, and converged in four. On failure
     /// `u` keeps the last iterate and the error gives the residual reached.
     pub(crate) fn solve_static_direct(&mut self, p: &StaticParams) -> Result<HexStaticReport> {
         let n = 3 * self.node_count();
@@ -198,75 +206,145 @@ impl HexModel {
             ..Default::default()
         };
         let steps = p.load_steps;
-        let mut trial = vec![0.0; n];
+        let step = 1.0 / steps as f64;
+        let mut done = 0.0;
+        let mut converged = u.clone();
         for s in 1..=steps {
-            let load = s as f64 / steps as f64;
-            let mut res = residual(self, &u, load, &mut f) / fext;
-            let mut it = 0;
-            while res > p.tolerance {
-                if it >= p.max_newton || !res.is_finite() {
-                    self.u = u;
-                    return Err(Error::Model(format!(
-                        "static (direct): Newton not converged at load step {s}/{steps} after {it} iterations (residual {res:.3e})"
-                    )));
-                }
-                let k = assemble(self, &u, &free, nfree)?;
-                let llt = k.sp_lu().map_err(|e| {
-                    Error::Model(format!(
-                        "static (direct): tangent singular at load step {s}/{steps} ({e:?}; residual {res:.3e}); is the body held?"
-                    ))
-                })?;
-                let mut rhs = faer::Mat::<f64>::zeros(nfree, 1);
-                for i in 0..n {
-                    if free[i] != usize::MAX {
-                        rhs[(free[i], 0)] = f[i];
-                    }
-                }
-                let du = llt.solve(&rhs);
-                // Backtracking: the first step length that lowers the total
-                // potential or the residual. The residual alone is a poor
-                // judge: a slender beam's full first step leaves axial forces
-                // (from ½θ²) larger than the load, though it lands next to the
-                // solution; halving then crawled for ten iterations.
-                let pot = |m: &HexModel, x: &[f64]| {
-                    m.elastic_energy(x)
-                        - load * x.iter().zip(&m.fext).map(|(a, b)| a * b).sum::<f64>()
+            let target = s as f64 / steps as f64;
+            let mut inc = step;
+            while done < target - 1e-12 * step {
+                let load = (done + inc).min(target);
+                let sys = Sys {
+                    free: &free,
+                    nfree,
+                    fext,
                 };
-                let p0 = pot(self, &u);
-                let mut alpha = 1.0;
-                let mut best = (f64::INFINITY, 0.0);
-                for _ in 0..9 {
-                    for i in 0..n {
-                        trial[i] = u[i]
-                            + if free[i] == usize::MAX {
-                                0.0
-                            } else {
-                                alpha * du[(free[i], 0)]
-                            };
+                let r = match self.newton(&sys, &mut u, load, p, &mut rep) {
+                    Ok(r) => r,
+                    Err(e) => {
+                        self.u = u;
+                        return Err(e);
                     }
-                    let r = residual(self, &trial, load, &mut f) / fext;
-                    if r < best.0 {
-                        best = (r, alpha);
+                };
+                match r {
+                    Ok(res) => {
+                        rep.residual = res;
+                        rep.sub_steps += 1;
+                        done = load;
+                        converged.copy_from_slice(&u);
+                        inc = (2.0 * inc).min(step);
                     }
-                    if r < res || pot(self, &trial) < p0 {
-                        best = (r, alpha);
-                        break;
+                    Err(_) if inc > 1.5 * step / (1u64 << MAX_CUTS) as f64 => {
+                        rep.load_cuts += 1;
+                        u.copy_from_slice(&converged);
+                        inc *= 0.5;
                     }
-                    alpha *= 0.5;
+                    Err((it, res)) => {
+                        self.u = u;
+                        rep.residual = res;
+                        return Err(Error::Model(format!(
+                            "static (direct): Newton not converged at load step {s}/{steps} after {it} iterations (residual {res:.3e}; load {load:.4} of 1 after {} cuts of the increment, {} sub-steps converged)",
+                            rep.load_cuts, rep.sub_steps
+                        )));
+                    }
                 }
-                let alpha = best.1;
-                for i in 0..n {
-                    if free[i] != usize::MAX {
-                        u[i] += alpha * du[(free[i], 0)];
-                    }
-                }
-                res = residual(self, &u, load, &mut f) / fext;
-                it += 1;
-                rep.newton_iterations += 1;
             }
-            rep.residual = res;
         }
         self.u = u;
         Ok(rep)
     }
+
+    /// Newton at one load level from `u`: `Ok(residual)` once it is below the
+    /// tolerance, `Err((iterations, residual))` when it stalls, diverges or
+    /// runs out of iterations (`u` holds the last iterate). A singular
+    /// tangent is the outer error: no smaller increment mends a free body.
+    fn newton(
+        &mut self,
+        sys: &Sys,
+        u: &mut [f64],
+        load: f64,
+        p: &StaticParams,
+        rep: &mut HexStaticReport,
+    ) -> Result<std::result::Result<f64, (usize, f64)>> {
+        let (free, nfree, fext) = (sys.free, sys.nfree, sys.fext);
+        let n = u.len();
+        let mut f = vec![0.0; n];
+        let mut trial = vec![0.0; n];
+        let mut res = residual(self, u, load, &mut f) / fext;
+        let mut history = vec![res];
+        let mut it = 0;
+        while res > p.tolerance {
+            let stalled = it >= STALL_WINDOW && res > 0.5 * history[it - STALL_WINDOW];
+            if it >= p.max_newton || !res.is_finite() || stalled {
+                return Ok(Err((it, res)));
+            }
+            let k = assemble(self, u, free, nfree)?;
+            let lu = k.sp_lu().map_err(|e| {
+                Error::Model(format!(
+                    "static (direct): tangent singular at load {load:.4} ({e:?}; residual {res:.3e}); is the body held?"
+                ))
+            })?;
+            let mut rhs = faer::Mat::<f64>::zeros(nfree, 1);
+            for i in 0..n {
+                if free[i] != usize::MAX {
+                    rhs[(free[i], 0)] = f[i];
+                }
+            }
+            let du = lu.solve(&rhs);
+            // Backtracking: the first step length that lowers the total
+            // potential or the residual. The residual alone is a poor
+            // judge: a slender beam's full first step leaves axial forces
+            // (from ½θ²) larger than the load, though it lands next to the
+            // solution; halving then crawled for ten iterations.
+            let pot = |m: &HexModel, x: &[f64]| {
+                m.elastic_energy(x) - load * x.iter().zip(&m.fext).map(|(a, b)| a * b).sum::<f64>()
+            };
+            let p0 = pot(self, u);
+            let mut alpha = 1.0;
+            let mut best = (f64::INFINITY, 0.0);
+            for _ in 0..9 {
+                for i in 0..n {
+                    trial[i] = u[i]
+                        + if free[i] == usize::MAX {
+                            0.0
+                        } else {
+                            alpha * du[(free[i], 0)]
+                        };
+                }
+                let r = residual(self, &trial, load, &mut f) / fext;
+                if r < best.0 {
+                    best = (r, alpha);
+                }
+                if r < res || pot(self, &trial) < p0 {
+                    best = (r, alpha);
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            let alpha = best.1;
+            for i in 0..n {
+                if free[i] != usize::MAX {
+                    u[i] += alpha * du[(free[i], 0)];
+                }
+            }
+            res = residual(self, u, load, &mut f) / fext;
+            history.push(res);
+            it += 1;
+            rep.newton_iterations += 1;
+        }
+        Ok(Ok(res))
+    }
+}
+
+/// Newton iterations over which the residual must at least halve; a load
+/// increment that does not is cut ([`HexModel::solve_static_direct`]).
+pub const STALL_WINDOW: usize = 8;
+/// Halvings of a requested load step at most (down to 1/256 of it).
+pub const MAX_CUTS: u32 = 8;
+
+/// The free-DOF numbering and the load scale of one solve.
+struct Sys<'a> {
+    free: &'a [usize],
+    nfree: usize,
+    fext: f64,
 }

@@ -46,6 +46,11 @@ pub struct HexStaticReport {
     pub seconds: f64,
     /// Whether the corrections came from a sparse factorisation ([`super::direct`]).
     pub direct: bool,
+    /// Load increments solved (the requested `load_steps`, plus one per cut
+    /// that converged later; direct path only).
+    pub sub_steps: usize,
+    /// Load increments halved after a stalled or diverging Newton (direct path).
+    pub load_cuts: usize,
 }
 
 impl HexModel {
@@ -194,7 +199,7 @@ impl HexModel {
                 cg_iterations: r.cg_iterations,
                 residual: r.residual,
                 seconds: t0.elapsed().as_secs_f64(),
-                direct: false,
+                ..Default::default()
             });
         }
         // Mixed precision: the force residual is evaluated in f64 on the host

@@ -22,8 +22,9 @@ use super::topology::{neighbours as around, TopoElement, Topology};
 use crate::voxel::VoxelGrid;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
-fn cell_of(grid: &VoxelGrid, v: usize, level: u32) -> [usize; 3] {
-    grid.coords(v).map(|c| c >> level)
+fn cell_of(grid: &VoxelGrid, v: usize, level: u32, anchor: [usize; 3]) -> [usize; 3] {
+    let c = grid.coords(v);
+    [0, 1, 2].map(|a| (c[a] + anchor[a]) >> level)
 }
 
 /// The level-`old.level` topology of `grid` (the map after the removal of
@@ -31,7 +32,10 @@ fn cell_of(grid: &VoxelGrid, v: usize, level: u32) -> [usize; 3] {
 pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology, Vec<u32>) {
     let level = old.level;
     let n = 1usize << level;
-    let changed: BTreeSet<[usize; 3]> = removed.iter().map(|&v| cell_of(grid, v, level)).collect();
+    let changed: BTreeSet<[usize; 3]> = removed
+        .iter()
+        .map(|&v| cell_of(grid, v, level, old.anchor))
+        .collect();
     // 1. Kept elements, then 2. the components of each changed cell.
     let mut elements: Vec<TopoElement> = Vec::new();
     let mut old_in_cell: BTreeMap<[usize; 3], Vec<usize>> = BTreeMap::new();
@@ -69,7 +73,7 @@ pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology,
                 around(grid, v, |w| {
                     if elem_of[w] == u32::MAX
                         && grid.is_material(w)
-                        && cell_of(grid, w, level) == *cell
+                        && cell_of(grid, w, level, old.anchor) == *cell
                     {
                         elem_of[w] = id;
                         stack.push(w);
@@ -110,6 +114,7 @@ pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology,
                 let mut s = BTreeSet::new();
                 for &v in &elements[e as usize].voxels {
                     let c = grid.coords(v as usize);
+                    let c = [0, 1, 2].map(|a| c[a] + old.anchor[a]);
                     if (0..3).all(|a| c[a] % n != 0 && c[a] % n != n - 1) {
                         continue;
                     }
@@ -222,6 +227,7 @@ pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology,
             node_count: node_lattice.len(),
             elements,
             node_lattice,
+            anchor: old.anchor,
         },
         voxel_element,
     )

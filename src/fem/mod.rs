@@ -4,9 +4,9 @@
 //! corotational or St Venant-Kirchhoff, lumped mass). Level `l+1` doubles the
 //! cells; each connected component of material within a cell becomes its own
 //! element ("virtual nodes", [`topology`]), and its mass and 24×24 stiffness are
-//! condensed from its voxels: by default `A_{l+1} = Σ H_iᵀ A_l H_i`
-//! ([`hex::interpolation`]), which locks in bending, or with incompatible modes
-//! condensed statically ([`coarse`], `HexParams::coarse`), which bend. Only the
+//! condensed from its voxels: by default with incompatible modes condensed
+//! statically ([`coarse`], `HexParams::coarse`), which bend, or as
+//! `A_{l+1} = Σ H_iᵀ A_l H_i` ([`hex::interpolation`]), which locks in bending. Only the
 //! last level is simulated, corotationally (`R K Rᵀ` with the condensed `K`).
 //! Removing voxels updates the elements ([`HexModel::remove_voxels`]).
 //!
@@ -14,8 +14,10 @@
 //! - **Fixed voxels** hold every node whose shape function is non-zero at one of
 //!   the voxel's eight fine nodes: the fine constraint seen through the coarse
 //!   interpolation. On a coarse level that is the whole element holding the
-//!   voxel, so a one-voxel clamp layer clamps a whole coarse cell (the error this
-//!   adds shrinks with the level; see `tests/fem_static.rs`). Holding only the
+//!   voxel, so a one-voxel clamp layer clamps a whole coarse cell. The coarse
+//!   lattice is therefore anchored where the first fixed region ends inside the
+//!   material ([`topology::Topology::anchor`]), so that the cells it holds lie
+//!   inside the clamp. Holding only the
 //!   nodes on the voxel boxes made the clamp a hinge wherever the material did
 //!   not reach the coarse cell's far side.
 //! - **Dynamic steps** iterate Newton on the backward-Euler equations (up to

@@ -69,8 +69,8 @@ pub struct HexParams {
     /// Static solves of at most this many free DOFs factor the tangent
     /// ([`super::direct`]; default 60 000); 0 always uses the matrix-free CG Newton.
     pub direct_max_dofs: usize,
-    /// Condensation of coarse elements (default trilinear; the incompatible
-    /// modes of [`super::coarse`] bend).
+    /// Condensation of coarse elements (default: plane hats, the incompatible
+    /// modes of [`super::coarse`], which bend; trilinear locks).
     pub coarse: super::coarse::CoarseElement,
 }
 
@@ -149,8 +149,8 @@ pub(crate) fn condense(
         };
         for (e, el) in top.elements.iter().enumerate() {
             let k = &mut m.stiffness[e * 576..(e + 1) * 576];
-            let (cell, l) = (el.cell, top.level);
-            coarse::element_matrices(mat, grid, &el.voxels, cell, l, kind, k, &mut m.mass[e]);
+            let (cell, l, a) = (el.cell, top.level, top.anchor);
+            coarse::element_matrices(mat, grid, &el.voxels, cell, l, a, kind, k, &mut m.mass[e]);
         }
         return m;
     }
@@ -216,10 +216,65 @@ pub(crate) fn voxel_interpolation(
     v: usize,
     cell: [usize; 3],
     level: u32,
+    anchor: [usize; 3],
 ) -> [[f64; 8]; 8] {
-    let c = grid.coords(v);
-    let n = 1usize << level;
-    hex::interpolation([0, 1, 2].map(|a| c[a] - cell[a] * n), n)
+    let o = topology::cell_offset(grid, v, cell, level, anchor);
+    hex::interpolation(o, 1usize << level)
+}
+
+/// The fine lattice plane per axis where the first fixed region ends inside
+/// the material, else the material's low face. The coarse lattice is anchored
+/// there ([`Topology::anchor`]): a fine node held inside a coarse cell holds
+/// the whole cell (a trilinear field vanishing on two planes vanishes between
+/// them), so a clamp that ends inside a cell held the cell, up to 2^L − 1
+/// voxels too far (the three-material bar at level 3 was 58 % off).
+fn clamp_plane(grid: &VoxelGrid, fixed: &[Region]) -> [usize; 3] {
+    let (mut blo, mut bhi) = ([usize::MAX; 3], [0usize; 3]);
+    for v in (0..grid.len()).filter(|&v| grid.is_material(v)) {
+        let c = grid.coords(v);
+        for a in 0..3 {
+            blo[a] = blo[a].min(c[a]);
+            bhi[a] = bhi[a].max(c[a] + 1);
+        }
+    }
+    // The fine-node extent of the first region, per axis.
+    let extent = |nodes: &mut dyn Iterator<Item = [usize; 3]>| {
+        nodes.fold(([usize::MAX; 3], [0usize; 3]), |(lo, hi), n| {
+            (
+                [0, 1, 2].map(|a| lo[a].min(n[a])),
+                [0, 1, 2].map(|a| hi[a].max(n[a])),
+            )
+        })
+    };
+    let (lo, hi) = match fixed.first() {
+        None => return blo,
+        Some(Region::Box { min, max }) => {
+            let (o, h) = (grid.origin, grid.spacing);
+            let tol = 1e-9;
+            let lo = [0, 1, 2].map(|a| (((min[a] - o[a]) / h - tol).ceil().max(0.0)) as usize);
+            let hi = [0, 1, 2].map(|a| ((max[a] - o[a]) / h + tol).floor().max(-1.0) as i64);
+            if (0..3).any(|a| hi[a] < lo[a] as i64) {
+                return blo;
+            }
+            (lo, hi.map(|x| x as usize))
+        }
+        Some(Region::Nodes(list)) => extent(&mut list.iter().copied()),
+        Some(Region::Voxels(list)) => extent(&mut list.iter().flat_map(|&v| {
+            let c = grid.coords(v.min(grid.len() - 1));
+            [c, c.map(|x| x + 1)]
+        })),
+    };
+    [0, 1, 2].map(|a| {
+        if lo[a] > hi[a] {
+            blo[a]
+        } else if hi[a] > blo[a] && hi[a] < bhi[a] {
+            hi[a]
+        } else if lo[a] > blo[a] && lo[a] < bhi[a] {
+            lo[a]
+        } else {
+            blo[a]
+        }
+    })
 }
 
 /// Hexahedral FEM model on the coarsest requested level.
@@ -279,7 +334,8 @@ impl HexModel {
             ));
         }
         let material = Material::new(grid);
-        let levels = topology::hierarchy(grid, params.levels);
+        let anchor = topology::anchor_for(clamp_plane(grid, &params.fixed), params.levels);
+        let levels = topology::hierarchy_anchored(grid, params.levels, anchor);
         let matrices = condense(&material, grid, &levels, params.coarse);
         let mut m = HexModel {
             params: params.clone(),
@@ -349,7 +405,7 @@ impl HexModel {
         let top = self.levels.last().unwrap();
         let nn = top.node_count;
         self.gather = super::gather::NodeGather::new(top);
-        let o = self.grid.origin;
+        let o = self.lattice_origin();
         self.rest = top
             .node_lattice
             .iter()
@@ -531,11 +587,18 @@ impl HexModel {
         }
     }
 
+    /// Where lattice node (0, 0, 0) lies: the grid's origin less the anchor
+    /// ([`Topology::anchor`]).
+    pub fn lattice_origin(&self) -> [f64; 3] {
+        let (o, a) = (self.grid.origin, self.topology().anchor);
+        [0, 1, 2].map(|i| o[i] - a[i] as f64 * self.grid.spacing)
+    }
+
     /// Element of material voxel `v` and trilinear weights of point `p` in it.
     fn locate_in(&self, v: usize, p: [f64; 3]) -> (usize, [f64; 8]) {
         let e = self.voxel_element[v] as usize;
         let cell = self.topology().elements[e].cell;
-        let o = self.grid.origin;
+        let o = self.lattice_origin();
         let local = [0, 1, 2].map(|a| ((p[a] - o[a]) / self.size - cell[a] as f64).clamp(0.0, 1.0));
         (e, hex::weights(local))
     }
@@ -544,6 +607,11 @@ impl HexModel {
     /// holds it (the component of that voxel), or of a material voxel touching it
     /// (points on the surface: mesh vertices, voxel corners). `None` off material.
     pub fn locate(&self, p: [f64; 3]) -> Option<(usize, [f64; 8])> {
+        self.locate_voxel(p).map(|v| self.locate_in(v, p))
+    }
+
+    /// The material voxel [`Self::locate`] places `p` in.
+    fn locate_voxel(&self, p: [f64; 3]) -> Option<usize> {
         let g = &self.grid;
         let h = g.spacing;
         let f = [0, 1, 2].map(|a| (p[a] - g.origin[a]) / h);
@@ -571,7 +639,7 @@ impl HexModel {
                 }
             }
         }
-        best.map(|v| self.locate_in(v, p))
+        best
     }
 
     /// [`Self::locate`], else the element of the nearest material voxel among
@@ -607,15 +675,43 @@ impl HexModel {
         best.map(|(_, v)| self.locate_in(v, p))
     }
 
-    /// Displacement at a point (trilinear inside its element), `None` off material.
+    /// Displacement at a point, `None` off material: trilinear inside its
+    /// element, plus on coarse incompatible-mode elements the modes'
+    /// displacement recovered from the corners ([`coarse::recover`], in the
+    /// element's rotation), so a probe sees the fine field inside a cell.
     pub fn probe(&self, p: [f64; 3]) -> Option<[f64; 3]> {
-        let (e, w) = self.locate(p)?;
+        let v = self.locate_voxel(p)?;
+        let (e, w) = self.locate_in(v, p);
         let el = &self.topology().elements[e];
         let mut d = [0.0; 3];
         for k in 0..8 {
             let n = el.nodes[k] as usize;
             for a in 0..3 {
                 d[a] += w[k] * self.u[3 * n + a];
+            }
+        }
+        let top = self.topology();
+        if top.level > 0 && self.params.coarse != CoarseElement::Trilinear {
+            let x = self.local_positions(e, &self.u);
+            let r = hex::polar_rotation(&hex::centre_gradient(&x, self.size));
+            let wc = self.unrotated_offsets(&x, &r);
+            let at = coarse::Cell {
+                voxels: &el.voxels,
+                cell: el.cell,
+                level: top.level,
+                anchor: top.anchor,
+            };
+            let loc = coarse::recover(
+                &self.material,
+                &self.grid,
+                &at,
+                self.params.coarse,
+                &wc,
+                v,
+                p,
+            );
+            for a in 0..3 {
+                d[a] += (0..3).map(|b| r[3 * a + b] * loc[b]).sum::<f64>();
             }
         }
         Some(d)

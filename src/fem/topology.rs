@@ -17,7 +17,8 @@ use std::collections::BTreeMap;
 /// One element of a level.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TopoElement {
-    /// Cell coordinates at this level (voxel coordinates `>> level`).
+    /// Cell coordinates at this level (anchored voxel coordinates `>> level`,
+    /// see [`Topology::anchor`]).
     pub cell: [usize; 3],
     pub nodes: [u32; 8],
     /// Indices of the level-`l−1` elements condensed into this one (empty at level 0).
@@ -34,6 +35,18 @@ pub struct Topology {
     pub node_count: usize,
     /// Lattice coordinates of each node (in cells of this level).
     pub node_lattice: Vec<[usize; 3]>,
+    /// Voxels added before the grid's origin on each axis before cells are
+    /// taken: voxel `c` lies in cell `(c + anchor) >> level`, and lattice node
+    /// `p` at `origin + (p · 2^level − anchor) h`. It puts coarse node planes
+    /// where a clamp ends ([`anchor_for`]). The same at every level.
+    pub anchor: [usize; 3],
+}
+
+/// The anchor (see [`Topology::anchor`]) that puts a level-`levels` node plane
+/// on fine lattice plane `plane[a]` of each axis.
+pub fn anchor_for(plane: [usize; 3], levels: u32) -> [usize; 3] {
+    let n = 1usize << levels;
+    plane.map(|p| (n - p % n) % n)
 }
 
 struct Dsu(Vec<u32>);
@@ -62,10 +75,27 @@ fn corner_off(k: usize) -> [usize; 3] {
     [k & 1, (k >> 1) & 1, (k >> 2) & 1]
 }
 
+/// Voxel `v`'s position in its level-`level` cell `cell`, in voxels (0..2^level).
+pub(crate) fn cell_offset(
+    grid: &VoxelGrid,
+    v: usize,
+    cell: [usize; 3],
+    level: u32,
+    anchor: [usize; 3],
+) -> [usize; 3] {
+    let c = grid.coords(v);
+    [0, 1, 2].map(|a| c[a] + anchor[a] - (cell[a] << level))
+}
+
 /// Level 0: one element per material voxel.
 pub fn fine(grid: &VoxelGrid) -> Topology {
+    fine_anchored(grid, [0; 3])
+}
+
+/// [`fine`] with cells and lattice shifted by `anchor` voxels.
+pub fn fine_anchored(grid: &VoxelGrid, anchor: [usize; 3]) -> Topology {
     let [nx, ny, _] = grid.dims;
-    let (lx, ly) = (nx + 1, ny + 1);
+    let (lx, ly) = (nx + 1 + anchor[0], ny + 1 + anchor[1]);
     let mut ids: std::collections::HashMap<usize, u32> = Default::default();
     let mut node_lattice = Vec::new();
     let mut elements = Vec::new();
@@ -73,7 +103,8 @@ pub fn fine(grid: &VoxelGrid) -> Topology {
         if !grid.is_material(i) {
             continue;
         }
-        let c = grid.coords(i);
+        let c0 = grid.coords(i);
+        let c = [0, 1, 2].map(|a| c0[a] + anchor[a]);
         let mut nodes = [0u32; 8];
         for (k, n) in nodes.iter_mut().enumerate() {
             let o = corner_off(k);
@@ -96,6 +127,7 @@ pub fn fine(grid: &VoxelGrid) -> Topology {
         node_count: node_lattice.len(),
         elements,
         node_lattice,
+        anchor,
     }
 }
 
@@ -143,7 +175,11 @@ pub fn coarsen(prev: &Topology, grid: &VoxelGrid) -> Topology {
             .or_default()
             .push(e as u32);
     }
-    let parent_cell = |v: usize| grid.coords(v).map(|c| c >> level);
+    let anchor = prev.anchor;
+    let parent_cell = |v: usize| {
+        let c = grid.coords(v);
+        [0, 1, 2].map(|a| (c[a] + anchor[a]) >> level)
+    };
     // 2. Components within each parent: children whose voxels touch inside it.
     let mut elements: Vec<TopoElement> = Vec::new();
     for (key, kids) in &parents {
@@ -230,12 +266,18 @@ pub fn coarsen(prev: &Topology, grid: &VoxelGrid) -> Topology {
         node_count: node_lattice.len(),
         elements,
         node_lattice,
+        anchor,
     }
 }
 
 /// Levels `0..=levels` of the grid.
 pub fn hierarchy(grid: &VoxelGrid, levels: u32) -> Vec<Topology> {
-    let mut out = vec![fine(grid)];
+    hierarchy_anchored(grid, levels, [0; 3])
+}
+
+/// [`hierarchy`] with the cells shifted by `anchor` voxels.
+pub fn hierarchy_anchored(grid: &VoxelGrid, levels: u32, anchor: [usize; 3]) -> Vec<Topology> {
+    let mut out = vec![fine_anchored(grid, anchor)];
     for _ in 0..levels {
         let next = coarsen(out.last().unwrap(), grid);
         out.push(next);

@@ -60,9 +60,9 @@
 //!   `strain` = "green_lagrange" | "corotational" (default: corotational for frames with
 //!   the Hooke law and hexfem with `levels > 0`, else green_lagrange); `law` = `"hooke"` | "svk" |
 //!   "neo_hookean" | "mooney_rivlin"; `levels` = `0` hexfem coarsenings (<= 12);
-//!   `coarse` = `"trilinear"` | "bubble" | "plane_hats": hexfem coarse elements
-//!   (`fem::coarse`; the incompatible modes of the last two bend: a cantilever one
-//!   level-2 cell thick is −0.3 % off level 0 instead of −33 %);
+//!   `coarse` = `"plane_hats"` | "bubble" | "trilinear": hexfem coarse elements
+//!   (`fem::coarse`; the incompatible modes of the first two bend: a cantilever one
+//!   level-2 cell thick is −0.3 % off level 0 instead of −33 % with trilinear cells);
 //!   `budget_ms`, `target_error`, `volume_stiffness` (k of k/2 (J-1)²): optional;
 //!   `enhanced_strain`: affine/quadratic frames relax the transverse normal strains
 //!   of each integration region (enhanced assumed strain, condensed per point), which removes
