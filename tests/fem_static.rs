@@ -161,7 +161,8 @@ fn cantilever_converges_to_timoshenko_and_coarse_to_fine() {
 /// Holding only the nodes on those boxes made the clamp a hinge: Newton diverged
 /// at levels 2-3 (residual 1e17) and level 1 was 88 % off. Now every level
 /// converges and the error against the analytic solution grows with the level
-/// (coarse trilinear cells cannot bend at the material interfaces inside them).
+/// (coarse trilinear cells cannot bend at the material interfaces inside them;
+/// the default plane hats are within 5 % at every level, `tests/fem_coarse.rs`).
 #[test]
 fn coarse_levels_clamp_the_three_material_bar() {
     use voxframe::bench::{measure, scenes};
@@ -171,6 +172,7 @@ fn coarse_levels_clamp_the_three_material_bar() {
     for level in 0..4 {
         let mut s = v.scene.clone();
         s.model.levels = level;
+        s.model.coarse = voxframe::fem::CoarseElement::Trilinear;
         let m = measure::measure(
             &s,
             &Exec::Cpu,
