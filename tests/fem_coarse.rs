@@ -313,17 +313,27 @@ fn bar_aligned_within_5_percent_at_every_level() {
             };
             let mut m = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
             m.solve_static().unwrap();
-            let mut worst = 0.0f64;
+            let (mut worst, mut corners) = (0.0f64, 0.0f64);
             for x in [0.05, 0.1, 0.15, 0.2, 0.25, 0.28] {
-                let d = m.probe([x, 0.015, 0.015]).unwrap()[0];
+                let p = [x, 0.015, 0.015];
+                let d = m.probe(p).unwrap()[0];
+                // The trilinear corner field alone (what probes read before).
+                let (e, w) = m.locate(p).unwrap();
+                let nodes = m.topology().elements[e].nodes;
+                let dc: f64 = (0..8).map(|k| w[k] * m.u[3 * nodes[k] as usize]).sum();
                 if table {
-                    eprintln!("    x {x}: {d:.4e} vs {:.4e}", sigma * compl(x));
+                    eprintln!(
+                        "    x {x}: {d:.4e} (corners {dc:.4e}) vs {:.4e}",
+                        sigma * compl(x)
+                    );
                 }
                 worst = worst.max((d / (sigma * compl(x)) - 1.0).abs());
+                corners = corners.max((dc / (sigma * compl(x)) - 1.0).abs());
             }
             eprintln!(
-                "aligned bar {k:?} level {level}: worst probe {:.2} %",
-                100.0 * worst
+                "aligned bar {k:?} level {level}: worst probe {:.2} % (corner field {:.2} %)",
+                100.0 * worst,
+                100.0 * corners
             );
             if *k == CoarseElement::PlaneHats {
                 assert!(worst < 0.05, "level {level}: {worst}");
