@@ -179,6 +179,21 @@ fn failed_static_run_writes_a_partial_report() {
 }
 
 #[test]
+fn static_run_reports_its_load_sub_steps() {
+    let dir = std::env::temp_dir().join("voxframe-fem-plate-substeps");
+    let text = "[volume]\nsize = [0.04, 0.01, 0.01]\nvoxel = 0.01\n[material]\nyoung = 1e5\n\
+                [model]\nkind = \"hexfem\"\n[solver]\nmode = \"static\"\n\
+                [[fixed]]\nbox = [[-0.001, -1, -1], [0.001, 1, 1]]\n";
+    let s = voxframe::scene::Scene::from_str(text, "<substeps>").unwrap();
+    voxframe::app::run(&s, &dir, &Exec::Cpu, &Default::default()).unwrap();
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    let st = &r["model"]["static"];
+    assert_eq!(st["sub_steps"].as_u64(), Some(1), "{st}");
+    assert_eq!(st["load_cuts"].as_u64(), Some(0), "{st}");
+}
+
+#[test]
 fn gpu_plate_converges() {
     // The GPU model solves statics of this size on the host (direct) and
     // writes the state back to the device; check the device state is current.
