@@ -115,6 +115,29 @@ fn contrast_plates_converge_at_every_level() {
     }
 }
 
+/// The default plane-hat elements at level 3, contrast 1e6, in one requested
+/// load step: the Newton stalled at a residual of 1.3e-2 before load
+/// increments were cut; now it converges through cuts (reported), and the
+/// trilinear cells need none.
+#[test]
+fn stalled_load_increment_is_cut() {
+    let g = plate(1e6);
+    let p = params(3);
+    assert_eq!(p.statics.load_steps, 1);
+    let mut m = HexModel::build(&Exec::Cpu, &g, &p).unwrap();
+    let r = m.solve_static().unwrap();
+    eprintln!("plane hats L3: {r:?}");
+    assert!(r.residual <= p.statics.tolerance);
+    assert!(r.load_cuts > 0 && r.sub_steps > 1, "{r:?}");
+    let mut t = p.clone();
+    t.coarse = voxframe::fem::CoarseElement::Trilinear;
+    let r = HexModel::build(&Exec::Cpu, &g, &t)
+        .unwrap()
+        .solve_static()
+        .unwrap();
+    assert!(r.load_cuts == 0 && r.sub_steps == 1, "{r:?}");
+}
+
 #[test]
 fn matrix_free_newton_reports_the_residual_it_reached() {
     // The former path (block-Jacobi CG Newton) on the 1e4 plate: it must fail
@@ -153,6 +176,21 @@ fn failed_static_run_writes_a_partial_report() {
         r["probes"][0]["displacement"][1].as_f64().unwrap() < 0.0,
         "{r}"
     );
+}
+
+#[test]
+fn static_run_reports_its_load_sub_steps() {
+    let dir = std::env::temp_dir().join("voxframe-fem-plate-substeps");
+    let text = "[volume]\nsize = [0.04, 0.01, 0.01]\nvoxel = 0.01\n[material]\nyoung = 1e5\n\
+                [model]\nkind = \"hexfem\"\n[solver]\nmode = \"static\"\n\
+                [[fixed]]\nbox = [[-0.001, -1, -1], [0.001, 1, 1]]\n";
+    let s = voxframe::scene::Scene::from_str(text, "<substeps>").unwrap();
+    voxframe::app::run(&s, &dir, &Exec::Cpu, &Default::default()).unwrap();
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    let st = &r["model"]["static"];
+    assert_eq!(st["sub_steps"].as_u64(), Some(1), "{st}");
+    assert_eq!(st["load_cuts"].as_u64(), Some(0), "{st}");
 }
 
 #[test]
