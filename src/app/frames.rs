@@ -366,6 +366,9 @@ impl Simulation for FrameSim {
     fn fields(&self, grid: &VoxelGrid) -> Result<Vec<(String, Vec<f32>)>> {
         self.shapes.fields(grid)
     }
+    fn encode_step(&mut self, enc: &mut wgpu::CommandEncoder) -> Result<()> {
+        self.model.encode_step(enc)
+    }
     fn step(&mut self, mode: SolverMode) -> Result<StepInfo> {
         Ok(match mode {
             SolverMode::Dynamic => {

@@ -192,6 +192,9 @@ impl Simulation for HexSim {
             "static": self.statics,
         })
     }
+    fn encode_step(&mut self, enc: &mut wgpu::CommandEncoder) -> Result<()> {
+        self.model.encode_step(enc)
+    }
     fn step(&mut self, mode: SolverMode) -> Result<StepInfo> {
         Ok(match mode {
             SolverMode::Dynamic => {

@@ -67,8 +67,21 @@ pub trait Simulation {
     /// application's), so work the application submits afterwards sees the
     /// new state in queue order. It cannot record into the application's
     /// encoder: the CG solve reads a few residual scalars back every
-    /// `check_every` iterations to decide when to stop.
+    /// `check_every` iterations to decide when to stop ([`Self::encode_step`]
+    /// records into it, with a fixed CG budget).
     fn step(&mut self, mode: SolverMode) -> Result<StepInfo>;
+    /// Records one dynamic step into the application's command encoder
+    /// instead of submitting it (no submission, no readback): the step runs
+    /// when the application submits, in its command order. GPU path only,
+    /// with a fixed CG budget (`[solver] cg_tolerance = 0`), no collision, and
+    /// for hexfem one linearisation per step (`step_newton_iterations = 1`);
+    /// anything else is a one-line error (use [`Self::step`]). Read results
+    /// with [`Self::sync`] after the submission.
+    fn encode_step(&mut self, _enc: &mut wgpu::CommandEncoder) -> Result<()> {
+        Err(Error::Model(
+            "this model cannot record its steps into an encoder".into(),
+        ))
+    }
     /// Brings GPU-resident state to the host (no-op on the CPU path).
     fn sync(&mut self) -> Result<()>;
     /// Displacement of a material point given at rest (after `sync`).

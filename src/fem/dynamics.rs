@@ -24,6 +24,23 @@ fn gpu_cg(p: &CgParams) -> CgParams {
     }
 }
 
+/// The kernels' parameters of a step's first linearisation (eq. 5.5 with
+/// Rayleigh damping `a M + b K`, time step `h`).
+fn first_linearisation(base: Params, h: f64, a: f64, b: f64) -> Params {
+    Params {
+        mode: 0,
+        s_f: h as f32,
+        c_m: (h * a) as f32,
+        c_k: (h * (b + h)) as f32,
+        mc: (1.0 + h * a) as f32,
+        kc: (h * (b + h)) as f32,
+        load: 1.0,
+        h: h as f32,
+        c_d: 0.0,
+        ..base
+    }
+}
+
 /// Diagnostics of one dynamic step.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct HexStepReport {
@@ -65,6 +82,49 @@ impl HexModel {
         (t / self.contrast.sqrt()).max(1e-13)
     }
 
+    /// Records one linearised implicit Euler step into the application's
+    /// encoder, with no submission and no readback (see
+    /// [`crate::frames::FrameModel::encode_step`] for the rules): it needs the
+    /// GPU path, a fixed CG budget (`cg.tolerance = 0`), one linearisation
+    /// per step (`newton_iterations = 1`: later iterations test their
+    /// residual on the host) and no contact. SofaCUDA's benchmark step is
+    /// such a step.
+    pub fn encode_step(&mut self, enc: &mut wgpu::CommandEncoder) -> Result<()> {
+        let p = &self.params.euler;
+        let why = if self.gpu.is_none() {
+            Some("this model runs on the CPU".to_string())
+        } else if p.cg.tolerance != 0.0 {
+            Some(format!(
+                "it needs a fixed CG budget (cg tolerance 0, got {:e})",
+                p.cg.tolerance
+            ))
+        } else if p.newton_iterations > 1 {
+            Some(format!(
+                "it needs one linearisation per step (newton_iterations = 1, got {})",
+                p.newton_iterations
+            ))
+        } else if !self.contact.is_empty() {
+            Some("contact detection reads the state back; use step".to_string())
+        } else {
+            None
+        };
+        if let Some(w) = why {
+            return Err(Error::Model(format!("hexfem: cannot record a step: {w}")));
+        }
+        solve::implicit::euler_check(3 * self.node_count(), &self.u, &self.v, p)?;
+        let g = self.gpu.as_ref().expect("checked");
+        g.set_params(&first_linearisation(
+            g.base,
+            p.dt,
+            p.rayleigh_mass,
+            p.rayleigh_stiffness,
+        ));
+        g.solver
+            .record(enc, &g.op, &gpu_cg(&p.cg), false, |e| g.encode_linearise(e))?;
+        g.encode_integrate(enc);
+        Ok(())
+    }
+
     /// One implicit Euler step (eq. 5.5) with `params.euler`, with up to
     /// `euler.newton_iterations` Newton iterations (see
     /// [`crate::solve::EulerParams`]). On the GPU the state stays on the device;
@@ -104,18 +164,7 @@ impl HexModel {
             if let Some(c) = contact {
                 c.set_coefficients(h, h * (b + h), h * (b + h));
             }
-            let mut prm = Params {
-                mode: 0,
-                s_f: h as f32,
-                c_m: (h * a) as f32,
-                c_k: (h * (b + h)) as f32,
-                mc: (1.0 + h * a) as f32,
-                kc: (h * (b + h)) as f32,
-                load: 1.0,
-                h: h as f32,
-                c_d: 0.0,
-                ..g.base
-            };
+            let mut prm = first_linearisation(g.base, h, a, b);
             g.set_params(&prm);
             let r = g.solver.solve_with(op, &cgp, false, |enc| {
                 g.encode_linearise(enc);

@@ -289,6 +289,56 @@ impl FrameModel {
     /// energies are NaN: they need a readback, done by [`Self::sync`]
     /// ([`Self::elastic_energy`], [`Self::kinetic_energy`]).
     pub(crate) fn step_gpu(&mut self) -> Result<StepReport> {
+        self.run_step_gpu(None)
+    }
+
+    /// Records one implicit Euler step into the application's encoder, with
+    /// no submission and no readback: the step becomes part of the
+    /// application's command stream, in its order. It needs a fixed CG budget
+    /// (`cg_tolerance = 0`, exactly `cg_max_iterations` per solve: a converging
+    /// solve reads residuals back) and no contact (detection reads the state).
+    /// Host-side changes since the last step (loads, state edits, the time
+    /// step) are written on the queue and reach the device with the next
+    /// submission, so record steps in a row only between such changes.
+    ///
+    /// ```no_run
+    /// # fn f(m: &mut voxframe::frames::FrameModel, gpu: &voxframe::gpu::Gpu) -> voxframe::Result<()> {
+    /// let mut enc = gpu.device.create_command_encoder(&Default::default());
+    /// for _ in 0..4 {
+    ///     m.encode_step(&mut enc)?; // needs cg_tolerance = 0
+    /// }
+    /// // ... the application's own passes, reading m's buffers ...
+    /// gpu.queue.submit([enc.finish()]);
+    /// # Ok(()) }
+    /// ```
+    pub fn encode_step(&mut self, enc: &mut wgpu::CommandEncoder) -> Result<()> {
+        if self.gpu.is_none() {
+            return Err(Error::Model(
+                "frames: encode_step records GPU work; this model runs on the CPU".into(),
+            ));
+        }
+        if self.params.cg_tolerance != 0.0 {
+            return Err(Error::Model(format!(
+                "frames: a recorded step needs a fixed CG budget (cg_tolerance = 0, got {:e}): a converging solve reads its residual back",
+                self.params.cg_tolerance
+            )));
+        }
+        if self
+            .gpu_ref()?
+            .contact
+            .as_ref()
+            .is_some_and(|c| !c.is_empty())
+        {
+            return Err(Error::Model(
+                "frames: a recorded step cannot carry contact (its detection reads the state back); use step".into(),
+            ));
+        }
+        self.run_step_gpu(Some(enc)).map(|_| ())
+    }
+
+    /// The GPU step: submitted solve by solve (`rec = None`), or recorded
+    /// whole into `rec` with fixed-budget solves.
+    fn run_step_gpu(&mut self, mut rec: Option<&mut wgpu::CommandEncoder>) -> Result<StepReport> {
         let t0 = std::time::Instant::now();
         self.push_state()?;
         let (_, ck) = self.refresh_gpu_constants()?;
@@ -337,7 +387,22 @@ impl FrameModel {
             }
         };
         let newton = self.params.newton_steps.max(1);
-        let mut r = g.solver.solve_with(op, &params, false, |enc| {
+        let solve = |rec: &mut Option<&mut wgpu::CommandEncoder>,
+                     pre: &mut dyn FnMut(&mut wgpu::CommandEncoder)|
+         -> Result<crate::solve::CgResult> {
+            match rec {
+                None => g.solver.solve_with(op, &params, false, |e| pre(e)),
+                Some(enc) => {
+                    g.solver.record(enc, op, &params, false, |e| pre(e))?;
+                    Ok(crate::solve::CgResult {
+                        iterations: params.max_iterations,
+                        residual: f64::NAN,
+                        converged: false,
+                    })
+                }
+            }
+        };
+        let mut r = solve(&mut rec, &mut |enc| {
             if newton > 1 {
                 enc.copy_buffer_to_buffer(&g.frames, 0, &g.frames0, 0, bytes);
                 enc.copy_buffer_to_buffer(&g.tq, 0, &g.tq0, 0, (g.nf * 32) as u64);
@@ -350,7 +415,7 @@ impl FrameModel {
         // CPU also stops early on a small increment).
         let mut iterations = r.iterations;
         for it in 1..newton {
-            r = g.solver.solve_with(op, &params, false, |enc| {
+            r = solve(&mut rec, &mut |enc| {
                 if it == 1 {
                     let vb = (g.nf * g.ndof * 4) as u64;
                     enc.copy_buffer_to_buffer(&g.vel, 0, &g.vtrial, 0, vb);
@@ -362,23 +427,29 @@ impl FrameModel {
             })?;
             iterations += r.iterations;
         }
-        let mut enc = g.gpu.device.create_command_encoder(&Default::default());
+        let mut own = None;
+        let enc = match rec {
+            Some(e) => e,
+            None => own.insert(g.gpu.device.create_command_encoder(&Default::default())),
+        };
         if newton > 1 {
             // v = v_trial + dv; back to q0; integrate with a zero increment.
-            GpuFrames::pass(&mut enc, &g.accumulate, g.nf);
+            GpuFrames::pass(enc, &g.accumulate, g.nf);
             enc.copy_buffer_to_buffer(&g.frames0, 0, &g.frames, 0, bytes);
             enc.copy_buffer_to_buffer(&g.tq0, 0, &g.tq, 0, (g.nf * 32) as u64);
             let vb = (g.nf * g.ndof * 4) as u64;
             enc.copy_buffer_to_buffer(&g.vtrial, 0, &g.vel, 0, vb);
             enc.clear_buffer(g.solver.solution(), 0, None);
         }
-        GpuFrames::pass(&mut enc, &g.integrate, g.nf);
+        GpuFrames::pass(enc, &g.integrate, g.nf);
         for (_, gs) in &self.meshes {
             if let Some(s) = gs {
-                s.encode(self, &mut enc);
+                s.encode(self, enc);
             }
         }
-        g.gpu.queue.submit([enc.finish()]);
+        if let Some(e) = own {
+            g.gpu.queue.submit([e.finish()]);
+        }
         self.gpu_ahead = true;
         r.iterations = iterations;
         let cg = super::linalg::CgReport {

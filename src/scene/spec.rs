@@ -474,7 +474,8 @@ pub struct SolverSpec {
     pub rayleigh_stiffness: f64,
     #[serde(deserialize_with = "de::count")]
     pub cg_iterations: u32,
-    #[serde(deserialize_with = "de::positive")]
+    /// Relative CG residual; `0` is a fixed budget of exactly `cg_iterations`.
+    #[serde(deserialize_with = "de::non_negative")]
     pub cg_tolerance: f64,
     #[serde(deserialize_with = "de::count")]
     pub newton_iterations: u32,

@@ -339,6 +339,28 @@ impl GpuPcg {
         self.iterate(op, params, enc)
     }
 
+    /// Records a fixed-budget solve into the caller's encoder: `pre(enc)`,
+    /// the start and exactly `params.max_iterations` iterations, with no
+    /// submission and no readback (converged states stay put). The
+    /// parameters are written on the queue, so they reach the device with the
+    /// caller's next submission; every solve recorded before it must share
+    /// them.
+    pub fn record(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        op: &dyn GpuOperator,
+        params: &CgParams,
+        warm: bool,
+        pre: impl FnOnce(&mut wgpu::CommandEncoder),
+    ) -> Result<()> {
+        self.check_dim(op)?;
+        self.set_params(params);
+        pre(enc);
+        self.encode_start(enc, op, warm);
+        self.encode_iterations(enc, op, params.max_iterations);
+        Ok(())
+    }
+
     fn check_dim(&self, op: &dyn GpuOperator) -> Result<()> {
         if op.dim() != self.n {
             return Err(Error::Model(format!(
