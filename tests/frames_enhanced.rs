@@ -229,10 +229,12 @@ fn enhanced_forces_and_stiffness_are_derivatives() {
 }
 
 /// Settings the enhancement does not support are refused with an error
-/// (Green-Lagrange strain); per-voxel integration is supported (groups of
-/// voxels with one frame set, `frames::enhanced`).
+/// (a hyperelastic law on the corotational strain, the volume law alone,
+/// Green-Lagrange Hooke with a volume term); per-voxel integration and the
+/// enhanced Green-Lagrange strain (`tests/frames_large.rs`) are supported.
 #[test]
-fn enhanced_refuses_green_lagrange_accepts_voxels() {
+fn enhanced_refuses_unsupported_accepts_voxels() {
+    use voxframe::material::{Law, StrainMeasure};
     let grid = box_grid([5, 3, 3], 0.01, Material::default());
     let w = inverse_distance(&grid, &TWO);
     let params = FrameParams {
@@ -240,13 +242,28 @@ fn enhanced_refuses_green_lagrange_accepts_voxels() {
         enhanced_strain: true,
         ..Default::default()
     };
-    let gl = FrameParams {
-        strain: voxframe::material::StrainMeasure::GreenLagrange,
+    let with = |strain, law, volume_factor| FrameParams {
+        strain,
+        law,
+        volume_factor,
         ..params.clone()
     };
-    assert!(FrameModel::build(&Exec::Cpu, &grid, &w, &TWO, &[true, false], gl).is_err());
-    let r = FrameModel::build(&Exec::Cpu, &grid, &w, &TWO, &[true, false], params);
-    assert!(r.is_ok(), "{:?}", r.err());
+    let build = |p: FrameParams| FrameModel::build(&Exec::Cpu, &grid, &w, &TWO, &[true, false], p);
+    for (s, l, v) in [
+        (StrainMeasure::Corotational, Law::NeoHookean, 0.0),
+        (StrainMeasure::GreenLagrange, Law::Volume, 0.0),
+        (StrainMeasure::GreenLagrange, Law::Hooke, 0.5),
+    ] {
+        assert!(build(with(s, l, v)).is_err(), "{s:?} {l:?} {v}");
+    }
+    for (s, l) in [
+        (StrainMeasure::Corotational, Law::Hooke),
+        (StrainMeasure::GreenLagrange, Law::Hooke),
+        (StrainMeasure::GreenLagrange, Law::NeoHookean),
+    ] {
+        let r = build(with(s, l, 0.0));
+        assert!(r.is_ok(), "{s:?} {l:?}: {:?}", r.err());
+    }
     let _ = FrameType::Affine;
 }
 

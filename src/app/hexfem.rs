@@ -29,16 +29,17 @@ pub fn params(scene: &Scene, grid: &VoxelGrid) -> Result<HexParams> {
         (StrainMeasure::GreenLagrange, MaterialLaw::Svk | MaterialLaw::Hooke) => {
             Law::StVenantKirchhoff
         }
+        (StrainMeasure::GreenLagrange, MaterialLaw::NeoHookean) => Law::NeoHookean,
         (_, other) => {
             return Err(scene.err_at(
                 "model.law",
                 format!(
-                    "hexfem supports hooke/svk (corotational or Green-Lagrange), not {other:?}"
+                    "hexfem supports hooke/svk (corotational or Green-Lagrange) and neo_hookean (Green-Lagrange), not {other:?}"
                 ),
             ))
         }
     };
-    if law == Law::StVenantKirchhoff && m.levels > 0 {
+    if law != Law::Corotational && m.levels > 0 {
         return Err(scene.err_at(
             "model.strain",
             "hexfem coarse levels are corotational; use strain = \"corotational\" with levels > 0",

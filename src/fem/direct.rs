@@ -30,6 +30,9 @@ fn element_tangent(m: &HexModel, e: usize, u: &[f64], out: &mut [f64; 576]) {
     if m.params.law == Law::StVenantKirchhoff {
         return super::stvk::element_tangent(m, e, u, out);
     }
+    if m.params.law == Law::NeoHookean {
+        return super::neo::element_tangent(m, e, u, out);
+    }
     let r = m.rot[e];
     let k = &m.matrices.stiffness[e * 576..(e + 1) * 576];
     let el = &m.topology().elements[e];

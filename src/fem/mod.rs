@@ -64,6 +64,7 @@ pub(crate) mod gpu;
 pub mod hex;
 pub mod local;
 pub mod model;
+pub mod neo;
 pub mod stvk;
 pub mod topology;
 

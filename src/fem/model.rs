@@ -21,6 +21,9 @@ pub enum Law {
     /// Green-Lagrange strain, Hooke in (E, S), integrated at the 8 Gauss points;
     /// fine level (`levels = 0`) only, since coarse matrices are condensed linear ones.
     StVenantKirchhoff,
+    /// The frames' neo-Hookean on Green-Lagrange strain ([`super::neo`]); fine
+    /// level, CPU only.
+    NeoHookean,
 }
 
 /// A set of voxels or nodes.
@@ -273,9 +276,15 @@ impl HexModel {
                 params.levels
             )));
         }
-        if params.law == Law::StVenantKirchhoff && params.levels > 0 {
+        if params.law != Law::Corotational && params.levels > 0 {
+            return Err(Error::Model(format!(
+                "hexfem: {:?} is a fine-level law (levels = 0); coarse levels are corotational",
+                params.law
+            )));
+        }
+        if params.law == Law::NeoHookean && matches!(exec, crate::gpu::Exec::Gpu(_)) {
             return Err(Error::Model(
-                "hexfem: St Venant-Kirchhoff is a fine-level law (levels = 0); coarse levels are corotational".into(),
+                "hexfem: neo-Hookean runs on the CPU only (backend = \"cpu\")".into(),
             ));
         }
         let material = Material::new(grid);
@@ -699,6 +708,7 @@ impl HexModel {
                 0.5 * kw
             }),
             Law::StVenantKirchhoff => super::stvk::energy(self, u),
+            Law::NeoHookean => super::neo::energy(self, u),
         }
     }
 
@@ -730,6 +740,10 @@ impl HexModel {
                 self.lin_u.copy_from_slice(u);
                 super::stvk::force(self, u, f);
             }
+            Law::NeoHookean => {
+                self.lin_u.copy_from_slice(u);
+                super::neo::force(self, u, f);
+            }
         }
     }
 
@@ -753,6 +767,7 @@ impl HexModel {
                 self.gather.add_into(&local, 3, out);
             }
             Law::StVenantKirchhoff => super::stvk::df(self, &self.lin_u, v, out),
+            Law::NeoHookean => super::neo::df(self, &self.lin_u, v, out),
         }
     }
 

@@ -8,7 +8,7 @@ use super::hex::{self, M3};
 use super::model::HexModel;
 
 /// `F = I + Σ u_k ⊗ ∇N_k` (or `dF` without the identity).
-fn gradient(x: &[[f64; 3]; 8], g: &[[f64; 3]; 8], h: f64, identity: bool) -> M3 {
+pub(super) fn gradient(x: &[[f64; 3]; 8], g: &[[f64; 3]; 8], h: f64, identity: bool) -> M3 {
     let mut f = if identity {
         [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
     } else {
@@ -47,7 +47,7 @@ pub fn stress(e: &M3, lambda: f64, mu: f64) -> M3 {
     s
 }
 
-fn nodal(model: &HexModel, e: usize, w: &[f64]) -> [[f64; 3]; 8] {
+pub(super) fn nodal(model: &HexModel, e: usize, w: &[f64]) -> [[f64; 3]; 8] {
     let el = &model.topology().elements[e];
     let mut x = [[0.0; 3]; 8];
     for k in 0..8 {
@@ -58,7 +58,7 @@ fn nodal(model: &HexModel, e: usize, w: &[f64]) -> [[f64; 3]; 8] {
 }
 
 /// Subtracts `scale · P ∇N_k` from the element's corner values `out` (24).
-fn scatter(p: &M3, g: &[[f64; 3]; 8], scale: f64, out: &mut [f64]) {
+pub(super) fn scatter(p: &M3, g: &[[f64; 3]; 8], scale: f64, out: &mut [f64]) {
     for k in 0..8 {
         for a in 0..3 {
             let v: f64 = (0..3).map(|b| p[a * 3 + b] * g[k][b]).sum();

@@ -57,9 +57,13 @@ impl FrameModel {
     /// symmetric part (linear blending: each sample's tangent symmetrised).
     fn assemble_ks(&self, geometric: bool, symmetrise: bool) -> Vec<f64> {
         let n = self.ndof();
-        // Enhanced strain (corotational Hooke, no geometric term): the plain
-        // per-sample assembly plus its condensed correction per group.
-        let geometric = geometric && self.enhanced.is_none();
+        // Enhanced strain: the plain per-sample assembly plus its condensed
+        // correction per group; corotational Hooke without the geometric
+        // term, Green-Lagrange always with it (`δF S`, the exact tangent).
+        let geometric = match self.enhanced {
+            None => geometric,
+            Some(_) => self.params.strain == crate::material::StrainMeasure::GreenLagrange,
+        };
         let nd = self.params.frame_type.dofs();
         let mut acc = super::assemble::Blocked::new(n, nd, self.state.d());
         let linear = self.params.blending == super::Blending::Linear

@@ -16,6 +16,15 @@
 //! `α = −K_αα⁻¹ Σ_s V_s E(d_s) : C ε_s` (exact for the linear law on the
 //! corotational strain, which is why the option needs it).
 //!
+//! Large deformation (St Venant-Kirchhoff, neo-Hookean, Mooney-Rivlin, all on
+//! the Green-Lagrange strain): the same modes enhance `E(F)`, Büchter-Ramm /
+//! Simo-Rifai style: `E = E(F) + ε̃`, `P = F S(E)`. For St Venant-Kirchhoff the
+//! energy stays quadratic in `α` with the constant `C`, so the closed form
+//! above holds unchanged (with `ε = E(F)`); for the other laws [`Enhanced::condense`]
+//! finds the stationary `α` per group by Newton (`r = Σ V E_m : S`,
+//! `H = Σ V E_m : ∂S/∂E : E_n`) and keeps `H⁻¹` there for the consistent
+//! tangent `δα = −H⁻¹ Σ V E_m : ∂S/∂E : δE`.
+//!
 //! Properties: the modes have zero mean over the group's samples
 //! (`Σ V_s d_s = 0`: each point's six samples reproduce its centroid), so a constant strain gives `α = 0`: the patch test is
 //! untouched. The condensed energy is `min_α` of a positive quadratic, so it
@@ -26,7 +35,7 @@
 
 use super::integration::Samples;
 use super::linalg::sym_eigen;
-use crate::material::{ddot, LawParams};
+use crate::material::{ddot, law, Law, LawParams, StrainEval};
 use glam::{DMat3, DVec3};
 
 /// Fewest samples a group needs for its four modes (points mode: one
@@ -61,6 +70,26 @@ pub(crate) struct Group<'a> {
 pub struct Enhanced {
     points: Vec<Point>,
     n: usize,
+    /// The groups' condensed state at the last force evaluation (laws whose
+    /// stress is not linear in the strain; empty otherwise).
+    pub(crate) state: Condensed,
+}
+
+/// Per-group `α` and `H⁻¹` (4×4 row-major) at one configuration; zero for
+/// groups that do not enhance.
+#[derive(Clone, Debug, Default)]
+pub struct Condensed {
+    alpha: Vec<[f64; 4]>,
+    hinv: Vec<[f64; 16]>,
+}
+
+/// Newton iterations of the local condensation at most, and its stop: the
+/// largest strain change of an iteration.
+const LOCAL_NEWTON: usize = 30;
+const LOCAL_TOL: f64 = 1e-13;
+
+fn mode_sum(m: &[DMat3; 4], a: &[f64]) -> DMat3 {
+    (0..4).fold(DMat3::ZERO, |acc, k| acc + m[k] * a[k])
 }
 
 fn c_times(p: &LawParams, e: DMat3) -> DMat3 {
@@ -201,7 +230,121 @@ impl Enhanced {
         Enhanced {
             points,
             n: samples.samples.len(),
+            state: Condensed::default(),
         }
+    }
+
+    /// Condenses the groups for a law whose stress is not linear in the
+    /// Green-Lagrange strain: Newton on `α` from the last state, `strains`
+    /// (one per sample, compatible `E(F)`) replaced by the enhanced ones.
+    /// A group whose local Newton fails (singular or non-finite `H`) keeps
+    /// `α = 0` and no tangent correction.
+    pub(crate) fn condense(
+        &self,
+        samples: &Samples,
+        law: Law,
+        strains: &mut [StrainEval],
+    ) -> Condensed {
+        let ng = self.points.len();
+        let mut out = Condensed {
+            alpha: vec![[0.0; 4]; ng],
+            hinv: vec![[0.0; 16]; ng],
+        };
+        for (g, p) in self.points.iter().enumerate() {
+            if p.kinv.iter().all(|&x| x == 0.0) {
+                continue;
+            }
+            let base: Vec<StrainEval> = p.samples.iter().map(|&s| strains[s]).collect();
+            let tmax =
+                p.t.iter()
+                    .fold(0.0f64, |a, t| a.max(t[0].abs()).max(t[1].abs()));
+            let eval = |a: &[f64; 4]| -> Vec<StrainEval> {
+                base.iter()
+                    .enumerate()
+                    .map(|(j, se)| se.enhanced(mode_sum(&p.modes[j], a)))
+                    .collect()
+            };
+            let mut alpha = self.state.alpha.get(g).copied().unwrap_or([0.0; 4]);
+            let mut cur = eval(&alpha);
+            let mut done = None;
+            for _ in 0..LOCAL_NEWTON {
+                let mut r = [0.0; 4];
+                let mut h = vec![0.0; 16];
+                for (j, &s) in p.samples.iter().enumerate() {
+                    let smp = &samples.samples[s];
+                    let st = law::stress(law, &smp.law, &cur[j]);
+                    for a in 0..4 {
+                        r[a] += smp.volume * ddot(p.modes[j][a], st);
+                        let da = law::stress_delta(law, &smp.law, &cur[j], p.modes[j][a]);
+                        for b in 0..4 {
+                            h[a * 4 + b] += smp.volume * ddot(da, p.modes[j][b]);
+                        }
+                    }
+                }
+                let Some(hi) =
+                    super::linalg::invert(&h, 4).filter(|k| k.iter().all(|x| x.is_finite()))
+                else {
+                    break;
+                };
+                let d: [f64; 4] =
+                    std::array::from_fn(|a| -(0..4).map(|b| hi[a * 4 + b] * r[b]).sum::<f64>());
+                let step = d.iter().fold(0.0f64, |m, x| m.max(x.abs())) * tmax;
+                if !step.is_finite() {
+                    break;
+                }
+                for a in 0..4 {
+                    alpha[a] += d[a];
+                }
+                cur = eval(&alpha);
+                if step <= LOCAL_TOL {
+                    done = Some(std::array::from_fn(|k| hi[k]));
+                    break;
+                }
+            }
+            if let Some(hi) = done {
+                for (j, &s) in p.samples.iter().enumerate() {
+                    strains[s] = cur[j];
+                }
+                out.alpha[g] = alpha;
+                out.hinv[g] = hi;
+            }
+        }
+        out
+    }
+
+    /// `δε̃_s` for strain changes `de` at the state [`Self::condense`] left
+    /// in [`Self::state`]: `δα = −H⁻¹ Σ V E_m : tangent(s, δε_s)`.
+    pub(crate) fn relax_tangent(
+        &self,
+        samples: &Samples,
+        tangent: impl Fn(usize, DMat3) -> DMat3,
+        de: &[DMat3],
+    ) -> Vec<DMat3> {
+        let mut out = vec![DMat3::ZERO; self.n];
+        for (g, p) in self.points.iter().enumerate() {
+            let Some(hi) = self
+                .state
+                .hinv
+                .get(g)
+                .filter(|h| h.iter().any(|&x| x != 0.0))
+            else {
+                continue;
+            };
+            let mut r = [0.0; 4];
+            for (j, &s) in p.samples.iter().enumerate() {
+                let ce = tangent(s, de[s]);
+                for (m, rm) in r.iter_mut().enumerate() {
+                    *rm += samples.samples[s].volume * ddot(p.modes[j][m], ce);
+                }
+            }
+            let da: Vec<f64> = (0..4)
+                .map(|a| -(0..4).map(|b| hi[a * 4 + b] * r[b]).sum::<f64>())
+                .collect();
+            for (j, &s) in p.samples.iter().enumerate() {
+                out[s] = mode_sum(&p.modes[j], &da);
+            }
+        }
+        out
     }
 
     /// The condensed enhanced strains `ε̃_s` for compatible strains `eps`
@@ -256,12 +399,18 @@ impl super::FrameModel {
         let Some(en) = &self.enhanced else { return };
         let n = self.ndof();
         let nd = self.params.frame_type.dofs();
+        let nonlinear = self.params.law != Law::Hooke;
         let mut e = vec![0.0; n];
-        for p in en
-            .points
-            .iter()
-            .filter(|p| p.kinv.iter().any(|&x| x != 0.0))
-        {
+        for (g, p) in en.points.iter().enumerate() {
+            // The condensation's `K_αα⁻¹` (Hooke) or `H⁻¹` at the current state.
+            let kinv: &[f64] = if nonlinear {
+                en.state.hinv.get(g).map_or(&[], |h| &h[..])
+            } else {
+                &p.kinv
+            };
+            if !kinv.iter().any(|&x| x != 0.0) {
+                continue;
+            }
             let mut r: std::collections::BTreeMap<usize, [f64; 4]> = Default::default();
             for (j, &si) in p.samples.iter().enumerate() {
                 let s = &self.samples.samples[si];
@@ -272,7 +421,7 @@ impl super::FrameModel {
                         let lifted = self.lift_one(fr, &e);
                         let df = self.delta_f_one(si, fr, &e, &lifted);
                         e[fr * nd + kk] = 0.0;
-                        let ce = c_times(&s.law, self.cache[si].strain.push(df));
+                        let ce = self.enhanced_tangent(si, self.cache[si].strain.push(df));
                         let row = r.entry(fr * nd + kk).or_insert([0.0; 4]);
                         for (m, x) in row.iter_mut().enumerate() {
                             *x += s.volume * ddot(p.modes[j][m], ce);
@@ -282,12 +431,23 @@ impl super::FrameModel {
             }
             for (&a, ra) in &r {
                 let ka: Vec<f64> = (0..4)
-                    .map(|m| (0..4).map(|q| p.kinv[m * 4 + q] * ra[q]).sum())
+                    .map(|m| (0..4).map(|q| kinv[m * 4 + q] * ra[q]).sum())
                     .collect();
                 for (&b, rb) in &r {
                     k[a * n + b] -= (0..4).map(|m| ka[m] * rb[m]).sum::<f64>();
                 }
             }
+        }
+    }
+
+    /// `δσ` of sample `si` for a strain change `de` at the cached (enhanced)
+    /// state: Hooke's constant `C`, else the law's tangent.
+    pub(crate) fn enhanced_tangent(&self, si: usize, de: DMat3) -> DMat3 {
+        let s = &self.samples.samples[si];
+        if self.params.law == Law::Hooke {
+            c_times(&s.law, de)
+        } else {
+            law::stress_delta(self.params.law, &s.law, &self.cache[si].strain, de)
         }
     }
 }

@@ -214,6 +214,14 @@ impl crate::solve::GpuOperator for GpuFrames {
 /// Whether the GPU path supports these parameters.
 pub fn supported(m: &FrameModel) -> Result<()> {
     let p = &m.params;
+    if m.enhanced.is_some()
+        && (p.strain != crate::material::StrainMeasure::Corotational
+            || p.law != crate::material::Law::Hooke)
+    {
+        return Err(Error::Model(
+            "enhanced strain on the GPU is corotational Hooke only; Green-Lagrange or hyperelastic laws with enhanced_strain run with backend = \"cpu\"".into(),
+        ));
+    }
     if p.blending == Blending::DualQuaternion && m.samples.max_influences > DQ_MAX_INFLUENCES {
         return Err(Error::Model(format!(
             "the GPU dual-quaternion mapping takes at most {DQ_MAX_INFLUENCES} influences per sample, the model has {}; use the CPU or linear blending",

@@ -157,14 +157,23 @@ impl FrameModel {
             })
             .collect();
         let enhanced = if params.enhanced_strain {
-            let ok = params.strain == crate::material::StrainMeasure::Corotational
-                && params.law == crate::material::Law::Hooke
+            use crate::material::{Law, StrainMeasure};
+            let law_ok = match params.strain {
+                // Closed-form condensation: Hooke's constant C on the
+                // corotational strain (R held in the tangent).
+                StrainMeasure::Corotational => {
+                    params.law == Law::Hooke && !params.geometric_stiffness
+                }
+                // Enhanced Green-Lagrange strain: St Venant-Kirchhoff in
+                // closed form, the invariant laws by a local Newton.
+                StrainMeasure::GreenLagrange => params.law != Law::Volume,
+            };
+            let ok = law_ok
                 && params.blending == Blending::Linear
-                && params.volume_factor == 0.0
-                && !params.geometric_stiffness;
+                && (params.volume_factor == 0.0 || params.law != Law::Hooke);
             if !ok {
                 return Err(Error::Model(
-                    "enhanced_strain needs corotational strain, the Hooke law, linear blending, and no volume term or geometric stiffness".into(),
+                    "enhanced_strain needs linear blending and either corotational Hooke (no volume term or geometric stiffness) or Green-Lagrange strain with hooke (no volume term), neo_hookean or mooney_rivlin".into(),
                 ));
             }
             Some(super::enhanced::Enhanced::build(&samples))
@@ -229,7 +238,10 @@ impl FrameModel {
         let mut f = vec![0.0; self.ndof()];
         let mut energy = 0.0;
         let dq = self.params.blending == Blending::DualQuaternion;
-        let (cache, dq_df) = self.sample_stresses(dq);
+        let (cache, dq_df, condensed) = self.sample_stresses(dq);
+        if let (Some(en), Some(c)) = (&mut self.enhanced, condensed) {
+            en.state = c;
+        }
         for (r, ps) in self.rot.iter_mut().zip(&cache) {
             *r = ps.strain.rot;
         }
@@ -302,7 +314,7 @@ impl FrameModel {
     /// tangent cache or rotation warm start is touched, unlike [`Self::forces`]).
     /// After GPU steps call [`Self::sync`] first.
     pub fn strain_energy(&self) -> f64 {
-        let (cache, _) = self.sample_stresses(false);
+        let (cache, _, _) = self.sample_stresses(false);
         self.samples
             .samples
             .iter()
@@ -312,11 +324,17 @@ impl FrameModel {
     }
 
     /// `F → ε → σ → P` at every sample (enhanced strain relaxed), and with
-    /// `dq_derivatives` the dual-quaternion `∂F/∂q` per influence.
+    /// `dq_derivatives` the dual-quaternion `∂F/∂q` per influence; the
+    /// groups' condensed state for laws condensed by Newton.
+    #[allow(clippy::type_complexity)]
     fn sample_stresses(
         &self,
         dq_derivatives: bool,
-    ) -> (Vec<crate::material::PointStress>, Vec<Vec<[DMat3; 6]>>) {
+    ) -> (
+        Vec<crate::material::PointStress>,
+        Vec<Vec<[DMat3; 6]>>,
+        Option<super::enhanced::Condensed>,
+    ) {
         let dq = self.params.blending == Blending::DualQuaternion;
         let d = self.state.d();
         let mut cache = Vec::with_capacity(self.samples.samples.len());
@@ -343,17 +361,31 @@ impl FrameModel {
                 self.rot[si],
             ));
         }
+        let mut condensed = None;
         if let Some(en) = &self.enhanced {
-            let eps: Vec<DMat3> = cache.iter().map(|c| c.strain.eps).collect();
-            let et = en.relax(&self.samples, &eps);
-            for ((ps, s), e) in cache.iter_mut().zip(&self.samples.samples).zip(et) {
-                let full = ps.strain.eps + e;
-                ps.sigma = super::enhanced::Enhanced::stress(&s.law, full);
-                ps.energy = 0.5 * ddot(ps.sigma, full);
-                ps.piola = ps.strain.pull(ps.sigma);
+            if self.params.law == crate::material::Law::Hooke {
+                let eps: Vec<DMat3> = cache.iter().map(|c| c.strain.eps).collect();
+                let et = en.relax(&self.samples, &eps);
+                for ((ps, s), e) in cache.iter_mut().zip(&self.samples.samples).zip(et) {
+                    let full = ps.strain.eps + e;
+                    ps.sigma = super::enhanced::Enhanced::stress(&s.law, full);
+                    ps.energy = 0.5 * ddot(ps.sigma, full);
+                    ps.piola = ps.strain.pull(ps.sigma);
+                }
+            } else {
+                // The cache holds the enhanced strain: the tangent
+                // (`piola_delta`, `enhanced_tangent`) is taken there.
+                let mut st: Vec<_> = cache.iter().map(|c| c.strain).collect();
+                condensed = Some(en.condense(&self.samples, self.params.law, &mut st));
+                for ((ps, s), se) in cache.iter_mut().zip(&self.samples.samples).zip(st) {
+                    ps.strain = se;
+                    ps.sigma = crate::material::law::stress(self.params.law, &s.law, &se);
+                    ps.energy = crate::material::law::energy(self.params.law, &s.law, &se);
+                    ps.piola = se.pull(ps.sigma);
+                }
             }
         }
-        (cache, dq_df)
+        (cache, dq_df, condensed)
     }
 
     /// `δF` at sample `si` for a DOF direction `v` (all frames).
@@ -427,14 +459,26 @@ impl FrameModel {
         let mut out = vec![0.0; self.ndof()];
         let lifted = self.lift_all(v);
         if let Some(en) = &self.enhanced {
-            // δε per sample, its condensed enhancement, then δP = R C(δε + δε̃).
-            let de: Vec<DMat3> = (0..self.samples.samples.len())
-                .map(|si| self.cache[si].strain.push(self.delta_f(si, v, &lifted)))
+            // δε per sample, its condensed enhancement, then δP = R C(δε + δε̃)
+            // (corotational, R held) or δF S + F δS (Green-Lagrange).
+            let df: Vec<DMat3> = (0..self.samples.samples.len())
+                .map(|si| self.delta_f(si, v, &lifted))
                 .collect();
-            let det = en.relax(&self.samples, &de);
-            for (si, s) in self.samples.samples.iter().enumerate() {
-                let ds = super::enhanced::Enhanced::stress(&s.law, de[si] + det[si]);
-                let dp = self.cache[si].strain.pull(ds);
+            let de: Vec<DMat3> = (0..df.len())
+                .map(|si| self.cache[si].strain.push(df[si]))
+                .collect();
+            let det = if self.params.law == crate::material::Law::Hooke {
+                en.relax(&self.samples, &de)
+            } else {
+                en.relax_tangent(&self.samples, |si, e| self.enhanced_tangent(si, e), &de)
+            };
+            let green = self.params.strain == crate::material::StrainMeasure::GreenLagrange;
+            for si in 0..self.samples.samples.len() {
+                let ds = self.enhanced_tangent(si, de[si] + det[si]);
+                let mut dp = self.cache[si].strain.pull(ds);
+                if green {
+                    dp += df[si] * self.cache[si].sigma;
+                }
                 self.scatter(si, dp, &mut out, None);
             }
             self.add_contact_product(v, &mut out);

@@ -67,6 +67,16 @@ impl StrainEval {
             }
         }
     }
+    /// A Green-Lagrange evaluation whose strain is `E(F) + e` (an enhanced
+    /// assumed strain, `frames::enhanced`), with the volume ratio the strain
+    /// implies, `J = sign(det F) √det(I + 2(E + e))` (`det F` when `e = 0`);
+    /// `push`, `pull` and `geometric` keep using `F`, the compatible part.
+    pub fn enhanced(&self, e: DMat3) -> StrainEval {
+        let eps = self.eps + e;
+        let c = DMat3::IDENTITY + eps * 2.0;
+        let j = c.determinant().max(0.0).sqrt() * self.j.signum();
+        StrainEval { eps, j, ..*self }
+    }
     /// Rotation matrix (identity for Green-Lagrange).
     pub fn r(&self) -> DMat3 {
         self.r
