@@ -19,12 +19,13 @@ use voxframe::material::{Law, StrainMeasure};
 use voxframe::scene::{Scene, SolverMode};
 use voxframe::voxel::Material;
 
-/// A cantilever `l × b × c`, E = 5e5 Pa, clamped over `x ≤ clamp`, gravity −y.
+/// A cantilever `l × b × c`, Young's modulus `e`, clamped over `x ≤ clamp`, gravity −y.
 struct Beam {
     l: f64,
     b: f64,
     c: f64,
     nu: f64,
+    e: f64,
 }
 
 impl Beam {
@@ -32,14 +33,14 @@ impl Beam {
         let (l, b, c) = (self.l, self.b, self.c);
         format!(
             "name = \"large\"\n[volume]\nshape = \"box\"\nsize = [{l}, {b}, {c}]\nvoxel = {h}\n\
-             [material]\nyoung = 5e5\npoisson = {}\ndensity = 1000.0\n\
+             [material]\nyoung = {}\npoisson = {}\ndensity = 1000.0\n\
              [model]\n{model}\n\
              [surface]\nsmooth_iterations = 0\n\
              [solver]\nmode = \"static\"\ngravity = [0.0, -9.81, 0.0]\nresidual_tolerance = 1e-9\n\
              cg_tolerance = 1e-10\ncg_iterations = 8000\nnewton_iterations = 60\n\
              load_steps = {load_steps}\n\
              [[fixed]]\nbox = [[0.0, 0.0, 0.0], [{clamp}, {b}, {c}]]\n",
-            self.nu
+            self.e, self.nu
         )
     }
     /// Probe points: mid-span and tip, on the axis.
@@ -77,6 +78,11 @@ fn deflection(beam: &Beam, h: f64, model: &str, clamp: f64) -> Option<[f64; 2]> 
     Some([0, 1].map(|k| sim.displacement(pr[k]).unwrap()[1]))
 }
 
+/// Young's modulus of the measured cantilevers: 100× softer than the
+/// small-strain ones of tests/frames_convergence.rs (5e7 Pa) ... and a bit
+/// more, so that the 0.4 m beam's tip deflects by about a third of its length.
+const E: f64 = 3e5;
+
 fn hex(law: &str) -> String {
     format!("kind = \"hexfem\"\nlevels = 0\nlaw = \"{law}\"\nstrain = \"green_lagrange\"")
 }
@@ -99,6 +105,7 @@ fn measure() {
                 b: v[1],
                 c: v[2],
                 nu: v[3],
+                e: v.get(4).copied().unwrap_or(E),
             }
         })
         .unwrap_or(Beam {
@@ -106,6 +113,7 @@ fn measure() {
             b: 0.08,
             c: 0.08,
             nu: 0.3,
+            e: E,
         });
     let h: f64 = std::env::var("VOXFRAME_LARGE_H")
         .ok()
@@ -123,8 +131,8 @@ fn measure() {
     for law in &laws {
         let t = std::time::Instant::now();
         let key = format!(
-            "/tmp/voxframe_large_{law}_{}_{}_{}_{}_{h}",
-            beam.l, beam.b, beam.c, beam.nu
+            "/tmp/voxframe_large_{law}_{}_{}_{}_{}_{}_{h}",
+            beam.l, beam.b, beam.c, beam.nu, beam.e
         );
         let r: Vec<f64> = match std::fs::read_to_string(&key) {
             Ok(s) => s.split_whitespace().map(|x| x.parse().unwrap()).collect(),
@@ -135,11 +143,12 @@ fn measure() {
             }
         };
         eprintln!(
-            "beam {}x{}x{} nu {} h {h} {law}: hexfem h/2 mid {:.4e} tip {:.4e} (tip/L {:.3}, {:.1}s)",
+            "beam {}x{}x{} nu {} E {} h {h} {law}: hexfem h/2 mid {:.4e} tip {:.4e} (tip/L {:.3}, {:.1}s)",
             beam.l,
             beam.b,
             beam.c,
             beam.nu,
+            beam.e,
             r[0],
             r[1],
             -r[1] / beam.l,
@@ -277,4 +286,48 @@ fn dir(n: usize) -> Vec<f64> {
     (0..n)
         .map(|k| if k < 12 { 0.0 } else { rng.sym() })
         .collect()
+}
+
+/// What the enhanced Green-Lagrange strain reaches (issue #13 item 3): the
+/// 20 × 4 × 4-voxel cantilever (0.4 × 0.08² m, ν = 0.3, E = 3e5 Pa, gravity:
+/// tip deflection 0.35 of the length), neo-Hookean, scene defaults (which now
+/// include the enhanced strain), static with 4 load steps, against neo-Hookean
+/// hexfem at half the voxel (same clamp). Measured (docs/bench/frames_accuracy.md):
+/// 9 frames −5.5 / −3.0% (mid / tip), 16 frames −1.5 / +0.1%; without the
+/// enhancement −24 / −22% and −20 / −20%. Bounds: 6% at 9 frames (the issue's
+/// 5% is not reached at mid-span), 2% at 16, the enhancement at least 3× better
+/// than without at 9 frames.
+#[test]
+fn large_neo_enhanced_converges() {
+    let beam = Beam {
+        l: 0.4,
+        b: 0.08,
+        c: 0.08,
+        nu: 0.3,
+        e: E,
+    };
+    let h = 0.02;
+    let r = deflection(&beam, 0.5 * h, &hex("neo_hookean"), h).unwrap();
+    assert!(
+        -r[1] > 0.3 * beam.l,
+        "tip deflection {} of {}",
+        -r[1],
+        beam.l
+    );
+    let err = |model: String| {
+        let d = deflection(&beam, h, &model, h).unwrap();
+        let e = [0, 1].map(|k| d[k] / r[k] - 1.0);
+        eprintln!(
+            "{model:?}: mid {:+.2}% tip {:+.2}%",
+            100.0 * e[0],
+            100.0 * e[1]
+        );
+        e[0].abs().max(e[1].abs())
+    };
+    let e9 = err(frames(9, "neo_hookean", ""));
+    let e16 = err(frames(16, "neo_hookean", ""));
+    let locked = err(frames(9, "neo_hookean", "enhanced_strain = false"));
+    assert!(e9 < 0.06, "9 frames: {e9}");
+    assert!(e16 < 0.02, "16 frames: {e16}");
+    assert!(locked > 3.0 * e9, "without enhancement {locked}, with {e9}");
 }

@@ -363,18 +363,23 @@ impl ModelSpec {
         }
     }
     /// Enhanced strain: the scene's, else on exactly where it was measured to
-    /// converge (per-voxel integration of affine or quadratic frames, linear
-    /// blending, corotational Hooke, no volume term), the same on both
-    /// backends; with counted points it is spuriously soft
-    /// (docs/bench/frames_accuracy.md).
+    /// converge: per-voxel integration of affine or quadratic frames, linear
+    /// blending, and corotational Hooke with no volume term (both backends)
+    /// or Green-Lagrange St Venant-Kirchhoff (no volume term) or neo-Hookean
+    /// (CPU only: the GPU refuses these in one line); with counted points it
+    /// is spuriously soft (docs/bench/frames_accuracy.md).
     pub fn enhanced_or_default(&self) -> bool {
+        let hooke = matches!(self.law, MaterialLaw::Hooke | MaterialLaw::Svk);
+        let law_ok = match self.strain_or_default() {
+            StrainMeasure::Corotational => self.law == MaterialLaw::Hooke,
+            StrainMeasure::GreenLagrange => hooke || self.law == MaterialLaw::NeoHookean,
+        };
         self.enhanced_strain.unwrap_or(
             self.integration_points == IntegrationPoints::Voxels
                 && self.frame_type != FrameType::Rigid
                 && self.blending == Blending::Linear
-                && self.strain_or_default() == StrainMeasure::Corotational
-                && self.law == MaterialLaw::Hooke
-                && self.volume_stiffness.is_none(),
+                && law_ok
+                && (self.volume_stiffness.is_none() || !hooke),
         )
     }
 }
