@@ -10,6 +10,7 @@
 //! frames at 4, 9, 16 with the scene defaults, with and without enhanced
 //! strain, tip and mid-span deflection against hexfem at half the voxel.
 
+mod common;
 mod frames_util;
 use frames_util::*;
 use voxframe::app;
@@ -330,4 +331,35 @@ fn large_neo_enhanced_converges() {
     assert!(e9 < 0.06, "9 frames: {e9}");
     assert!(e16 < 0.02, "16 frames: {e16}");
     assert!(locked > 3.0 * e9, "without enhancement {locked}, with {e9}");
+}
+
+/// The GPU paths refuse what has no kernel, in one line: enhanced strain on
+/// the Green-Lagrange measure (frames) and neo-Hookean hexfem.
+#[test]
+fn large_gpu_refuses_in_one_line() {
+    let Some(gpu) = common::gpu() else { return };
+    let exec = Exec::Gpu(gpu.gpu.clone());
+    let grid = box_grid([6, 3, 3], 0.01, Material::default());
+    let xs = [0.015, 0.045];
+    let fr: Vec<[f64; 3]> = xs.iter().map(|&x| [x, 0.015, 0.015]).collect();
+    let w = hats_along_x(&grid, &xs, |_| 1.0);
+    let params = FrameParams {
+        integration_points: IntegrationCount::Voxels,
+        strain: StrainMeasure::GreenLagrange,
+        law: Law::NeoHookean,
+        enhanced_strain: true,
+        ..Default::default()
+    };
+    let e = FrameModel::build(&exec, &grid, &w, &fr, &[true, false], params)
+        .err()
+        .expect("refused");
+    assert!(!e.to_string().contains('\n') && e.to_string().contains("cpu"), "{e}");
+    let p = voxframe::fem::HexParams {
+        law: voxframe::fem::Law::NeoHookean,
+        ..Default::default()
+    };
+    let e = voxframe::fem::HexModel::build(&exec, &grid, &p)
+        .err()
+        .expect("refused");
+    assert!(!e.to_string().contains('\n') && e.to_string().contains("cpu"), "{e}");
 }

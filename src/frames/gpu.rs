@@ -19,7 +19,8 @@
 //! Every frame type, both blendings (dual quaternions for rigid frames), both
 //! strain measures and every law (Hooke, volume, neo-Hookean, Mooney-Rivlin,
 //! plus the extra volume term) run on the GPU, with or without the geometric
-//! stiffness, and enhanced strain where the model takes it. Not on the GPU, with a clear error: dual-quaternion models with
+//! stiffness, and enhanced strain with corotational Hooke. Not on the GPU, with a clear error:
+//! enhanced strain on the Green-Lagrange measure (hyperelastic large deformation), dual-quaternion models with
 //! more than 8 influences per sample (or per point load). Point loads of
 //! dual-quaternion models, whose `Jᵀf` depends on the state, are evaluated
 //! each step by `dq_map.wgsl::dq_loads`. The external force is re-uploaded

@@ -123,8 +123,10 @@ pub struct FrameParams {
     /// Source of `∇w`.
     pub weight_gradients: WeightGradients,
     /// Enhanced assumed strain per integration point against Poisson locking
-    /// ([`enhanced`]): points or voxels mode, corotational strain, Hooke law, linear
-    /// blending, no volume term or geometric stiffness; CPU and GPU.
+    /// ([`enhanced`]): points or voxels mode, linear blending; corotational Hooke
+    /// (no volume term or geometric stiffness; CPU and GPU), or Green-Lagrange
+    /// strain with Hooke (St Venant-Kirchhoff, no volume term), neo-Hookean or
+    /// Mooney-Rivlin (CPU only).
     pub enhanced_strain: bool,
     /// Extra volume term `k/2 (J−1)²` added to any law, as a multiple of the
     /// point's bulk modulus (0 = none).

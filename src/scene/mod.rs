@@ -67,9 +67,12 @@
 //!   `enhanced_strain`: affine/quadratic frames relax the transverse normal strains
 //!   of each integration region (enhanced assumed strain, condensed per point), which removes
 //!   the Poisson locking of affine cross-sections (cantilever ν = 0.3: 26 % short without,
-//!   0.8 % with); CPU and GPU paths, counted or per-voxel integration points, linear blending,
-//!   corotational Hooke. Default: on with per-voxel integration of affine/quadratic frames,
-//!   linear blending, corotational Hooke, no volume term, on both backends; off otherwise.
+//!   0.8 % with); counted or per-voxel integration points, linear blending, corotational
+//!   Hooke (CPU and GPU) or Green-Lagrange svk / neo_hookean / mooney_rivlin (enhanced
+//!   Green-Lagrange strain, CPU only: the GPU refuses it). Default: on with per-voxel
+//!   integration of affine/quadratic frames, linear blending, no volume term, and
+//!   corotational Hooke (both backends) or Green-Lagrange svk / neo_hookean (so a GPU
+//!   run of those needs `enhanced_strain = false`); off otherwise.
 //!   The frame defaults (voxels, corotational, enhanced strain, border weights, medial placement)
 //!   were chosen by measurement: docs/bench/frames_accuracy.md.
 //! - `[shape]`: `kind` = `"border"` (hats along the path between adjacent frames,

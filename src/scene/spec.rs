@@ -322,8 +322,9 @@ pub struct ModelSpec {
     #[serde(deserialize_with = "de::opt_non_negative")]
     pub volume_stiffness: Option<f64>,
     /// Frames: enhanced assumed strain against Poisson locking of affine
-    /// cross-sections (`frames::enhanced`); CPU and GPU, counted or per-voxel integration
-    /// points, linear blending, corotational Hooke only. `None`: [`ModelSpec::enhanced_or_default`].
+    /// cross-sections (`frames::enhanced`); counted or per-voxel integration points,
+    /// linear blending; corotational Hooke (CPU and GPU) or Green-Lagrange svk /
+    /// neo_hookean / mooney_rivlin (CPU). `None`: [`ModelSpec::enhanced_or_default`].
     pub enhanced_strain: Option<bool>,
 }
 
