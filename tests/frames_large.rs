@@ -54,7 +54,12 @@ impl Beam {
 
 /// y displacement at mid-span and tip, or None when the static solve fails.
 fn deflection(beam: &Beam, h: f64, model: &str, clamp: f64) -> Option<[f64; 2]> {
-    let scene = Scene::from_str(&beam.text(h, model, clamp, 4), "<large>").unwrap();
+    deflection_in(beam, h, model, clamp, 4)
+}
+
+/// [`deflection`] in `steps` load steps.
+fn deflection_in(beam: &Beam, h: f64, model: &str, clamp: f64, steps: u32) -> Option<[f64; 2]> {
+    let scene = Scene::from_str(&beam.text(h, model, clamp, steps), "<large>").unwrap();
     let exec = Exec::Cpu;
     let mut p = app::init(&scene, &exec).unwrap();
     let mut sim = match app::build_model(&scene, &exec, &mut p, &[]) {
@@ -128,7 +133,14 @@ fn measure() {
         .ok()
         .map(|s| s.split(',').map(String::from).collect())
         .unwrap_or(vec!["svk".into(), "neo_hookean".into()]);
-    let extras = ["enhanced_strain = false", "enhanced_strain = true"];
+    // `;`-separated extra `[model]` lines, one configuration each.
+    let extras: Vec<String> = std::env::var("VOXFRAME_LARGE_EXTRA")
+        .ok()
+        .map(|s| s.split(';').map(String::from).collect())
+        .unwrap_or(vec![
+            "enhanced_strain = false".into(),
+            "enhanced_strain = true".into(),
+        ]);
     for law in &laws {
         let t = std::time::Instant::now();
         let key = format!(
@@ -155,17 +167,18 @@ fn measure() {
             -r[1] / beam.l,
             t.elapsed().as_secs_f64()
         );
-        for ex in extras {
+        for ex in &extras {
+            let label = ex.replace('\n', " | ");
             for &n in &counts {
                 let t = std::time::Instant::now();
                 match deflection(&beam, h, &frames(n, law, ex), h) {
                     Some(d) => eprintln!(
-                        "  n {n:2} [{ex}]: mid {:+.2}% tip {:+.2}% ({:.1}s)",
+                        "  n {n:2} [{label}]: mid {:+.2}% tip {:+.2}% ({:.1}s)",
                         100.0 * (d[0] / r[0] - 1.0),
                         100.0 * (d[1] / r[1] - 1.0),
                         t.elapsed().as_secs_f64()
                     ),
-                    None => eprintln!("  n {n:2} [{ex}]: failed"),
+                    None => eprintln!("  n {n:2} [{label}]: failed"),
                 }
             }
         }
@@ -308,7 +321,10 @@ fn large_neo_enhanced_converges() {
         e: E,
     };
     let h = 0.02;
-    let r = deflection(&beam, 0.5 * h, &hex("neo_hookean"), h).unwrap();
+    // One load step for the reference: the direct Newton with line search
+    // gets there, in fewer factorisations than with 4.
+    let r = deflection_in(&beam, 0.5 * h, &hex("neo_hookean"), h, 1).unwrap();
+    eprintln!("reference mid {:.5e} tip {:.5e}", r[0], r[1]);
     assert!(
         -r[1] > 0.3 * beam.l,
         "tip deflection {} of {}",
@@ -353,7 +369,10 @@ fn large_gpu_refuses_in_one_line() {
     let e = FrameModel::build(&exec, &grid, &w, &fr, &[true, false], params)
         .err()
         .expect("refused");
-    assert!(!e.to_string().contains('\n') && e.to_string().contains("cpu"), "{e}");
+    assert!(
+        !e.to_string().contains('\n') && e.to_string().contains("cpu"),
+        "{e}"
+    );
     let p = voxframe::fem::HexParams {
         law: voxframe::fem::Law::NeoHookean,
         ..Default::default()
@@ -361,5 +380,8 @@ fn large_gpu_refuses_in_one_line() {
     let e = voxframe::fem::HexModel::build(&exec, &grid, &p)
         .err()
         .expect("refused");
-    assert!(!e.to_string().contains('\n') && e.to_string().contains("cpu"), "{e}");
+    assert!(
+        !e.to_string().contains('\n') && e.to_string().contains("cpu"),
+        "{e}"
+    );
 }
