@@ -19,7 +19,8 @@
 //! Every frame type, both blendings (dual quaternions for rigid frames), both
 //! strain measures and every law (Hooke, volume, neo-Hookean, Mooney-Rivlin,
 //! plus the extra volume term) run on the GPU, with or without the geometric
-//! stiffness, and enhanced strain where the model takes it. Not on the GPU, with a clear error: dual-quaternion models with
+//! stiffness, and enhanced strain with corotational Hooke. Not on the GPU, with a clear error:
+//! enhanced strain on the Green-Lagrange measure (hyperelastic large deformation), dual-quaternion models with
 //! more than 8 influences per sample (or per point load). Point loads of
 //! dual-quaternion models, whose `Jᵀf` depends on the state, are evaluated
 //! each step by `dq_map.wgsl::dq_loads`. The external force is re-uploaded
@@ -217,6 +218,14 @@ impl crate::solve::GpuOperator for GpuFrames {
 /// Whether the GPU path supports these parameters.
 pub fn supported(m: &FrameModel) -> Result<()> {
     let p = &m.params;
+    if m.enhanced.is_some()
+        && (p.strain != crate::material::StrainMeasure::Corotational
+            || p.law != crate::material::Law::Hooke)
+    {
+        return Err(Error::Model(
+            "enhanced strain on the GPU is corotational Hooke only; Green-Lagrange or hyperelastic laws with enhanced_strain run with backend = \"cpu\"".into(),
+        ));
+    }
     if p.blending == Blending::DualQuaternion && m.samples.max_influences > DQ_MAX_INFLUENCES {
         return Err(Error::Model(format!(
             "the GPU dual-quaternion mapping takes at most {DQ_MAX_INFLUENCES} influences per sample, the model has {}; use the CPU or linear blending",
