@@ -180,47 +180,11 @@ fn penalty_kernel_matches_its_cpu_twin() {
     assert!(c.is_empty());
 }
 
-/// `tests/collide_response.rs`'s drop: a 3 cm box 5 cm above a held 4 cm box.
+/// `tests/collide_response.rs`'s drop (`common::drop`): a 3 cm box 5 cm above
+/// a held 4 cm box.
 fn drop_scene(model: &str, steps: usize, solver: &str) -> Scene {
-    let text = format!(
-        r#"
-name = "drop"
-[volume]
-shape = "box"
-size = [0.04, 0.12, 0.04]
-voxel = 0.01
-[material]
-young = 2e5
-poisson = 0.3
-density = 1000.0
-[[material.region]]
-box = [[-1.0, 0.04, -1.0], [1.0, 0.09, 1.0]]
-empty = true
-[surface]
-smooth_iterations = 0
-[model]
-{model}
-[solver]
-mode = "dynamic"
-dt = 0.005
-steps = {steps}
-gravity = [0.0, -9.81, 0.0]
-rayleigh_mass = 2.0
-rayleigh_stiffness = 0.0
-{solver}
-[collision]
-enabled = true
-resolution = 32
-[[fixed]]
-box = [[-1.0, -1.0, -1.0], [1.0, 0.005, 1.0]]
-[[probe]]
-name = "upper"
-point = [0.02, 0.09, 0.02]
-[[probe]]
-name = "lower"
-point = [0.02, 0.04, 0.02]
-"#
-    );
+    let text =
+        common::drop::drop_scene_with(model, "enabled = true\nresolution = 32", steps, solver);
     Scene::from_str(&text, "<drop>").unwrap()
 }
 

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod beam;
+pub mod drop;
 
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 use voxframe::gpu::Gpu;
