@@ -75,7 +75,7 @@ impl Painter {
 /// One frame: a step, then the surface drawn from voxframe's own buffers (no vertex readback).
 pub fn frame(gpu: &Gpu, s: &mut Session, p: &Painter, color: &View, depth: &View) -> Res<()> {
     s.step_once()?;
-    let gone = "hexfem deforms its surface on the host: no GPU buffers to draw";
+    let gone = "the model deforms its surface on the host: no GPU buffers to draw";
     let v = s.sim.surface_vertices().ok_or(gone)?; // n × vec4<f32>, stride 16
     let i = s.sim.surface_indices().ok_or(gone)?; // 3 u32 per triangle
     let mut enc = gpu.device.create_command_encoder(&Default::default());

@@ -124,6 +124,7 @@ impl CutStage {
             compliance: &p.lame.compliance,
             removed: &all,
             surface_rest: rest,
+            surface_triangles: &p.surface.visual.triangles,
         })?;
         self.updates.push(rep);
         let ms = |a: std::time::Instant, b: std::time::Instant| (b - a).as_secs_f64() * 1e3;

@@ -12,7 +12,9 @@ use crate::voxel::VoxelGrid;
 /// Hexahedral FEM model plus the surface vertices' attachments.
 pub struct HexSim {
     pub model: HexModel,
-    attach: Vec<Option<(usize, [f64; 8])>>,
+    attach: Vec<crate::fem::gpu_surface::Attachment>,
+    /// The surface's index buffer (GPU path, see [`Simulation::surface_indices`]).
+    indices: Option<wgpu::Buffer>,
     warnings: Vec<String>,
     /// The last static solve's diagnostics (report.json `model.static`).
     statics: Option<crate::fem::HexStaticReport>,
@@ -115,10 +117,12 @@ impl HexSim {
         surface_rest: &[[f32; 3]],
     ) -> Result<HexSim> {
         let model = HexModel::build(exec, grid, &params(scene, grid)?)?;
-        let attach = surface_rest
+        let mut model = model;
+        let attach: Vec<_> = surface_rest
             .iter()
             .map(|p| model.locate_near(p.map(|x| x as f64)))
             .collect();
+        model.attach_gpu_surface(surface_rest, &attach)?;
         let mut warnings = Vec::new();
         let c = model.stiffness_contrast();
         if matches!(exec, Exec::Gpu(_))
@@ -135,9 +139,29 @@ impl HexSim {
         Ok(HexSim {
             model,
             attach,
+            indices: None,
             warnings,
             statics: None,
         })
+    }
+
+    /// GPU path: the surface's triangles as an index buffer, for
+    /// [`Simulation::surface_indices`] (none given: no index buffer).
+    pub fn with_indices(mut self, exec: &Exec, triangles: &[[u32; 3]]) -> HexSim {
+        self.set_indices(exec, triangles);
+        self
+    }
+
+    fn set_indices(&mut self, exec: &Exec, triangles: &[[u32; 3]]) {
+        self.indices = match (exec, triangles.is_empty()) {
+            (Exec::Gpu(g), false) => Some(crate::gpu::buffer::with_usage(
+                g,
+                "surface-indices",
+                triangles,
+                wgpu::BufferUsages::INDEX,
+            )),
+            _ => None,
+        };
     }
 }
 
@@ -155,23 +179,7 @@ impl HexSim {
 
     /// Surface vertices given at rest, displaced by the nodal field `u`.
     fn deform_at(&self, rest: &[[f32; 3]], u: &[f64]) -> Vec<[f32; 3]> {
-        let top = self.model.topology();
-        rest.iter()
-            .zip(&self.attach)
-            .map(|(p, a)| match a {
-                None => *p,
-                Some((e, w)) => {
-                    let mut d = [0.0f64; 3];
-                    for k in 0..8 {
-                        let n = top.elements[*e].nodes[k] as usize;
-                        for c in 0..3 {
-                            d[c] += w[k] * u[3 * n + c];
-                        }
-                    }
-                    [0, 1, 2].map(|c| (p[c] as f64 + d[c]) as f32)
-                }
-            })
-            .collect()
+        crate::fem::gpu_surface::deform(self.model.topology(), rest, &self.attach, u)
     }
 }
 
@@ -224,6 +232,14 @@ impl Simulation for HexSim {
     fn sync(&mut self) -> Result<()> {
         self.model.sync()
     }
+    /// The trilinear corner field of the simulated level, also on coarse
+    /// levels (the condensed-mode recovery of probes is not applied).
+    fn surface_vertices(&self) -> Option<&wgpu::Buffer> {
+        self.model.gpu_surface()
+    }
+    fn surface_indices(&self) -> Option<&wgpu::Buffer> {
+        self.surface_vertices().and(self.indices.as_ref())
+    }
     fn hex_model(&self) -> Option<&crate::fem::model::HexModel> {
         Some(&self.model)
     }
@@ -258,6 +274,10 @@ impl Simulation for HexSim {
             .iter()
             .map(|p| self.model.locate_near(p.map(|x| x as f64)))
             .collect();
+        // The cut rebuilt the model's GPU state: bind the surface to it again.
+        self.model
+            .attach_gpu_surface(cut.surface_rest, &self.attach)?;
+        self.set_indices(cut.exec, cut.surface_triangles);
         Ok(serde_json::to_value(rep).unwrap_or_default())
     }
     #[allow(clippy::needless_range_loop)]

@@ -325,9 +325,16 @@ pub fn build_model(
     match scene.model.kind {
         ModelKind::Hexfem => {
             let grid = &p.grid;
+            // Indices only for the mesh whose vertices the model deforms.
+            let same = rest.len() == p.surface.visual.positions.len();
+            let tris: &[[u32; 3]] = if same {
+                &p.surface.visual.triangles
+            } else {
+                &[]
+            };
             Ok(p.stages.run("model", || {
                 hexfem::HexSim::build(scene, exec, grid, rest)
-                    .map(|m| Box::new(m) as Box<dyn Simulation>)
+                    .map(|m| Box::new(m.with_indices(exec, tris)) as Box<dyn Simulation>)
             })?)
         }
         ModelKind::Frames => {

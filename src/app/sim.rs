@@ -17,6 +17,8 @@ pub struct CutInput<'a> {
     pub removed: &'a [usize],
     /// Rest positions of the surface after the local re-mesh, to re-attach.
     pub surface_rest: &'a [[f32; 3]],
+    /// Its triangles (hexfem rebuilds its GPU index buffer from them).
+    pub surface_triangles: &'a [[u32; 3]],
 }
 
 /// One pair's penalty at the surface vertices the model was built with (see
@@ -92,7 +94,7 @@ pub trait Simulation {
     /// the model at build, same vertex order) lives in: `n × vec4<f32>`, xyz
     /// then an unused w, stride 16, with `VERTEX` usage, so a render pass
     /// draws it with no copy. `None` on the CPU path, or where the model
-    /// deforms the surface on the host (hexfem; use [`Self::deform`]).
+    /// deforms the surface on the host (use [`Self::deform`]).
     fn surface_vertices(&self) -> Option<&wgpu::Buffer> {
         None
     }

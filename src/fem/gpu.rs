@@ -72,6 +72,8 @@ pub(crate) struct GpuHex {
     stvk: bool,
     /// The step's penalty terms (built at the first contact).
     pub contact: Option<crate::solve::GpuContact>,
+    /// The deformed surface, kept up to date after each integration and upload.
+    pub surface: Option<super::gpu_surface::GpuSurface>,
     _keep: Vec<wgpu::Buffer>,
 }
 
@@ -277,6 +279,7 @@ impl GpuHex {
             integrate,
             stvk,
             contact: None,
+            surface: None,
             _keep: vec![topo_b, node_b, kmat, lame_b],
         })
     }
@@ -315,6 +318,10 @@ impl GpuHex {
             kernel::grid_1d(self.nn, 256),
             None,
         );
+        // In the step's own command buffer: the surface follows the new `u`.
+        if let Some(s) = &self.surface {
+            s.encode(enc);
+        }
     }
 
     /// Uploads the step's contact terms (see [`crate::solve::gpu_contact`]):
@@ -370,5 +377,8 @@ impl GpuHex {
         let mut st: Vec<f32> = u.iter().map(|&x| x as f32).collect();
         st.extend(v.iter().map(|&x| x as f32));
         buffer::write(&self.gpu, &self.state, &st);
+        if let Some(s) = &self.surface {
+            s.refresh();
+        }
     }
 }

@@ -63,6 +63,7 @@ pub mod direct;
 pub mod dynamics;
 pub mod gather;
 pub(crate) mod gpu;
+pub mod gpu_surface;
 pub mod hex;
 pub mod local;
 pub mod model;
