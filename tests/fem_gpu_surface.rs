@@ -106,6 +106,31 @@ fn check(level: u32) {
         &rest[52][..],
         "unattached keeps its rest position"
     );
+    // A cut rebuilds the elements and the GPU state: the old surface is
+    // dropped (no stale binding), and attached again it follows the new state.
+    let removed: Vec<usize> = (0..grid.len())
+        .filter(|&i| grid.coords(i)[0] == 8)
+        .collect();
+    m.remove_voxels(&removed).unwrap();
+    assert!(m.gpu_surface().is_none(), "a cut drops the GPU surface");
+    let attach: Vec<Attachment> = rest
+        .iter()
+        .map(|p| m.locate_near(p.map(|x| x as f64)))
+        .collect();
+    m.attach_gpu_surface(&rest, &attach).unwrap();
+    m.sync().unwrap();
+    let out: Vec<[f32; 4]> = buffer::read(&g.gpu, m.gpu_surface().unwrap(), rest.len()).unwrap();
+    let cpu = deform(m.topology(), &rest, &attach, &m.u);
+    let d = max_diff(&out, &cpu);
+    assert!(
+        d <= tol,
+        "level {level}, after a cut: off by {d:e} (tol {tol:e})"
+    );
+    let moved = max_diff(&out, &rest);
+    assert!(
+        moved > 100.0 * tol,
+        "level {level}, after a cut: moved only {moved:e}"
+    );
 }
 
 #[test]
