@@ -3,7 +3,9 @@
 //! `cargo bench --bench collision` (VOXFRAME_BENCH_BIG=1 adds the 1M-triangle
 //! pair on the GPU, and 1M at 256). The GPU figure includes uploading the
 //! meshes and reading back V and dV/dx. Software adapters (lavapipe, llvmpipe)
-//! are not GPU performance.
+//! are not GPU performance. `VOXFRAME_BENCH_ONLY=100000x64` runs only the rows
+//! of that triangle count and resolution (for profiling); `WGPU_BACKEND=dx12`
+//! finds no adapter on Linux, so only the CPU column runs.
 
 use std::time::Instant;
 use voxframe::collide::{ldi, ldi_gpu};
@@ -26,7 +28,7 @@ fn main() {
         format!("{} ({})", g.info.name, g.backend_name())
     });
     println!(
-        "adapter: {adapter}; cpu: {} threads available (the twin runs on one)",
+        "adapter: {adapter}; cpu: {} threads (the twin runs its three axes in parallel)",
         std::thread::available_parallelism().map_or(1, |n| n.get())
     );
     println!(
@@ -41,6 +43,9 @@ fn main() {
     runs.extend([32, 128, 256].iter().map(|&r| (100_000, r)));
     if big {
         runs.push((1_000_000, 256));
+    }
+    if let Ok(only) = std::env::var("VOXFRAME_BENCH_ONLY") {
+        runs.retain(|&(t, r)| format!("{t}x{r}") == only);
     }
     for (tris, res) in runs {
         let (a, b) = pair(tris);

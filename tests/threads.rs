@@ -1,6 +1,7 @@
 //! The parallel CPU path gives bit-identical results for any thread count
 //! (issue #19): hexfem forces, stiffness products and dynamic steps, CG, and
-//! marching cubes, run in rayon pools of 1, 2 and 3 threads.
+//! marching cubes, and the LDI collision twin, run in rayon pools of 1, 2 and
+//! 3 threads.
 //!
 //! Sizes exceed the parallel grain (64 elements, 8192 CG entries, one z slice of
 //! cells per task) so that the pools really split the work.
@@ -148,6 +149,35 @@ fn cg_is_bit_identical_for_any_thread_count() {
     };
     let one = in_pool(1, run);
     assert!(one.0 > 5);
+    for t in [2, 3] {
+        assert!(one == in_pool(t, run), "{t} threads differ from 1");
+    }
+}
+
+#[test]
+fn ldi_is_bit_identical_for_any_thread_count() {
+    use voxframe::collide::ldi::{pair_cpu, LdiParams};
+    let (a, b) = voxframe::bench::fixtures::sphere_pair(9_000);
+    let p = LdiParams {
+        resolution: 45,
+        ..Default::default()
+    };
+    let run = || {
+        let c = pair_cpu(&a, &b, &p);
+        let g: Vec<u64> = c
+            .gradient
+            .iter()
+            .flatten()
+            .flatten()
+            .map(|x| x.to_bits())
+            .collect();
+        (c.axis_volume.map(f64::to_bits), g, c.fragments, c.overflow)
+    };
+    let one = in_pool(1, run);
+    assert!(
+        one.2 > 1000 && one.0.iter().all(|&v| v != 0),
+        "no overlap to split"
+    );
     for t in [2, 3] {
         assert!(one == in_pool(t, run), "{t} threads differ from 1");
     }

@@ -125,6 +125,29 @@ pub fn covers(q: [[f32; 2]; 3], p: [f32; 2]) -> bool {
     })
 }
 
+/// [`covers`] for one triangle at many pixel centres: the sides of its
+/// vertices are computed once (the same values, so the same decisions).
+pub struct Coverage {
+    q: [[f32; 2]; 3],
+    /// Whether each vertex is left of its opposite edge; `None` when seen edge-on.
+    left: Option<[bool; 3]>,
+}
+
+impl Coverage {
+    pub fn new(q: [[f32; 2]; 3]) -> Self {
+        let s = [0, 1, 2].map(|i| side(q[i], q[(i + 1) % 3], q[(i + 2) % 3]));
+        let left = s.iter().all(|&x| x != 0.0).then(|| s.map(|x| x > 0.0));
+        Coverage { q, left }
+    }
+
+    /// Same as `covers(q, p)`.
+    pub fn covers(&self, p: [f32; 2]) -> bool {
+        let q = self.q;
+        self.left
+            .is_some_and(|l| (0..3).all(|i| (edge(q[i], q[(i + 1) % 3], p) > 0.0) == l[i]))
+    }
+}
+
 /// Barycentric weights of `p` in the projected triangle (f64).
 pub fn barycentric(q: [[f32; 2]; 3], p: [f32; 2]) -> [f64; 3] {
     let q = q.map(|x| x.map(f64::from));

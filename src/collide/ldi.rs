@@ -19,7 +19,7 @@
 //! the maximum is the least biased). The gradient takes its `k` component from
 //! axis `k`'s image, so each component is the derivative of one image's volume.
 
-use super::grid::{barycentric, covers, PairGrid};
+use super::grid::{barycentric, Coverage, PairGrid};
 use super::Aabb;
 use crate::mesh::TriMesh;
 
@@ -105,7 +105,20 @@ pub fn pair_grid(a: &TriMesh, b: &TriMesh, resolution: u32) -> Option<PairGrid> 
 
 /// [`pair_cpu`] on a given grid (fixed while the bodies move, e.g. for finite
 /// differences; it must cover the overlap across the image planes).
+///
+/// The three axes run as parallel rayon tasks. Each axis writes only its own
+/// gradient component, in pixel order, so the result is bit-identical for any
+/// thread count.
 pub fn pair_cpu_on(a: &TriMesh, b: &TriMesh, grid: &PairGrid, p: &LdiParams) -> PairContact {
+    use rayon::prelude::*;
+    let grid = *grid;
+    let codes = bodies_codes(&grid, [a, b]);
+    let slots = p.slots.max(1) as usize;
+    let bodies = [a, b];
+    let axes: Vec<AxisImage> = (0..3)
+        .into_par_iter()
+        .map(|k| axis_image(&grid, k, bodies, &codes, slots))
+        .collect();
     let mut out = PairContact {
         gradient: [
             vec![[0.0; 3]; a.positions.len()],
@@ -113,47 +126,95 @@ pub fn pair_cpu_on(a: &TriMesh, b: &TriMesh, grid: &PairGrid, p: &LdiParams) -> 
         ],
         ..Default::default()
     };
-    let grid = *grid;
-    let codes = bodies_codes(&grid, [a, b]);
-    let slots = p.slots.max(1) as usize;
-    let bodies = [a, b];
-    for k in 0..3 {
-        let area = grid.pixel_area(k);
-        let npix = grid.pixels(k);
-        let mut count = vec![0u32; npix];
-        let mut frags = vec![Fragment::default(); npix * slots];
-        for (bi, m) in bodies.iter().enumerate() {
-            let r = Raster {
-                grid: &grid,
-                k,
-                codes: &codes[bi],
-                body: bi as u8,
-                slots,
-            };
-            r.run(m, &mut count, &mut frags);
-        }
-        let mut sum = 0.0;
-        for (px, &n) in count.iter().enumerate() {
-            let n = n as usize;
-            out.fragments += n.min(slots) as u64;
-            if n > slots {
-                out.overflow += (n - slots) as u64;
-                continue;
+    for (k, img) in axes.into_iter().enumerate() {
+        out.axis_volume[k] = img.volume;
+        out.fragments += img.fragments;
+        out.overflow += img.overflow;
+        for (bi, g) in img.gradient.iter().enumerate() {
+            for (o, &x) in out.gradient[bi].iter_mut().zip(g) {
+                o[k] = x;
             }
-            let list = &mut frags[px * slots..px * slots + n];
-            sort(list);
-            sum += walk(list, |f, w| {
-                let t = bodies[f.body as usize].triangles[f.tri as usize];
-                for (i, &vi) in t.iter().enumerate() {
-                    out.gradient[f.body as usize][vi as usize][k] += w * area * f.bary[i];
-                }
-            });
         }
-        out.axis_volume[k] = sum * area;
     }
     out.volume = out.axis_volume.iter().cloned().fold(0.0, f64::max);
     out.grid = Some(grid);
     out
+}
+
+/// What one axis' image measures: its volume, the `k` component of `dV/dx`
+/// per body, and its fragment counts.
+struct AxisImage {
+    volume: f64,
+    gradient: [Vec<f64>; 2],
+    fragments: u64,
+    overflow: u64,
+}
+
+/// Raster, sort, walk and gradient of axis `k`. Fragments go to one flat list
+/// (pixel, fragment), bucketed by pixel with a counting sort (offsets), so no
+/// `pixels × slots` array is allocated and filled.
+fn axis_image(
+    grid: &PairGrid,
+    k: usize,
+    bodies: [&TriMesh; 2],
+    codes: &[Vec<u8>; 2],
+    slots: usize,
+) -> AxisImage {
+    let area = grid.pixel_area(k);
+    let npix = grid.pixels(k);
+    let mut hits: Vec<(u32, Fragment)> = Vec::new();
+    for (bi, m) in bodies.iter().enumerate() {
+        let r = Raster {
+            grid,
+            k,
+            codes: &codes[bi],
+            body: bi as u8,
+        };
+        r.run(m, &mut hits);
+    }
+    // Counting sort by pixel: start[px]..start[px + 1] holds pixel px's list.
+    let mut start = vec![0u32; npix + 1];
+    for &(px, _) in &hits {
+        start[px as usize + 1] += 1;
+    }
+    for i in 0..npix {
+        start[i + 1] += start[i];
+    }
+    let mut next = start.clone();
+    let mut frags = vec![Fragment::default(); hits.len()];
+    for &(px, f) in &hits {
+        let n = &mut next[px as usize];
+        frags[*n as usize] = f;
+        *n += 1;
+    }
+    drop(hits);
+    let mut img = AxisImage {
+        volume: 0.0,
+        gradient: bodies.map(|m| vec![0.0; m.positions.len()]),
+        fragments: 0,
+        overflow: 0,
+    };
+    let mut sum = 0.0;
+    for px in 0..npix {
+        let (s, e) = (start[px] as usize, start[px + 1] as usize);
+        let n = e - s;
+        img.fragments += n.min(slots) as u64;
+        if n > slots {
+            img.overflow += (n - slots) as u64;
+            continue;
+        }
+        let list = &mut frags[s..e];
+        sort(list);
+        sum += walk(list, |f, w| {
+            let t = bodies[f.body as usize].triangles[f.tri as usize];
+            let g = &mut img.gradient[f.body as usize];
+            for (i, &vi) in t.iter().enumerate() {
+                g[vi as usize] += w * area * f.bary[i];
+            }
+        });
+    }
+    img.volume = sum * area;
+    img
 }
 
 /// Per vertex, bit `2a` when below the grid along world axis `a` and bit
@@ -180,29 +241,34 @@ struct Raster<'a> {
     k: usize,
     codes: &'a [u8],
     body: u8,
-    slots: usize,
 }
 
 impl Raster<'_> {
-    /// Appends the body's fragments to the pixels' slots.
-    fn run(&self, m: &TriMesh, count: &mut [u32], frags: &mut [Fragment]) {
-        let (grid, k, slots) = (self.grid, self.k, self.slots);
+    /// Appends the body's fragments, with their pixels, to `hits`.
+    fn run(&self, m: &TriMesh, hits: &mut Vec<(u32, Fragment)>) {
+        let (grid, k) = (self.grid, self.k);
         let [nu, nv] = grid.dims[k];
         let (u, v) = super::grid::plane_axes(k);
         let mask = (3u8 << (2 * u)) | (3u8 << (2 * v));
+        // Projected once per vertex (the same f32 values as per triangle), with
+        // its ceil and floor: ceil of a minimum is the minimum of the ceils, so
+        // a triangle's pixel range takes no rounding calls.
+        let proj: Vec<[f32; 2]> = m.positions.iter().map(|&x| grid.project(k, x)).collect();
+        let round: Vec<[[f32; 2]; 2]> = proj
+            .iter()
+            .map(|q| [q.map(f32::ceil), q.map(f32::floor)])
+            .collect();
         for (ti, t) in m.triangles.iter().enumerate() {
             let c = t.iter().fold(mask, |c, &i| c & self.codes[i as usize]);
             if c != 0 {
                 continue;
             }
-            let pos = t.map(|i| m.positions[i as usize]);
-            let q = pos.map(|x| grid.project(k, x));
-            let lo = |a: usize| q[0][a].min(q[1][a]).min(q[2][a]).ceil().max(0.0);
+            let r = t.map(|i| round[i as usize]);
+            let lo = |a: usize| r[0][0][a].min(r[1][0][a]).min(r[2][0][a]).max(0.0);
             let hi = |a: usize, n: u32| {
-                q[0][a]
-                    .max(q[1][a])
-                    .max(q[2][a])
-                    .floor()
+                r[0][1][a]
+                    .max(r[1][1][a])
+                    .max(r[2][1][a])
                     .min(n as f32 - 1.0)
             };
             let (i0, i1, j0, j1) = (lo(0), hi(0, nu), lo(1), hi(1, nv));
@@ -210,32 +276,31 @@ impl Raster<'_> {
                 continue;
             }
             // Normal's k component in projection: negative when the ray (+k) enters.
+            let q = t.map(|i| proj[i as usize]);
             let nk = (q[1][0] - q[0][0]) * (q[2][1] - q[0][1])
                 - (q[1][1] - q[0][1]) * (q[2][0] - q[0][0]);
             if nk == 0.0 {
                 continue; // seen edge-on
             }
             let delta = if nk < 0.0 { 1 } else { -1 };
+            let pos = t.map(|i| m.positions[i as usize]);
+            let cov = Coverage::new(q);
             for j in j0 as u32..=j1 as u32 {
                 for i in i0 as u32..=i1 as u32 {
                     let c = [i as f32, j as f32];
-                    if !covers(q, c) {
+                    if !cov.covers(c) {
                         continue;
                     }
                     let bary = barycentric(q, c);
                     let depth = (0..3).map(|v| bary[v] * pos[v][k] as f64).sum();
-                    let px = (i + nu * j) as usize;
-                    let n = count[px] as usize;
-                    if n < slots {
-                        frags[px * slots + n] = Fragment {
-                            depth,
-                            body: self.body,
-                            delta,
-                            tri: ti as u32,
-                            bary,
-                        };
-                    }
-                    count[px] += 1;
+                    let f = Fragment {
+                        depth,
+                        body: self.body,
+                        delta,
+                        tri: ti as u32,
+                        bary,
+                    };
+                    hits.push((i + nu * j, f));
                 }
             }
         }
