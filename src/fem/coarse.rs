@@ -160,11 +160,20 @@ pub(crate) fn recover(
         })
         .collect();
     let diag: Vec<f64> = (0..nm).map(|i| a[i * nm + i]).collect();
+    // A mode the Taylor shift makes constant on every voxel of the element
+    // (e.g. the hat of a cell's last plane when the element is one layer
+    // thick there) has no energy: its pivot is round-off, and so is its
+    // right-hand side, so their ratio is noise of the size of `wc`. Such
+    // pivots are dropped against the element's largest diagonal, not only
+    // against their own (which a zero-energy mode passes). The condensation
+    // keeps them: there their round-off enters only as a product of two
+    // round-offs over one.
+    let scale = (0..w).map(|i| sys.big[i * w + i]).fold(0.0, f64::max);
     let mut alpha = vec![0.0; nm];
     let mut used = vec![false; nm];
     for i in 0..nm {
         let piv = a[i * nm + i];
-        if !(piv > 1e-12 * diag[i]) {
+        if !(piv > 1e-12 * diag[i] && piv > 1e-12 * scale) {
             continue;
         }
         used[i] = true;
