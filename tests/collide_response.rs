@@ -194,12 +194,12 @@ resolution = 32
     let _ = &mut p;
 }
 
-/// A free 3 cm block (no gravity) and a plane obstacle 5 mm behind it moving
-/// +x at 0.2 m/s: the block's back face follows the plane.
-#[test]
-fn a_keyframed_plane_pushes_a_body_along() {
-    let text = r#"
-name = "pushed"
+/// A free 3 cm block of 1 cm voxels, no gravity, heavily mass-damped, with
+/// `pusher` (an `[[obstacle]]` or `[[tool]]` table and its keys) behind it.
+fn pushed_block(name: &str, pusher: &str) -> String {
+    format!(
+        r#"
+name = "{name}"
 [volume]
 shape = "box"
 size = [0.03, 0.03, 0.03]
@@ -221,7 +221,21 @@ rayleigh_stiffness = 0.0
 [collision]
 enabled = true
 resolution = 32
-[[obstacle]]
+{pusher}
+[[probe]]
+name = "back"
+point = [0.0, 0.015, 0.015]
+"#
+    )
+}
+
+/// A free 3 cm block (no gravity) and a plane obstacle 5 mm behind it moving
+/// +x at 0.2 m/s: the block's back face follows the plane.
+#[test]
+fn a_keyframed_plane_pushes_a_body_along() {
+    let text = pushed_block(
+        "pushed",
+        r#"[[obstacle]]
 shape = "plane"
 point = [-0.005, 0.015, 0.015]
 normal = [1.0, 0.0, 0.0]
@@ -230,12 +244,9 @@ extent = 0.2
 time = 0.0
 [[obstacle.key]]
 time = 0.3
-translate = [0.06, 0.0, 0.0]
-[[probe]]
-name = "back"
-point = [0.0, 0.015, 0.015]
-"#;
-    let r = run_scene(text, "plane");
+translate = [0.06, 0.0, 0.0]"#,
+    );
+    let r = run_scene(&text, "plane");
     let d = r["probes"][0]["displacement"][0].as_f64().unwrap();
     // At t = 0.25 s the plane has moved 5 cm: its face is at x = 0.045.
     eprintln!("back face moved {d:.4} m (plane face at 0.045)");
@@ -284,30 +295,9 @@ fn collision_in_static_mode_is_refused_in_one_line() {
 /// plane test's scene with a tool for the plane).
 #[test]
 fn a_pusher_tool_pushes_through_the_contact() {
-    let text = r#"
-name = "pusher"
-[volume]
-shape = "box"
-size = [0.03, 0.03, 0.03]
-voxel = 0.01
-[material]
-young = 1e5
-poisson = 0.3
-density = 1000.0
-[model]
-kind = "hexfem"
-levels = 0
-[solver]
-mode = "dynamic"
-dt = 0.005
-steps = 50
-gravity = [0.0, 0.0, 0.0]
-rayleigh_mass = 20.0
-rayleigh_stiffness = 0.0
-[collision]
-enabled = true
-resolution = 32
-[[tool]]
+    let text = pushed_block(
+        "pusher",
+        r#"[[tool]]
 kind = "pusher"
 shape = "box"
 box = [[-0.025, -0.01, -0.01], [-0.005, 0.04, 0.04]]
@@ -315,12 +305,9 @@ box = [[-0.025, -0.01, -0.01], [-0.005, 0.04, 0.04]]
 time = 0.0
 [[tool.key]]
 time = 0.3
-translate = [0.06, 0.0, 0.0]
-[[probe]]
-name = "back"
-point = [0.0, 0.015, 0.015]
-"#;
-    let r = run_scene(text, "pusher");
+translate = [0.06, 0.0, 0.0]"#,
+    );
+    let r = run_scene(&text, "pusher");
     let d = r["probes"][0]["displacement"][0].as_f64().unwrap();
     eprintln!("pushed by the tool: {d:.4} m (tool face at 0.045)");
     assert!((d - 0.045).abs() < 0.005, "{d}");
