@@ -209,6 +209,35 @@ pub(crate) fn recover(
     out
 }
 
+/// Shear-modulus contrast (largest over smallest) above which a cell keeps
+/// the trilinear prolongation only. The modes are incompatible: they are not
+/// continuous across cell faces. Where a stiff phase lies inside a cell
+/// without spanning it between its corner planes (the steak's bone cross bar,
+/// two voxels of a four-voxel cell, touching only its top node plane), the
+/// modes let the stiff voxels follow their own field, and the stiff phase is
+/// joined from cell to cell only through the node plane it touches: a hinge
+/// line at every cell face, resisted by the soft phase alone. The steak's
+/// cross bar (1.5e10 Pa in 2e4 Pa flesh) sagged 13 mm at level 2 where level
+/// 0 gives 0.002 mm, and the flesh hanging from it 6x too far. Above this
+/// contrast the stiff phase carries the load and the soft one's trilinear
+/// locking is the lesser error; below it (the three-material bar, 10) the
+/// modes capture the kinks of layered material.
+pub(crate) const MAX_MODE_CONTRAST: f64 = 100.0;
+
+/// Largest over smallest shear modulus of a cell's voxels (1 when homogeneous).
+pub(crate) fn cell_contrast(mat: &Material, voxels: &[u32]) -> f64 {
+    let (lo, hi) = voxels
+        .iter()
+        .map(|&v| mat.mu[v as usize])
+        .filter(|&m| m > 0.0)
+        .fold((f64::INFINITY, 0.0f64), |(a, b), m| (a.min(m), b.max(m)));
+    if lo.is_finite() && hi > 0.0 {
+        hi / lo
+    } else {
+        1.0
+    }
+}
+
 fn system(
     mat: &Material,
     grid: &VoxelGrid,
@@ -218,6 +247,11 @@ fn system(
 ) -> System {
     let (voxels, cell, level, anchor) = (at.voxels, at.cell, at.level, at.anchor);
     let n = 1usize << level;
+    let kind = if cell_contrast(mat, voxels) > MAX_MODE_CONTRAST {
+        CoarseElement::Trilinear
+    } else {
+        kind
+    };
     let modes = axis_modes(kind, n);
     let m1 = modes.len();
     // Scalar mode `s = d m1 + r` (axis d, mode r), its DOFs `24 + 3 s + a`.
