@@ -33,7 +33,9 @@
 //!   semi-definite matrix that annihilates rigid motions of the corners (with
 //!   zero modes), so it is positive semi-definite and annihilates them too;
 //!   and it is softer than the trilinear cell (`K_tri − K ⪰ 0`).
-//! - **Heterogeneous cells**: the voxels' own Lamé parameters enter `K_v`.
+//! - **Heterogeneous cells**: the voxels' own Lamé parameters enter `K_v`;
+//!   a cell whose contrast exceeds [`MAX_MODE_CONTRAST`] keeps the trilinear
+//!   prolongation (the modes hinged a stiff phase at the cell faces).
 //!
 //! The default. On the contrast-1e6 thin plate of `tests/fem_plate.rs` at
 //! level 3 (2 mm of material in 8 mm cells) the static Newton stalled at a
