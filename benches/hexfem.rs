@@ -124,23 +124,7 @@ fn run(
 fn statics(execs: &[(String, Exec)]) {
     use voxframe::voxel::Material as M;
     let h = 1e-3;
-    let plate = |contrast: f64| {
-        let mut g = VoxelGrid::empty([48, 12, 2], h, [0.0; 3]);
-        for i in 0..g.len() {
-            let stiff = (16..32).contains(&g.coords(i)[0]);
-            let young = if stiff { 1e5 * contrast } else { 1e5 };
-            g.set(
-                i,
-                M {
-                    density: 1000.0,
-                    young,
-                    poisson: 0.3,
-                },
-                1 + stiff as u32,
-            );
-        }
-        g
-    };
+    let plate = voxframe::bench::fixtures::contrast_plate;
     let face = voxframe::scene::Load {
         region: voxframe::scene::Region::Box {
             min: [0.048 - 1e-6, -1.0, -1.0],

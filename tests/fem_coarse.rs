@@ -350,22 +350,9 @@ fn table_plate_level3() {
     if std::env::var("HEXFEM_COARSE_TABLE").is_err() {
         return;
     }
-    let (h, dims) = (1e-3, [48usize, 12, 2]);
+    let h = 1e-3;
     for contrast in [1e4, 1e6] {
-        let mut g = VoxelGrid::empty(dims, h, [0.0; 3]);
-        for i in 0..g.len() {
-            let stiff = (16..32).contains(&g.coords(i)[0]);
-            let young = if stiff { 1e5 * contrast } else { 1e5 };
-            g.set(
-                i,
-                Material {
-                    density: 1000.0,
-                    young,
-                    poisson: 0.3,
-                },
-                1 + stiff as u32,
-            );
-        }
+        let g = voxframe::bench::fixtures::contrast_plate(contrast);
         let face = voxframe::scene::Load {
             region: voxframe::scene::Region::Box {
                 min: [0.048 - 1e-6, -1.0, -1.0],

@@ -15,7 +15,7 @@
 
 use voxframe::fem::{HexModel, HexParams, Region};
 use voxframe::gpu::Exec;
-use voxframe::voxel::{Material, VoxelGrid};
+use voxframe::voxel::VoxelGrid;
 
 const H: f64 = 1e-3;
 const DIMS: [usize; 3] = [48, 12, 2];
@@ -25,21 +25,7 @@ const SOFT: f64 = 1e5;
 /// The plate, lattice-aligned at the origin so that coarse cells hold the
 /// stiff third [16, 32) mm exactly.
 fn plate(contrast: f64) -> VoxelGrid {
-    let mut g = VoxelGrid::empty(DIMS, H, [0.0; 3]);
-    for i in 0..g.len() {
-        let c = g.coords(i);
-        let stiff = (16..32).contains(&c[0]);
-        g.set(
-            i,
-            Material {
-                density: 1000.0,
-                young: if stiff { SOFT * contrast } else { SOFT },
-                poisson: 0.3,
-            },
-            1 + stiff as u32,
-        );
-    }
-    g
+    voxframe::bench::fixtures::contrast_plate(contrast)
 }
 
 fn params(levels: u32) -> HexParams {

@@ -147,3 +147,20 @@ pub fn frame_model(
         params,
     )
 }
+
+/// The thesis's fig. 6.2b plate as `tests/fem_plate.rs` builds it: 48×12×2
+/// millimetre voxels at the origin, soft (1e5 Pa) with the middle third
+/// `[16, 32)` mm `contrast` times stiffer (label 2), ν = 0.3.
+pub fn contrast_plate(contrast: f64) -> VoxelGrid {
+    let mut g = VoxelGrid::empty([48, 12, 2], 1e-3, [0.0; 3]);
+    for i in 0..g.len() {
+        let stiff = (16..32).contains(&g.coords(i)[0]);
+        let m = Material {
+            density: 1000.0,
+            young: if stiff { 1e5 * contrast } else { 1e5 },
+            poisson: 0.3,
+        };
+        g.set(i, m, 1 + stiff as u32);
+    }
+    g
+}
