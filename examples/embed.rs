@@ -26,8 +26,8 @@ struct V { @builtin(position) clip: vec4<f32>, @location(0) world: vec3<f32> }
 }
 "#;
 
-/// The application's pipeline, its camera's bind group and the index count.
-pub struct Painter(wgpu::RenderPipeline, wgpu::BindGroup, u32);
+/// The application's pipeline and its camera's bind group.
+pub struct Painter(wgpu::RenderPipeline, wgpu::BindGroup);
 
 impl Painter {
     /// A pipeline for `format` targets, an iso camera on `s`'s rest bounds.
@@ -68,7 +68,7 @@ impl Painter {
                 resource: ubuf.as_entire_binding(),
             }],
         });
-        Painter(pipe, bind, 3 * s.rest.triangles.len() as u32)
+        Painter(pipe, bind)
     }
 }
 
@@ -84,7 +84,7 @@ pub fn frame(gpu: &Gpu, s: &mut Session, p: &Painter, color: &View, depth: &View
     pass.set_bind_group(0, &p.1, &[]);
     pass.set_vertex_buffer(0, v.slice(..));
     pass.set_index_buffer(i.slice(..), wgpu::IndexFormat::Uint32);
-    pass.draw_indexed(0..p.2, 0, 0..1);
+    pass.draw_indexed(0..3 * s.rest.triangles.len() as u32, 0, 0..1); // read per frame: cuts change it
     drop(pass);
     gpu.queue.submit([enc.finish()]);
     Ok(())

@@ -3,6 +3,8 @@
 //! a cut that leaves a one-voxel sliver. Tools here are bare test boxes
 //! ([`AabbTool`]) (the scene's `[[tool]]` is tested in cut_scene.rs).
 
+mod common;
+
 use voxframe::app::cut::CutStage;
 use voxframe::app::{build_model, init, Prepared};
 use voxframe::cut::select::{AabbTool, PressureLaw};
@@ -69,13 +71,20 @@ struct Outcome {
     tip_drop: f64,
     mass: [f64; 3],
     max_pressure: f64,
+    /// GPU path: largest gap between the surface buffer the model draws from
+    /// and the host's `deform` of the same state, over the displacement bound.
+    surface_gap: Option<f64>,
 }
 
 /// Runs `steps` steps with a 1.4 cm blade through x = mid-span descending at
 /// 0.4 m/s from just above the bar (no blade: `threshold = None` and `cut = false`).
 fn run(model: &str, threshold: Option<f64>, cut: bool, steps: usize) -> Outcome {
+    run_on(model, threshold, cut, steps, &Exec::Cpu)
+}
+
+fn run_on(model: &str, threshold: Option<f64>, cut: bool, steps: usize, exec: &Exec) -> Outcome {
     let sc = scene(model);
-    let exec = Exec::Cpu;
+    let exec = exec.clone();
     let mut p = init(&sc, &exec).unwrap();
     let mut rest = p.surface.visual.positions.clone();
     let mut sim = build_model(&sc, &exec, &mut p, &rest).unwrap();
@@ -114,6 +123,19 @@ fn run(model: &str, threshold: Option<f64>, cut: bool, steps: usize) -> Outcome 
     );
     let d = sim.displacement(tip).unwrap();
     assert!(d.iter().all(|x| x.is_finite()));
+    let surface_gap = match (&exec, sim.surface_vertices()) {
+        (Exec::Gpu(g), Some(b)) => {
+            let out: Vec<[f32; 4]> = voxframe::gpu::buffer::read(g, b, rest.len()).unwrap();
+            let host = sim.deform(&rest);
+            let gap = out
+                .iter()
+                .zip(&host)
+                .flat_map(|(a, b)| (0..3).map(move |k| (a[k] - b[k]).abs() as f64))
+                .fold(0.0, f64::max);
+            Some(gap / sim.displacement_bound())
+        }
+        _ => None,
+    };
     Outcome {
         removed: stage.log.removed_voxels,
         first_cut,
@@ -125,6 +147,7 @@ fn run(model: &str, threshold: Option<f64>, cut: bool, steps: usize) -> Outcome 
             stage.log.mass_final,
         ],
         max_pressure: stage.pressure[0].iter().copied().fold(0.0, f64::max),
+        surface_gap,
     }
 }
 
@@ -156,6 +179,46 @@ fn bar_cut_in_two(model: &str) {
 #[test]
 fn hexfem_bar_cut_in_two() {
     bar_cut_in_two(HEX_TRILINEAR);
+}
+
+/// The cut through `HexSim` on the GPU: the removal rebuilds the device
+/// state, re-attaches the surface kernel and rebuilds the index buffer. The
+/// GPU run removes the same voxels at the same step as the CPU run, its free
+/// part falls the same (f32 against f64), and the surface buffer it draws
+/// from matches the host's embedding of the same state.
+#[test]
+fn hexfem_bar_cut_on_the_gpu_follows_the_cpu() {
+    let Some(g) = common::gpu() else { return };
+    let steps = 30;
+    let cpu = run_on(HEX_TRILINEAR, Some(0.0), true, steps, &Exec::Cpu);
+    let gpu = run_on(
+        HEX_TRILINEAR,
+        Some(0.0),
+        true,
+        steps,
+        &Exec::Gpu(g.gpu.clone()),
+    );
+    let drift = (gpu.tip_drop - cpu.tip_drop).abs() / cpu.tip_drop;
+    eprintln!(
+        "cut on the GPU: removed {} from step {:?} (CPU {} from {:?}); tip drop {:.4e} vs {:.4e} ({drift:.1e}); surface gap {:.1e} of the displacement",
+        gpu.removed, gpu.first_cut, cpu.removed, cpu.first_cut, gpu.tip_drop, cpu.tip_drop,
+        gpu.surface_gap.unwrap()
+    );
+    assert_eq!(
+        (gpu.removed, gpu.first_cut, gpu.components),
+        (cpu.removed, cpu.first_cut, cpu.components)
+    );
+    assert!(
+        drift < 1e-3,
+        "tip drop {} vs {}",
+        gpu.tip_drop,
+        cpu.tip_drop
+    );
+    assert!(
+        gpu.surface_gap.unwrap() < 1e-5,
+        "surface gap {:?}",
+        gpu.surface_gap
+    );
 }
 
 #[test]

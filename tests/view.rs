@@ -116,9 +116,24 @@ fn one_viewer_frame_shows_the_body_in_its_label_colours() {
     );
 }
 
-#[test]
-fn orbit_off_the_body_and_a_drag_pulls_the_picked_point_toward_the_cursor() {
-    let mut s = Session::open(&bar(), &Exec::Cpu).unwrap();
+/// The bar as fine hexfem (same voxels, material and clamp).
+fn hex_bar() -> Scene {
+    let model = BAR.find("[model]").unwrap();
+    let solver = BAR.find("[solver]").unwrap();
+    let text = format!(
+        "{}[model]\nkind = \"hexfem\"\n{}",
+        &BAR[..model],
+        &BAR[solver..]
+    );
+    Scene::from_str(&text, "<hex bar>").unwrap()
+}
+
+/// Orbits off the body, then picks the bar's far end, moves the cursor 60 px
+/// right, steps 8 times and lets go. Returns the held point's displacement and
+/// the pull (target − held rest point), after checking the point moved
+/// mostly along the pull.
+fn orbit_then_drag(scene: &Scene, exec: &Exec) -> (DVec3, DVec3) {
+    let mut s = Session::open(scene, exec).unwrap();
     let size = [320u32, 240u32];
     let mut c = Controls::new(Camera::framing(s.rest.bounds().unwrap()), size);
     // A press in a corner misses the body: it orbits.
@@ -161,6 +176,26 @@ fn orbit_off_the_body_and_a_drag_pulls_the_picked_point_toward_the_cursor() {
     // Letting go removes the force.
     c.handle(Input::Release(Button::Left), &mut s).unwrap();
     assert!(s.drag.is_none() && c.gesture.is_none());
+    (moved, pull)
+}
+
+#[test]
+fn orbit_off_the_body_and_a_drag_pulls_the_picked_point_toward_the_cursor() {
+    orbit_then_drag(&bar(), &Exec::Cpu);
+}
+
+/// Hexfem takes the drag through `f_ext` (the `[[load]]` path): the same
+/// gesture pulls the fine hexfem bar, and the GPU run follows the CPU run
+/// within 1e-3 of the motion (the drag force feeds back through the held
+/// point's position, so a GPU that ignored it would not move at all).
+#[test]
+fn a_drag_pulls_the_hexfem_bar_the_same_on_cpu_and_gpu() {
+    let (cpu, _) = orbit_then_drag(&hex_bar(), &Exec::Cpu);
+    let Some(g) = common::gpu() else { return };
+    let (gpu, _) = orbit_then_drag(&hex_bar(), &Exec::Gpu(g.gpu.clone()));
+    let gap = (gpu - cpu).length() / cpu.length();
+    eprintln!("hexfem drag: cpu {cpu}, gpu {gpu}, gap {gap:.2e} of the motion");
+    assert!(gap < 1e-3, "GPU {gpu} against CPU {cpu}: {gap:.2e}");
 }
 
 #[test]

@@ -18,6 +18,10 @@ pub struct HexSim {
     warnings: Vec<String>,
     /// The last static solve's diagnostics (report.json `model.static`).
     statics: Option<crate::fem::HexStaticReport>,
+    /// The viewer's drag `(rest point, force)` and the node forces it added
+    /// (taken off again before the next one).
+    drag: Option<([f64; 3], [f64; 3])>,
+    drag_nodes: Vec<(usize, [f64; 3])>,
 }
 
 /// Largest stiffness contrast at which the GPU's f32 dynamic step was measured
@@ -142,6 +146,8 @@ impl HexSim {
             indices: None,
             warnings,
             statics: None,
+            drag: None,
+            drag_nodes: Vec::new(),
         })
     }
 
@@ -244,7 +250,7 @@ impl Simulation for HexSim {
         Some(&self.model)
     }
     fn displacement(&self, p: [f64; 3]) -> Option<[f64; 3]> {
-        self.model.probe(p)
+        self.model.probe_near(p)
     }
     fn deform(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]> {
         self.deform_at(rest, &self.model.u)
@@ -258,6 +264,24 @@ impl Simulation for HexSim {
             .iter()
             .map(|t| t.energy_at(&self.model.u))
             .sum()
+    }
+    fn set_drag_load(&mut self, drag: Option<([f64; 3], [f64; 3])>) -> Result<()> {
+        // Validate the new point before the old force is taken off, so a
+        // refused drag leaves the loads as they were.
+        let add = match drag {
+            Some((x, f)) => self.model.node_forces_at(x, f)?,
+            None => Vec::new(),
+        };
+        let undo: Vec<_> = self
+            .drag_nodes
+            .iter()
+            .map(|&(n, f)| (n, f.map(|c| -c)))
+            .collect();
+        self.model.add_node_forces(&undo)?;
+        self.model.add_node_forces(&add)?;
+        self.drag_nodes = add;
+        self.drag = drag;
+        Ok(())
     }
     fn energy(&self) -> Result<f64> {
         // A query on the host state (after `sync`), exact for both laws; it
@@ -278,6 +302,10 @@ impl Simulation for HexSim {
         self.model
             .attach_gpu_surface(cut.surface_rest, &self.attach)?;
         self.set_indices(cut.exec, cut.surface_triangles);
+        // The cut renumbered the nodes and rebuilt f_ext without the drag.
+        self.drag_nodes.clear();
+        let drag = self.drag.take();
+        self.set_drag_load(drag)?;
         Ok(serde_json::to_value(rep).unwrap_or_default())
     }
     #[allow(clippy::needless_range_loop)]

@@ -111,7 +111,7 @@ pub trait Simulation {
     /// viewer's drag spring). Takes effect at the next step.
     fn set_drag_load(&mut self, _drag: Option<([f64; 3], [f64; 3])>) -> Result<()> {
         Err(crate::error::Error::Model(
-            "drag: this model takes no runtime loads (frames models do)".into(),
+            "drag: this model takes no runtime loads (frames and hexfem models do)".into(),
         ))
     }
     /// Changes the time step of the following dynamic steps.

@@ -74,7 +74,30 @@ pub(crate) struct GpuHex {
     pub contact: Option<crate::solve::GpuContact>,
     /// The deformed surface, kept up to date after each integration and upload.
     pub surface: Option<super::gpu_surface::GpuSurface>,
+    /// Per node `(f_ext, ±mass)` (negative mass: fixed), see [`node_data`].
+    node: wgpu::Buffer,
     _keep: Vec<wgpu::Buffer>,
+}
+
+/// The node buffer's contents: external force and mass, the mass negated at
+/// fixed nodes (the kernels' fixed flag).
+fn node_data(m: &HexModel) -> Vec<[f32; 4]> {
+    (0..m.mass.len() / 3).map(|n| node_entry(m, n)).collect()
+}
+
+fn node_entry(m: &HexModel, n: usize) -> [f32; 4] {
+    let mass = m.mass[3 * n] as f32;
+    let w = if m.fixed[3 * n] {
+        -mass.max(f32::MIN_POSITIVE)
+    } else {
+        mass
+    };
+    [
+        m.fext[3 * n] as f32,
+        m.fext[3 * n + 1] as f32,
+        m.fext[3 * n + 2] as f32,
+        w,
+    ]
 }
 
 impl GpuHex {
@@ -126,22 +149,7 @@ impl GpuHex {
         for el in &top.elements {
             topo.extend_from_slice(&el.nodes);
         }
-        let node: Vec<[f32; 4]> = (0..nn as usize)
-            .map(|n| {
-                let mass = m.mass[3 * n] as f32;
-                let fixed = m.fixed[3 * n];
-                [
-                    m.fext[3 * n] as f32,
-                    m.fext[3 * n + 1] as f32,
-                    m.fext[3 * n + 2] as f32,
-                    if fixed {
-                        -mass.max(f32::MIN_POSITIVE)
-                    } else {
-                        mass
-                    },
-                ]
-            })
-            .collect();
+        let node = node_data(m);
         let k: Vec<f32> = m.matrices.stiffness.iter().map(|&v| v as f32).collect();
         // state = [u | v | v at the start of the step]
         let mut st: Vec<f32> = m.u.iter().map(|&v| v as f32).collect();
@@ -280,8 +288,20 @@ impl GpuHex {
             stvk,
             contact: None,
             surface: None,
-            _keep: vec![topo_b, node_b, kmat, lame_b],
+            node: node_b,
+            _keep: vec![topo_b, kmat, lame_b],
         })
+    }
+
+    /// Writes the host's external forces of `nodes` into the node buffer
+    /// (a runtime load changed them; masses and fixed flags are rewritten as they are).
+    pub fn upload_forces(&self, m: &HexModel, nodes: &[usize]) {
+        for &n in nodes {
+            let e = node_entry(m, n);
+            self.gpu
+                .queue
+                .write_buffer(&self.node, 16 * n as u64, bytemuck::cast_slice(&e));
+        }
     }
 
     pub fn set_params(&self, p: &Params) {

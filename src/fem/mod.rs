@@ -68,6 +68,7 @@ pub mod hex;
 pub mod local;
 pub mod model;
 pub mod neo;
+pub mod point_load;
 pub mod stvk;
 pub mod topology;
 

@@ -659,6 +659,11 @@ impl HexModel {
         if let Some(x) = self.locate(p) {
             return Some(x);
         }
+        self.nearest_voxel(p).map(|v| self.locate_in(v, p))
+    }
+
+    /// The material voxel of the 27 around `p` whose centre is nearest.
+    fn nearest_voxel(&self, p: [f64; 3]) -> Option<usize> {
         let g = &self.grid;
         let f = [0, 1, 2].map(|a| ((p[a] - g.origin[a]) / g.spacing).floor() as i64);
         let mut best: Option<(f64, usize)> = None;
@@ -681,7 +686,7 @@ impl HexModel {
                 }
             }
         }
-        best.map(|(_, v)| self.locate_in(v, p))
+        best.map(|(_, v)| v)
     }
 
     /// Displacement at a point, `None` off material: trilinear inside its
@@ -689,7 +694,17 @@ impl HexModel {
     /// displacement recovered from the corners ([`coarse::recover`], in the
     /// element's rotation), so a probe sees the fine field inside a cell.
     pub fn probe(&self, p: [f64; 3]) -> Option<[f64; 3]> {
-        let v = self.locate_voxel(p)?;
+        Some(self.probe_in(self.locate_voxel(p)?, p))
+    }
+
+    /// As [`Self::probe`], also for a point just off the material (within a
+    /// voxel, as [`Self::locate_near`]): a picked point on the smoothed surface.
+    pub fn probe_near(&self, p: [f64; 3]) -> Option<[f64; 3]> {
+        let v = self.locate_voxel(p).or_else(|| self.nearest_voxel(p))?;
+        Some(self.probe_in(v, p))
+    }
+
+    fn probe_in(&self, v: usize, p: [f64; 3]) -> [f64; 3] {
         let (e, w) = self.locate_in(v, p);
         let el = &self.topology().elements[e];
         let mut d = [0.0; 3];
@@ -723,7 +738,7 @@ impl HexModel {
                 d[a] += (0..3).map(|b| r[3 * a + b] * loc[b]).sum::<f64>();
             }
         }
-        Some(d)
+        d
     }
 
     /// Element `e`'s corner positions relative to its corner 0 at rest, plus `u`.

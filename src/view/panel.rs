@@ -102,7 +102,7 @@ pub fn show(ui: &mut egui::Ui, st: &mut PanelState, s: &Session) {
             ));
             ui.label(format!("drag spring {:.0} N/m", s.spring));
             ui.add_enabled(false, egui::Button::new("Cut"))
-                .on_disabled_hover_text("Cutting is being built on another branch; the blade comes with it.");
+                .on_disabled_hover_text("The viewer's blade waits for the cutting work (issue 16); scene [[tool]] blades cut in `voxframe run`.");
             ui.separator();
             ui.small("left-drag the body: pull it\nleft-drag around it: orbit\nright/middle-drag: pan, wheel: zoom");
             if let Some(e) = &st.last_error {
