@@ -226,3 +226,70 @@ fn the_embed_frame_loop_reads_no_vertices_back() {
     let rgb = t.read_rgb(&gpu).unwrap();
     assert!(rgb.chunks(3).any(|p| p != [255, 255, 255]));
 }
+
+/// A 0.22 × 0.06 × 0.06 m bar (ν = 0) clamped at x = 0 and pulled by 3.6 N on
+/// its far face, solved statically: uniaxial stress F / A = 1 kPa.
+fn tension_bar(model: &str) -> Scene {
+    let text = format!(
+        r#"
+name = "tension"
+[volume]
+shape = "box"
+size = [0.22, 0.06, 0.06]
+voxel = 0.02
+[material]
+young = 1e6
+poisson = 0.0
+density = 1000.0
+[model]
+{model}
+[solver]
+mode = "static"
+gravity = [0.0, 0.0, 0.0]
+[[fixed]]
+box = [[-0.001, -1.0, -1.0], [0.001, 1.0, 1.0]]
+[[load]]
+box = [[0.219, -1.0, -1.0], [0.221, 1.0, 1.0]]
+force = [3.6, 0.0, 0.0]
+"#
+    );
+    Scene::from_str(&text, "<tension bar>").unwrap()
+}
+
+/// "Colour by stress" reads the analytic uniaxial stress on the bar's middle
+/// third, on fine hexfem and on level-1 cells (both exact on this linear
+/// field). Frames are left out: their held clamp frame cannot stretch, so a
+/// few frames do not carry a uniform stretch (4 frames: 0.79–1.18 kPa on the
+/// middle third), and the picture shows their field as it is.
+#[test]
+fn the_stress_picture_of_a_bar_in_tension_is_f_over_a() {
+    let models = [
+        ("hexfem L0", "kind = \"hexfem\"", 0.02),
+        ("hexfem L1", "kind = \"hexfem\"\nlevels = 1", 0.02),
+    ];
+    for (name, model, tol) in models {
+        let mut s = Session::open(&tension_bar(model), &Exec::Cpu).unwrap();
+        s.step_once().unwrap();
+        let vm = s.sync_stress().unwrap();
+        let mid: Vec<f32> = s
+            .rest
+            .positions
+            .iter()
+            .zip(&vm)
+            .filter(|(p, _)| (0.075..0.145).contains(&p[0]))
+            .map(|(_, &v)| v)
+            .collect();
+        let (lo, hi) = mid
+            .iter()
+            .fold((f32::INFINITY, 0f32), |(a, b), &v| (a.min(v), b.max(v)));
+        eprintln!(
+            "{name}: {} middle vertices, von Mises {lo:.1}..{hi:.1} Pa (F/A = 1000)",
+            mid.len()
+        );
+        assert!(!mid.is_empty());
+        assert!(
+            (lo - 1000.0).abs() < tol * 1000.0 && (hi - 1000.0).abs() < tol * 1000.0,
+            "{name}: {lo}..{hi} Pa against 1000 Pa"
+        );
+    }
+}

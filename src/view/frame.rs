@@ -50,12 +50,17 @@ impl Running {
             },
             _ => Shading::Colours,
         };
-        if p.colour == ColourBy::Stretch {
-            g.renderer
-                .set_colours(&g.gpu, &scalar_colours(&self.session.sync_stretch()?));
-        } else if self.shown == ColourBy::Stretch {
-            g.renderer
-                .set_colours(&g.gpu, &label_colours(&self.session.rest));
+        match p.colour {
+            ColourBy::Stretch => g
+                .renderer
+                .set_colours(&g.gpu, &scalar_colours(&self.session.sync_stretch()?)),
+            ColourBy::Stress => g
+                .renderer
+                .set_colours(&g.gpu, &scalar_colours(&self.session.sync_stress()?)),
+            _ if matches!(self.shown, ColourBy::Stretch | ColourBy::Stress) => g
+                .renderer
+                .set_colours(&g.gpu, &label_colours(&self.session.rest)),
+            _ => {}
         }
         self.shown = p.colour;
         let raw = self.ui.state.take_egui_input(&g.window);

@@ -1,6 +1,7 @@
 //! The interactive viewer (`voxframe view SCENE.toml`): a window with the
 //! deformed body drawn from the simulation's own buffers, an orbit camera,
-//! play / step / reset, colour by label, displacement or surface stretch, and a
+//! play / step / reset, colour by label, displacement, surface stretch or von
+//! Mises stress ([`stress`]), and a
 //! drag spring that pulls a picked point toward the cursor.
 //!
 //! Everything but the window itself works headless, so tests drive it:
@@ -31,5 +32,6 @@ pub mod pick;
 pub mod session;
 #[cfg(feature = "viewer")]
 mod shot;
+pub mod stress;
 #[cfg(feature = "viewer")]
 pub mod window;

@@ -7,9 +7,10 @@ use crate::view::session::Session;
 pub enum ColourBy {
     Label,
     Displacement,
-    /// Surface stretch (mean relative edge-length change): a strain picture,
-    /// the models expose no per-vertex stress.
+    /// Surface stretch (mean relative edge-length change).
     Stretch,
+    /// Von Mises stress of the voxel under each vertex ([`crate::view::stress`]).
+    Stress,
 }
 
 /// The panel's state between frames.
@@ -88,6 +89,8 @@ pub fn show(ui: &mut egui::Ui, st: &mut PanelState, s: &Session) {
             ui.radio_value(&mut st.colour, ColourBy::Displacement, "displacement");
             ui.radio_value(&mut st.colour, ColourBy::Stretch, "surface stretch")
                 .on_hover_text("mean relative edge-length change (reads the vertices back)");
+            ui.radio_value(&mut st.colour, ColourBy::Stress, "von Mises stress")
+                .on_hover_text("per voxel, from the displacement at the voxel corners; colours span this frame's lowest to highest value (reads the state back)");
             if st.colour == ColourBy::Displacement {
                 ui.add(egui::Slider::new(&mut st.scale_mm, 0.1..=100.0).text("mm at top").logarithmic(true));
             }

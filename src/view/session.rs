@@ -40,6 +40,8 @@ pub struct Session {
     pub drag: Option<Drag>,
     /// The body's mass (kg), for the default spring.
     pub mass: f64,
+    /// The voxel map the model was built on (materials for the stress picture).
+    pub grid: crate::voxel::VoxelGrid,
 }
 
 impl Session {
@@ -61,6 +63,7 @@ impl Session {
             spring: SPRING_PER_KG * mass,
             drag: None,
             mass,
+            grid: p.grid,
         })
     }
 
@@ -142,6 +145,16 @@ impl Session {
             self.sim.set_drag_load(None)?;
         }
         Ok(())
+    }
+
+    /// Per-vertex von Mises stress (Pa, [`crate::view::stress`]; a state readback on the GPU path).
+    pub fn sync_stress(&mut self) -> Result<Vec<f32>> {
+        self.sim.sync()?;
+        Ok(crate::view::stress::vertex_von_mises(
+            &*self.sim,
+            &self.grid,
+            &self.rest.positions,
+        ))
     }
 
     /// Per-vertex surface stretch: the mean `|l / l₀ − 1|` of each vertex's
