@@ -1,7 +1,10 @@
 //! Every `.wgsl` under `shaders/` is parsed and validated by naga alone (no
-//! adapter). The files are found by walking the folder, so none can escape.
+//! adapter), after the include step (`voxframe::gpu::compose`) that the
+//! pipelines run. The files are found by walking the folder, so none can
+//! escape; every fragment under `shaders/include/` is registered and used.
 
 use std::path::{Path, PathBuf};
+use voxframe::gpu::compose::{compose, FRAGMENTS};
 
 fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
     for e in std::fs::read_dir(dir).unwrap() {
@@ -24,9 +27,34 @@ fn every_shader_parses_and_validates() {
         "no shader found under {}",
         root.display()
     );
+    let include = root.join("include");
     let mut failures = Vec::new();
+    let mut used = std::collections::BTreeSet::new();
+    let mut kernels = 0;
     for f in &files {
-        let src = std::fs::read_to_string(f).unwrap();
+        let raw = std::fs::read_to_string(f).unwrap();
+        if f.starts_with(&include) {
+            let name = f.file_stem().unwrap().to_str().unwrap();
+            assert!(
+                FRAGMENTS.iter().any(|(k, t)| *k == name && *t == raw),
+                "{} is not registered in gpu::compose::FRAGMENTS",
+                f.display()
+            );
+            continue;
+        }
+        kernels += 1;
+        for line in raw.lines() {
+            if let Some(n) = line.trim_start().strip_prefix("//#include ") {
+                used.insert(n.trim().to_string());
+            }
+        }
+        let src = match compose(&f.display().to_string(), &raw) {
+            Ok(s) => s,
+            Err(e) => {
+                failures.push(e.to_string());
+                continue;
+            }
+        };
         let module = match naga::front::wgsl::parse_str(&src) {
             Ok(m) => m,
             Err(e) => {
@@ -63,5 +91,21 @@ fn every_shader_parses_and_validates() {
         );
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
-    eprintln!("validated {} shaders", files.len());
+    // Fragments reached only through other fragments count as used.
+    for (k, t) in FRAGMENTS {
+        if used.contains(*k) {
+            for line in t.lines() {
+                if let Some(n) = line.trim_start().strip_prefix("//#include ") {
+                    used.insert(n.trim().to_string());
+                }
+            }
+        }
+    }
+    for (k, _) in FRAGMENTS {
+        assert!(used.contains(*k), "fragment {k} is included by no kernel");
+    }
+    eprintln!(
+        "validated {kernels} kernels with {} fragments",
+        FRAGMENTS.len()
+    );
 }

@@ -38,31 +38,10 @@ struct Params {
 @group(0) @binding(8) var<storage, read> xin: array<f32>;
 @group(0) @binding(9) var<storage, read> dv: array<f32>;
 
-fn item(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
-    return gid.x + gid.y * nwg.x * 256u;
-}
+//#include hex_nodes
 
 fn corner(k: u32) -> vec3<f32> {
     return vec3<f32>(f32(k & 1u), f32((k >> 1u) & 1u), f32((k >> 2u) & 1u));
-}
-
-fn enode(e: u32, k: u32) -> u32 {
-    return topo[P.elem_off + e * 8u + k];
-}
-
-fn u_of(n: u32) -> vec3<f32> {
-    return vec3<f32>(state[3u * n], state[3u * n + 1u], state[3u * n + 2u]);
-}
-
-fn v_of(n: u32) -> vec3<f32> {
-    let o = 3u * P.nn + 3u * n;
-    return vec3<f32>(state[o], state[o + 1u], state[o + 2u]);
-}
-
-// Velocity at the start of the step (state segment 3), for Newton iterations.
-fn v0_of(n: u32) -> vec3<f32> {
-    let o = 6u * P.nn + 3u * n;
-    return vec3<f32>(state[o], state[o + 1u], state[o + 2u]);
 }
 
 // Polar rotation of F (Higham iteration, fixed count; identity if det <= 0).

@@ -23,6 +23,8 @@ struct Params {
     _p2: u32,
 }
 
+//#include mat3
+
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read> topo: array<u32>;
 @group(0) @binding(3) var<storage, read_write> state: array<f32>;
@@ -33,28 +35,7 @@ struct Params {
 @group(0) @binding(8) var<storage, read> xin: array<f32>;
 @group(0) @binding(10) var<storage, read> lame: array<vec2<f32>>;
 
-fn item(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
-    return gid.x + gid.y * nwg.x * 256u;
-}
-
-fn enode(e: u32, k: u32) -> u32 {
-    return topo[P.elem_off + e * 8u + k];
-}
-
-fn u_of(n: u32) -> vec3<f32> {
-    return vec3<f32>(state[3u * n], state[3u * n + 1u], state[3u * n + 2u]);
-}
-
-fn v_of(n: u32) -> vec3<f32> {
-    let o = 3u * P.nn + 3u * n;
-    return vec3<f32>(state[o], state[o + 1u], state[o + 2u]);
-}
-
-// Velocity at the start of the step (state segment 3), for Newton iterations.
-fn v0_of(n: u32) -> vec3<f32> {
-    let o = 6u * P.nn + 3u * n;
-    return vec3<f32>(state[o], state[o + 1u], state[o + 2u]);
-}
+//#include hex_nodes
 
 fn x_of(n: u32) -> vec3<f32> {
     if (node[n].w < 0.0) { return vec3<f32>(0.0); }
@@ -70,10 +51,6 @@ fn grad(k: u32, gp: u32) -> vec3<f32> {
     let f = select(vec3<f32>(1.0) - p, p, c);
     let d = select(vec3<f32>(-1.0), vec3<f32>(1.0), c);
     return vec3<f32>(d.x * f.y * f.z, f.x * d.y * f.z, f.x * f.y * d.z);
-}
-
-fn ident() -> mat3x3<f32> {
-    return mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
 }
 
 fn svk(e: mat3x3<f32>, lm: vec2<f32>) -> mat3x3<f32> {

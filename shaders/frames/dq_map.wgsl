@@ -28,6 +28,8 @@ struct Params { n: u32, k: u32, pad0: u32, pad1: u32 }
 const NONE: u32 = 0xffffffffu;
 const MAXK: u32 = 8u;
 
+//#include quat
+
 // ---- hyper-dual scalars: vec4 (re, e1, e2, e12) ----
 fn hm(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
     return vec4<f32>(a.x * b.x, a.x * b.y + a.y * b.x, a.x * b.z + a.z * b.x,
@@ -78,22 +80,6 @@ fn apply_blend(x: mat3x4<f32>, b0: mat4x4<f32>, be: mat4x4<f32>) -> mat3x4<f32> 
     let xq = mat4x4<f32>(x[0], x[1], x[2], vec4<f32>(0.0));
     let rx = hq_mul(hq_mul(r, xq), hq_conj(r));
     return mat3x4<f32>(rx[0] + 2.0 * tq[0], rx[1] + 2.0 * tq[1], rx[2] + 2.0 * tq[2]);
-}
-
-fn qmul(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
-    return vec4<f32>(
-        a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
-        a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x,
-        a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w,
-        a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z);
-}
-
-fn qconj(a: vec4<f32>) -> vec4<f32> {
-    return vec4<f32>(-a.xyz, a.w);
-}
-
-fn qrot(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
-    return qmul(qmul(q, vec4<f32>(v, 0.0)), qconj(q)).xyz;
 }
 
 // The frame's unit dual quaternion (real, dual), and its derivative along

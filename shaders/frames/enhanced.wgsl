@@ -17,6 +17,8 @@ struct Params { n: u32, k: u32, d: u32, ngroups: u32 }
 
 const NONE: u32 = 0xffffffffu;
 
+//#include mat3
+
 @group(0) @binding(0) var<uniform> prm: Params;
 // Two vec4 per sample: (vol, lambda, mu, 0), (c10, c01, kappa, 0).
 @group(0) @binding(1) var<storage, read> mat: array<vec4<f32>>;
@@ -39,18 +41,6 @@ const NONE: u32 = 0xffffffffu;
 @group(0) @binding(13) var<storage, read_write> energy: array<f32>;
 
 var<workgroup> part: array<vec4<f32>, 64>;
-
-fn ident() -> mat3x3<f32> {
-    return mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
-}
-
-fn tr3(a: mat3x3<f32>) -> f32 {
-    return a[0].x + a[1].y + a[2].z;
-}
-
-fn ddot(a: mat3x3<f32>, b: mat3x3<f32>) -> f32 {
-    return dot(a[0], b[0]) + dot(a[1], b[1]) + dot(a[2], b[2]);
-}
 
 fn outer(n: vec3<f32>) -> mat3x3<f32> {
     return mat3x3<f32>(n * n.x, n * n.y, n * n.z);

@@ -13,6 +13,8 @@ struct Params { n: u32, k: u32, d: u32, pad0: u32 }
 
 const NONE: u32 = 0xffffffffu;
 
+//#include quat
+
 @compute @workgroup_size(64)
 fn skin(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let v = gid.x + gid.y * nwg.x * 64u;
@@ -45,22 +47,6 @@ fn skin(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 // apply; CPU twin src/frames/dual_quat.rs::position.
 // Per frame: t (xyz), then the unit quaternion (x, y, z, w).
 @group(0) @binding(7) var<storage, read> tq: array<vec4<f32>>;
-
-fn qmul(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
-    return vec4<f32>(
-        a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
-        a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x,
-        a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w,
-        a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z);
-}
-
-fn qconj(a: vec4<f32>) -> vec4<f32> {
-    return vec4<f32>(-a.xyz, a.w);
-}
-
-fn qrot(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
-    return qmul(qmul(q, vec4<f32>(v, 0.0)), qconj(q)).xyz;
-}
 
 @compute @workgroup_size(64)
 fn skin_dq(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {

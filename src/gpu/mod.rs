@@ -14,6 +14,7 @@
 //! ```
 
 pub mod buffer;
+pub mod compose;
 pub mod counters;
 pub mod kernel;
 pub mod slab;
@@ -382,12 +383,13 @@ impl Gpu {
         if let Some(p) = self.pipelines.lock().unwrap().get(&key) {
             return Ok(p.clone());
         }
+        let wgsl = compose::compose(k.name, k.wgsl)?;
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = self
             .device
             .create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(k.name),
-                source: wgpu::ShaderSource::Wgsl(k.wgsl.into()),
+                source: wgpu::ShaderSource::Wgsl(wgsl.into()),
             });
         let p = self
             .device
