@@ -69,6 +69,7 @@ pub mod local;
 pub mod model;
 pub mod neo;
 pub mod point_load;
+pub mod shared_k;
 pub mod stvk;
 pub mod topology;
 

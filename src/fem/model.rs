@@ -305,6 +305,8 @@ pub struct HexModel {
     /// Node-to-element-corner lists of the simulated level, for the
     /// deterministic parallel element loops ([`super::gather`]).
     pub(crate) gather: super::gather::NodeGather,
+    /// The element matrices stored once per distinct one (the CPU product's).
+    pub(crate) shared_k: super::shared_k::SharedStiffness,
     /// Linearisation point of the St Venant-Kirchhoff law.
     pub(crate) lin_u: Vec<f64>,
     /// Largest over smallest shear modulus of the material voxels (set by
@@ -362,6 +364,7 @@ impl HexModel {
             v: Vec::new(),
             rot: Vec::new(),
             gather: Default::default(),
+            shared_k: Default::default(),
             lin_u: Vec::new(),
             contrast: 1.0,
             gpu: None,
@@ -414,6 +417,7 @@ impl HexModel {
         let top = self.levels.last().unwrap();
         let nn = top.node_count;
         self.gather = super::gather::NodeGather::new(top);
+        self.shared_k = super::shared_k::SharedStiffness::new(&self.matrices);
         let o = self.lattice_origin();
         self.rest = top
             .node_lattice
@@ -789,13 +793,19 @@ impl HexModel {
     /// rotated frame.
     fn corot_apply(&self, e: usize, local: &[f64; 24], out: &mut [f64]) {
         let r = &self.rot[e];
-        let k = &self.matrices.stiffness[e * 576..(e + 1) * 576];
-        for i in 0..8 {
-            let mut g = [0.0; 3];
-            for a in 0..3 {
-                let row = &k[(3 * i + a) * 24..(3 * i + a + 1) * 24];
-                g[a] = row.iter().zip(local).map(|(x, y)| x * y).sum();
+        let k = self.shared_k.element(e);
+        // K w as Σ_j (row j) w_j: K is symmetric, so this is each row's dot
+        // product with its terms in the same order, but the 24 sums advance
+        // side by side on contiguous rows (vectorised), instead of one
+        // latency-bound in-order sum per row.
+        let mut g = [0.0; 24];
+        for (row, &wj) in k.chunks_exact(24).zip(local) {
+            for (gi, &kij) in g.iter_mut().zip(row) {
+                *gi += kij * wj;
             }
+        }
+        for i in 0..8 {
+            let g = &g[3 * i..3 * i + 3];
             for a in 0..3 {
                 out[3 * i + a] = -(r[a * 3] * g[0] + r[a * 3 + 1] * g[1] + r[a * 3 + 2] * g[2]);
             }

@@ -28,7 +28,6 @@ macro_rules! fragment {
         ))
     };
 }
-use fragment;
 
 /// The fragments under `shaders/include/`, by name.
 pub const FRAGMENTS: &[(&str, &str)] = &[
