@@ -33,6 +33,33 @@ impl Beam {
             self.nu
         )
     }
+    /// Timoshenko deflection (y, negative) at the probes of [`Self::probes`]:
+    /// uniform load `ρ g b c`, clamped at `x = h`, shear factor
+    /// `10(1+ν)/(12+11ν)` (rectangle).
+    fn timoshenko(&self, h: f64) -> [f64; 2] {
+        let (e, rho, g) = (5e7, 1000.0, 9.81);
+        let a = self.b * self.c;
+        let q = rho * g * a;
+        let ei = e * self.c * self.b.powi(3) / 12.0;
+        let kga =
+            10.0 * (1.0 + self.nu) / (12.0 + 11.0 * self.nu) * e / (2.0 * (1.0 + self.nu)) * a;
+        let l = self.l - h;
+        self.probes(h).map(|p| {
+            let x = p[0] - h;
+            -(q * x * x * (6.0 * l * l - 4.0 * l * x + x * x) / (24.0 * ei)
+                + q * (l * x - 0.5 * x * x) / kga)
+        })
+    }
+    /// `n` user frames on the axis: one in the clamp (held), the rest evenly
+    /// from there to the last voxel.
+    fn axis_frames(&self, h: f64, n: usize) -> String {
+        let (y, z) = (0.5 * self.b, 0.5 * self.c);
+        let x0 = 0.5 * h;
+        let step = (self.l - h) / (n as f64 - 1.0);
+        (0..n)
+            .map(|k| format!("[[frame]]\npoint = [{}, {y}, {z}]\n", x0 + step * k as f64))
+            .collect()
+    }
     /// Probe points: mid-span and tip, on the axis.
     fn probes(&self, h: f64) -> [[f64; 3]; 2] {
         let y = 0.5 * self.b;
@@ -44,7 +71,17 @@ impl Beam {
 
 /// y displacement at mid-span and tip, or None when the static solve fails.
 fn deflection(beam: &Beam, h: f64, model: &str, probe_h: f64) -> Option<[f64; 2]> {
-    let scene = Scene::from_str(&beam.text(h, model, probe_h), "<conv>").unwrap();
+    let mut text = beam.text(h, model, probe_h);
+    if model.contains("AXIS_FRAMES") {
+        let n: usize = model
+            .lines()
+            .find_map(|l| l.strip_prefix("frames = "))
+            .unwrap()
+            .parse()
+            .unwrap();
+        text = text.replace("AXIS_FRAMES", "") + &beam.axis_frames(h, n);
+    }
+    let scene = Scene::from_str(&text, "<conv>").unwrap();
     let exec = Exec::Cpu;
     let mut p = app::init(&scene, &exec).unwrap();
     let mut sim = match app::build_model(&scene, &exec, &mut p, &[]) {
@@ -164,6 +201,8 @@ fn measure() {
         let cached: Option<Vec<f64>> = std::fs::read_to_string(&key)
             .ok()
             .map(|s| s.split_whitespace().map(|x| x.parse().unwrap()).collect());
+        let skip = std::env::var("VOXFRAME_CONV_REF").as_deref() == Ok("timoshenko");
+        let cached = if skip { Some(vec![1.0; 4]) } else { cached };
         let (r2, r3) = match cached {
             Some(v) => ([v[0], v[1]], [v[2], v[3]]),
             None => {
@@ -174,7 +213,18 @@ fn measure() {
             }
         };
         // Richardson, O(h²): u = (2.25 u(h/3) − u(h/2)) / 1.25.
-        let r = [0, 1].map(|k| (2.25 * r3[k] - r2[k]) / 1.25);
+        let mut r = [0, 1].map(|k| (2.25 * r3[k] - r2[k]) / 1.25);
+        let timo = beam.timoshenko(h);
+        eprintln!(
+            "  Timoshenko mid {:.4e} tip {:.4e} ({:+.2}% {:+.2}% of the extrapolation)",
+            timo[0],
+            timo[1],
+            100.0 * (timo[0] / r[0] - 1.0),
+            100.0 * (timo[1] / r[1] - 1.0)
+        );
+        if std::env::var("VOXFRAME_CONV_REF").as_deref() == Ok("timoshenko") {
+            r = timo;
+        }
         eprintln!(
             "beam {}x{}x{} nu {} h {h}: hexfem extrapolated mid {:.4e} tip {:.4e}; h/2 {:+.2}% {:+.2}%, h/3 {:+.2}% {:+.2}% ({:.1}s)",
             beam.l, beam.b, beam.c, beam.nu, r[0], r[1],
@@ -200,26 +250,32 @@ fn measure() {
     }
 }
 
-/// The defaults converge: a scene naming only `kind = "frames"` and
-/// `frames = N` (affine frames, medial placement, border weights, per-voxel
-/// integration with enhanced strain per frame-set group, corotational Hooke),
-/// 20 × 4 × 4-voxel cantilever (aspect 5, ν = 0.3, gravity): the mid-span and
-/// tip deflections approach hexfem at half the voxel size (same clamp) from the
-/// stiff side as frames are added, 4 → 9 → 16. Measured (release, CPU):
-/// −18/−17%, −5.9/−3.5%, −0.8/+0.6% against this reference
-/// (docs/bench/frames_accuracy.md). The former defaults (Green-Lagrange,
-/// Voronoi weights, CVT, 20 points) gave −41/−45%, −8.3/−9.1%, +22/+19%.
+/// The defaults converge in the refined-voxel limit: a scene naming only
+/// `kind = "frames"` and `frames = N` (affine frames, medial placement, border
+/// weights, per-voxel integration with 4 samples per voxel and enhanced strain,
+/// corotational Hooke) on a 40 × 8 × 8-voxel cantilever (0.4 × 0.08² m,
+/// aspect 5, gravity, ν = 0 so that Timoshenko's deflection is the exact
+/// reference: it matched hexfem extrapolated to 0.03% on this beam) comes
+/// within 7% at 9 frames and 2% at 16, approaching from the stiff side.
+/// Measured: −4.9/−6.1% (9), −0.3/−0.7% (16), mid/tip. Before the border
+/// weights' crossing seeds, the held frame on the axis and the 4-sample rule
+/// (docs/bench/frames_accuracy.md) the same scenes gave −14.6/−12.6% and
+/// −9.9/−7.4%: the weights varied by ~0.06 across each section, which locks.
+/// (The former `defaults_converge`, the same beam at 20 × 4 × 4 voxels against
+/// hexfem at h/2, passed at −5.9/−3.5% and −0.8/+0.6% by cancellation: those
+/// weight errors' stiffness against one centre sample per voxel's 6% softness
+/// in bending.)
 #[test]
-fn defaults_converge() {
+fn defaults_converge_refined() {
     let beam = Beam {
         l: 0.4,
         b: 0.08,
         c: 0.08,
-        nu: 0.3,
+        nu: 0.0,
     };
-    let h = 0.02;
-    let r = deflection(&beam, 0.5 * h, HEX, h).unwrap();
-    let err: Vec<f64> = [4, 9, 16]
+    let h = 0.01;
+    let r = beam.timoshenko(h);
+    let err: Vec<f64> = [9, 16]
         .iter()
         .map(|&n| {
             let model = format!("kind = \"frames\"\nframes = {n}");
@@ -233,7 +289,102 @@ fn defaults_converge() {
             e[0].abs().max(e[1].abs())
         })
         .collect();
-    assert!(err[1] < err[0] && err[2] < err[1], "not falling: {err:?}");
-    assert!(err[1] < 0.08, "9 frames: {err:?}");
-    assert!(err[2] < 0.03, "16 frames: {err:?}");
+    assert!(err[1] < err[0], "not falling: {err:?}");
+    assert!(err[0] < 0.07, "9 frames: {err:?}");
+    assert!(err[1] < 0.02, "16 frames: {err:?}");
+}
+
+/// Weight diagnostic (`VOXFRAME_CONV_DUMP=1`, beam of `VOXFRAME_CONV_BEAMS`'s
+/// first entry, `VOXFRAME_CONV_H`, `VOXFRAME_CONV_N`'s first count, model
+/// lines `VOXFRAME_CONV_IP`): per voxel column x, each frame's weight near the
+/// axis, its spread over the section, ∂w/∂x there and the largest transverse
+/// gradient over the section.
+#[test]
+fn dump_weights() {
+    if std::env::var("VOXFRAME_CONV_DUMP").is_err() {
+        return;
+    }
+    let v: Vec<f64> = std::env::var("VOXFRAME_CONV_BEAMS")
+        .unwrap_or("0.4,0.08,0.08,0.3".into())
+        .split(';')
+        .next()
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let beam = Beam {
+        l: v[0],
+        b: v[1],
+        c: v[2],
+        nu: v[3],
+    };
+    let h: f64 = std::env::var("VOXFRAME_CONV_H")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0.02);
+    let n: usize = std::env::var("VOXFRAME_CONV_N")
+        .ok()
+        .and_then(|s| s.split(',').next().unwrap().parse().ok())
+        .unwrap_or(9);
+    let ex = std::env::var("VOXFRAME_CONV_IP").unwrap_or_default();
+    let mut text = beam.text(h, &frames_model(n, &ex), h);
+    if ex.contains("AXIS_FRAMES") {
+        text = text.replace("AXIS_FRAMES", "") + &beam.axis_frames(h, n);
+    }
+    let scene = Scene::from_str(&text, "<dump>").unwrap();
+    let exec = Exec::Cpu;
+    let mut p = app::init(&scene, &exec).unwrap();
+    let sh =
+        app::frames::shapes(&scene, &exec, &p.grid, &p.lame.compliance, &mut p.stages).unwrap();
+    let g = &p.grid;
+    let [nx, ny, nz] = g.dims;
+    for (f, x) in sh.placement.frames.iter().enumerate() {
+        eprintln!("frame {f}: {x:?} fixed {}", sh.placement.fixed[f]);
+    }
+    let w = &sh.shape.weights;
+    let idx = |x: usize, y: usize, z: usize| x + nx * (y + ny * z);
+    for x in 0..nx {
+        let a = idx(x, ny / 2, nz / 2);
+        let mut line = format!("x {:6.3}:", g.centre(a)[0]);
+        for (f, wa, ga) in w.of(a) {
+            let (mut lo, mut hi, mut gt) = (f32::MAX, f32::MIN, 0.0f32);
+            for z in 0..nz {
+                for y in 0..ny {
+                    let i = idx(x, y, z);
+                    let s = w.of(i).find(|s| s.0 == f);
+                    let (wv, gv) = s.map(|s| (s.1, s.2)).unwrap_or((0.0, [0.0; 3]));
+                    lo = lo.min(wv);
+                    hi = hi.max(wv);
+                    gt = gt.max(gv[1].abs()).max(gv[2].abs());
+                }
+            }
+            line += &format!(
+                "  f{f} {wa:.3} ±{:.3} dx {:+.2} dyz {:.2}",
+                hi - lo,
+                ga[0],
+                gt
+            );
+        }
+        eprintln!("{line}");
+    }
+    // Section maps of the first two weights of the axis voxel at VOXFRAME_CONV_DUMPX.
+    for xs in std::env::var("VOXFRAME_CONV_DUMPX")
+        .unwrap_or_default()
+        .split(',')
+    {
+        let Ok(x) = xs.parse::<usize>() else { continue };
+        let a = idx(x, ny / 2, nz / 2);
+        for (f, _, _) in w.of(a) {
+            eprintln!("x index {x}, frame {f}: weight / dw/dx / dw/dy");
+            for z in 0..nz {
+                let mut line = String::new();
+                for y in 0..ny {
+                    let s = w.of(idx(x, y, z)).find(|s| s.0 == f);
+                    let (wv, gv) = s.map(|s| (s.1, s.2)).unwrap_or((-1.0, [0.0; 3]));
+                    line += &format!(" {wv:5.2}/{:+6.1}/{:+5.1}", gv[0], gv[1]);
+                }
+                eprintln!("{line}");
+            }
+        }
+    }
 }

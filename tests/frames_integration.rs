@@ -41,6 +41,7 @@ fn regions_split_to_count_with_exact_moments() {
             FrameType::Affine,
             IntegrationCount::Count(n),
             WeightGradients::Given,
+            1,
         )
         .unwrap();
         // Hats give two frame sets ({0,1} and {1,2}): at least 2 points.
@@ -99,6 +100,7 @@ fn material_is_compliance_averaged() {
         FrameType::Affine,
         IntegrationCount::Count(1),
         WeightGradients::Given,
+        1,
     )
     .unwrap();
     assert_eq!(s.points.len(), 1);

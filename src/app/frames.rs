@@ -251,6 +251,7 @@ pub fn params(scene: &Scene) -> FrameParams {
             scene::IntegrationPoints::Count(n) => IntegrationCount::Count(n as usize),
             scene::IntegrationPoints::Voxels => IntegrationCount::Voxels,
         },
+        voxel_samples: m.voxel_samples_or_default() as usize,
         volume_factor: m.volume_stiffness.unwrap_or(0.0),
         dt: s.dt,
         rayleigh_mass: s.rayleigh_mass,

@@ -24,7 +24,8 @@
 //! (corotational strain with affine frames: bending and twisting of a region)
 //! are integrated exactly; higher degrees (Green-Lagrange, quadratic frames:
 //! degree 4-8) only approximately. In [`IntegrationCount::Voxels`] mode every
-//! material voxel is one sample with its own weights, gradients and material.
+//! material voxel is one sample (or four, [`voxel_rule`]) with its own weights,
+//! gradients and material.
 //!
 //! Weights are renormalised in f64 (`Σw = 1`, `Σ∇w = 0`), so a uniform affine
 //! motion gives the same `F` at every sample to rounding.
@@ -251,7 +252,34 @@ fn law_of(e: f64, nu: f64) -> LawParams {
     LawParams::from_young(e, nu)
 }
 
-/// Builds the samples for `mode`.
+/// Offsets (in half voxels) of the per-voxel samples: the centre, or Stroud's
+/// four-point degree-2 rule on the cube (`(0, ±√(2/3), −1/√3)`,
+/// `(±√(2/3), 0, 1/√3)`, each `V/4`), which integrates the corotational
+/// energy of affine frames exactly over each voxel (F is affine there: the
+/// weights are `w + ∇w·d` with the voxel's gradient). Why: the centre alone
+/// drops each voxel's own `h²/12` second moment from the bending stiffness,
+/// `Σ y_c² / Σ (y_c² + h²/12)`: 6.3% too soft with 4 voxels across a beam,
+/// 1.6% with 8 (docs/bench/frames_accuracy.md).
+pub fn voxel_rule(per_voxel: usize) -> Result<Vec<DVec3>> {
+    match per_voxel {
+        1 => Ok(vec![DVec3::ZERO]),
+        4 => {
+            let (a, b) = ((2.0f64 / 3.0).sqrt(), 1.0 / 3.0f64.sqrt());
+            Ok(vec![
+                DVec3::new(0.0, a, -b),
+                DVec3::new(-a, 0.0, b),
+                DVec3::new(0.0, -a, -b),
+                DVec3::new(a, 0.0, b),
+            ])
+        }
+        n => Err(Error::Model(format!(
+            "voxel_samples = {n}: must be 1 (voxel centre) or 4 (degree-2 rule)"
+        ))),
+    }
+}
+
+/// Builds the samples for `mode` (`per_voxel` samples per voxel in voxels
+/// mode, [`voxel_rule`]).
 pub fn build(
     grid: &VoxelGrid,
     weights: &Weights,
@@ -259,6 +287,7 @@ pub fn build(
     _ty: FrameType,
     mode: IntegrationCount,
     gradients: WeightGradients,
+    per_voxel: usize,
 ) -> Result<Samples> {
     check(grid, weights, frames)?;
     let mat: Vec<usize> = (0..grid.len()).filter(|&i| grid.density[i] > 0.0).collect();
@@ -279,16 +308,24 @@ pub fn build(
     }
     match mode {
         IntegrationCount::Voxels => {
+            let sub = voxel_rule(per_voxel)?;
             let samples: Vec<Sample> = mat
                 .iter()
                 .zip(&infl)
-                .map(|(&i, inf)| Sample {
-                    x: DVec3::from_array(grid.centre(i)),
-                    volume: vol,
-                    density: grid.density[i] as f64,
-                    law: law_of(grid.young[i] as f64, grid.poisson[i] as f64),
-                    influences: inf.clone(),
-                    owner: i as u32,
+                .flat_map(|(&i, inf)| {
+                    let sub = &sub;
+                    let c = DVec3::from_array(grid.centre(i));
+                    sub.iter().map(move |&o| {
+                        let d = o * (0.5 * h);
+                        Sample {
+                            x: c + d,
+                            volume: vol / sub.len() as f64,
+                            density: grid.density[i] as f64,
+                            law: law_of(grid.young[i] as f64, grid.poisson[i] as f64),
+                            influences: inf.iter().map(|&(f, w, g)| (f, w + g.dot(d), g)).collect(),
+                            owner: i as u32,
+                        }
+                    })
                 })
                 .collect();
             let max_influences = samples

@@ -120,6 +120,9 @@ pub struct FrameParams {
     pub strain: StrainMeasure,
     pub law: Law,
     pub integration_points: IntegrationCount,
+    /// Samples per voxel in voxels mode: 1 (centre) or 4 (degree-2 rule,
+    /// [`integration::voxel_rule`]).
+    pub voxel_samples: usize,
     /// Source of `∇w`.
     pub weight_gradients: WeightGradients,
     /// Enhanced assumed strain per integration point against Poisson locking
@@ -181,6 +184,7 @@ impl Default for FrameParams {
             strain: StrainMeasure::Corotational,
             law: Law::Hooke,
             integration_points: IntegrationCount::Count(10),
+            voxel_samples: 1,
             weight_gradients: WeightGradients::FromWeights,
             enhanced_strain: false,
             volume_factor: 0.0,

@@ -140,6 +140,7 @@ impl FrameModel {
             params.frame_type,
             params.integration_points,
             params.weight_gradients,
+            params.voxel_samples,
         )?;
         for s in &mut samples.samples {
             s.law.mr_fraction = params.mr_fraction;

@@ -120,6 +120,21 @@ pub struct Placement {
     pub seconds: f64,
 }
 
+/// The centroid of `region`'s voxel centres and the region voxel holding it,
+/// when `on` and it lies in the region.
+fn held_at_centroid(grid: &VoxelGrid, region: &[u32], on: bool) -> Option<([f64; 3], u32)> {
+    if !on || region.is_empty() {
+        return None;
+    }
+    let mut c = [0.0; 3];
+    for &v in region {
+        let x = grid.centre(v as usize);
+        (0..3).for_each(|a| c[a] += x[a] / region.len() as f64);
+    }
+    let v = grid.voxel_at(c)? as u32;
+    region.contains(&v).then_some((c, v))
+}
+
 /// CVT energy `Σ d² h³` over reachable material voxels.
 pub fn energy(grid: &VoxelGrid, d: &DistanceField) -> f64 {
     let h3 = grid.spacing.powi(3);
@@ -178,14 +193,17 @@ pub fn place(
             .collect();
         let v = rigid::central_voxel(grid, &mat, |_| 1.0)
             .ok_or_else(|| Error::Model(format!("fixed region {r} holds no material voxel")))?;
-        push(
-            &mut pl,
-            grid.centre(v as usize),
-            v,
-            true,
-            true,
-            FrameOrigin::FixedRegion,
-        );
+        // Medial placement: at the region's centroid itself where that lies
+        // in the region (a clamp across a beam: on its axis, like the frames
+        // the ridge insertion puts there), not at the voxel centre nearest it,
+        // half a voxel off the axis when the beam is an even number of voxels
+        // thick: the held frame's cell border with the next frame then tilts
+        // and the weights near the clamp vary across the section.
+        let (at, v) = match held_at_centroid(grid, &mat, params.ridge_ratio > 0.0) {
+            Some(c) => c,
+            None => (grid.centre(v as usize), v),
+        };
+        push(&mut pl, at, v, true, true, FrameOrigin::FixedRegion);
     }
     let emin = grid.min_young().unwrap_or(0.0) as f64;
     let mask: Vec<bool> = (0..n)

@@ -326,6 +326,9 @@ pub struct ModelSpec {
     /// linear blending; corotational Hooke (CPU and GPU) or Green-Lagrange svk /
     /// neo_hookean / mooney_rivlin (CPU). `None`: [`ModelSpec::enhanced_or_default`].
     pub enhanced_strain: Option<bool>,
+    /// Frames, per-voxel integration: samples per voxel, 1 or 4
+    /// (`frames::integration::voxel_rule`). `None`: 4.
+    pub voxel_samples: Option<u32>,
 }
 
 impl Default for ModelSpec {
@@ -344,6 +347,7 @@ impl Default for ModelSpec {
             target_error: None,
             volume_stiffness: None,
             enhanced_strain: None,
+            voxel_samples: None,
         }
     }
 }
@@ -362,6 +366,12 @@ impl ModelSpec {
             }
             (None, _) => StrainMeasure::GreenLagrange,
         }
+    }
+    /// Samples per voxel of per-voxel frame integration: the scene's, else 4
+    /// (the degree-2 rule: one sample per voxel was 6% too soft in bending
+    /// with 4 voxels across a beam, docs/bench/frames_accuracy.md).
+    pub fn voxel_samples_or_default(&self) -> u32 {
+        self.voxel_samples.unwrap_or(4)
     }
     /// Enhanced strain: the scene's, else on exactly where it was measured to
     /// converge: per-voxel integration of affine or quadratic frames, linear

@@ -24,8 +24,106 @@
 //! CPU only: the GPU path computes these weights on the host too (they are an
 //! input both paths share, uploaded once).
 
-use crate::distance::{DistanceField, NONE};
+use crate::distance::graph::{edge_cost, Lattice};
+use crate::distance::{DistanceField, Source, NONE};
+use crate::voxel::VoxelGrid;
 use std::collections::HashMap;
+
+/// Dijkstra sources of `frames` that do not depend on which voxel holds a
+/// point: every material voxel whose centre lies within `√3/2·h` of the frame
+/// (the voxels around it: one at a voxel centre, up to eight at a corner),
+/// at its exact distance. With the frame voxel alone, a frame on a voxel
+/// corner (the axis of a beam an even number of voxels thick) measures from
+/// half a voxel off, and two frames rounded to different sides tilt their
+/// cell border.
+pub fn point_sources(grid: &VoxelGrid, compliance: &[f32], frames: &[[f64; 3]]) -> Vec<Source> {
+    let h = grid.spacing;
+    let lat = Lattice::new(grid.dims);
+    let mut out = Vec::new();
+    for (f, p) in frames.iter().enumerate() {
+        let Some(v) = grid.voxel_at(*p) else { continue };
+        let c0 = lat.coords(v);
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let Some(i) = lat.offset(c0, [dx, dy, dz]) else {
+                        continue;
+                    };
+                    let c = grid.centre(i);
+                    let d = ((c[0] - p[0]).powi(2) + (c[1] - p[1]).powi(2) + (c[2] - p[2]).powi(2))
+                        .sqrt();
+                    if compliance[i] > 0.0 && (i == v || d <= 0.8661 * h) {
+                        out.push(Source {
+                            voxel: i as u32,
+                            label: f as u32,
+                            dist: (compliance[i] as f64 * d) as f32,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Seeds of the cell-border distance field: a voxel-slot of frame `f` whose
+/// `δ = d_f − d_other` changes sign towards a 26-neighbour gets the distance
+/// along that edge to the interpolated crossing, `|δ_i|/(|δ_i| + |δ_j|)·w_ij`,
+/// the least over such neighbours. Why not [`super::iso_seed::seeds_cpu`]'s
+/// `|δ|/2`: off the axis of a beam the lattice distance from a frame grows
+/// with x by less than 1 per unit (`√2 − 1` where the transverse offset
+/// dominates), so `|δ|/2` put the border too close to the rim voxels; their
+/// weights then differed from the core's by ~0.06 across each section, which
+/// locks affine frames in bending (docs/bench/frames_accuracy.md). The
+/// crossing is exact for a border between two frames mirrored across it.
+/// CPU only (the border kernels are computed on the host on both paths).
+pub fn crossing_seeds(grid: &VoxelGrid, compliance: &[f32], f0: &DistanceField) -> Vec<Source> {
+    let k = f0.k;
+    let n = compliance.len();
+    let lat = Lattice::new(grid.dims);
+    let delta = |i: usize, f: u32| -> Option<f64> {
+        let s = (0..k).find(|&s| f0.cell[i * k + s] == f)?;
+        let d_f = f0.distance[i * k + s] as f64;
+        let d_g = (0..k)
+            .find(|&t| f0.cell[i * k + t] != NONE && f0.cell[i * k + t] != f)
+            .map(|t| f0.distance[i * k + t] as f64)?;
+        (d_f.is_finite() && d_g.is_finite()).then_some(d_f - d_g)
+    };
+    let mut out = Vec::new();
+    for i in 0..n {
+        if !(compliance[i] > 0.0) {
+            continue;
+        }
+        for s in 0..k {
+            let f = f0.cell[i * k + s];
+            if f == NONE {
+                break;
+            }
+            let Some(di) = delta(i, f) else { continue };
+            let mut best = f64::INFINITY;
+            lat.for_26(i, |j, l2| {
+                if !(compliance[j] > 0.0) {
+                    return;
+                }
+                if let Some(dj) = delta(j, f) {
+                    if (di < 0.0) != (dj < 0.0) {
+                        let w =
+                            edge_cost(grid.spacing, compliance[i] as f64, compliance[j] as f64, l2);
+                        best = best.min(di.abs() / (di.abs() + dj.abs()) * w);
+                    }
+                }
+            });
+            if best.is_finite() {
+                out.push(Source {
+                    voxel: i as u32,
+                    label: f,
+                    dist: best as f32,
+                });
+            }
+        }
+    }
+    out
+}
 
 /// Adjacent cell pairs `(min, max)` of slot 0 of `f0` over material face neighbours.
 pub fn adjacency(dims: [usize; 3], f0: &DistanceField) -> std::collections::HashSet<(u32, u32)> {

@@ -300,9 +300,18 @@ pub fn border_cpu(
 ) -> Result<ShapeResult> {
     let k = params.max_influences;
     let t0 = std::time::Instant::now();
-    let f0 = distance::compute(&Exec::Cpu, grid, compliance, frames, k, &params.distance)?;
+    let src = match params.distance.method {
+        distance::Method::Dijkstra => {
+            for (f, p) in frames.iter().enumerate() {
+                distance::frame_voxel(grid, f, *p)?;
+            }
+            border::point_sources(grid, compliance, frames)
+        }
+        _ => distance::sources(grid, compliance, frames, &params.distance)?,
+    };
+    let f0 = distance::from_sources(&Exec::Cpu, grid, compliance, &src, k, &params.distance)?;
     let t1 = std::time::Instant::now();
-    let seeds = iso_seed::seeds_cpu(grid.dims, compliance, &f0, &[]);
+    let seeds = border::crossing_seeds(grid, compliance, &f0);
     let level = match params.distance.method {
         distance::Method::FastMarching { order } => {
             distance::fmm::fmm_support_cpu(grid, compliance, &f0, &seeds, order)
