@@ -67,8 +67,12 @@ pub struct SamplingParams {
 impl SamplingParams {
     /// `[shape] placement = "medial"`: Lloyd's pull and the ridge ratio measured
     /// on thick cantilevers (docs/bench/frames_accuracy.md).
+    /// (0.3 before: on a 25 × 5 × 5-voxel beam the farthest free axis voxel fell
+    /// under 0.3 of the farthest corner's distance once 9 frames were on the
+    /// axis, and frames 10-16 went to the end faces' corners: −18% at 16 frames;
+    /// with 0.15 the axis fills: +1.7%.)
     pub const MEDIAL_PULL: f64 = 0.5;
-    pub const RIDGE_RATIO: f64 = 0.3;
+    pub const RIDGE_RATIO: f64 = 0.15;
 }
 
 impl Default for SamplingParams {
@@ -376,13 +380,19 @@ pub fn place(
             }
             .unwrap();
             if v != pl.voxel[f] {
-                moved.voxel[f] = v;
                 let at = on_ridge[v as usize]
                     .then(|| medial::snap(grid, &depth, &on_ridge, v as usize))
                     .filter(|&p| {
                         let others = moved.frames.iter().enumerate().filter(|&(g, _)| g != f);
                         !medial::taken(grid, others.map(|x| x.1), p)
                     });
+                // A ridge voxel whose snapped point is taken: the frame stays
+                // (its voxel centre would put it half a voxel off the axis of
+                // an even section, tilting its cell borders).
+                if on_ridge[v as usize] && at.is_none() {
+                    continue;
+                }
+                moved.voxel[f] = v;
                 moved.frames[f] = at.unwrap_or_else(|| grid.centre(v as usize));
                 any = true;
             }
