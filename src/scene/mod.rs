@@ -73,6 +73,9 @@
 //!   integration of affine/quadratic frames, linear blending, no volume term, and
 //!   corotational Hooke (both backends) or Green-Lagrange svk / neo_hookean (so a GPU
 //!   run of those needs `enhanced_strain = false`); off otherwise.
+//!   `voxel_samples` = `4` | 1: samples per voxel of per-voxel frame integration (4: a
+//!   degree-2 rule, exact for the corotational energy of affine frames over the voxel;
+//!   1, the voxel centre, was 6 % soft in bending with 4 voxels across a beam).
 //!   The frame defaults (voxels, corotational, enhanced strain, border weights, medial placement)
 //!   were chosen by measurement: docs/bench/frames_accuracy.md.
 //! - `[shape]`: `kind` = `"border"` (hats along the path between adjacent frames,
