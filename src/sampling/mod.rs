@@ -67,8 +67,12 @@ pub struct SamplingParams {
 impl SamplingParams {
     /// `[shape] placement = "medial"`: Lloyd's pull and the ridge ratio measured
     /// on thick cantilevers (docs/bench/frames_accuracy.md).
+    /// (0.3 before: on a 25 × 5 × 5-voxel beam the farthest free axis voxel fell
+    /// under 0.3 of the farthest corner's distance once 9 frames were on the
+    /// axis, and frames 10-16 went to the end faces' corners: −18% at 16 frames;
+    /// with 0.15 the axis fills: +1.7%.)
     pub const MEDIAL_PULL: f64 = 0.5;
-    pub const RIDGE_RATIO: f64 = 0.3;
+    pub const RIDGE_RATIO: f64 = 0.15;
 }
 
 impl Default for SamplingParams {
@@ -118,6 +122,21 @@ pub struct Placement {
     /// Distance propagations run (insertion + Lloyd).
     pub propagations: u32,
     pub seconds: f64,
+}
+
+/// The centroid of `region`'s voxel centres and the region voxel holding it,
+/// when `on` and it lies in the region.
+fn held_at_centroid(grid: &VoxelGrid, region: &[u32], on: bool) -> Option<([f64; 3], u32)> {
+    if !on || region.is_empty() {
+        return None;
+    }
+    let mut c = [0.0; 3];
+    for &v in region {
+        let x = grid.centre(v as usize);
+        (0..3).for_each(|a| c[a] += x[a] / region.len() as f64);
+    }
+    let v = grid.voxel_at(c)? as u32;
+    region.contains(&v).then_some((c, v))
 }
 
 /// CVT energy `Σ d² h³` over reachable material voxels.
@@ -178,14 +197,17 @@ pub fn place(
             .collect();
         let v = rigid::central_voxel(grid, &mat, |_| 1.0)
             .ok_or_else(|| Error::Model(format!("fixed region {r} holds no material voxel")))?;
-        push(
-            &mut pl,
-            grid.centre(v as usize),
-            v,
-            true,
-            true,
-            FrameOrigin::FixedRegion,
-        );
+        // Medial placement: at the region's centroid itself where that lies
+        // in the region (a clamp across a beam: on its axis, like the frames
+        // the ridge insertion puts there), not at the voxel centre nearest it,
+        // half a voxel off the axis when the beam is an even number of voxels
+        // thick: the held frame's cell border with the next frame then tilts
+        // and the weights near the clamp vary across the section.
+        let (at, v) = match held_at_centroid(grid, &mat, params.ridge_ratio > 0.0) {
+            Some(c) => c,
+            None => (grid.centre(v as usize), v),
+        };
+        push(&mut pl, at, v, true, true, FrameOrigin::FixedRegion);
     }
     let emin = grid.min_young().unwrap_or(0.0) as f64;
     let mask: Vec<bool> = (0..n)
@@ -358,13 +380,19 @@ pub fn place(
             }
             .unwrap();
             if v != pl.voxel[f] {
-                moved.voxel[f] = v;
                 let at = on_ridge[v as usize]
                     .then(|| medial::snap(grid, &depth, &on_ridge, v as usize))
                     .filter(|&p| {
                         let others = moved.frames.iter().enumerate().filter(|&(g, _)| g != f);
                         !medial::taken(grid, others.map(|x| x.1), p)
                     });
+                // A ridge voxel whose snapped point is taken: the frame stays
+                // (its voxel centre would put it half a voxel off the axis of
+                // an even section, tilting its cell borders).
+                if on_ridge[v as usize] && at.is_none() {
+                    continue;
+                }
+                moved.voxel[f] = v;
                 moved.frames[f] = at.unwrap_or_else(|| grid.centre(v as usize));
                 any = true;
             }
