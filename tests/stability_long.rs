@@ -81,7 +81,6 @@ fn shipped_scenes_gpu() {
 
 /// Contrast 1e9, ν = 0.49, dt = 0.1 s together: backward Euler adds no energy.
 #[test]
-#[ignore = "fails: energy rises 5.8% (1e9) / 36% (1e13) of its scale (issue #13 item 5, open)"]
 fn combined_hard_case_cpu() {
     for c in [1e9, 1e13] {
         let s = sl::combined_hard(c, 20).unwrap();
@@ -95,4 +94,81 @@ fn combined_hard_case_gpu() {
     let Some(g) = common::gpu() else { return };
     let s = sl::combined_hard(1e9, 20).unwrap();
     check(&sl::run("combined_1e9", &s, &Exec::Gpu(g.gpu.clone()), steps(6)).unwrap());
+}
+
+/// Diagnosis harness (`VOXFRAME_TRACE=1`, `--nocapture`): per-step energies
+/// of the combined hard case and their parts, CPU.
+#[test]
+fn combined_hard_trace() {
+    if std::env::var("VOXFRAME_TRACE").as_deref() != Ok("1") {
+        return;
+    }
+    let c: f64 = std::env::var("TRACE_CONTRAST")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1e9);
+    let n: usize = std::env::var("TRACE_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20);
+    let rot = std::env::var("TRACE_ROT").as_deref() != Ok("0");
+    let s = sl::combined_hard(c, 20).unwrap();
+    let exec = if std::env::var("TRACE_GPU").as_deref() == Ok("1") {
+        let Some(g) = common::gpu() else { return };
+        Exec::Gpu(g.gpu.clone())
+    } else {
+        Exec::Cpu
+    };
+    let mut sim = sl::build(&s, &exec).unwrap();
+    sim.model.params.rotating_update = rot;
+    let m = &sim.model;
+    eprintln!(
+        "frames {:?} fixed {:?} dt {} ray {} {} newton {} tol {} ls {} rot {}",
+        m.state.rest,
+        m.fixed,
+        m.params.dt,
+        m.params.rayleigh_mass,
+        m.params.rayleigh_stiffness,
+        m.params.newton_steps,
+        m.params.newton_tolerance,
+        m.params.newton_line_search,
+        m.params.rotating_update
+    );
+    for k in 0..=n {
+        if k > 0 {
+            let r = sim.model.step().unwrap();
+            sim.model.sync().unwrap();
+            eprint!(
+                "  newton {} fact {} cg {} ",
+                r.cg.newton_iterations, r.cg.factorizations, r.cg.iterations
+            );
+        }
+        if k > 0 && std::env::var("TRACE_CMP").is_ok() {
+            let (_, wg) = sim.model.forces_gpu().unwrap();
+            let fg = sim.model.deformation_gradients_gpu().unwrap();
+            let (_, wh) = sim.model.forces();
+            let fh = sim.model.deformation_gradients();
+            let df = fg
+                .iter()
+                .zip(&fh)
+                .map(|(a, b)| {
+                    (*a - *b)
+                        .to_cols_array()
+                        .iter()
+                        .fold(0.0f64, |m, v| m.max(v.abs()))
+                })
+                .fold(0.0, f64::max);
+            eprintln!("  cmp: W gpu {wg:.6e} host {wh:.6e}; max |F_gpu - F_host| {df:.3e}");
+        }
+        let m = &sim.model;
+        let (ke, w, pg) = (m.kinetic_energy(), m.strain_energy(), m.potential_energy());
+        eprintln!(
+            "step {k:3} E {:+.6e} KE {:.6e} W {:.6e} Pg {:+.6e} det {:.4}",
+            ke + w + pg,
+            ke,
+            w,
+            pg,
+            sl::min_det(&sim)
+        );
+    }
 }

@@ -337,3 +337,137 @@ fn rotate_apply(a: ptr<function, array<f32, 30>>, v: ptr<function, array<f32, 30
     }
     return r;
 }
+
+// Position-space Newton with a line search (affine/quadratic frames; the
+// CPU's frames/newton.rs): the unknown is the end state x (A-form), the
+// step's velocity its chord (x - x0)/h. Trials x = retract(xk, dir, alpha h)
+// follow the rotating update; `ls_accept` keeps the trial of least
+// incremental potential
+//   Psi(x) = W(x) + 1/2 (v - v0)^T M (v - v0) - h f_ext.v + 1/2 h alpha v^T M v,
+// all on the device (no readback): scal = [Psi of xbest, first iteration
+// flag (dir = dv + v0), Psi of the last trial, accepted trials, H0].
+struct Ls { step: f32, pad0: f32, pad1: f32, pad2: f32 }
+@group(0) @binding(16) var<storage, read_write> xk: array<f32>;
+@group(0) @binding(17) var<storage, read_write> xbest: array<f32>;
+@group(0) @binding(18) var<storage, read_write> scal: array<f32>;
+@group(0) @binding(19) var<storage, read> energy: array<f32>;
+@group(0) @binding(20) var<uniform> ls: Ls;
+
+// Step start: xk = xbest = x0, Psi(xbest) = +inf, first iteration.
+@compute @workgroup_size(64)
+fn ls_reset(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let f = gid.x;
+    if (f == 0u) { scal[0] = 3.0e38; scal[1] = 1.0; scal[2] = 0.0; scal[3] = 0.0; scal[4] = 3.0e38; }
+    if (f >= prm.nf) { return; }
+    for (var i = 0u; i < prm.na; i++) {
+        xk[f * prm.na + i] = frames0[f * prm.na + i];
+        xbest[f * prm.na + i] = frames0[f * prm.na + i];
+    }
+}
+
+// Next Newton iteration from xbest: xk = frames = xbest, v_trial its chord.
+@compute @workgroup_size(64)
+fn ls_begin(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let f = gid.x;
+    if (f == 0u) { scal[1] = 0.0; }
+    if (f >= prm.nf) { return; }
+    let hold = fixed[f] != 0u;
+    for (var i = 0u; i < prm.na; i++) {
+        let k = f * prm.na + i;
+        xk[k] = xbest[k];
+        frames[k] = xbest[k];
+        vtrial[k] = select((xbest[k] - frames0[k]) / prm.h, 0.0, hold);
+    }
+}
+
+// Trial state retract(xk, dv (+ v0 on the first iteration), ls.step).
+@compute @workgroup_size(64)
+fn ls_trial(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let f = gid.x;
+    if (f >= prm.nf) { return; }
+    let nd = prm.nd;
+    var a: array<f32, 30>;
+    var v: array<f32, 30>;
+    for (var i = 0u; i < nd; i++) {
+        a[i] = xk[f * prm.na + i];
+        v[i] = dv[f * nd + i] + scal[1] * vel[f * nd + i];
+    }
+    if (fixed[f] == 0u) {
+        if (prm.rotating != 0u) {
+            _ = rotate_apply(&a, &v, nd / 3u, ls.step);
+        } else {
+            for (var i = 0u; i < nd; i++) { a[i] += ls.step * v[i]; }
+        }
+    }
+    for (var i = 0u; i < nd; i++) { frames[f * prm.na + i] = a[i]; }
+}
+
+var<workgroup> part: array<vec2<f32>, 64>;
+var<workgroup> take_w: u32;
+
+// At `frames` (energies of the force pass there): Psi and the total energy
+// H = W + 1/2 v^T M v - h f_ext.v (relative to x0's gravity potential);
+// xbest = frames when Psi is lower and H stays within H0 = Psi(x0) =
+// W0 + 1/2 v0^T M v0, the step's start energy (the energy safeguard: an
+// unconverged iterate never ends a step above it). One workgroup.
+@compute @workgroup_size(64)
+fn ls_accept(@builtin(local_invocation_id) lid: vec3<u32>) {
+    let t = lid.x;
+    let nd = prm.nd;
+    let h = prm.h;
+    var s = vec2<f32>(0.0);
+    let n = arrayLength(&energy);
+    for (var k = t; k < n; k += 64u) { s += vec2<f32>(energy[k]); }
+    for (var f = t; f < prm.nf; f += 64u) {
+        if (fixed[f] != 0u) { continue; }
+        for (var i = 0u; i < nd; i++) {
+            let vi = (frames[f * nd + i] - frames0[f * nd + i]) / h;
+            var mv = 0.0;
+            var mdv = 0.0;
+            for (var j = 0u; j < nd; j++) {
+                let m = mass[(f * nd + i) * nd + j];
+                let vj = (frames[f * nd + j] - frames0[f * nd + j]) / h;
+                mv += m * vj;
+                mdv += m * (vj - vel[f * nd + j]);
+            }
+            let g = h * fx[f * nd + i] * vi;
+            s += vec2<f32>(
+                0.5 * (vi - vel[f * nd + i]) * mdv - g + 0.5 * h * prm.alpha * vi * mv,
+                0.5 * vi * mv - g);
+        }
+    }
+    part[t] = s;
+    workgroupBarrier();
+    for (var w = 32u; w > 0u; w = w >> 1u) {
+        if (t < w) { part[t] += part[t + w]; }
+        workgroupBarrier();
+    }
+    if (t == 0u) {
+        let psi = part[0].x;
+        let e = part[0].y;
+        // The reset's evaluation at x0 sets the bound H0 = Psi(x0).
+        if (scal[3] == 0.0) { scal[4] = psi; }
+        var tk = 0u;
+        // NaN compares false: a non-finite trial is never kept.
+        if (psi < scal[0] && e <= scal[4]) { tk = 1u; scal[0] = psi; scal[3] += 1.0; }
+        scal[2] = psi;
+        take_w = tk;
+    }
+    let take = workgroupUniformLoad(&take_w);
+    if (take != 0u) {
+        for (var k = t; k < prm.nf * prm.na; k += 64u) { xbest[k] = frames[k]; }
+    }
+}
+
+// Step end: frames = xbest, v = its chord (held frames 0).
+@compute @workgroup_size(64)
+fn ls_finish(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let f = gid.x;
+    if (f >= prm.nf) { return; }
+    let hold = fixed[f] != 0u;
+    for (var i = 0u; i < prm.na; i++) {
+        let k = f * prm.na + i;
+        frames[k] = xbest[k];
+        vel[k] = select((xbest[k] - frames0[k]) / prm.h, 0.0, hold);
+    }
+}

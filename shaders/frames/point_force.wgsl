@@ -26,6 +26,10 @@ struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32,
 @group(0) @binding(8) var<storage, read_write> energy: array<f32>;
 // Enhanced strain: the compatible strain per sample (column-major 3x3).
 @group(0) @binding(9) var<storage, read_write> eas_eps: array<f32>;
+// Linear blending: the rest A-form (as uploaded) and each sample's rest
+// F_bar = sum_j A_bar_j G_j (column-major, summed in f64 on the host).
+@group(0) @binding(10) var<storage, read> frest: array<f32>;
+@group(0) @binding(11) var<storage, read> fbar: array<f32>;
 
 const NONE: u32 = 0xffffffffu;
 
@@ -78,17 +82,25 @@ fn ddot(a: mat3x3<f32>, b: mat3x3<f32>) -> f32 {
 }
 
 // ---- mapping: linear blend skinning, F = sum_j A_j G_j ----
+// Summed as F_bar + sum_j (A_j - A_bar_j) G_j: the frame origins times the
+// weight gradients cancel to ~1 from terms ~10, which f32 rounded to
+// |dF| ~ 1e-6 (a 1e14 Pa part then reads 1e-3 J off); the displacement's
+// terms are ~10x smaller.
 fn mapping_linear(s: u32) -> mat3x3<f32> {
     let d = prm.d;
     let nd = 3u * d;
-    var f = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
+    let b = s * 9u;
+    var f = mat3x3<f32>(
+        vec3<f32>(fbar[b], fbar[b + 1u], fbar[b + 2u]),
+        vec3<f32>(fbar[b + 3u], fbar[b + 4u], fbar[b + 5u]),
+        vec3<f32>(fbar[b + 6u], fbar[b + 7u], fbar[b + 8u]));
     for (var j = 0u; j < prm.k; j++) {
         let fr = slots[s * prm.k + j];
         if (fr == NONE) { continue; }
         let go = (s * prm.k + j) * nd;
         for (var r = 0u; r < 3u; r++) {
             for (var c = 0u; c < d; c++) {
-                let a = frames[fr * nd + r * d + c];
+                let a = frames[fr * nd + r * d + c] - frest[fr * nd + r * d + c];
                 f[0][r] += a * gmat[go + c * 3u];
                 f[1][r] += a * gmat[go + c * 3u + 1u];
                 f[2][r] += a * gmat[go + c * 3u + 2u];

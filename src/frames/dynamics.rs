@@ -233,11 +233,26 @@ impl FrameModel {
         let mut v: Vec<f64> = (0..self.ndof())
             .map(|k| if mask[k] { v0[k] + dv[k] } else { 0.0 })
             .collect();
-        if self.params.newton_steps > 1 && !potential_form {
+        if newton {
+            // Position-space Newton: the model ends at the step's end state,
+            // moving with its chord velocity (no rate turned after it).
+            let r0 = super::newton::free_norm(&mask, &rhs);
+            let (v1, kept) = self.newton_line_search(&q0, &v0, &v, &mut cg, factor, r0)?;
+            self.kept_factor = kept;
+            self.velocity = v1;
+            if self.velocity.iter().any(|v| !v.is_finite()) {
+                return Err(Error::Model("frame velocities became non-finite".into()));
+            }
+            self.skin_attached();
+            return Ok(StepReport {
+                cg,
+                elastic_energy: energy,
+                kinetic_energy: self.kinetic_energy(),
+                seconds: t0.elapsed().as_secs_f64(),
+            });
+        }
+        if self.params.newton_steps > 1 {
             self.plain_newton(&q0, &v0, &mut v, &mut cg)?;
-        } else if newton {
-            let r0 = super::newton::free_norm(&mask, &rhs).max(1e-300);
-            self.kept_factor = self.newton_line_search(&q0, &v0, &mut v, &mut cg, factor, r0)?;
         }
         self.state = q0;
         self.rot = rot0;

@@ -195,6 +195,8 @@ pub struct GpuFrames {
     /// The step's penalty terms (built at the first contact; targets: the
     /// force pass at the start velocity, then at the trial velocity).
     pub(super) contact: Option<crate::solve::GpuContact>,
+    /// Position-space Newton's line search (affine / quadratic frames).
+    pub(super) ls: Option<super::gpu_linesearch::GpuLineSearch>,
 }
 
 impl crate::solve::GpuOperator for GpuFrames {
@@ -233,6 +235,39 @@ pub fn supported(m: &FrameModel) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+/// The rest A-form as the device holds it (f32) and each sample's
+/// `F̄ = Σ_j Ā_j G_j` summed in f64 from it (column-major; identity for
+/// dual quaternions, whose kernel maps `F` itself): `point_force.wgsl` sums
+/// `F̄ + Σ_j (A_j − Ā_j) G_j`, so f32 rounds the displacement's terms only.
+fn rest_mapping(m: &FrameModel, k: usize, nd: usize) -> (Vec<f32>, Vec<f32>) {
+    let rest: Vec<f32> = m.build_rest_a().iter().map(|v| *v as f32).collect();
+    let d = nd / 3;
+    let n = m.samples.samples.len();
+    let mut fbar = vec![0f32; 9 * n.max(1)];
+    for (s, smp) in m.samples.samples.iter().enumerate() {
+        let mut f = [0f64; 9];
+        if m.params.blending == Blending::DualQuaternion || m.g.is_empty() {
+            f = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        } else {
+            for (j, &(fr, _, _)) in smp.influences.iter().enumerate().take(k) {
+                let g = &m.g[s][j];
+                for col in 0..3 {
+                    for r in 0..3 {
+                        for c in 0..d {
+                            f[col * 3 + r] +=
+                                rest[fr as usize * nd + r * d + c] as f64 * g[c * 3 + col];
+                        }
+                    }
+                }
+            }
+        }
+        for (dst, v) in fbar[9 * s..9 * s + 9].iter_mut().zip(f) {
+            *dst = v as f32;
+        }
+    }
+    (rest, fbar)
 }
 
 pub(super) fn v4(v: DVec3, w: f64) -> [f32; 4] {
@@ -379,6 +414,9 @@ impl GpuFrames {
             None
         };
         let force = {
+            let (frest, fbar) = rest_mapping(m, k, nd);
+            let frest_b = storage(&gpu, "frames rest A", &frest);
+            let fbar_b = storage(&gpu, "sample rest F", &fbar);
             let p = gpu.pipeline(&POINT_FORCE, "forces")?;
             let bg = bind(
                 &gpu,
@@ -386,7 +424,7 @@ impl GpuFrames {
                 0,
                 &[
                     &params, &frames, &mat_b, &slots_b, &gmat_b, &rot_b, &pstate, &contrib,
-                    &energy, &eas_eps,
+                    &energy, &eas_eps, &frest_b, &fbar_b,
                 ],
             );
             (p, bg)
@@ -602,7 +640,29 @@ impl GpuFrames {
                 (13, solver.solution()),
             ],
         )?;
+        let ls = if kind == 0 {
+            Some(super::gpu_linesearch::GpuLineSearch::new(
+                &gpu,
+                nf,
+                nd,
+                super::gpu_linesearch::LsBuffers {
+                    euler_params: &euler_params,
+                    frames: &frames,
+                    vel: &vel,
+                    fixed: &fixed_b,
+                    fx: &fx,
+                    vtrial: &vtrial,
+                    mass: &mass,
+                    dv: solver.solution(),
+                    frames0: &frames0,
+                    energy: &energy,
+                },
+            )?)
+        } else {
+            None
+        };
         Ok(GpuFrames {
+            ls,
             gpu,
             n,
             nf,

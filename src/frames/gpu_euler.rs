@@ -199,6 +199,9 @@ impl FrameModel {
             pad1: 0,
             pad2: 0,
         };
+        if let Some(ls) = g.ls.as_mut() {
+            ls.set_h(&g.gpu, h as f32);
+        }
         if g.euler_last != Some(ep) {
             write(&g.gpu, &g.euler_params, &[ep]);
             write(
@@ -402,6 +405,12 @@ impl FrameModel {
                 }
             }
         };
+        // Affine / quadratic frames with the line search: position-space
+        // Newton (the CPU's `frames/newton.rs`), each solve's direction
+        // searched on the device (`gpu_linesearch`).
+        let ls =
+            g.ls.as_ref()
+                .filter(|_| newton > 1 && self.params.newton_line_search && contact.is_none());
         let mut r = solve(&mut rec, &mut |enc| {
             if newton > 1 {
                 enc.copy_buffer_to_buffer(&g.frames, 0, &g.frames0, 0, bytes);
@@ -409,12 +418,25 @@ impl FrameModel {
             }
             linearise(enc, &g.lift_vel, false);
             GpuFrames::pass(enc, &g.rhs, g.nf);
+            if let Some(ls) = ls {
+                ls.encode_reset(g, enc);
+            }
         })?;
         // Further iterations re-linearise at q0 + h v (Newton on the backward
         // Euler residual, as the CPU's `newton_steps`; a fixed count here, the
         // CPU also stops early on a small increment).
         let mut iterations = r.iterations;
         for it in 1..newton {
+            if let Some(ls) = ls {
+                r = solve(&mut rec, &mut |enc| {
+                    ls.encode_search(g, enc);
+                    ls.encode_begin(g, enc);
+                    linearise(enc, &g.lift_trial, true);
+                    GpuFrames::pass(enc, &g.residual, g.nf);
+                })?;
+                iterations += r.iterations;
+                continue;
+            }
             r = solve(&mut rec, &mut |enc| {
                 if it == 1 {
                     let vb = (g.nf * g.ndof * 4) as u64;
@@ -432,7 +454,10 @@ impl FrameModel {
             Some(e) => e,
             None => own.insert(g.gpu.device.create_command_encoder(&Default::default())),
         };
-        if newton > 1 {
+        if let Some(ls) = ls {
+            ls.encode_search(g, enc);
+            ls.encode_finish(g, enc);
+        } else if newton > 1 {
             // v = v_trial + dv; back to q0; integrate with a zero increment.
             GpuFrames::pass(enc, &g.accumulate, g.nf);
             enc.copy_buffer_to_buffer(&g.frames0, 0, &g.frames, 0, bytes);
@@ -441,7 +466,9 @@ impl FrameModel {
             enc.copy_buffer_to_buffer(&g.vtrial, 0, &g.vel, 0, vb);
             enc.clear_buffer(g.solver.solution(), 0, None);
         }
-        GpuFrames::pass(enc, &g.integrate, g.nf);
+        if ls.is_none() {
+            GpuFrames::pass(enc, &g.integrate, g.nf);
+        }
         for (_, gs) in &self.meshes {
             if let Some(s) = gs {
                 s.encode(self, enc);

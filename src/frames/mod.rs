@@ -22,6 +22,7 @@ pub mod enhanced;
 pub mod gpu;
 pub mod gpu_enhanced;
 pub mod gpu_euler;
+pub mod gpu_linesearch;
 pub mod integration;
 pub mod linalg;
 pub mod mapping;
