@@ -9,15 +9,12 @@
 //! --test stability_long -- --nocapture` runs the 2000-step runs the issue
 //! asks for, CPU and GPU (hours on a software adapter).
 //!
-//! The combined hard case does not pass yet (ignored, with its figures):
-//! on the CPU the energy rises by 5.8% of its scale at contrast 1e9 and 36%
-//! at 1e13 in 20 steps. Newton's tolerance is not the cause (1e-9 gives the
-//! same energies as 1e-3). A suspect is the rotating update
-//! (`rotating_update` turns the frames' rates with them, so the minimised
-//! potential is not that of the linear update its gradient assumes), but
-//! with it off the bar did not move at all (energy constant), a symptom of
-//! its own not yet explained. The GPU's fixed full Newton steps diverge
-//! (+2.05 J in 6 steps, 4000 CG iterations per step).
+//! The combined hard case: the CPU passes (issue #13 item 5; cause and fix
+//! in docs/bench/frames_accuracy.md, "Energy in the combined hard case").
+//! The GPU test stays ignored: its f32 state cannot resolve the 1e14 Pa
+//! third (|F_gpu − F_host| ≈ 2e-7 reads up to 7e-4 J, 16% of the energy
+//! scale, off), so its line search, on the device's energy, ends steps whose
+//! f64 energy rose by 14% of the scale (was a divergence, +2.05 J).
 
 mod common;
 use voxframe::bench::stability::ENERGY_TOL;
@@ -89,7 +86,7 @@ fn combined_hard_case_cpu() {
 }
 
 #[test]
-#[ignore = "fails: GPU fixed Newton diverges, +2.05 J in 6 steps (issue #13 item 5, open)"]
+#[ignore = "fails: f32 cannot resolve the 1e14 Pa third, energy rises 14% of its scale in 6 steps (issue #13 item 5, open)"]
 fn combined_hard_case_gpu() {
     let Some(g) = common::gpu() else { return };
     let s = sl::combined_hard(1e9, 20).unwrap();

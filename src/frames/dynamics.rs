@@ -10,7 +10,9 @@
 //! With `newton_steps > 1` the CPU iterates to the backward Euler step
 //! ([`FrameModel::step`]); on the demo steak (200 steps, CPU) the largest
 //! energy rise fell from 0.72 J (linearised step) to 0.06 J (Newton, 20
-//! iterations at most, line search), the total falling to −2.15 J.
+//! iterations at most, line search), the total falling to −2.15 J; Newton
+//! in position space with chord velocities made it (and the combined hard
+//! case) dissipative (docs/bench/frames_accuracy.md).
 //!
 //! Static mode: Newton on `f(q) + s·f_ext = 0` with the same CG
 //! (`K_s Δq = f + s f_ext`), backtracking when the residual grows, over
@@ -190,10 +192,11 @@ impl FrameModel {
 
     /// One implicit Euler step. The first solve is the linearly implicit
     /// eq. 5.5 at the start state; with `newton_steps > 1` (CPU) Newton then
-    /// minimises the step's incremental potential
-    /// ([`Self::incremental_potential`]) with a backtracking line search,
-    /// until the residual falls below `newton_tolerance` of the first
-    /// right-hand side (`frames/newton.rs`). Direct solves keep their
+    /// minimises the step's incremental potential over the end state with a
+    /// backtracking, energy-safeguarded line search along the rotating
+    /// update, the step's velocity being the chord `(x₁ − x₀)/h`, until the
+    /// residual falls below `newton_tolerance` of its scale
+    /// (`frames/newton.rs`). Direct solves keep their
     /// factorisation across iterations and steps while it converges fast:
     /// the demo steak's Newton takes 0.17 factorisations per step (was 2). Its minimiser is the backward Euler step, which does
     /// not add energy; undamped full Newton steps near the stiff bone of the

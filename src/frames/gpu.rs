@@ -32,8 +32,11 @@
 //! host reads its residual every 8 iterations), then one submission for the
 //! integration and the skinning of attached meshes. The state stays on the
 //! GPU: call [`FrameModel::sync`] to read it back. `newton_steps > 1` re-
-//! linearises at `q0 + h v` that many times in all (a fixed count: the CPU
-//! also stops early on a small increment). Other differences from the CPU
+//! linearises that many times in all (a fixed count: the CPU also stops
+//! early on a small residual); for affine / quadratic frames with the line
+//! search, as position-space Newton with each direction searched on the
+//! device ([`super::gpu_linesearch`]), otherwise at `q0 + h v` with full
+//! steps. Other differences from the CPU
 //! step: the block-Jacobi preconditioner uses the rest-state stiffness blocks
 //! (constant) with the current mass blocks, and the per-sample polar rotations
 //! keep their trial-state warm start.
