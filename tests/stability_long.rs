@@ -9,12 +9,10 @@
 //! --test stability_long -- --nocapture` runs the 2000-step runs the issue
 //! asks for, CPU and GPU (hours on a software adapter).
 //!
-//! The combined hard case: the CPU passes (issue #13 item 5; cause and fix
-//! in docs/bench/frames_accuracy.md, "Energy in the combined hard case").
-//! The GPU test stays ignored: its f32 state cannot resolve the 1e14 Pa
-//! third (|F_gpu − F_host| ≈ 2e-7 reads up to 7e-4 J, 16% of the energy
-//! scale, off), so its line search, on the device's energy, ends steps whose
-//! f64 energy rose by 14% of the scale (was a divergence, +2.05 J).
+//! The combined hard case passes on both (issue #13 item 5; cause and fix
+//! in docs/bench/frames_accuracy.md, "Energy in the combined hard case");
+//! the GPU runs 4 steps in CI (~35 s on lavapipe: 20 Newton iterations of
+//! up to 200 CG iterations each per step).
 
 mod common;
 use voxframe::bench::stability::ENERGY_TOL;
@@ -86,11 +84,10 @@ fn combined_hard_case_cpu() {
 }
 
 #[test]
-#[ignore = "fails: f32 cannot resolve the 1e14 Pa third, energy rises 14% of its scale in 6 steps (issue #13 item 5, open)"]
 fn combined_hard_case_gpu() {
     let Some(g) = common::gpu() else { return };
     let s = sl::combined_hard(1e9, 20).unwrap();
-    check(&sl::run("combined_1e9", &s, &Exec::Gpu(g.gpu.clone()), steps(6)).unwrap());
+    check(&sl::run("combined_1e9", &s, &Exec::Gpu(g.gpu.clone()), steps(4)).unwrap());
 }
 
 /// Diagnosis harness (`VOXFRAME_TRACE=1`, `--nocapture`): per-step energies

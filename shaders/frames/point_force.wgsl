@@ -26,8 +26,9 @@ struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32,
 @group(0) @binding(8) var<storage, read_write> energy: array<f32>;
 // Enhanced strain: the compatible strain per sample (column-major 3x3).
 @group(0) @binding(9) var<storage, read_write> eas_eps: array<f32>;
-// Linear blending: the rest A-form (as uploaded) and each sample's rest
-// F_bar = sum_j A_bar_j G_j (column-major, summed in f64 on the host).
+// Linear blending: the rest A-form (as uploaded) and each sample's
+// F_bar - I, F_bar = sum_j A_bar_j G_j (column-major, summed in f64 on the
+// host).
 @group(0) @binding(10) var<storage, read> frest: array<f32>;
 @group(0) @binding(11) var<storage, read> fbar: array<f32>;
 
@@ -82,10 +83,10 @@ fn ddot(a: mat3x3<f32>, b: mat3x3<f32>) -> f32 {
 }
 
 // ---- mapping: linear blend skinning, F = sum_j A_j G_j ----
-// Summed as F_bar + sum_j (A_j - A_bar_j) G_j: the frame origins times the
-// weight gradients cancel to ~1 from terms ~10, which f32 rounded to
-// |dF| ~ 1e-6 (a 1e14 Pa part then reads 1e-3 J off); the displacement's
-// terms are ~10x smaller.
+// Returns H = F - I summed as (F_bar - I) + sum_j (A_j - A_bar_j) G_j: the
+// frame origins times the weight gradients cancel to ~1 from terms ~10,
+// which f32 rounded to |dF| ~ 1e-6 (a 1e14 Pa part then reads 1e-3 J off);
+// the displacement's terms are ~10x smaller, and the strains below take H.
 fn mapping_linear(s: u32) -> mat3x3<f32> {
     let d = prm.d;
     let nd = 3u * d;
@@ -120,6 +121,20 @@ fn load_pstate(s: u32, o: u32) -> mat3x3<f32> {
 
 // ---- strain measure (strain.rs) ----
 struct Strain { f: mat3x3<f32>, r: mat3x3<f32>, eps: mat3x3<f32>, j: f32 }
+
+// From H = F - I (and the rotation's quaternion q): corotational
+// eps = sym(R^T H) + (sym(R) - I) with sym(R) - I = 2 (v v^T - |v|^2 I),
+// v = q.xyz; Green-Lagrange eps = (H + H^T + H^T H) / 2. Neither subtracts I
+// from a sum ~1, so a near-rigid part's strain is not buried in f32 rounding.
+fn strain_eval_h(f: mat3x3<f32>, h: mat3x3<f32>, r: mat3x3<f32>, q: vec4<f32>) -> Strain {
+    if (prm.strain == 1u) {
+        let v = q.xyz;
+        let vv = mat3x3<f32>(v * v.x, v * v.y, v * v.z);
+        let eps = sym(transpose(r) * h) + (vv - ident() * dot(v, v)) * 2.0;
+        return Strain(f, r, eps, determinant(ident() + eps));
+    }
+    return Strain(f, ident(), (h + transpose(h) + transpose(h) * h) * 0.5, determinant(f));
+}
 
 fn strain_eval(f: mat3x3<f32>, r: mat3x3<f32>) -> Strain {
     if (prm.strain == 1u) {
@@ -210,17 +225,19 @@ fn law_stress(st: Strain, m0: vec4<f32>, m1: vec4<f32>) -> mat3x3<f32> {
 fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let s = gid.x + gid.y * nwg.x * 64u;
     if (s >= prm.n) { return; }
-    var f: mat3x3<f32>;
-    if (prm.dq == 1u) { f = load_pstate(s, 0u); } else { f = mapping_linear(s); }
+    var hm: mat3x3<f32>;
+    if (prm.dq == 1u) { hm = load_pstate(s, 0u) - ident(); } else { hm = mapping_linear(s); }
+    let f = hm + ident();
     let m0 = mat[2u * s];
     let m1 = mat[2u * s + 1u];
     var r = ident();
+    var q = vec4<f32>(0.0, 0.0, 0.0, 1.0);
     if (prm.strain == 1u) {
-        let q = extract_rotation(f, rot[s], prm.iters);
+        q = extract_rotation(f, rot[s], prm.iters);
         rot[s] = q;
         r = quat_mat(q);
     }
-    let st = strain_eval(f, r);
+    let st = strain_eval_h(f, hm, r, q);
     if (prm.eas == 1u) {
         for (var c = 0u; c < 3u; c++) {
             for (var k = 0u; k < 3u; k++) {

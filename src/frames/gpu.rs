@@ -241,9 +241,10 @@ pub fn supported(m: &FrameModel) -> Result<()> {
 }
 
 /// The rest A-form as the device holds it (f32) and each sample's
-/// `F̄ = Σ_j Ā_j G_j` summed in f64 from it (column-major; identity for
+/// `F̄ − I`, `F̄ = Σ_j Ā_j G_j` summed in f64 from it (column-major; zero for
 /// dual quaternions, whose kernel maps `F` itself): `point_force.wgsl` sums
-/// `F̄ + Σ_j (A_j − Ā_j) G_j`, so f32 rounds the displacement's terms only.
+/// `H = F − I = (F̄ − I) + Σ_j (A_j − Ā_j) G_j`, so f32 rounds the
+/// displacement's terms only, and takes the strain from `H`.
 fn rest_mapping(m: &FrameModel, k: usize, nd: usize) -> (Vec<f32>, Vec<f32>) {
     let rest: Vec<f32> = m.build_rest_a().iter().map(|v| *v as f32).collect();
     let d = nd / 3;
@@ -266,8 +267,8 @@ fn rest_mapping(m: &FrameModel, k: usize, nd: usize) -> (Vec<f32>, Vec<f32>) {
                 }
             }
         }
-        for (dst, v) in fbar[9 * s..9 * s + 9].iter_mut().zip(f) {
-            *dst = v as f32;
+        for (k, (dst, v)) in fbar[9 * s..9 * s + 9].iter_mut().zip(f).enumerate() {
+            *dst = (v - if k % 4 == 0 { 1.0 } else { 0.0 }) as f32;
         }
     }
     (rest, fbar)
