@@ -32,8 +32,11 @@
 //! host reads its residual every 8 iterations), then one submission for the
 //! integration and the skinning of attached meshes. The state stays on the
 //! GPU: call [`FrameModel::sync`] to read it back. `newton_steps > 1` re-
-//! linearises at `q0 + h v` that many times in all (a fixed count: the CPU
-//! also stops early on a small increment). Other differences from the CPU
+//! linearises that many times in all (a fixed count: the CPU also stops
+//! early on a small residual); for affine / quadratic frames with the line
+//! search, as position-space Newton with each direction searched on the
+//! device ([`super::gpu_linesearch`]), otherwise at `q0 + h v` with full
+//! steps. Other differences from the CPU
 //! step: the block-Jacobi preconditioner uses the rest-state stiffness blocks
 //! (constant) with the current mass blocks, and the per-sample polar rotations
 //! keep their trial-state warm start.
@@ -195,6 +198,8 @@ pub struct GpuFrames {
     /// The step's penalty terms (built at the first contact; targets: the
     /// force pass at the start velocity, then at the trial velocity).
     pub(super) contact: Option<crate::solve::GpuContact>,
+    /// Position-space Newton's line search (affine / quadratic frames).
+    pub(super) ls: Option<super::gpu_linesearch::GpuLineSearch>,
 }
 
 impl crate::solve::GpuOperator for GpuFrames {
@@ -233,6 +238,40 @@ pub fn supported(m: &FrameModel) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+/// The rest A-form as the device holds it (f32) and each sample's
+/// `F̄ − I`, `F̄ = Σ_j Ā_j G_j` summed in f64 from it (column-major; zero for
+/// dual quaternions, whose kernel maps `F` itself): `point_force.wgsl` sums
+/// `H = F − I = (F̄ − I) + Σ_j (A_j − Ā_j) G_j`, so f32 rounds the
+/// displacement's terms only, and takes the strain from `H`.
+fn rest_mapping(m: &FrameModel, k: usize, nd: usize) -> (Vec<f32>, Vec<f32>) {
+    let rest: Vec<f32> = m.build_rest_a().iter().map(|v| *v as f32).collect();
+    let d = nd / 3;
+    let n = m.samples.samples.len();
+    let mut fbar = vec![0f32; 9 * n.max(1)];
+    for (s, smp) in m.samples.samples.iter().enumerate() {
+        let mut f = [0f64; 9];
+        if m.params.blending == Blending::DualQuaternion || m.g.is_empty() {
+            f = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        } else {
+            for (j, &(fr, _, _)) in smp.influences.iter().enumerate().take(k) {
+                let g = &m.g[s][j];
+                for col in 0..3 {
+                    for r in 0..3 {
+                        for c in 0..d {
+                            f[col * 3 + r] +=
+                                rest[fr as usize * nd + r * d + c] as f64 * g[c * 3 + col];
+                        }
+                    }
+                }
+            }
+        }
+        for (k, (dst, v)) in fbar[9 * s..9 * s + 9].iter_mut().zip(f).enumerate() {
+            *dst = (v - if k % 4 == 0 { 1.0 } else { 0.0 }) as f32;
+        }
+    }
+    (rest, fbar)
 }
 
 pub(super) fn v4(v: DVec3, w: f64) -> [f32; 4] {
@@ -379,6 +418,9 @@ impl GpuFrames {
             None
         };
         let force = {
+            let (frest, fbar) = rest_mapping(m, k, nd);
+            let frest_b = storage(&gpu, "frames rest A", &frest);
+            let fbar_b = storage(&gpu, "sample rest F", &fbar);
             let p = gpu.pipeline(&POINT_FORCE, "forces")?;
             let bg = bind(
                 &gpu,
@@ -386,7 +428,7 @@ impl GpuFrames {
                 0,
                 &[
                     &params, &frames, &mat_b, &slots_b, &gmat_b, &rot_b, &pstate, &contrib,
-                    &energy, &eas_eps,
+                    &energy, &eas_eps, &frest_b, &fbar_b,
                 ],
             );
             (p, bg)
@@ -602,7 +644,29 @@ impl GpuFrames {
                 (13, solver.solution()),
             ],
         )?;
+        let ls = if kind == 0 {
+            Some(super::gpu_linesearch::GpuLineSearch::new(
+                &gpu,
+                nf,
+                nd,
+                super::gpu_linesearch::LsBuffers {
+                    euler_params: &euler_params,
+                    frames: &frames,
+                    vel: &vel,
+                    fixed: &fixed_b,
+                    fx: &fx,
+                    vtrial: &vtrial,
+                    mass: &mass,
+                    dv: solver.solution(),
+                    frames0: &frames0,
+                    energy: &energy,
+                },
+            )?)
+        } else {
+            None
+        };
         Ok(GpuFrames {
+            ls,
             gpu,
             n,
             nf,
