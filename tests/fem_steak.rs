@@ -5,9 +5,12 @@
 //! Level 2 plane hats gave −17.3 mm at `bottom_right` (level 0: −2.83 mm,
 //! level 1: −2.89 mm) and the bone cross bar's tip sagged 13 mm (level 0:
 //! 0.002 mm): the incompatible modes hinged the stiff bar at every cell face
-//! (`coarse::MAX_MODE_CONTRAST`). Bounds: level 2 within [0.5, 1.5] × level 0
-//! at `bottom_right` (trilinear level-2 cells lock to 0.57 ×, level 1 is
-//! 1.02 ×; 6.1 × was the mechanism), and the bar tip under 0.1 mm.
+//! (`coarse::MAX_MODE_CONTRAST`). Cells over that contrast kept the trilinear
+//! prolongation (level 2 0.63 ×, level 3 0.36 × level 0 at `bottom_right`);
+//! they are now condensed from their fine voxels (`fem::condensed`).
+//! Bounds at `bottom_right`: level 2 within [0.7, 1.5] × level 0 and level 3
+//! within [0.5, 1.5] × (both fail with the trilinear mixed cells; level 1 is
+//! 1.02 ×; 6.1 × was the mechanism), and the level-2 bar tip under 0.1 mm.
 
 use std::process::Command;
 
@@ -43,19 +46,26 @@ fn last_y(r: &serde_json::Value, probe: &str) -> f64 {
 
 #[test]
 fn steak_level2_plane_hats_near_level0() {
-    let (r0, r2) = (run(0), run(2));
+    let (r0, r2, r3) = (run(0), run(2), run(3));
     let (b0, b2) = (last_y(&r0, "bottom_right"), last_y(&r2, "bottom_right"));
+    let b3 = last_y(&r3, "bottom_right");
     let tip = last_y(&r2, "bartip");
     eprintln!(
-        "bottom_right y: level 0 {:.3} mm, level 2 {:.3} mm ({:.2}x); bar tip {:.4} mm",
+        "bottom_right y: level 0 {:.3} mm, level 2 {:.3} mm ({:.3}x), level 3 {:.3} mm ({:.3}x); bar tip {:.4} mm",
         1e3 * b0,
         1e3 * b2,
         b2 / b0,
+        1e3 * b3,
+        b3 / b0,
         1e3 * tip
     );
     assert!(
-        b0 < 0.0 && (0.5..1.5).contains(&(b2 / b0)),
+        b0 < 0.0 && (0.7..1.5).contains(&(b2 / b0)),
         "level 2 {b2} vs level 0 {b0}"
+    );
+    assert!(
+        (0.5..1.5).contains(&(b3 / b0)),
+        "level 3 {b3} vs level 0 {b0}"
     );
     assert!(tip.abs() < 1e-4, "bone cross bar tip {tip} m");
 }

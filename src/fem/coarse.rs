@@ -92,6 +92,9 @@ pub(crate) struct Cell<'a> {
     pub cell: [usize; 3],
     pub level: u32,
     pub anchor: [usize; 3],
+    /// Fine lattice nodes a clamp holds ([`super::model::pinned_nodes`]):
+    /// mixed cells keep them on the corner field ([`super::condensed`]).
+    pub pinned: &'a std::collections::HashSet<[usize; 3]>,
 }
 
 /// The element's stiffness over corners and modes, before condensation.
@@ -105,28 +108,41 @@ struct System {
 }
 
 /// Stiffness (24×24, added into `kout`) and lumped corner masses (added into
-/// `mout`) of the level-`level` element at `cell` holding `voxels`.
-// The element's voxels, cell, level, anchor and kind, and the two outputs.
-#[allow(clippy::too_many_arguments)]
+/// `mout`) of the level-`at.level` element at `at.cell` holding `at.voxels`.
 pub(crate) fn element_matrices(
     mat: &Material,
     grid: &VoxelGrid,
-    voxels: &[u32],
-    cell: [usize; 3],
-    level: u32,
-    anchor: [usize; 3],
+    at: &Cell,
     kind: CoarseElement,
     kout: &mut [f64],
     mout: &mut [f64; 8],
 ) {
-    let at = Cell {
-        voxels,
-        cell,
-        level,
-        anchor,
-    };
-    let mut sys = system(mat, grid, &at, kind, Some(mout));
+    if let Some(policy) = mixed_policy(mat, at, kind) {
+        let sys = system(mat, grid, at, CoarseElement::Trilinear, Some(mout));
+        if super::condensed::element(mat, grid, at, policy, kout) {
+            return;
+        }
+        let mut big = sys.big;
+        condense_modes(&mut big, sys.w, kout);
+        return;
+    }
+    let mut sys = system(mat, grid, at, kind, Some(mout));
     condense_modes(&mut sys.big, sys.w, kout);
+}
+
+/// The policy of the fine space where the cell is condensed from its fine
+/// voxels ([`super::condensed`]): cells over [`MAX_MODE_CONTRAST`] with
+/// incompatible modes requested. `Shared` measured best on the steak
+/// (docs/bench/hexfem_coarse.md).
+fn mixed_policy(
+    mat: &Material,
+    at: &Cell,
+    kind: CoarseElement,
+) -> Option<super::condensed::Policy> {
+    if kind == CoarseElement::Trilinear || cell_contrast(mat, at.voxels) <= MAX_MODE_CONTRAST {
+        return None;
+    }
+    Some(super::condensed::Policy::Shared)
 }
 
 /// The fine displacement at `p` (a point of voxel `v`, in the element's
@@ -145,6 +161,9 @@ pub(crate) fn recover(
     v: usize,
     p: [f64; 3],
 ) -> [f64; 3] {
+    if let Some(policy) = mixed_policy(mat, at, kind) {
+        return super::condensed::recover(mat, grid, at, policy, wc, v, p).unwrap_or([0.0; 3]);
+    }
     let sys = system(mat, grid, at, kind, None);
     let (w, nm) = (sys.w, sys.w - 24);
     if nm == 0 {

@@ -69,6 +69,7 @@ impl HexModel {
         let mut mass = vec![[0.0; 8]; ne];
         let mut kv = vec![0.0; 576];
         let anchor = top.anchor;
+        let pinned = super::model::pinned_nodes(&self.grid, &self.params.fixed);
         let mut add_voxel = |v: usize,
                              cell: [usize; 3],
                              sign: f64,
@@ -108,19 +109,15 @@ impl HexModel {
                     .collect();
                 if self.params.coarse != CoarseElement::Trilinear && level > 0 {
                     // Condensed bubbles are not additive over voxels: afresh.
-                    let (vox, cell) = (&el.voxels, el.cell);
                     let (mat, g, kind) = (&self.material, &self.grid, self.params.coarse);
-                    coarse::element_matrices(
-                        mat,
-                        g,
-                        vox,
-                        cell,
+                    let at = coarse::Cell {
+                        voxels: &el.voxels,
+                        cell: el.cell,
                         level,
                         anchor,
-                        kind,
-                        ko,
-                        &mut mass[e],
-                    );
+                        pinned: &pinned,
+                    };
+                    coarse::element_matrices(mat, g, &at, kind, ko, &mut mass[e]);
                 } else if lost.len() <= el.voxels.len() {
                     ko.copy_from_slice(&old_k[o * 576..(o + 1) * 576]);
                     mass[e] = old_m[o];

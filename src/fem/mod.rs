@@ -58,6 +58,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod coarse;
+pub(crate) mod condensed;
 pub mod cutting;
 pub mod direct;
 pub mod dynamics;

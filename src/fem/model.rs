@@ -9,6 +9,7 @@ use super::topology::{self, Topology};
 use crate::error::{Error, Result};
 use crate::solve::Mechanical;
 use crate::voxel::VoxelGrid;
+use std::collections::HashSet;
 
 /// Constitutive law.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -142,6 +143,7 @@ pub(crate) fn condense(
     grid: &VoxelGrid,
     levels: &[Topology],
     kind: CoarseElement,
+    fixed: &[Region],
 ) -> LevelMatrices {
     let l0 = &levels[0];
     if levels.len() > 1 && kind != CoarseElement::Trilinear {
@@ -150,10 +152,17 @@ pub(crate) fn condense(
             stiffness: vec![0.0; top.elements.len() * 576],
             mass: vec![[0.0; 8]; top.elements.len()],
         };
+        let pinned = pinned_nodes(grid, fixed);
         for (e, el) in top.elements.iter().enumerate() {
             let k = &mut m.stiffness[e * 576..(e + 1) * 576];
-            let (cell, l, a) = (el.cell, top.level, top.anchor);
-            coarse::element_matrices(mat, grid, &el.voxels, cell, l, a, kind, k, &mut m.mass[e]);
+            let at = coarse::Cell {
+                voxels: &el.voxels,
+                cell: el.cell,
+                level: top.level,
+                anchor: top.anchor,
+                pinned: &pinned,
+            };
+            coarse::element_matrices(mat, grid, &at, kind, k, &mut m.mass[e]);
         }
         return m;
     }
@@ -223,6 +232,40 @@ pub(crate) fn voxel_interpolation(
 ) -> [[f64; 8]; 8] {
     let o = topology::cell_offset(grid, v, cell, level, anchor);
     hex::interpolation(o, 1usize << level)
+}
+
+/// The fine lattice nodes (grid lattice coordinates) that the fixed regions
+/// name: a box's nodes inside it, a voxel's eight, a node list's own.
+pub(crate) fn pinned_nodes(grid: &VoxelGrid, fixed: &[Region]) -> HashSet<[usize; 3]> {
+    let mut out = HashSet::new();
+    for r in fixed {
+        match r {
+            Region::Nodes(list) => out.extend(list.iter().copied()),
+            Region::Voxels(list) => {
+                for &v in list.iter().filter(|&&v| v < grid.len()) {
+                    let c = grid.coords(v);
+                    for k in 0..8 {
+                        let q = hex::corner(k).map(|x| x as usize);
+                        out.insert([c[0] + q[0], c[1] + q[1], c[2] + q[2]]);
+                    }
+                }
+            }
+            Region::Box { min, max } => {
+                let (o, h, tol) = (grid.origin, grid.spacing, 1e-9);
+                let lo = [0, 1, 2].map(|a| ((min[a] - o[a]) / h - tol).ceil().max(0.0) as usize);
+                let hi = [0, 1, 2]
+                    .map(|a| (((max[a] - o[a]) / h + tol).floor()).min(grid.dims[a] as f64) as i64);
+                for z in lo[2] as i64..=hi[2] {
+                    for y in lo[1] as i64..=hi[1] {
+                        for x in lo[0] as i64..=hi[0] {
+                            out.insert([x as usize, y as usize, z as usize]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    out
 }
 
 /// The fine lattice plane per axis where the first fixed region ends inside
@@ -345,7 +388,7 @@ impl HexModel {
         let material = Material::new(grid);
         let anchor = topology::anchor_for(clamp_plane(grid, &params.fixed), params.levels);
         let levels = topology::hierarchy_anchored(grid, params.levels, anchor);
-        let matrices = condense(&material, grid, &levels, params.coarse);
+        let matrices = condense(&material, grid, &levels, params.coarse, &params.fixed);
         let mut m = HexModel {
             params: params.clone(),
             grid: grid.clone(),
@@ -704,11 +747,13 @@ impl HexModel {
             let x = self.local_positions(e, &self.u);
             let r = hex::polar_rotation(&hex::centre_gradient(&x, self.size));
             let wc = self.unrotated_offsets(&x, &r);
+            let pinned = pinned_nodes(&self.grid, &self.params.fixed);
             let at = coarse::Cell {
                 voxels: &el.voxels,
                 cell: el.cell,
                 level: top.level,
                 anchor: top.anchor,
+                pinned: &pinned,
             };
             let loc = coarse::recover(
                 &self.material,
