@@ -34,8 +34,10 @@
 //!   zero modes), so it is positive semi-definite and annihilates them too;
 //!   and it is softer than the trilinear cell (`K_tri − K ⪰ 0`).
 //! - **Heterogeneous cells**: the voxels' own Lamé parameters enter `K_v`;
-//!   a cell whose contrast exceeds [`MAX_MODE_CONTRAST`] keeps the trilinear
-//!   prolongation (the modes hinged a stiff phase at the cell faces).
+//!   a cell whose contrast exceeds [`MAX_MODE_CONTRAST`] gets no modes (they
+//!   hinged a stiff phase at the cell faces): it is condensed from its fine
+//!   voxels instead ([`super::condensed`]), trilinear where that cannot tie
+//!   its corners.
 //!
 //! The default. On the contrast-1e6 thin plate of `tests/fem_plate.rs` at
 //! level 3 (2 mm of material in 8 mm cells) the static Newton stalled at a
@@ -95,6 +97,10 @@ pub(crate) struct Cell<'a> {
     /// Fine lattice nodes a clamp holds ([`super::model::pinned_nodes`]):
     /// mixed cells keep them on the corner field ([`super::condensed`]).
     pub pinned: &'a std::collections::HashSet<[usize; 3]>,
+    /// Forces at fine nodes of the element (local lattice `0..=2^level`, the
+    /// element's rotated frame), which the recovery's back-substitution
+    /// takes as the condensed DOFs' loads ([`recover`]); empty for matrices.
+    pub loads: &'a [([usize; 3], [f64; 3])],
 }
 
 /// The element's stiffness over corners and modes, before condensation.
@@ -169,16 +175,44 @@ pub(crate) fn recover(
     if nm == 0 {
         return [0.0; 3];
     }
-    // K_mm α = −K_mc wc by Gauss-Jordan, dropping pivots as condense_modes does.
-    let mut a: Vec<f64> = (0..nm * nm)
-        .map(|i| sys.big[(24 + i / nm) * w + 24 + i % nm])
-        .collect();
+    let n = 1usize << at.level;
+    let m1 = sys.modes.len();
+    // K_mm α = −K_mc wc (the modes carry no load, see `node_map`).
     let mut b: Vec<f64> = (0..nm)
         .map(|i| {
             -(0..24)
                 .map(|c| sys.big[(24 + i) * w + c] * wc[c])
                 .sum::<f64>()
         })
+        .collect();
+    mode_solve(&sys, std::slice::from_mut(&mut b));
+    let alpha = b;
+    // ψ_s(p) = φ_s(p) − g_s p_d, φ linear along axis d inside voxel v.
+    let o = super::topology::cell_offset(grid, v, at.cell, at.level, at.anchor);
+    let h = grid.spacing;
+    let c0 = grid.coords(v);
+    let t = [0, 1, 2].map(|d| ((p[d] - grid.origin[d]) / h - c0[d] as f64).clamp(0.0, 1.0));
+    let mut out = [0.0; 3];
+    for d in 0..3 {
+        let pd = (o[d] as f64 + t[d]) / n as f64;
+        for (r, f) in sys.modes.iter().enumerate() {
+            let s = d * m1 + r;
+            let phi = f[o[d]] * (1.0 - t[d]) + f[o[d] + 1] * t[d];
+            let psi = phi - sys.g[s] * pd;
+            for (k, x) in out.iter_mut().enumerate() {
+                *x += psi * alpha[3 * s + k];
+            }
+        }
+    }
+    out
+}
+
+/// `K_mm⁺ b` for each right-hand side `b` (in place), by Gauss-Jordan,
+/// dropping pivots as [`condense_modes`] does.
+fn mode_solve(sys: &System, rhs: &mut [Vec<f64>]) {
+    let (w, nm) = (sys.w, sys.w - 24);
+    let mut a: Vec<f64> = (0..nm * nm)
+        .map(|i| sys.big[(24 + i / nm) * w + 24 + i % nm])
         .collect();
     let diag: Vec<f64> = (0..nm).map(|i| a[i * nm + i]).collect();
     // A mode the Taylor shift makes constant on every voxel of the element
@@ -190,7 +224,6 @@ pub(crate) fn recover(
     // keeps them: there their round-off enters only as a product of two
     // round-offs over one.
     let scale = (0..w).map(|i| sys.big[i * w + i]).fold(0.0, f64::max);
-    let mut alpha = vec![0.0; nm];
     let mut used = vec![false; nm];
     for i in 0..nm {
         let piv = a[i * nm + i];
@@ -209,38 +242,57 @@ pub(crate) fn recover(
             for c in 0..nm {
                 a[r * nm + c] -= f * a[i * nm + c];
             }
-            b[r] -= f * b[i];
-        }
-    }
-    for i in 0..nm {
-        if used[i] {
-            alpha[i] = b[i] / a[i * nm + i];
-        }
-    }
-    // ψ_s(p) = φ_s(p) − g_s p_d, φ linear along axis d inside voxel v.
-    let n = 1usize << at.level;
-    let o = super::topology::cell_offset(grid, v, at.cell, at.level, at.anchor);
-    let h = grid.spacing;
-    let c0 = grid.coords(v);
-    let t = [0, 1, 2].map(|d| ((p[d] - grid.origin[d]) / h - c0[d] as f64).clamp(0.0, 1.0));
-    let m1 = sys.modes.len();
-    let mut out = [0.0; 3];
-    for d in 0..3 {
-        let pd = (o[d] as f64 + t[d]) / n as f64;
-        for (r, f) in sys.modes.iter().enumerate() {
-            let s = d * m1 + r;
-            let phi = f[o[d]] * (1.0 - t[d]) + f[o[d] + 1] * t[d];
-            let psi = phi - sys.g[s] * pd;
-            for (k, x) in out.iter_mut().enumerate() {
-                *x += psi * alpha[3 * s + k];
+            for b in rhs.iter_mut() {
+                b[r] -= f * b[i];
             }
         }
+    }
+    for b in rhs.iter_mut() {
+        for i in 0..nm {
+            b[i] = if used[i] { b[i] / a[i * nm + i] } else { 0.0 };
+        }
+    }
+}
+
+/// The displacement of the element's fine nodes `nodes` (local lattice) as
+/// linear maps of its corner vector (3×24, row = component). A force `f`
+/// there does the work of the corner forces `Pᵀ f`. On a mixed cell
+/// ([`super::condensed`]) the free fine nodes are real DOFs and `P` is the
+/// static condensation's back-substitution (its consistent load). The plane
+/// hats are incompatible modes, loaded through the corner field only
+/// (Taylor et al.): a load on them breaks the patch test (tried: the
+/// three-material bar's level 1 went from 1e-11 to 5e-4, the plate's level 3
+/// from 5 % to 61 %).
+pub(crate) fn node_map(
+    mat: &Material,
+    grid: &VoxelGrid,
+    at: &Cell,
+    kind: CoarseElement,
+    nodes: &[[usize; 3]],
+) -> Vec<[[f64; 24]; 3]> {
+    let n = 1usize << at.level;
+    let mut out: Vec<[[f64; 24]; 3]> = nodes
+        .iter()
+        .map(|o| {
+            let wt = hex::weights(o.map(|x| x as f64 / n as f64));
+            let mut p = [[0.0; 24]; 3];
+            for k in 0..8 {
+                for a in 0..3 {
+                    p[a][3 * k + a] = wt[k];
+                }
+            }
+            p
+        })
+        .collect();
+    if let Some(policy) = mixed_policy(mat, at, kind) {
+        super::condensed::node_map(mat, grid, at, policy, nodes, &mut out);
+        return out;
     }
     out
 }
 
-/// Shear-modulus contrast (largest over smallest) above which a cell keeps
-/// the trilinear prolongation only. The modes are incompatible: they are not
+/// Shear-modulus contrast (largest over smallest) above which a cell gets no
+/// incompatible modes. The modes are incompatible: they are not
 /// continuous across cell faces. Where a stiff phase lies inside a cell
 /// without spanning it between its corner planes (the steak's bone cross bar,
 /// two voxels of a four-voxel cell, touching only its top node plane), the
@@ -249,8 +301,8 @@ pub(crate) fn recover(
 /// line at every cell face, resisted by the soft phase alone. The steak's
 /// cross bar (1.5e10 Pa in 2e4 Pa flesh) sagged 13 mm at level 2 where level
 /// 0 gives 0.002 mm, and the flesh hanging from it 6x too far. Above this
-/// contrast the stiff phase carries the load and the soft one's trilinear
-/// locking is the lesser error; below it (the three-material bar, 10) the
+/// contrast a cell is condensed from its fine voxels ([`super::condensed`],
+/// conforming on shared faces); below it (the three-material bar, 10) the
 /// modes capture the kinks of layered material.
 pub(crate) const MAX_MODE_CONTRAST: f64 = 100.0;
 

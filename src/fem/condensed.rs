@@ -356,6 +356,14 @@ pub(crate) fn recover(
     let mut x: Vec<f64> = (0..m)
         .map(|r| -(0..24).map(|c| s.kfc[r * 24 + c] * wc[c]).sum::<f64>())
         .collect();
+    for (o, f) in at.loads {
+        let i = sp.free[local_index(*o, sp.n)];
+        if i != u32::MAX {
+            for a in 0..3 {
+                x[3 * i as usize + a] += f[a];
+            }
+        }
+    }
     solve(&s, &dropped, &mut x);
     let o = super::topology::cell_offset(grid, v, at.cell, at.level, at.anchor);
     let h = grid.spacing;
@@ -378,4 +386,43 @@ pub(crate) fn recover(
         }
     }
     Some(out)
+}
+
+/// [`super::coarse::node_map`] of a mixed cell: `−K_ff⁺ K_fc` on a free
+/// node; `out` (the corner field) is kept on tied nodes, and everywhere
+/// where [`element`] kept the trilinear cell.
+pub(crate) fn node_map(
+    mat: &Material,
+    grid: &VoxelGrid,
+    at: &Cell,
+    policy: Policy,
+    nodes: &[[usize; 3]],
+    out: &mut [[[f64; 24]; 3]],
+) {
+    let Some(sp) = space(grid, at, policy) else {
+        return;
+    };
+    let free: Vec<u32> = nodes
+        .iter()
+        .map(|o| sp.free[local_index(*o, sp.n)])
+        .collect();
+    if free.iter().all(|&f| f == u32::MAX) {
+        return;
+    }
+    let mut s = assemble(mat, grid, at, &sp);
+    let dropped = factor(&mut s);
+    let mut x = vec![0.0; s.m];
+    for c in 0..24 {
+        for r in 0..s.m {
+            x[r] = -s.kfc[r * 24 + c];
+        }
+        solve(&s, &dropped, &mut x);
+        for (&f, p) in free.iter().zip(out.iter_mut()) {
+            if f != u32::MAX {
+                for a in 0..3 {
+                    p[a][c] = x[3 * f as usize + a];
+                }
+            }
+        }
+    }
 }

@@ -116,6 +116,7 @@ impl HexModel {
                         level,
                         anchor,
                         pinned: &pinned,
+                        loads: &[],
                     };
                     coarse::element_matrices(mat, g, &at, kind, ko, &mut mass[e]);
                 } else if lost.len() <= el.voxels.len() {

@@ -161,6 +161,7 @@ pub(crate) fn condense(
                 level: top.level,
                 anchor: top.anchor,
                 pinned: &pinned,
+                loads: &[],
             };
             coarse::element_matrices(mat, grid, &at, kind, k, &mut m.mass[e]);
         }
@@ -581,16 +582,50 @@ impl HexModel {
                 }
             }
         }
+        let consistent = top.level > 0 && self.params.coarse != CoarseElement::Trilinear;
+        let mut by_element: std::collections::BTreeMap<usize, Vec<([usize; 3], [f64; 3])>> =
+            Default::default();
         for &(n, f) in &self.params.node_forces {
             let Some((e, w)) = self.fine_node_elements(n).first().copied() else {
                 return Err(Error::Model(format!(
                     "hexfem: force at node {n:?}, which touches no material"
                 )));
             };
+            if consistent {
+                by_element
+                    .entry(e)
+                    .or_default()
+                    .push((self.local_node(e, n), f));
+                continue;
+            }
             for k in 0..8 {
                 let m = self.levels.last().unwrap().elements[e].nodes[k] as usize;
                 for a in 0..3 {
                     self.fext[3 * m + a] += w[k] * f[a];
+                }
+            }
+        }
+        // Coarse elements with condensed DOFs: the consistent load `Pᵀ f`.
+        let pinned = pinned_nodes(&self.grid, &self.params.fixed);
+        for (e, list) in by_element {
+            let top = self.levels.last().unwrap();
+            let el = &top.elements[e];
+            let at = coarse::Cell {
+                voxels: &el.voxels,
+                cell: el.cell,
+                level: top.level,
+                anchor: top.anchor,
+                pinned: &pinned,
+                loads: &[],
+            };
+            let nodes: Vec<[usize; 3]> = list.iter().map(|x| x.0).collect();
+            let maps =
+                coarse::node_map(&self.material, &self.grid, &at, self.params.coarse, &nodes);
+            let corners = el.nodes;
+            for ((_, f), p) in list.iter().zip(&maps) {
+                for c in 0..24 {
+                    let m = corners[c / 3] as usize;
+                    self.fext[3 * m + c % 3] += (0..3).map(|a| p[a][c] * f[a]).sum::<f64>();
                 }
             }
         }
@@ -621,6 +656,23 @@ impl HexModel {
             out.push(self.locate_in(v, p));
         }
         out
+    }
+
+    /// Fine lattice node `n` (grid lattice) in element `e`'s local lattice.
+    fn local_node(&self, e: usize, n: [usize; 3]) -> [usize; 3] {
+        let top = self.topology();
+        let c = top.elements[e].cell;
+        [0, 1, 2].map(|a| n[a] + top.anchor[a] - (c[a] << top.level))
+    }
+
+    /// The node forces that [`Self::derive`] gives element `e` (local lattice, world frame).
+    fn element_node_forces(&self, e: usize) -> Vec<([usize; 3], [f64; 3])> {
+        self.params
+            .node_forces
+            .iter()
+            .filter(|(n, _)| self.fine_node_elements(*n).first().map(|x| x.0) == Some(e))
+            .map(|&(n, f)| (self.local_node(e, n), f))
+            .collect()
     }
 
     /// Holds fine lattice node `n`: seen through the trilinear interpolation of
@@ -748,12 +800,23 @@ impl HexModel {
             let r = hex::polar_rotation(&hex::centre_gradient(&x, self.size));
             let wc = self.unrotated_offsets(&x, &r);
             let pinned = pinned_nodes(&self.grid, &self.params.fixed);
+            let loads: Vec<([usize; 3], [f64; 3])> = self
+                .element_node_forces(e)
+                .into_iter()
+                .map(|(o, f)| {
+                    (
+                        o,
+                        [0, 1, 2].map(|b| (0..3).map(|a| r[3 * a + b] * f[a]).sum()),
+                    )
+                })
+                .collect();
             let at = coarse::Cell {
                 voxels: &el.voxels,
                 cell: el.cell,
                 level: top.level,
                 anchor: top.anchor,
                 pinned: &pinned,
+                loads: &loads,
             };
             let loc = coarse::recover(
                 &self.material,
