@@ -12,9 +12,9 @@ fn timing() -> measure::Timing {
     }
 }
 
-/// Probe displacements of `v`'s scene at `level` (static solve), and its
-/// reference (finest hexfem).
-fn plate_errors(levels: &[u32]) -> Vec<(u32, f64)> {
+/// `error_l2` of the bench scene (`HEXMIX_SCENE`; default the rigid-middle
+/// plate) at each level against its reference (finest hexfem, static).
+fn plate_errors(levels: &[u32]) -> (String, Vec<(u32, f64)>) {
     let v = match std::env::var("HEXMIX_SCENE").as_deref() {
         Ok("plate") => scenes::plate(0.01, 0.005, false).unwrap(),
         Ok("cantilever") => scenes::cantilever(0.02, 0.01).unwrap(),
@@ -23,7 +23,7 @@ fn plate_errors(levels: &[u32]) -> Vec<(u32, f64)> {
     };
     let r = measure::measure(&v.reference, &Exec::Cpu, timing(), 0).unwrap();
     assert!(r.solve_error.is_none(), "{:?}", r.solve_error);
-    levels
+    let errors = levels
         .iter()
         .map(|&l| {
             let mut s = v.scene.clone();
@@ -40,10 +40,12 @@ fn plate_errors(levels: &[u32]) -> Vec<(u32, f64)> {
             }
             (l, measure::errors(&m.probes, &r.probes).0)
         })
-        .collect()
+        .collect();
+    (v.name, errors)
 }
 
-/// With `HEXMIX_TABLE=1`: the tables of docs/bench/hexfem_coarse.md
+/// With `HEXMIX_TABLE=plate,steak` (either or both): the tables of
+/// docs/bench/hexfem_coarse.md
 /// (`HEXMIX_SCENE` = plate | cantilever | bar swaps the rigid-middle plate).
 #[test]
 fn table_mixed() {
@@ -51,8 +53,9 @@ fn table_mixed() {
         return;
     };
     if which.contains("plate") {
-        for (l, e) in plate_errors(&[0, 1, 2, 3]) {
-            eprintln!("plate_rigid_middle L{l}: error_l2 {e:.3e}");
+        let (name, errors) = plate_errors(&[0, 1, 2, 3]);
+        for (l, e) in errors {
+            eprintln!("{name} L{l}: error_l2 {e:.3e}");
         }
     }
     if which.contains("steak") {
