@@ -9,6 +9,7 @@ use super::topology::{self, Topology};
 use crate::error::{Error, Result};
 use crate::solve::Mechanical;
 use crate::voxel::VoxelGrid;
+use std::collections::HashSet;
 
 /// Constitutive law.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -142,6 +143,7 @@ pub(crate) fn condense(
     grid: &VoxelGrid,
     levels: &[Topology],
     kind: CoarseElement,
+    fixed: &[Region],
 ) -> LevelMatrices {
     let l0 = &levels[0];
     if levels.len() > 1 && kind != CoarseElement::Trilinear {
@@ -150,10 +152,18 @@ pub(crate) fn condense(
             stiffness: vec![0.0; top.elements.len() * 576],
             mass: vec![[0.0; 8]; top.elements.len()],
         };
+        let pinned = pinned_nodes(grid, fixed);
         for (e, el) in top.elements.iter().enumerate() {
             let k = &mut m.stiffness[e * 576..(e + 1) * 576];
-            let (cell, l, a) = (el.cell, top.level, top.anchor);
-            coarse::element_matrices(mat, grid, &el.voxels, cell, l, a, kind, k, &mut m.mass[e]);
+            let at = coarse::Cell {
+                voxels: &el.voxels,
+                cell: el.cell,
+                level: top.level,
+                anchor: top.anchor,
+                pinned: &pinned,
+                loads: &[],
+            };
+            coarse::element_matrices(mat, grid, &at, kind, k, &mut m.mass[e]);
         }
         return m;
     }
@@ -223,6 +233,40 @@ pub(crate) fn voxel_interpolation(
 ) -> [[f64; 8]; 8] {
     let o = topology::cell_offset(grid, v, cell, level, anchor);
     hex::interpolation(o, 1usize << level)
+}
+
+/// The fine lattice nodes (grid lattice coordinates) that the fixed regions
+/// name: a box's nodes inside it, a voxel's eight, a node list's own.
+pub(crate) fn pinned_nodes(grid: &VoxelGrid, fixed: &[Region]) -> HashSet<[usize; 3]> {
+    let mut out = HashSet::new();
+    for r in fixed {
+        match r {
+            Region::Nodes(list) => out.extend(list.iter().copied()),
+            Region::Voxels(list) => {
+                for &v in list.iter().filter(|&&v| v < grid.len()) {
+                    let c = grid.coords(v);
+                    for k in 0..8 {
+                        let q = hex::corner(k).map(|x| x as usize);
+                        out.insert([c[0] + q[0], c[1] + q[1], c[2] + q[2]]);
+                    }
+                }
+            }
+            Region::Box { min, max } => {
+                let (o, h, tol) = (grid.origin, grid.spacing, 1e-9);
+                let lo = [0, 1, 2].map(|a| ((min[a] - o[a]) / h - tol).ceil().max(0.0) as usize);
+                let hi = [0, 1, 2]
+                    .map(|a| (((max[a] - o[a]) / h + tol).floor()).min(grid.dims[a] as f64) as i64);
+                for z in lo[2] as i64..=hi[2] {
+                    for y in lo[1] as i64..=hi[1] {
+                        for x in lo[0] as i64..=hi[0] {
+                            out.insert([x as usize, y as usize, z as usize]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    out
 }
 
 /// The fine lattice plane per axis where the first fixed region ends inside
@@ -347,7 +391,7 @@ impl HexModel {
         let material = Material::new(grid);
         let anchor = topology::anchor_for(clamp_plane(grid, &params.fixed), params.levels);
         let levels = topology::hierarchy_anchored(grid, params.levels, anchor);
-        let matrices = condense(&material, grid, &levels, params.coarse);
+        let matrices = condense(&material, grid, &levels, params.coarse, &params.fixed);
         let mut m = HexModel {
             params: params.clone(),
             grid: grid.clone(),
@@ -542,16 +586,50 @@ impl HexModel {
                 }
             }
         }
+        let consistent = top.level > 0 && self.params.coarse != CoarseElement::Trilinear;
+        let mut by_element: std::collections::BTreeMap<usize, Vec<([usize; 3], [f64; 3])>> =
+            Default::default();
         for &(n, f) in &self.params.node_forces {
             let Some((e, w)) = self.fine_node_elements(n).first().copied() else {
                 return Err(Error::Model(format!(
                     "hexfem: force at node {n:?}, which touches no material"
                 )));
             };
+            if consistent {
+                by_element
+                    .entry(e)
+                    .or_default()
+                    .push((self.local_node(e, n), f));
+                continue;
+            }
             for k in 0..8 {
                 let m = self.levels.last().unwrap().elements[e].nodes[k] as usize;
                 for a in 0..3 {
                     self.fext[3 * m + a] += w[k] * f[a];
+                }
+            }
+        }
+        // Coarse elements with condensed DOFs: the consistent load `Pᵀ f`.
+        let pinned = pinned_nodes(&self.grid, &self.params.fixed);
+        for (e, list) in by_element {
+            let top = self.levels.last().unwrap();
+            let el = &top.elements[e];
+            let at = coarse::Cell {
+                voxels: &el.voxels,
+                cell: el.cell,
+                level: top.level,
+                anchor: top.anchor,
+                pinned: &pinned,
+                loads: &[],
+            };
+            let nodes: Vec<[usize; 3]> = list.iter().map(|x| x.0).collect();
+            let maps =
+                coarse::node_map(&self.material, &self.grid, &at, self.params.coarse, &nodes);
+            let corners = el.nodes;
+            for ((_, f), p) in list.iter().zip(&maps) {
+                for c in 0..24 {
+                    let m = corners[c / 3] as usize;
+                    self.fext[3 * m + c % 3] += (0..3).map(|a| p[a][c] * f[a]).sum::<f64>();
                 }
             }
         }
@@ -582,6 +660,23 @@ impl HexModel {
             out.push(self.locate_in(v, p));
         }
         out
+    }
+
+    /// Fine lattice node `n` (grid lattice) in element `e`'s local lattice.
+    fn local_node(&self, e: usize, n: [usize; 3]) -> [usize; 3] {
+        let top = self.topology();
+        let c = top.elements[e].cell;
+        [0, 1, 2].map(|a| n[a] + top.anchor[a] - (c[a] << top.level))
+    }
+
+    /// The node forces that [`Self::derive`] gives element `e` (local lattice, world frame).
+    fn element_node_forces(&self, e: usize) -> Vec<([usize; 3], [f64; 3])> {
+        self.params
+            .node_forces
+            .iter()
+            .filter(|(n, _)| self.fine_node_elements(*n).first().map(|x| x.0) == Some(e))
+            .map(|&(n, f)| (self.local_node(e, n), f))
+            .collect()
     }
 
     /// Holds fine lattice node `n`: seen through the trilinear interpolation of
@@ -723,11 +818,24 @@ impl HexModel {
             let x = self.local_positions(e, &self.u);
             let r = hex::polar_rotation(&hex::centre_gradient(&x, self.size));
             let wc = self.unrotated_offsets(&x, &r);
+            let pinned = pinned_nodes(&self.grid, &self.params.fixed);
+            let loads: Vec<([usize; 3], [f64; 3])> = self
+                .element_node_forces(e)
+                .into_iter()
+                .map(|(o, f)| {
+                    (
+                        o,
+                        [0, 1, 2].map(|b| (0..3).map(|a| r[3 * a + b] * f[a]).sum()),
+                    )
+                })
+                .collect();
             let at = coarse::Cell {
                 voxels: &el.voxels,
                 cell: el.cell,
                 level: top.level,
                 anchor: top.anchor,
+                pinned: &pinned,
+                loads: &loads,
             };
             let loc = coarse::recover(
                 &self.material,
