@@ -803,6 +803,22 @@ impl HexModel {
         Some(self.probe_in(v, p))
     }
 
+    /// The trilinear corner field at `p` (within a voxel of the material),
+    /// without the condensed modes' recovery: what the surfaces show, cheap
+    /// enough to sample everywhere (the viewer's stress picture).
+    pub fn corner_displacement(&self, p: [f64; 3]) -> Option<[f64; 3]> {
+        let (e, w) = self.locate_near(p)?;
+        let el = &self.topology().elements[e];
+        let mut d = [0.0; 3];
+        for k in 0..8 {
+            let n = el.nodes[k] as usize;
+            for a in 0..3 {
+                d[a] += w[k] * self.u[3 * n + a];
+            }
+        }
+        Some(d)
+    }
+
     fn probe_in(&self, v: usize, p: [f64; 3]) -> [f64; 3] {
         let (e, w) = self.locate_in(v, p);
         let el = &self.topology().elements[e];

@@ -8,7 +8,8 @@
 //! `sym(RᵀF) − I` and Hooke's stress with the voxel's own λ, μ. A surface
 //! vertex shows the voxel that holds it (else the nearest material voxel).
 //! On fine hexfem this is the element's own centre stress; on frames and
-//! coarse cells it is the voxel-scale picture of their field.
+//! coarse cells it is the voxel-scale picture of their field (coarse hexfem:
+//! of the corner field, as its surface).
 //!
 //! ```
 //! # use voxframe::voxel::{Material, VoxelGrid};
@@ -90,7 +91,12 @@ fn von_mises(f: &hex::M3, lambda: f64, mu: f64) -> f64 {
 /// Von Mises stress (Pa) at each surface vertex (given at rest) of `sim`'s
 /// host state (call `sync` first): the value of the voxel holding it.
 pub fn vertex_von_mises(sim: &dyn Simulation, grid: &VoxelGrid, rest: &[[f32; 3]]) -> Vec<f32> {
-    let s = voxel_von_mises(grid, |p| sim.displacement(p));
+    // Hexfem: the corner field (what its surface shows); its probes recover
+    // the condensed modes per call, too slow to sample every node per frame.
+    let s = match sim.hex_model() {
+        Some(m) => voxel_von_mises(grid, |p| m.corner_displacement(p)),
+        None => voxel_von_mises(grid, |p| sim.displacement(p)),
+    };
     rest.iter()
         .map(|p| {
             let p = p.map(|x| x as f64);
