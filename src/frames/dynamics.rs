@@ -216,7 +216,11 @@ impl FrameModel {
         let potential_form = self.params.newton_line_search
             && self.params.frame_type != super::FrameType::Rigid
             && self.params.blending == super::Blending::Linear;
-        let newton = self.params.newton_steps > 1 && potential_form;
+        // With contact terms the step keeps the plain iteration, as the GPU
+        // does (its line search has no penalty energy): the two paths then
+        // take the same steps (collide_gpu_response), at the cost of the
+        // energy safeguard in contact steps.
+        let newton = self.params.newton_steps > 1 && potential_form && self.contact.is_empty();
         // Newton converges to the backward Euler step from any SPD start
         // matrix: the last step's factorisation serves while it converges
         // fast (no assembly at all on most demo steps).
