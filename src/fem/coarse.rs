@@ -103,6 +103,24 @@ pub(crate) struct Cell<'a> {
     pub loads: &'a [([usize; 3], [f64; 3])],
 }
 
+impl<'a> Cell<'a> {
+    /// Element `el` of `top` with the clamp's nodes `pinned`, no loads.
+    pub fn of(
+        el: &'a super::topology::TopoElement,
+        top: &super::topology::Topology,
+        pinned: &'a std::collections::HashSet<[usize; 3]>,
+    ) -> Self {
+        Cell {
+            voxels: &el.voxels,
+            cell: el.cell,
+            level: top.level,
+            anchor: top.anchor,
+            pinned,
+            loads: &[],
+        }
+    }
+}
+
 /// The element's stiffness over corners and modes, before condensation.
 struct System {
     /// `w`×`w`, row-major: corner DOFs 0-23, then mode DOFs `24 + 3 s + a`.

@@ -110,14 +110,7 @@ impl HexModel {
                 if self.params.coarse != CoarseElement::Trilinear && level > 0 {
                     // Condensed bubbles are not additive over voxels: afresh.
                     let (mat, g, kind) = (&self.material, &self.grid, self.params.coarse);
-                    let at = coarse::Cell {
-                        voxels: &el.voxels,
-                        cell: el.cell,
-                        level,
-                        anchor,
-                        pinned: &pinned,
-                        loads: &[],
-                    };
+                    let at = coarse::Cell::of(el, &top, &pinned);
                     coarse::element_matrices(mat, g, &at, kind, ko, &mut mass[e]);
                 } else if lost.len() <= el.voxels.len() {
                     ko.copy_from_slice(&old_k[o * 576..(o + 1) * 576]);

@@ -155,14 +155,7 @@ pub(crate) fn condense(
         let pinned = pinned_nodes(grid, fixed);
         for (e, el) in top.elements.iter().enumerate() {
             let k = &mut m.stiffness[e * 576..(e + 1) * 576];
-            let at = coarse::Cell {
-                voxels: &el.voxels,
-                cell: el.cell,
-                level: top.level,
-                anchor: top.anchor,
-                pinned: &pinned,
-                loads: &[],
-            };
+            let at = coarse::Cell::of(el, top, &pinned);
             coarse::element_matrices(mat, grid, &at, kind, k, &mut m.mass[e]);
         }
         return m;
@@ -614,14 +607,7 @@ impl HexModel {
         for (e, list) in by_element {
             let top = self.levels.last().unwrap();
             let el = &top.elements[e];
-            let at = coarse::Cell {
-                voxels: &el.voxels,
-                cell: el.cell,
-                level: top.level,
-                anchor: top.anchor,
-                pinned: &pinned,
-                loads: &[],
-            };
+            let at = coarse::Cell::of(el, top, &pinned);
             let nodes: Vec<[usize; 3]> = list.iter().map(|x| x.0).collect();
             let maps =
                 coarse::node_map(&self.material, &self.grid, &at, self.params.coarse, &nodes);
@@ -763,29 +749,8 @@ impl HexModel {
 
     /// The material voxel of the 27 around `p` whose centre is nearest.
     fn nearest_voxel(&self, p: [f64; 3]) -> Option<usize> {
-        let g = &self.grid;
-        let f = [0, 1, 2].map(|a| ((p[a] - g.origin[a]) / g.spacing).floor() as i64);
-        let mut best: Option<(f64, usize)> = None;
-        for dz in -1i64..=1 {
-            for dy in -1i64..=1 {
-                for dx in -1i64..=1 {
-                    let c = [f[0] + dx, f[1] + dy, f[2] + dz];
-                    if (0..3).any(|a| c[a] < 0 || c[a] >= g.dims[a] as i64) {
-                        continue;
-                    }
-                    let v = g.index(c[0] as usize, c[1] as usize, c[2] as usize);
-                    if self.voxel_element[v] == u32::MAX {
-                        continue;
-                    }
-                    let q = g.centre(v);
-                    let d: f64 = (0..3).map(|a| (q[a] - p[a]).powi(2)).sum();
-                    if best.is_none_or(|(b, _)| d < b) {
-                        best = Some((d, v));
-                    }
-                }
-            }
-        }
-        best.map(|(_, v)| v)
+        self.grid
+            .nearest_voxel(p, |v| self.voxel_element[v] != u32::MAX)
     }
 
     /// Displacement at a point, `None` off material: trilinear inside its
@@ -808,6 +773,11 @@ impl HexModel {
     /// enough to sample everywhere (the viewer's stress picture).
     pub fn corner_displacement(&self, p: [f64; 3]) -> Option<[f64; 3]> {
         let (e, w) = self.locate_near(p)?;
+        Some(self.corner_field(e, &w))
+    }
+
+    /// `Σ_k w_k u(node_k)` over element `e`'s corners.
+    fn corner_field(&self, e: usize, w: &[f64; 8]) -> [f64; 3] {
         let el = &self.topology().elements[e];
         let mut d = [0.0; 3];
         for k in 0..8 {
@@ -816,19 +786,13 @@ impl HexModel {
                 d[a] += w[k] * self.u[3 * n + a];
             }
         }
-        Some(d)
+        d
     }
 
     fn probe_in(&self, v: usize, p: [f64; 3]) -> [f64; 3] {
         let (e, w) = self.locate_in(v, p);
         let el = &self.topology().elements[e];
-        let mut d = [0.0; 3];
-        for k in 0..8 {
-            let n = el.nodes[k] as usize;
-            for a in 0..3 {
-                d[a] += w[k] * self.u[3 * n + a];
-            }
-        }
+        let mut d = self.corner_field(e, &w);
         let top = self.topology();
         if top.level > 0 && self.params.coarse != CoarseElement::Trilinear {
             let x = self.local_positions(e, &self.u);
@@ -846,12 +810,8 @@ impl HexModel {
                 })
                 .collect();
             let at = coarse::Cell {
-                voxels: &el.voxels,
-                cell: el.cell,
-                level: top.level,
-                anchor: top.anchor,
-                pinned: &pinned,
                 loads: &loads,
+                ..coarse::Cell::of(el, top, &pinned)
             };
             let loc = coarse::recover(
                 &self.material,

@@ -108,31 +108,9 @@ pub fn vertex_von_mises(sim: &dyn Simulation, grid: &VoxelGrid, rest: &[[f32; 3]
 /// The material voxel that holds `p`, else the material voxel of the 27
 /// around it whose centre is nearest.
 fn holding_voxel(grid: &VoxelGrid, p: [f64; 3]) -> Option<usize> {
-    if let Some(v) = grid.voxel_at(p).filter(|&v| grid.is_material(v)) {
-        return Some(v);
-    }
-    let f = [0, 1, 2].map(|a| ((p[a] - grid.origin[a]) / grid.spacing).floor() as i64);
-    let mut best: Option<(f64, usize)> = None;
-    for dz in -1i64..=1 {
-        for dy in -1i64..=1 {
-            for dx in -1i64..=1 {
-                let c = [f[0] + dx, f[1] + dy, f[2] + dz];
-                if (0..3).any(|a| c[a] < 0 || c[a] >= grid.dims[a] as i64) {
-                    continue;
-                }
-                let v = grid.index(c[0] as usize, c[1] as usize, c[2] as usize);
-                if !grid.is_material(v) {
-                    continue;
-                }
-                let q = grid.centre(v);
-                let d: f64 = (0..3).map(|a| (q[a] - p[a]).powi(2)).sum();
-                if best.is_none_or(|(b, _)| d < b) {
-                    best = Some((d, v));
-                }
-            }
-        }
-    }
-    best.map(|(_, v)| v)
+    grid.voxel_at(p)
+        .filter(|&v| grid.is_material(v))
+        .or_else(|| grid.nearest_voxel(p, |v| grid.is_material(v)))
 }
 
 #[cfg(test)]

@@ -127,6 +127,32 @@ impl VoxelGrid {
         }
         Some(self.index(c[0], c[1], c[2]))
     }
+    /// Of the 27 voxels around `p` that `keep` accepts, the one whose
+    /// centre is nearest `p` (ties: the first in z, y, x order).
+    pub fn nearest_voxel(&self, p: [f64; 3], keep: impl Fn(usize) -> bool) -> Option<usize> {
+        let f = [0, 1, 2].map(|a| ((p[a] - self.origin[a]) / self.spacing).floor() as i64);
+        let mut best: Option<(f64, usize)> = None;
+        for dz in -1i64..=1 {
+            for dy in -1i64..=1 {
+                for dx in -1i64..=1 {
+                    let c = [f[0] + dx, f[1] + dy, f[2] + dz];
+                    if (0..3).any(|a| c[a] < 0 || c[a] >= self.dims[a] as i64) {
+                        continue;
+                    }
+                    let v = self.index(c[0] as usize, c[1] as usize, c[2] as usize);
+                    if !keep(v) {
+                        continue;
+                    }
+                    let q = self.centre(v);
+                    let d: f64 = (0..3).map(|a| (q[a] - p[a]).powi(2)).sum();
+                    if best.is_none_or(|(b, _)| d < b) {
+                        best = Some((d, v));
+                    }
+                }
+            }
+        }
+        best.map(|(_, v)| v)
+    }
     #[inline]
     pub fn is_material(&self, i: usize) -> bool {
         self.density[i] > 0.0
