@@ -196,14 +196,6 @@ fn accumulate(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
-fn qmul(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
-    return vec4<f32>(
-        a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
-        a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x,
-        a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w,
-        a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z);
-}
-
 @compute @workgroup_size(64)
 fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     let f = gid.x;
@@ -352,6 +344,8 @@ struct Ls { step: f32, pad0: f32, pad1: f32, pad2: f32 }
 @group(0) @binding(18) var<storage, read_write> scal: array<f32>;
 @group(0) @binding(19) var<storage, read> energy: array<f32>;
 @group(0) @binding(20) var<uniform> ls: Ls;
+
+//#include quat
 
 // Step start: xk = xbest = x0, Psi(xbest) = +inf, first iteration.
 @compute @workgroup_size(64)

@@ -35,14 +35,7 @@ struct Params { n: u32, k: u32, d: u32, strain: u32, iters: u32, geometric: u32,
 const NONE: u32 = 0xffffffffu;
 
 //#include frame_strain
-
-fn quat_mul(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
-    return vec4<f32>(
-        a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
-        a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x,
-        a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w,
-        a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z);
-}
+//#include quat
 
 fn quat_mat(q: vec4<f32>) -> mat3x3<f32> {
     let x = q.x; let y = q.y; let z = q.z; let w = q.w;
@@ -63,7 +56,7 @@ fn extract_rotation(f: mat3x3<f32>, q0: vec4<f32>, iters: u32) -> vec4<f32> {
         if (w < 1e-9) { break; }
         let ax = om / w;
         let h = 0.5 * w;
-        q = normalize(quat_mul(vec4<f32>(ax * sin(h), cos(h)), q));
+        q = normalize(qmul(vec4<f32>(ax * sin(h), cos(h)), q));
     }
     return q;
 }
