@@ -49,6 +49,27 @@ translate = [0.0, -0.08, 0.0]
     )
 }
 
+/// [`scene`] with the contact response on: the tool pushes before it cuts.
+fn scene_pushing(model: &str, tool: &str) -> String {
+    // 30 steps: the blade holds at its last key (0.2 s) while a high
+    // threshold finishes the cut.
+    scene(model, tool)
+        .replace("[collision]\n", "[collision]\nenabled = true\n")
+        .replace("steps = 20", "steps = 30")
+}
+
+fn max_of(v: &serde_json::Value) -> f64 {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .fold(0.0f64, |a, p| a.max(p.as_f64().unwrap()))
+}
+
+/// The tip probe's final vertical displacement.
+fn tip_y(r: &serde_json::Value) -> f64 {
+    r["probes"][0]["displacement"][1].as_f64().unwrap()
+}
+
 fn run_scene(text: &str, tag: &str) -> serde_json::Value {
     let sc = Scene::from_str(text, "cut_scene.toml").unwrap();
     let dir = std::env::temp_dir().join(format!("voxframe-cut-scene-{tag}"));
@@ -102,6 +123,89 @@ fn a_blade_tool_cuts_the_bar_and_a_pusher_does_not() {
         .iter()
         .fold(0.0f64, |a, p| a.max(p.as_f64().unwrap()));
     assert!(pmax > 0.0, "the pusher met the bar");
+}
+
+/// With `[collision] enabled` a blade pushes before it cuts: above its
+/// threshold it only pushes (the bar is pressed down, nothing removed); at a
+/// reachable threshold it cuts, later than at 0, and the contact bodies follow
+/// the cut (two components, two bodies), with hexfem and with frames.
+#[test]
+fn a_blade_pushes_before_it_cuts_and_the_bodies_follow() {
+    let hex = "kind = \"hexfem\"\nlevels = 1";
+    let pusher = scene_pushing(hex, "kind = \"pusher\"");
+    let free = run_scene(pusher.split("[[tool]]").next().unwrap(), "free");
+    let never = run_scene(
+        &scene_pushing(hex, "kind = \"blade\"\nthreshold = 1e15"),
+        "never",
+    );
+    let low = run_scene(
+        &scene_pushing(hex, "kind = \"blade\"\nthreshold = 0.0"),
+        "low",
+    );
+    let mid = run_scene(
+        &scene_pushing(hex, "kind = \"blade\"\nthreshold = 1e5"),
+        "mid",
+    );
+    let first = |r: &serde_json::Value| {
+        r["cut"]["events"]
+            .as_array()
+            .unwrap()
+            .first()
+            .map(|e| e["step"].as_u64().unwrap())
+    };
+    eprintln!(
+        "tip y: free {:.4e}, pushed {:.4e}; contact volume max {:.3e} m3; first cut at 0 Pa {:?}, 1e5 Pa {:?}; bodies {} / {}",
+        tip_y(&free), tip_y(&never), max_of(&never["collision"]["volume"]), first(&low), first(&mid),
+        low["collision"]["bodies"], never["collision"]["bodies"]
+    );
+    eprintln!(
+        "removed / components: low {} / {}, mid {} / {}; max pressure {:.3e} Pa",
+        low["cut"]["removed_voxels"],
+        low["cut"]["components"],
+        mid["cut"]["removed_voxels"],
+        mid["cut"]["components"],
+        max_of(&never["cut"]["pressure"][0])
+    );
+    // Above the threshold: nothing removed, but the blade is in contact and
+    // the bar is pushed down, well past its sag under gravity.
+    assert_eq!(never["cut"]["removed_voxels"], 0);
+    assert!(max_of(&never["collision"]["volume"]) > 0.0);
+    assert!(max_of(&never["cut"]["pressure"][0]) > 0.0);
+    assert!(
+        tip_y(&never) < tip_y(&free) - 0.01,
+        "the blade pushed the bar down"
+    );
+    // Reachable thresholds cut, the higher one later.
+    let (a, b) = (
+        first(&low).expect("threshold 0 cuts"),
+        first(&mid).expect("1e5 Pa cuts"),
+    );
+    assert!(a < b, "a lower threshold cuts earlier: {a} vs {b}");
+    for r in [&low, &mid] {
+        assert_eq!(r["cut"]["components"], 2);
+        assert_eq!(
+            r["collision"]["bodies"], 2,
+            "the contact bodies follow the cut"
+        );
+    }
+    assert_eq!(never["collision"]["bodies"], 1);
+
+    // The same push then cut with frames: the free part falls away.
+    let frames = "kind = \"frames\"\nframes = 6\nframe_type = \"affine\"\nintegration_points = 24\nstrain = \"corotational\"";
+    let f = run_scene(
+        &scene_pushing(frames, "kind = \"blade\"\nthreshold = 0.0"),
+        "frames-low",
+    );
+    eprintln!(
+        "frames: removed {}, components {}, bodies {}, tip y {:.4e}",
+        f["cut"]["removed_voxels"],
+        f["cut"]["components"],
+        f["collision"]["bodies"],
+        tip_y(&f)
+    );
+    assert_eq!(f["cut"]["components"], 2);
+    assert_eq!(f["collision"]["bodies"], 2);
+    assert!(tip_y(&f) < 10.0 * tip_y(&free), "the cut part falls");
 }
 
 #[test]

@@ -151,6 +151,30 @@ pub struct ContactStage {
     pub energy: f64,
     /// Fragments dropped with their pixels, over the run.
     pub overflow: u64,
+    /// `obstacles[first_tool..]` are the scene's `[[tool]]`s, in order.
+    pub first_tool: usize,
+    /// Per contact handed to the model, in order: what it presses.
+    pub terms: Vec<TermSource>,
+}
+
+/// Where one contact handed to the model comes from.
+#[derive(Clone, Debug, Default)]
+pub struct TermSource {
+    /// The obstacle it presses (`None`: two bodies).
+    pub obstacle: Option<usize>,
+    /// `K` (N/m⁵).
+    pub stiffness: f64,
+    /// The bodies' surface vertices in it.
+    pub vertices: Vec<usize>,
+}
+
+/// A tool's contact through the response at the model's current state.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ToolPress {
+    /// The largest `K V(u)` over its contacts (Pa; 0 out of contact).
+    pub pressure: f64,
+    /// The surface vertices it presses (those of its contacts with `V(u) > 0`).
+    pub vertices: Vec<usize>,
 }
 
 impl ContactStage {
@@ -171,6 +195,7 @@ impl ContactStage {
         // `[[tool]]`s are kinematic obstacles too: they push through the
         // contact response (blades then cut after the step, `app::cut`).
         let mut obstacles = obstacles;
+        let first_tool = obstacles.len();
         obstacles.extend(
             crate::cut::tool::Tool::from_scene(scene)?
                 .into_iter()
@@ -187,6 +212,8 @@ impl ContactStage {
             ms: Vec::new(),
             energy: 0.0,
             overflow: 0,
+            first_tool,
+            terms: Vec::new(),
         }))
     }
 
@@ -222,6 +249,7 @@ impl ContactStage {
         let found = broad::detect(None, &meshes, &self.params, |i, j| i >= nb && j >= nb)?;
         let mut out = Vec::new();
         let mut energy = 0.0;
+        self.terms.clear();
         for (i, j, c) in &found.pairs {
             if c.volume.is_nan() || c.volume <= 0.0 {
                 continue;
@@ -245,6 +273,17 @@ impl ContactStage {
                     );
                 }
             }
+            self.terms.push(TermSource {
+                obstacle: [*i, *j].iter().find(|&&k| k >= nb).map(|&k| k - nb),
+                stiffness: pen.stiffness,
+                // The gradient is dense over the body: the pressed vertices
+                // are those it moves.
+                vertices: gradient
+                    .iter()
+                    .filter(|(_, g)| g.iter().any(|&c| c != 0.0))
+                    .map(|&(v, _)| v)
+                    .collect(),
+            });
             out.push(VertexContact {
                 stiffness: pen.stiffness,
                 volume: pen.volume,
@@ -258,6 +297,24 @@ impl ContactStage {
         self.energy = energy;
         self.ms.push(t0.elapsed().as_secs_f64() * 1e3);
         Ok(energy)
+    }
+
+    /// Per tool, the largest pressure `K V(u)` the contact response presses
+    /// it with at the model's current state (Pa; 0 out of contact): the
+    /// penalty force `K V |dV/dx|` over the contact area `|dV/dx|`. The
+    /// cutting stage reads it when the response is on ([`super::cut`]).
+    pub fn tool_pressures(&self, sim: &dyn Simulation, tools: usize) -> Vec<ToolPress> {
+        let mut p = vec![ToolPress::default(); tools];
+        for (s, v) in self.terms.iter().zip(sim.contact_volumes()) {
+            let t = s.obstacle.and_then(|o| o.checked_sub(self.first_tool));
+            if let Some(tp) = t.and_then(|t| p.get_mut(t)) {
+                if v > 0.0 {
+                    tp.pressure = tp.pressure.max(s.stiffness * v);
+                    tp.vertices.extend(&s.vertices);
+                }
+            }
+        }
+        p
     }
 
     /// report.json's `collision` object.

@@ -26,6 +26,10 @@ pub struct CutStage {
     pub updates: Vec<serde_json::Value>,
     /// Milliseconds of each event's updates: `[debris, map, surface, model]`.
     pub update_ms: Vec<[f64; 4]>,
+    /// Per tool, the contact response's pressure for the next
+    /// [`Self::apply_step`] (`[collision] enabled`; see [`select::contact`]),
+    /// taken by it; `None`: the pressure is estimated from the overlap.
+    pub response: Option<Vec<super::contact::ToolPress>>,
 }
 
 impl CutStage {
@@ -55,9 +59,25 @@ impl CutStage {
         rest: &mut Vec<[f32; 3]>,
     ) -> Result<usize> {
         let margin = sim.displacement_bound();
+        let response = self.response.take();
         let mut cut: Vec<usize> = Vec::new();
         for (k, tool) in tools.iter().enumerate() {
             let grid = &p.grid;
+            // The voxels under the surface vertices the response presses.
+            let press = response.as_ref().map(|r| {
+                let tp = r.get(k).cloned().unwrap_or_default();
+                let mut seeds: Vec<usize> = tp
+                    .vertices
+                    .iter()
+                    .filter_map(|&v| rest.get(v))
+                    .filter_map(|x| {
+                        grid.nearest_voxel(x.map(|c| c as f64), |w| grid.is_material(w))
+                    })
+                    .collect();
+                seeds.sort_unstable();
+                seeds.dedup();
+                (tp.pressure, seeds)
+            });
             let c = select::contact(
                 grid,
                 *tool,
@@ -68,6 +88,7 @@ impl CutStage {
                 },
                 margin,
                 self.law,
+                press.as_ref().map(|(p, s)| (*p, s.as_slice())),
             );
             self.pressure[k].push(c.pressure);
             self.volume[k].push(c.volume);

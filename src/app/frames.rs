@@ -448,6 +448,10 @@ impl Simulation for FrameSim {
         let a = &self.model.state.a;
         self.model.contact.iter().map(|t| t.energy_at(a)).sum()
     }
+    fn contact_volumes(&self) -> Vec<f64> {
+        let a = &self.model.state.a;
+        self.model.contact.iter().map(|t| t.volume_at(a)).collect()
+    }
     fn energy(&self) -> Result<f64> {
         // Kinetic, elastic (recomputed on the host in f64 after `sync`) and the
         // exact potential of the generalised external forces.

@@ -265,6 +265,10 @@ impl Simulation for HexSim {
             .map(|t| t.energy_at(&self.model.u))
             .sum()
     }
+    fn contact_volumes(&self) -> Vec<f64> {
+        let u = &self.model.u;
+        self.model.contact.iter().map(|t| t.volume_at(u)).collect()
+    }
     fn set_drag_load(&mut self, drag: Option<([f64; 3], [f64; 3])>) -> Result<()> {
         // Validate the new point before the old force is taken off, so a
         // refused drag leaves the loads as they were.

@@ -548,16 +548,32 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
                 return Err(write_partial(&mut p.report, dir, k, &times, err));
             }
         };
+        // The energy gains the penalty `Σ ½ K V(u)²` of this step's contacts
+        // at its end state (before a cut changes the unknowns).
+        if contact.is_some() {
+            e += sim.contact_energy();
+        }
         if let Some(cs) = &mut cutting {
             let placed: Vec<_> = tools
                 .iter()
                 .map(|t| t.at(step_time(scene, k + 1)))
                 .collect();
             let refs: Vec<&dyn CutTool> = placed.iter().map(|t| t as &dyn CutTool).collect();
+            // With the contact response on, the blade's pressure is the
+            // response's: it pushes, and cuts once that passes the threshold.
+            if let Some(c) = &contact {
+                cs.response = Some(c.tool_pressures(&*sim, tools.len()));
+            }
             match cs.apply_step(k + 1, &refs, scene, exec, &mut p, &mut *sim, &mut rest) {
                 Ok(n) if n > 0 => {
+                    // The model's contacts were on the old unknowns: the next
+                    // detection hands new ones over the new bodies.
                     if let Some(c) = &mut contact {
                         c.rebuild(&p.grid, &p.surface.visual);
+                        if let Err(err) = sim.set_contact(&[]) {
+                            p.report.put("model", sim.extra());
+                            return Err(write_partial(&mut p.report, dir, k, &times, err));
+                        }
                     }
                 }
                 Ok(_) => {}
@@ -567,10 +583,8 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
                 }
             }
         }
-        // The energy gains the penalty `Σ ½ K V(u)²` of this step's contacts
-        // at its end state; then the next step's contacts.
+        // Then the next step's contacts.
         if let Some(cs) = &mut contact {
-            e += sim.contact_energy();
             match cs.detect(&mut *sim, &rest, step_time(scene, k + 2)) {
                 Ok(_) => {}
                 Err(err) => {

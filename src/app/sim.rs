@@ -150,6 +150,12 @@ pub trait Simulation {
     fn contact_energy(&self) -> f64 {
         0.0
     }
+    /// `V(u)` of each contact of the last [`Self::set_contact`], in its order,
+    /// at the host state (m³): what the response presses with, so the
+    /// cutting reads its pressure `K V` (empty without contacts).
+    fn contact_volumes(&self) -> Vec<f64> {
+        Vec::new()
+    }
     /// Sets the penalty contacts of the following dynamic steps (replacing
     /// the last ones; empty: no contact), detected at
     /// [`Self::deform_predicted`] and linearised there.

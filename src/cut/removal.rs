@@ -65,6 +65,20 @@ pub fn flood(
     deformed: impl Fn(usize) -> [f64; 3],
     inside: impl Fn([f64; 3]) -> bool,
 ) -> Vec<usize> {
+    flood_from(grid, candidates, &[], deformed, inside)
+}
+
+/// [`flood`] with given seeds as well: `pressed` (material voxels among
+/// `candidates`, e.g. those a contact response presses) are taken whether or
+/// not `inside` holds at their centre, and the flood spreads from them and
+/// from the touched surface voxels through candidates `inside` holds for.
+pub fn flood_from(
+    grid: &VoxelGrid,
+    candidates: &[usize],
+    pressed: &[usize],
+    deformed: impl Fn(usize) -> [f64; 3],
+    inside: impl Fn([f64; 3]) -> bool,
+) -> Vec<usize> {
     // 0 = not a candidate, 1 = candidate outside, 2 = candidate inside, 3 = taken.
     let mut state: std::collections::HashMap<usize, u8> = Default::default();
     for &v in candidates {
@@ -78,7 +92,24 @@ pub fn flood(
         .filter(|&(&v, &s)| s == 2 && on_surface(grid, v))
         .map(|(&v, _)| v)
         .collect();
+    for &v in pressed {
+        if let Some(s) = state.get_mut(&v) {
+            *s = 2;
+            seeds.push(v);
+        }
+    }
+    spread(grid, state, seeds)
+}
+
+/// The flood itself: from `seeds` (in index order) through face neighbours
+/// of state 2 (candidate inside); returns the taken voxels, sorted.
+fn spread(
+    grid: &VoxelGrid,
+    mut state: std::collections::HashMap<usize, u8>,
+    mut seeds: Vec<usize>,
+) -> Vec<usize> {
     seeds.sort_unstable();
+    seeds.dedup();
     let mut out = Vec::new();
     let mut queue: VecDeque<usize> = VecDeque::new();
     for s in seeds {

@@ -124,15 +124,37 @@ pub fn candidates(grid: &VoxelGrid, lo: [f64; 3], hi: [f64; 3], margin: f64) -> 
     out
 }
 
+/// Whether a voxel of deformed centre `c` and size `h` touches the tool: its
+/// centre or one of its six face centres lies inside. With the contact
+/// response on, the response holds the tissue at a penetration under half a
+/// voxel, so no centre need ever enter the tool: the voxels the tool's volume
+/// covers are then those whose cell it reaches.
+pub fn touches(tool: &dyn CutTool, c: [f64; 3], h: f64) -> bool {
+    tool.contains(c)
+        || (0..3).any(|a| {
+            [-0.5, 0.5].iter().any(|s| {
+                let mut q = c;
+                q[a] += s * h;
+                tool.contains(q)
+            })
+        })
+}
+
 /// The contact of `tool` with the body and, for a blade above its threshold,
 /// the voxels it removes. `deformed(v)` is voxel `v`'s deformed centre,
-/// `margin` bounds the displacement.
+/// `margin` bounds the displacement. `response` is the contact response's
+/// pressure on the tool (Pa) and the voxels it presses (under the surface
+/// vertices of its contacts), when collision is on: the pressure replaces the
+/// overlap's estimate, and a blade over its threshold then removes the
+/// pressed voxels and, flooded from them, those it [`touches`], instead of
+/// those whose centre it holds.
 pub fn contact(
     grid: &VoxelGrid,
     tool: &dyn CutTool,
     deformed: impl Fn(usize) -> [f64; 3],
     margin: f64,
     law: PressureLaw,
+    response: Option<(f64, &[usize])>,
 ) -> Contact {
     let (lo, hi) = tool.bounds();
     let cand = candidates(grid, lo, hi, margin + grid.spacing);
@@ -169,9 +191,20 @@ pub fn contact(
     let area = faces as f64 * h * h;
     let young =
         inside.iter().map(|&v| grid.young[v] as f64).sum::<f64>() / inside.len().max(1) as f64;
-    let pressure = law.pressure(volume, area, h, young);
-    let removed = match tool.threshold() {
-        Some(t) if pressure > t => removal::flood(grid, &cand, |v| pos[&v], |p| tool.contains(p)),
+    let pressure = match response {
+        Some((p, _)) => p,
+        None => law.pressure(volume, area, h, young),
+    };
+    let removed = match (tool.threshold(), response) {
+        (Some(t), None) if pressure > t => {
+            removal::flood(grid, &cand, |v| pos[&v], |p| tool.contains(p))
+        }
+        (Some(t), Some((_, pressed))) if pressure > t => {
+            let mut cand = cand.clone();
+            cand.extend(pressed.iter().filter(|v| !pos.contains_key(v)));
+            let at = |v: usize| pos.get(&v).copied().unwrap_or_else(|| deformed(v));
+            removal::flood_from(grid, &cand, pressed, at, |p| touches(tool, p, h))
+        }
         _ => Vec::new(),
     };
     Contact {
