@@ -2,6 +2,8 @@
 //! keyframed blade (report.json's `cut` object and `counts.voxels_final`), the
 //! same path with a pusher (never cuts), and one-line errors for bad tools.
 
+mod common;
+
 use voxframe::app::{run, RunOptions};
 use voxframe::gpu::Exec;
 use voxframe::scene::Scene;
@@ -71,13 +73,17 @@ fn tip_y(r: &serde_json::Value) -> f64 {
 }
 
 fn run_scene(text: &str, tag: &str) -> serde_json::Value {
+    run_scene_on(text, tag, &Exec::Cpu)
+}
+
+fn run_scene_on(text: &str, tag: &str, exec: &Exec) -> serde_json::Value {
     let sc = Scene::from_str(text, "cut_scene.toml").unwrap();
     let dir = std::env::temp_dir().join(format!("voxframe-cut-scene-{tag}"));
     let opts = RunOptions {
         every: Some(5),
         ..Default::default()
     };
-    run(&sc, &dir, &Exec::Cpu, &opts).unwrap();
+    run(&sc, &dir, exec, &opts).unwrap();
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
     // Surfaces keep being written every N steps through the cut.
@@ -206,6 +212,32 @@ fn a_blade_pushes_before_it_cuts_and_the_bodies_follow() {
     assert_eq!(f["cut"]["components"], 2);
     assert_eq!(f["collision"]["bodies"], 2);
     assert!(tip_y(&f) < 10.0 * tip_y(&free), "the cut part falls");
+}
+
+/// The push then cut on the GPU path (contact response and model on the
+/// device, the removal rule on the host from the synced state): the same
+/// events (steps and voxel counts) as the CPU, and the same motion to 1e-3
+/// of the tip's fall.
+#[test]
+fn push_then_cut_on_the_gpu_follows_the_cpu() {
+    let Some(g) = common::gpu() else { return };
+    let text = scene_pushing(
+        "kind = \"hexfem\"\nlevels = 1",
+        "kind = \"blade\"\nthreshold = 0.0",
+    );
+    let cpu = run_scene(&text, "gpu-ref");
+    let gpu = run_scene_on(&text, "gpu", &Exec::Gpu(g.gpu.clone()));
+    eprintln!(
+        "events cpu {} gpu {}; tip y cpu {:.6e} gpu {:.6e}",
+        cpu["cut"]["events"],
+        gpu["cut"]["events"],
+        tip_y(&cpu),
+        tip_y(&gpu)
+    );
+    assert!(!cpu["cut"]["events"].as_array().unwrap().is_empty());
+    assert_eq!(cpu["cut"]["events"], gpu["cut"]["events"]);
+    assert_eq!(gpu["collision"]["bodies"], 2);
+    assert!((tip_y(&cpu) - tip_y(&gpu)).abs() < 1e-3 * tip_y(&cpu).abs());
 }
 
 #[test]
