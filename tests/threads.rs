@@ -182,3 +182,30 @@ fn ldi_is_bit_identical_for_any_thread_count() {
         assert!(one == in_pool(t, run), "{t} threads differ from 1");
     }
 }
+
+/// Second-order fast marching (k = 4 on a heterogeneous ellipsoid, 7 frames):
+/// its labels run as parallel problems, bit-identical for any thread count.
+#[test]
+fn fast_marching_is_bit_identical_for_any_thread_count() {
+    use voxframe::distance::{self, DistanceParams, Method};
+    let g = voxframe::bench::fixtures::blob([37, 29, 23]);
+    let c = voxframe::voxel::lame::compute_cpu(&g).compliance;
+    let mat: Vec<usize> = (0..g.len()).filter(|&i| g.is_material(i)).collect();
+    let frames: Vec<[f64; 3]> = (0..7)
+        .map(|f| g.centre(mat[(f * 7919) % mat.len()]))
+        .collect();
+    let p = DistanceParams {
+        method: Method::FastMarching { order: 2 },
+        ..Default::default()
+    };
+    let run = || {
+        let d = distance::compute(&Exec::Cpu, &g, &c, &frames, 4, &p).unwrap();
+        let bits: Vec<u32> = d.distance.iter().map(|x| x.to_bits()).collect();
+        (d.iterations, bits, d.cell)
+    };
+    let one = in_pool(1, run);
+    assert!(one.0 > 10_000, "too small to split");
+    for t in [2, 3] {
+        assert!(one == in_pool(t, run), "{t} threads differ from 1");
+    }
+}

@@ -211,6 +211,13 @@ pub fn fmm_cpu(
 /// distances are ignored): slot labels stay where they are, `sources` of a
 /// label outside a voxel's support are dropped. Output sorted, unreached
 /// labels removed, same slot count as `support`.
+///
+/// Labels never interact (module docs), so each runs as its own problem on
+/// its own support, in parallel (rayon). The result is bit-identical for any
+/// thread count, and to one heap over all labels: the pops of label `l` in a
+/// shared heap are the minima among `l`'s entries, which only `l`'s pops
+/// create, so they come in the same order as in `l`'s own heap; likewise for
+/// the polish's FIFO.
 pub fn fmm_support_cpu(
     grid: &VoxelGrid,
     compliance: &[f32],
@@ -218,166 +225,261 @@ pub fn fmm_support_cpu(
     sources: &[Source],
     order: u32,
 ) -> DistanceField {
+    use rayon::prelude::*;
     let t0 = std::time::Instant::now();
-    let lat = Lattice::new(grid.dims);
-    let h = grid.spacing;
-    let k = support.k;
-    let label = &support.cell;
     let n = grid.len();
-    let mut dist = vec![f64::INFINITY; n * k];
-    let mut done = vec![false; n * k];
-    let mut frozen = vec![false; n * k];
-    let slot = |v: usize, l: u32| (v * k..(v + 1) * k).find(|&s| label[s] == l);
-    let mut heap = BinaryHeap::new();
+    let k = support.k;
+    let sets = Supports::new(&support.cell, k);
     // Sources merged per voxel into k slots by the shared rule (as the GPU's
     // source state), then frozen where their label is in the support.
-    let seeds = super::relax::initial_state(n, k, None, sources);
-    for (s, e) in seeds.iter().enumerate() {
+    let mut seeds: Vec<Vec<(u32, f64)>> = vec![Vec::new(); sets.slots.len()];
+    for (s, e) in super::relax::initial_state(n, k, None, sources)
+        .iter()
+        .enumerate()
+    {
         if e[1] == NONE {
             continue;
         }
-        let v = s / k;
-        if let Some(q) = slot(v, e[1]) {
-            let d = f32::from_bits(e[0]) as f64;
-            dist[q] = d;
-            frozen[q] = true;
-            heap.push(Entry {
-                d,
-                label: e[1],
-                voxel: v as u32,
-            });
+        if let Some(q) = sets.slot(s / k, e[1]) {
+            seeds[e[1] as usize].push((sets.loc[q], f32::from_bits(e[0]) as f64));
         }
     }
-    let reach = if order >= 2 { 2 } else { 1 };
+    let env = Env {
+        lat: Lattice::new(grid.dims),
+        h: grid.spacing,
+        compliance,
+        sets: &sets,
+        order,
+    };
+    let solved: Vec<(Vec<f64>, u64)> = (0..sets.slots.len())
+        .into_par_iter()
+        .map(|l| env.label(l as u32, &seeds[l]))
+        .collect();
+    let mut dist = vec![f64::INFINITY; n * k];
     let mut pops = 0u64;
-    while let Some(e) = heap.pop() {
-        let v = e.voxel as usize;
-        let Some(q) = slot(v, e.label) else { continue };
-        if done[q] || dist[q] != e.d {
-            continue;
+    for (l, (d, p)) in solved.into_iter().enumerate() {
+        pops += p;
+        for (&q, d) in sets.slots[l].iter().zip(d) {
+            dist[q as usize] = d;
         }
-        done[q] = true;
-        pops += 1;
-        let cv = lat.coords(v);
-        for a in 0..3 {
-            for step in 1..=reach {
-                for sgn in [-1i64, 1] {
-                    let mut o = [0i64; 3];
-                    o[a] = sgn * step;
-                    let Some(u) = lat.offset(cv, o) else { continue };
-                    if !(compliance[u] > 0.0) {
-                        continue;
-                    }
-                    let Some(qu) = slot(u, e.label) else { continue };
-                    if done[qu] || frozen[qu] {
-                        continue;
-                    }
-                    let t = update(&lat, u, compliance, h, order, |j| {
-                        if compliance[j] > 0.0 {
-                            slot(j, e.label).filter(|&s| done[s]).map(|s| dist[s])
-                        } else {
-                            None
-                        }
-                    });
-                    if t != dist[qu] {
-                        dist[qu] = t;
-                        if t.is_finite() {
-                            heap.push(Entry {
-                                d: t,
-                                label: e.label,
-                                voxel: u as u32,
-                            });
-                        }
-                    }
-                }
-            }
-        }
-    }
-    if order >= 2 {
-        pops += polish(grid, compliance, label, &frozen, &mut dist, order);
     }
     let mut f = DistanceField::unreached(n, k);
-    for v in 0..n {
-        let mut idx: Vec<usize> = (v * k..(v + 1) * k)
-            .filter(|&s| label[s] != NONE && dist[s].is_finite())
-            .collect();
-        idx.sort_by(|&a, &b| dist[a].total_cmp(&dist[b]).then(label[a].cmp(&label[b])));
-        for (j, &s) in idx.iter().enumerate() {
-            f.distance[v * k + j] = dist[s] as f32;
-            f.cell[v * k + j] = label[s];
-        }
-    }
+    let label = &support.cell;
+    f.distance
+        .par_chunks_mut(k.max(1) * 4096)
+        .zip(f.cell.par_chunks_mut(k.max(1) * 4096))
+        .enumerate()
+        .for_each(|(c, (fd, fc))| {
+            for (i, (fd, fc)) in fd.chunks_mut(k).zip(fc.chunks_mut(k)).enumerate() {
+                let v = c * 4096 + i;
+                let mut idx: Vec<usize> = (v * k..(v + 1) * k)
+                    .filter(|&s| label[s] != NONE && dist[s].is_finite())
+                    .collect();
+                idx.sort_by(|&a, &b| dist[a].total_cmp(&dist[b]).then(label[a].cmp(&label[b])));
+                for (j, &s) in idx.iter().enumerate() {
+                    fd[j] = dist[s] as f32;
+                    fc[j] = label[s];
+                }
+            }
+        });
     f.iterations = pops;
     f.seconds = t0.elapsed().as_secs_f64();
     f
 }
 
-/// Second order is not monotone: a stencil that completes late can lower a
-/// value below one the heap already accepted, so the heap's result is not
-/// exactly a fixed point of [`update`]. Worklist sweeps (replace, f64, every
-/// neighbour value known so far) take it to the fixed point `T = U(T)` that the
-/// GPU's Jacobi passes reach; a change of a slot requeues its axis neighbours at
-/// distance 1 and 2. Returns the updates done.
-fn polish(
-    grid: &VoxelGrid,
-    compliance: &[f32],
-    label: &[u32],
-    frozen: &[bool],
-    dist: &mut [f64],
-    order: u32,
-) -> u64 {
-    let lat = Lattice::new(grid.dims);
-    let h = grid.spacing;
-    let n = grid.len();
-    let k = label.len() / n.max(1);
-    let slot = |v: usize, l: u32| (v * k..(v + 1) * k).find(|&s| label[s] == l);
-    let mut queue: std::collections::VecDeque<usize> = (0..n * k)
-        .filter(|&s| label[s] != NONE && !frozen[s] && compliance[s / k] > 0.0)
-        .collect();
-    let mut queued = vec![false; n * k];
-    for &s in &queue {
-        queued[s] = true;
-    }
-    let mut updates = 0u64;
-    let budget = 200 * (n * k) as u64;
-    while let Some(s) = queue.pop_front() {
-        queued[s] = false;
-        let (u, l) = (s / k, label[s]);
-        let t = update(&lat, u, compliance, h, order, |j| {
-            if compliance[j] > 0.0 {
-                slot(j, l).map(|q| dist[q]).filter(|d| d.is_finite())
-            } else {
-                None
+/// Each label's support: its slots in voxel order, and every slot's index in
+/// its label's list.
+struct Supports<'a> {
+    label: &'a [u32],
+    k: usize,
+    /// `slots[l]`: the slots holding label `l`, by voxel.
+    slots: Vec<Vec<u32>>,
+    /// `loc[s]`: slot `s`'s index in `slots[label[s]]`.
+    loc: Vec<u32>,
+}
+
+impl<'a> Supports<'a> {
+    fn new(label: &'a [u32], k: usize) -> Self {
+        let labels = label
+            .iter()
+            .filter(|&&l| l != NONE)
+            .map(|&l| l as usize + 1)
+            .max()
+            .unwrap_or(0);
+        let mut slots = vec![Vec::new(); labels];
+        let mut loc = vec![u32::MAX; label.len()];
+        for (s, &l) in label.iter().enumerate() {
+            if l != NONE {
+                loc[s] = slots[l as usize].len() as u32;
+                slots[l as usize].push(s as u32);
             }
-        });
-        let old = dist[s];
-        // Same hysteresis as the GPU: rounding-level increases are dropped.
-        if !(t < old || t - old > 1e-12 * old) {
-            continue;
         }
-        dist[s] = t;
-        updates += 1;
-        if updates > budget {
-            break;
+        Supports {
+            label,
+            k,
+            slots,
+            loc,
         }
-        let cu = lat.coords(u);
-        for a in 0..3 {
-            for step in 1..=2i64 {
-                for sgn in [-1i64, 1] {
-                    let mut o = [0i64; 3];
-                    o[a] = sgn * step;
-                    let Some(v) = lat.offset(cu, o) else { continue };
-                    if let Some(q) = slot(v, l) {
-                        if !frozen[q] && !queued[q] && compliance[v] > 0.0 {
-                            queued[q] = true;
-                            queue.push_back(q);
+    }
+    /// The slot of label `l` at voxel `v`, if `l` is in its support.
+    #[inline]
+    fn slot(&self, v: usize, l: u32) -> Option<usize> {
+        (v * self.k..(v + 1) * self.k).find(|&s| self.label[s] == l)
+    }
+    /// The index in `l`'s list of its slot at voxel `v`.
+    #[inline]
+    fn local(&self, v: usize, l: u32) -> Option<usize> {
+        self.slot(v, l).map(|s| self.loc[s] as usize)
+    }
+}
+
+/// What every label's problem reads.
+struct Env<'a> {
+    lat: Lattice,
+    h: f64,
+    compliance: &'a [f32],
+    sets: &'a Supports<'a>,
+    order: u32,
+}
+
+impl Env<'_> {
+    /// Label `l`'s eikonal values on its support (in `slots[l]`'s order) from
+    /// its frozen `seeds` (local index, value), and the updates it took.
+    fn label(&self, l: u32, seeds: &[(u32, f64)]) -> (Vec<f64>, u64) {
+        let (lat, comp) = (&self.lat, self.compliance);
+        let vox = &self.sets.slots[l as usize];
+        let m = vox.len();
+        let k = self.sets.k;
+        let voxel = |i: usize| vox[i] as usize / k;
+        let mut dist = vec![f64::INFINITY; m];
+        let mut done = vec![false; m];
+        let mut frozen = vec![false; m];
+        let mut heap = BinaryHeap::new();
+        for &(i, d) in seeds {
+            dist[i as usize] = d;
+            frozen[i as usize] = true;
+            heap.push(Entry {
+                d,
+                label: l,
+                voxel: voxel(i as usize) as u32,
+            });
+        }
+        let reach = if self.order >= 2 { 2 } else { 1 };
+        let mut pops = 0u64;
+        while let Some(e) = heap.pop() {
+            let v = e.voxel as usize;
+            let Some(q) = self.sets.local(v, l) else {
+                continue;
+            };
+            if done[q] || dist[q] != e.d {
+                continue;
+            }
+            done[q] = true;
+            pops += 1;
+            let cv = lat.coords(v);
+            for a in 0..3 {
+                for step in 1..=reach {
+                    for sgn in [-1i64, 1] {
+                        let mut o = [0i64; 3];
+                        o[a] = sgn * step;
+                        let Some(u) = lat.offset(cv, o) else { continue };
+                        if !(comp[u] > 0.0) {
+                            continue;
+                        }
+                        let Some(qu) = self.sets.local(u, l) else {
+                            continue;
+                        };
+                        if done[qu] || frozen[qu] {
+                            continue;
+                        }
+                        let t = update(lat, u, comp, self.h, self.order, |j| {
+                            if comp[j] > 0.0 {
+                                self.sets.local(j, l).filter(|&s| done[s]).map(|s| dist[s])
+                            } else {
+                                None
+                            }
+                        });
+                        if t != dist[qu] {
+                            dist[qu] = t;
+                            if t.is_finite() {
+                                heap.push(Entry {
+                                    d: t,
+                                    label: l,
+                                    voxel: u as u32,
+                                });
+                            }
                         }
                     }
                 }
             }
         }
+        if self.order >= 2 {
+            pops += self.polish(l, &frozen, &mut dist);
+        }
+        (dist, pops)
     }
-    updates
+
+    /// Second order is not monotone: a stencil that completes late can lower
+    /// a value below one the heap already accepted, so the heap's result is
+    /// not exactly a fixed point of [`update`]. Worklist sweeps (replace, f64,
+    /// every neighbour value known so far) take it to the fixed point
+    /// `T = U(T)` that the GPU's Jacobi passes reach; a change of a slot
+    /// requeues its axis neighbours at distance 1 and 2. Returns the updates.
+    fn polish(&self, l: u32, frozen: &[bool], dist: &mut [f64]) -> u64 {
+        let (lat, comp) = (&self.lat, self.compliance);
+        let vox = &self.sets.slots[l as usize];
+        let k = self.sets.k;
+        let mut queue: std::collections::VecDeque<usize> = (0..vox.len())
+            .filter(|&i| !frozen[i] && comp[vox[i] as usize / k] > 0.0)
+            .collect();
+        let mut queued = vec![false; vox.len()];
+        for &i in &queue {
+            queued[i] = true;
+        }
+        let mut updates = 0u64;
+        let budget = 200 * self.sets.label.len() as u64;
+        while let Some(i) = queue.pop_front() {
+            queued[i] = false;
+            let u = vox[i] as usize / k;
+            let t = update(lat, u, comp, self.h, self.order, |j| {
+                if comp[j] > 0.0 {
+                    self.sets
+                        .local(j, l)
+                        .map(|q| dist[q])
+                        .filter(|d| d.is_finite())
+                } else {
+                    None
+                }
+            });
+            let old = dist[i];
+            // Same hysteresis as the GPU: rounding-level increases are dropped.
+            if !(t < old || t - old > 1e-12 * old) {
+                continue;
+            }
+            dist[i] = t;
+            updates += 1;
+            if updates > budget {
+                break;
+            }
+            let cu = lat.coords(u);
+            for a in 0..3 {
+                for step in 1..=2i64 {
+                    for sgn in [-1i64, 1] {
+                        let mut o = [0i64; 3];
+                        o[a] = sgn * step;
+                        let Some(v) = lat.offset(cu, o) else { continue };
+                        if let Some(q) = self.sets.local(v, l) {
+                            if !frozen[q] && !queued[q] && comp[v] > 0.0 {
+                                queued[q] = true;
+                                queue.push_back(q);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        updates
+    }
 }
 
 /// The first `k` slots of a sorted field.
