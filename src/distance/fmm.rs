@@ -392,6 +392,20 @@ impl Env<'_> {
                         if done[qu] || frozen[qu] {
                             continue;
                         }
+                        // Two voxels away, `v` enters `u`'s stencil only
+                        // through a done middle voxel: otherwise `u`'s update
+                        // is the one it had (it is redone whenever a voxel of
+                        // its stencil is accepted), so it is skipped.
+                        if step == 2 {
+                            o[a] = sgn;
+                            let mid = lat.offset(cv, o).filter(|&j| comp[j] > 0.0);
+                            if !mid
+                                .and_then(|j| self.sets.local(j, l))
+                                .is_some_and(|q| done[q])
+                            {
+                                continue;
+                            }
+                        }
                         let t = update(lat, u, comp, self.h, self.order, |j| {
                             if comp[j] > 0.0 {
                                 self.sets.local(j, l).filter(|&s| done[s]).map(|s| dist[s])
