@@ -55,20 +55,29 @@ fn a_dropped_box_rests_on_the_held_one_and_falls_through_without_collision() {
     assert_eq!(c["bodies"], 2);
     assert_eq!(c["overflow"], 0);
     assert_eq!(c["volume"].as_array().unwrap().len(), steps + 1);
-    // Resting contact chatters with period two (V alternates between about
-    // 4.5e-7 m³ and 0 from one detection to the next, a 0.05 mm gap; a known
-    // defect of the linearised, clamped penalty, see docs/collision.md), so the
-    // last detection alone depends on the step's parity: the box must be in
-    // contact in at least 8 of the last 20, and never with more than one pair.
-    let pairs: Vec<u64> = c["pairs"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| p.as_u64().unwrap())
-        .collect();
-    let tail = &pairs[pairs.len() - 20..];
-    assert!(tail.iter().all(|&p| p <= 1), "{tail:?}");
-    assert!(tail.iter().filter(|&&p| p == 1).count() >= 8, "{tail:?}");
+    // At rest (docs/collision.md, "Resting contact"): one pair in contact at
+    // every one of the last 20 detections, its volume steady below 4 × the
+    // rest volume `m g v / E` the default stiffness sets (2.35e-8 m³;
+    // measured 4.5e-9 to 2.6e-8). Detecting once per step (`rounds = 0`, the
+    // code before `ContactStage::settle`) chatters with period two between
+    // about 4.5e-7 m³ and 0: 7 of the last 20 found no contact.
+    let series = |key: &str| -> Vec<f64> {
+        c[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p.as_f64().unwrap())
+            .collect()
+    };
+    let (pairs, volume) = (series("pairs"), series("volume"));
+    let v_rest = 0.04 * 0.04 * 0.03 * 1000.0 * 9.81 * 0.01 / 2e5;
+    let (tail, tail_v) = (&pairs[pairs.len() - 20..], &volume[volume.len() - 20..]);
+    eprintln!("last 20 volumes {tail_v:?} (rest volume {v_rest:.2e})");
+    assert!(tail.iter().all(|&p| p == 1.0), "{tail:?}");
+    assert!(
+        tail_v.iter().all(|&v| v > 0.0 && v < 4.0 * v_rest),
+        "{tail_v:?}"
+    );
     assert!(
         on["timings_ms"]["step_stages"]["collision"]["median"]
             .as_f64()

@@ -5,7 +5,7 @@
 //! penalties the model's next step carries ([`Simulation::set_contact`]).
 //! Per-step volume, pairs and timing go to report.json's `collision` object.
 
-use super::sim::{Simulation, VertexContact};
+use super::sim::{SavedState, Simulation, StepInfo, VertexContact};
 use crate::collide::ldi::LdiParams;
 use crate::collide::penalty::Penalty;
 use crate::collide::{broad, Obstacle};
@@ -155,6 +155,14 @@ pub struct ContactStage {
     pub first_tool: usize,
     /// Per contact handed to the model, in order: what it presses.
     pub terms: Vec<TermSource>,
+    /// `[collision] rounds`: redos of a step allowed by [`Self::settle`].
+    pub rounds: usize,
+    /// The (body or obstacle) pair of each term set on the model, in order.
+    set_pairs: Vec<(usize, usize)>,
+    /// Per step, the times [`Self::settle`] redid it.
+    pub redone: Vec<usize>,
+    /// Per step, the milliseconds of its end-state detections.
+    pub settle_ms: Vec<f64>,
 }
 
 /// Where one contact handed to the model comes from.
@@ -176,6 +184,21 @@ pub struct ToolPress {
     /// The surface vertices it presses (those of its contacts with `V(u) > 0`).
     pub vertices: Vec<usize>,
 }
+
+/// What one detection found, per pair in contact (in order).
+#[derive(Default)]
+struct Found {
+    pairs: Vec<(usize, usize)>,
+    contacts: Vec<VertexContact>,
+    sources: Vec<TermSource>,
+    volume: f64,
+    overflow: u64,
+    energy: f64,
+}
+
+/// How far (relative) a step's linearised volume of a pair may sit from the
+/// volume found at its end state before [`ContactStage::settle`] redoes it.
+pub const SETTLE_TOL: f64 = 0.25;
 
 impl ContactStage {
     /// `None` unless `[collision] enabled`.
@@ -214,6 +237,10 @@ impl ContactStage {
             overflow: 0,
             first_tool,
             terms: Vec::new(),
+            rounds: scene.collision.rounds as usize,
+            set_pairs: Vec::new(),
+            redone: Vec::new(),
+            settle_ms: Vec::new(),
         }))
     }
 
@@ -222,15 +249,10 @@ impl ContactStage {
         self.bodies = bodies(grid, surface);
     }
 
-    /// Detects the contacts of the surface one step ahead,
-    /// `sim.deform_predicted(rest)` (the state `u + h v` the next step starts
-    /// its linearisation from, so a contact is caught in the step it starts),
-    /// with the obstacles placed at time `t` (the next step's end), and hands
-    /// their penalties to the model for its next step. Returns the penalty
-    /// energy at the predicted state.
-    pub fn detect(&mut self, sim: &mut dyn Simulation, rest: &[[f32; 3]], t: f64) -> Result<f64> {
-        let t0 = std::time::Instant::now();
-        let x = sim.deform_predicted(rest);
+    /// Finds the pairs in contact (`V > 0`) of the model surface placed at
+    /// `x`, the obstacles at time `t`: their penalties at the surface
+    /// vertices, the summed volume and the fragments dropped.
+    fn find(&mut self, x: &[[f32; 3]], t: f64) -> Result<Found> {
         for b in &mut self.bodies {
             for (p, &v) in b.mesh.positions.iter_mut().zip(&b.vertices) {
                 *p = *x.get(v).ok_or_else(|| {
@@ -239,17 +261,19 @@ impl ContactStage {
             }
         }
         let placed: Vec<TriMesh> = self.obstacles.iter().map(|o| o.surface_at(t)).collect();
-        let nb = self.bodies.len();
-        let meshes: Vec<&TriMesh> = self
-            .bodies
+        let bodies = &self.bodies;
+        let nb = bodies.len();
+        let meshes: Vec<&TriMesh> = bodies
             .iter()
             .map(|b| &b.mesh)
             .chain(placed.iter())
             .collect();
         let found = broad::detect(None, &meshes, &self.params, |i, j| i >= nb && j >= nb)?;
-        let mut out = Vec::new();
-        let mut energy = 0.0;
-        self.terms.clear();
+        let mut out = Found {
+            volume: found.volume,
+            overflow: found.overflow,
+            ..Default::default()
+        };
         for (i, j, c) in &found.pairs {
             if c.volume.is_nan() || c.volume <= 0.0 {
                 continue;
@@ -257,14 +281,14 @@ impl ContactStage {
             let young = [*i, *j]
                 .iter()
                 .filter(|&&k| k < nb)
-                .map(|&k| self.bodies[k].young)
+                .map(|&k| bodies[k].young)
                 .fold(0.0, f64::max);
             let pen = Penalty::new(c, self.stiffness, young, self.voxel);
-            energy += pen.energy();
+            out.energy += pen.energy();
             let mut gradient = Vec::new();
             for (side, &k) in [*i, *j].iter().enumerate() {
                 if k < nb {
-                    let b = &self.bodies[k];
+                    let b = &bodies[k];
                     gradient.extend(
                         b.vertices
                             .iter()
@@ -273,7 +297,7 @@ impl ContactStage {
                     );
                 }
             }
-            self.terms.push(TermSource {
+            out.sources.push(TermSource {
                 obstacle: [*i, *j].iter().find(|&&k| k >= nb).map(|&k| k - nb),
                 stiffness: pen.stiffness,
                 // The gradient is dense over the body: the pressed vertices
@@ -284,19 +308,100 @@ impl ContactStage {
                     .map(|&(v, _)| v)
                     .collect(),
             });
-            out.push(VertexContact {
+            out.pairs.push((*i, *j));
+            out.contacts.push(VertexContact {
                 stiffness: pen.stiffness,
                 volume: pen.volume,
                 gradient,
             });
         }
-        sim.set_contact(&out)?;
+        Ok(out)
+    }
+
+    /// Detects the contacts of the surface one step ahead,
+    /// `sim.deform_predicted(rest)` (the state `u + h v` the next step starts
+    /// its linearisation from, so a contact is caught in the step it starts),
+    /// with the obstacles placed at time `t` (the next step's end), and hands
+    /// their penalties to the model for its next step. Returns the penalty
+    /// energy at the predicted state.
+    pub fn detect(&mut self, sim: &mut dyn Simulation, rest: &[[f32; 3]], t: f64) -> Result<f64> {
+        let t0 = std::time::Instant::now();
+        let found = self.find(&sim.deform_predicted(rest), t)?;
+        sim.set_contact(&found.contacts)?;
+        self.set_pairs = found.pairs.clone();
+        self.terms = found.sources;
         self.volume.push(found.volume);
-        self.pairs.push(out.len());
+        self.pairs.push(found.pairs.len());
         self.overflow += found.overflow;
-        self.energy = energy;
+        self.energy = found.energy;
         self.ms.push(t0.elapsed().as_secs_f64() * 1e3);
-        Ok(energy)
+        Ok(found.energy)
+    }
+
+    /// Detection inside the step: after `sim` stepped from `saved` with the
+    /// terms [`Self::detect`] set (linearised at `u + h v`), detects again at
+    /// its end state (obstacles at `t`, the step's end). When a pair found
+    /// there was not pressed by the step as found (no term, or its linearised
+    /// volume at the end off the found one by more than [`SETTLE_TOL`]), the
+    /// step is redone from `saved` with the terms found there (linearised at
+    /// that end state; pairs not found keep theirs), up to `rounds` times.
+    /// This catches the contact a detection at `u + h v` misses (the box
+    /// moving up out of contact, then falling back into it: the period-two
+    /// chatter, docs/collision.md). `step` runs one step and syncs; returns
+    /// the last step's (info, energy) with the CG and Newton counts of all.
+    pub fn settle(
+        &mut self,
+        sim: &mut dyn Simulation,
+        rest: &[[f32; 3]],
+        t: f64,
+        saved: &SavedState,
+        first: (StepInfo, f64),
+        mut step: impl FnMut(&mut dyn Simulation) -> Result<(StepInfo, f64)>,
+    ) -> Result<(StepInfo, f64)> {
+        let (mut info, mut e) = first;
+        let mut redone = 0;
+        let mut ms = 0.0;
+        while redone < self.rounds {
+            let t0 = std::time::Instant::now();
+            let found = self.find(&sim.deform_now(rest), t)?;
+            self.overflow += found.overflow;
+            let pressed = sim.contact_volumes();
+            let missed = found.pairs.iter().zip(&found.contacts).any(|(p, c)| {
+                !self.set_pairs.iter().zip(&pressed).any(|(q, &v)| {
+                    q == p && v > 0.0 && (v - c.volume).abs() <= SETTLE_TOL * c.volume
+                })
+            });
+            ms += t0.elapsed().as_secs_f64() * 1e3;
+            if !missed {
+                break;
+            }
+            let mut terms = sim.contact_terms(&found.contacts, false)?;
+            let (mut pairs, mut sources) = (found.pairs, found.sources);
+            let kept = self.set_pairs.iter().zip(sim.contact_terms_set());
+            for ((q, term), src) in kept.zip(&self.terms) {
+                if !pairs.contains(q) {
+                    pairs.push(*q);
+                    terms.push(term.clone());
+                    sources.push(src.clone());
+                }
+            }
+            sim.restore_state(saved)?;
+            sim.set_contact_terms(terms)?;
+            self.set_pairs = pairs;
+            self.terms = sources;
+            let (i, x) = step(sim)?;
+            info = StepInfo {
+                cg_iterations: info.cg_iterations + i.cg_iterations,
+                newton_iterations: info.newton_iterations + i.newton_iterations,
+                factorizations: info.factorizations + i.factorizations,
+                ..i
+            };
+            e = x;
+            redone += 1;
+        }
+        self.redone.push(redone);
+        self.settle_ms.push(ms);
+        Ok((info, e))
     }
 
     /// Per tool, the largest pressure `K V(u)` the contact response presses
@@ -327,6 +432,9 @@ impl ContactStage {
             "volume": self.volume,
             "pairs": self.pairs,
             "overflow": self.overflow,
+            "rounds": self.rounds,
+            "redone": self.redone,
+            "settle_ms": self.settle_ms.iter().sum::<f64>() / self.settle_ms.len().max(1) as f64,
         })
     }
 }

@@ -1,7 +1,7 @@
 //! `[model] kind = "frames"`: frame placement (§4.3), shape functions (§4.2)
 //! and the frame model (§5), from the scene's keys, seen through [`Simulation`].
 
-use super::sim::{Simulation, StepInfo};
+use super::sim::{SavedState, Simulation, StepInfo};
 use crate::distance::{DistanceParams, Method};
 use crate::error::Result;
 use crate::frames::{self, FrameModel, FrameParams, IntegrationCount};
@@ -330,6 +330,21 @@ impl FrameSim {
         st
     }
 
+    /// The surface skinned on the host at frame state `st` (linear blending,
+    /// host state current; else [`Simulation::deform`]).
+    fn skin_host(&self, rest: &[[f32; 3]], st: &frames::FrameState) -> Vec<[f32; 3]> {
+        let m = &self.model;
+        if m.params.blending != frames::Blending::Linear || m.gpu_state_ahead() {
+            return self.deform(rest);
+        }
+        let sw = &m.meshes[self.mesh].0;
+        sw.rest
+            .iter()
+            .zip(&sw.influences)
+            .map(|(&x, inf)| frames::mapping::position(st, x, inf).as_vec3().to_array())
+            .collect()
+    }
+
     /// Uploads the surface's triangles as an index buffer (GPU path only).
     pub fn with_indices(mut self, exec: &Exec, triangles: &[[u32; 3]]) -> FrameSim {
         if let (Exec::Gpu(g), false) = (exec, triangles.is_empty()) {
@@ -432,17 +447,10 @@ impl Simulation for FrameSim {
             .unwrap_or_else(|_| rest.to_vec())
     }
     fn deform_predicted(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]> {
-        let m = &self.model;
-        if m.params.blending != frames::Blending::Linear || m.gpu_state_ahead() {
-            return self.deform(rest);
-        }
-        let st = self.predicted_state();
-        let sw = &m.meshes[self.mesh].0;
-        sw.rest
-            .iter()
-            .zip(&sw.influences)
-            .map(|(&x, inf)| frames::mapping::position(&st, x, inf).as_vec3().to_array())
-            .collect()
+        self.skin_host(rest, &self.predicted_state())
+    }
+    fn deform_now(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]> {
+        self.skin_host(rest, &self.model.state)
     }
     fn contact_energy(&self) -> f64 {
         let a = &self.model.state.a;
@@ -465,11 +473,15 @@ impl Simulation for FrameSim {
         let r = self.follow_cut(cut)?;
         Ok(serde_json::to_value(r).unwrap_or_default())
     }
-    fn set_contact(&mut self, contacts: &[super::sim::VertexContact]) -> Result<()> {
+    fn contact_terms(
+        &self,
+        contacts: &[super::sim::VertexContact],
+        ahead: bool,
+    ) -> Result<Vec<crate::solve::ContactTerm>> {
         use crate::frames::{Blending, FrameType};
         let m = &self.model;
-        if contacts.is_empty() && m.contact.is_empty() {
-            return Ok(());
+        if contacts.is_empty() {
+            return Ok(Vec::new());
         }
         // A-form DOFs are what the linearised volume `V₀ + g·(q − q₀)` needs;
         // rigid frames' rotations are not linear in their DOFs.
@@ -486,7 +498,11 @@ impl Simulation for FrameSim {
             ));
         }
         let sw = &m.meshes[self.mesh].0;
-        let pred = self.predicted_state();
+        let at = if ahead {
+            self.predicted_state().a
+        } else {
+            m.state.a.clone()
+        };
         let n = m.ndof();
         let mut terms = Vec::with_capacity(contacts.len());
         for c in contacts {
@@ -511,13 +527,56 @@ impl Simulation for FrameSim {
                     .collect(),
                 offset: 0.0,
             };
-            t.offset = t.dot(&pred.a);
+            t.offset = t.dot(&at);
             terms.push(t);
+        }
+        Ok(terms)
+    }
+    fn set_contact_terms(&mut self, terms: Vec<crate::solve::ContactTerm>) -> Result<()> {
+        if terms.is_empty() && self.model.contact.is_empty() {
+            return Ok(());
         }
         // A kept factorisation lacks the new rank-1 terms.
         self.model.kept_factor = None;
         self.model.contact = terms;
         Ok(())
+    }
+    fn contact_terms_set(&self) -> &[crate::solve::ContactTerm] {
+        &self.model.contact
+    }
+    fn save_state(&self) -> Result<SavedState> {
+        let m = &self.model;
+        if m.gpu_state_ahead() {
+            return Err(crate::error::Error::Model(
+                "frames: the GPU state was not synced before saving it".into(),
+            ));
+        }
+        Ok(SavedState(Box::new((
+            m.state.clone(),
+            m.velocity.clone(),
+            m.rot.clone(),
+        ))))
+    }
+    fn restore_state(&mut self, saved: &SavedState) -> Result<()> {
+        type S = (frames::FrameState, Vec<f64>, Vec<glam::DQuat>);
+        let m = &mut self.model;
+        match saved.0.downcast_ref::<S>() {
+            Some((st, v, rot)) if v.len() == m.velocity.len() && !m.gpu_state_ahead() => {
+                m.state.clone_from(st);
+                m.velocity.clone_from(v);
+                m.rot.clone_from(rot);
+                m.kept_factor = None;
+                // GPU: the host state goes up, and the skinned surface follows.
+                if m.gpu.is_some() {
+                    m.push_state()?;
+                    m.skin_attached();
+                }
+                Ok(())
+            }
+            _ => Err(crate::error::Error::Model(
+                "frames: the saved state does not fit the model (cut since?)".into(),
+            )),
+        }
     }
     fn displacement_bound(&self) -> f64 {
         self.model.displacement_bound()

@@ -1,13 +1,22 @@
 //! `[model] kind = "hexfem"`: scene keys -> [`HexParams`], and the model seen
 //! through [`Simulation`] by the run loop.
 
-use super::sim::{Simulation, StepInfo};
+use super::sim::{SavedState, Simulation, StepInfo};
 use crate::error::Result;
 use crate::fem::{HexModel, HexParams, Law, Region};
 use crate::gpu::Exec;
 use crate::scene::{MaterialLaw, Scene, SolverMode, StrainMeasure};
 use crate::solve::{CgParams, EulerParams, StaticParams};
 use crate::voxel::VoxelGrid;
+
+/// What [`Simulation::save_state`] keeps of a hexfem model: the state and
+/// the CPU step's linearisation caches.
+struct HexState {
+    u: Vec<f64>,
+    v: Vec<f64>,
+    rot: Vec<crate::fem::hex::M3>,
+    lin_u: Vec<f64>,
+}
 
 /// Hexahedral FEM model plus the surface vertices' attachments.
 pub struct HexSim {
@@ -313,11 +322,19 @@ impl Simulation for HexSim {
         Ok(serde_json::to_value(rep).unwrap_or_default())
     }
     #[allow(clippy::needless_range_loop)]
-    fn set_contact(&mut self, contacts: &[super::sim::VertexContact]) -> Result<()> {
+    fn contact_terms(
+        &self,
+        contacts: &[super::sim::VertexContact],
+        ahead: bool,
+    ) -> Result<Vec<crate::solve::ContactTerm>> {
         // g = Jᵀ dV/dx through the trilinear embedding of each vertex.
         let top = self.model.topology();
-        let pred = self.predicted();
-        let terms = contacts
+        let at = if ahead {
+            self.predicted()
+        } else {
+            self.model.u.clone()
+        };
+        Ok(contacts
             .iter()
             .map(|c| {
                 let mut g: std::collections::BTreeMap<usize, f64> = Default::default();
@@ -338,12 +355,44 @@ impl Simulation for HexSim {
                     gradient: g.into_iter().filter(|(_, x)| *x != 0.0).collect(),
                     offset: 0.0,
                 };
-                t.offset = t.dot(&pred);
+                t.offset = t.dot(&at);
                 t
             })
-            .collect();
+            .collect())
+    }
+    fn set_contact_terms(&mut self, terms: Vec<crate::solve::ContactTerm>) -> Result<()> {
         self.model.contact = terms;
         Ok(())
+    }
+    fn contact_terms_set(&self) -> &[crate::solve::ContactTerm] {
+        &self.model.contact
+    }
+    fn save_state(&self) -> Result<SavedState> {
+        let m = &self.model;
+        Ok(SavedState(Box::new(HexState {
+            u: m.u.clone(),
+            v: m.v.clone(),
+            rot: m.rot.clone(),
+            lin_u: m.lin_u.clone(),
+        })))
+    }
+    fn restore_state(&mut self, saved: &SavedState) -> Result<()> {
+        let m = &mut self.model;
+        match saved.0.downcast_ref::<HexState>() {
+            Some(s) if s.u.len() == m.u.len() => {
+                m.u.clone_from(&s.u);
+                m.v.clone_from(&s.v);
+                m.rot.clone_from(&s.rot);
+                m.lin_u.clone_from(&s.lin_u);
+                if let Some(g) = &m.gpu {
+                    g.write_state(&m.u, &m.v);
+                }
+                Ok(())
+            }
+            _ => Err(crate::error::Error::Model(
+                "hexfem: the saved state does not fit the model (cut since?)".into(),
+            )),
+        }
     }
     fn displacement_bound(&self) -> f64 {
         // Trilinear interpolation is a convex combination of nodal values.

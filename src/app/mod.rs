@@ -518,21 +518,22 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
         let t = Instant::now();
         // A failed step (solver, divergence, a GPU error or a lost device) ends
         // the run with one line, after writing what was done so far.
-        let stepped = sim.step(mode).and_then(|info| {
-            sim.sync()?;
-            if let Some(e) = exec.gpu().and_then(|g| g.take_error()) {
-                return Err(Error::Gpu(format!("error during step {}: {e}", k + 1)));
-            }
-            // The report asks for the energy of every step: one state readback each.
-            let e = sim.energy()?;
-            if !e.is_finite() {
-                return Err(Error::Model(format!(
-                    "the simulation diverged at step {} (energy {e})",
-                    k + 1
-                )));
-            }
-            Ok((info, e))
-        });
+        // With contact, the step is redone while its end state meets a
+        // contact it did not press (`ContactStage::settle`).
+        let saved = match &contact {
+            Some(cs) if cs.rounds > 0 => Some(sim.save_state()),
+            _ => None,
+        };
+        let stepped =
+            step_synced(&mut *sim, mode, exec, k).and_then(|first| match (&mut contact, saved) {
+                (Some(cs), Some(saved)) => {
+                    let t = step_time(scene, k + 1);
+                    cs.settle(&mut *sim, &rest, t, &saved?, first, |s| {
+                        step_synced(s, mode, exec, k)
+                    })
+                }
+                _ => Ok(first),
+            });
         let (info, mut e) = match stepped {
             Ok(x) => x,
             Err(err) => {
@@ -704,6 +705,30 @@ pub fn run(scene: &Scene, dir: &Path, exec: &Exec, opts: &RunOptions) -> Result<
     p.report.put("probe_trajectory", named);
     p.report.write(dir)?;
     Ok(p.report)
+}
+
+/// One step of the run loop (0-based `k`), synced to the host, with its
+/// energy (the report asks for the energy of every step: one state readback
+/// each); a GPU error or a non-finite energy is an error.
+fn step_synced(
+    sim: &mut dyn Simulation,
+    mode: SolverMode,
+    exec: &Exec,
+    k: usize,
+) -> Result<(sim::StepInfo, f64)> {
+    let info = sim.step(mode)?;
+    sim.sync()?;
+    if let Some(e) = exec.gpu().and_then(|g| g.take_error()) {
+        return Err(Error::Gpu(format!("error during step {}: {e}", k + 1)));
+    }
+    let e = sim.energy()?;
+    if !e.is_finite() {
+        return Err(Error::Model(format!(
+            "the simulation diverged at step {} (energy {e})",
+            k + 1
+        )));
+    }
+    Ok((info, e))
 }
 
 /// A probe's entry in report.json: the material point `q` it reads, displaced.

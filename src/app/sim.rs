@@ -34,6 +34,11 @@ pub struct VertexContact {
     pub gradient: Vec<(usize, [f64; 3])>,
 }
 
+/// A model's dynamic state (host copy, after [`Simulation::sync`]), saved
+/// before a step so the run loop can redo it with other contact terms
+/// ([`Simulation::save_state`]); opaque, each model keeps what it needs.
+pub struct SavedState(pub Box<dyn std::any::Any>);
+
 /// What one step (dynamic) or one solve (static) did.
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
 pub struct StepInfo {
@@ -159,8 +164,46 @@ pub trait Simulation {
     /// Sets the penalty contacts of the following dynamic steps (replacing
     /// the last ones; empty: no contact), detected at
     /// [`Self::deform_predicted`] and linearised there.
-    fn set_contact(&mut self, _contacts: &[VertexContact]) -> Result<()> {
+    fn set_contact(&mut self, contacts: &[VertexContact]) -> Result<()> {
+        let terms = self.contact_terms(contacts, true)?;
+        self.set_contact_terms(terms)
+    }
+    /// Surface vertices given at rest at the host state, computed on the
+    /// host as [`Self::deform_predicted`] is (the detection at a step's end).
+    fn deform_now(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]> {
+        self.deform(rest)
+    }
+    /// The penalties mapped to the model's unknowns (`g = Jᵀ dV/dx`) and
+    /// linearised where they were detected: at `u + h v` (`ahead`) or at the
+    /// host state. A query.
+    fn contact_terms(
+        &self,
+        contacts: &[VertexContact],
+        _ahead: bool,
+    ) -> Result<Vec<crate::solve::ContactTerm>> {
+        if contacts.is_empty() {
+            return Ok(Vec::new());
+        }
         Err(Error::Model("this model has no contact response".into()))
+    }
+    /// Sets the contact terms of the following dynamic steps.
+    fn set_contact_terms(&mut self, terms: Vec<crate::solve::ContactTerm>) -> Result<()> {
+        if terms.is_empty() {
+            return Ok(());
+        }
+        Err(Error::Model("this model has no contact response".into()))
+    }
+    /// The contact terms set for the next step.
+    fn contact_terms_set(&self) -> &[crate::solve::ContactTerm] {
+        &[]
+    }
+    /// The dynamic state at the host (after [`Self::sync`]), to redo a step from.
+    fn save_state(&self) -> Result<SavedState> {
+        Err(Error::Model("this model cannot save its state".into()))
+    }
+    /// Puts back a state from [`Self::save_state`] (host and GPU alike).
+    fn restore_state(&mut self, _saved: &SavedState) -> Result<()> {
+        Err(Error::Model("this model cannot restore a state".into()))
     }
     /// An upper bound of the displacement of any material point (m), which
     /// bounds where the deformed body can meet a tool.

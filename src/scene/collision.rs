@@ -135,6 +135,12 @@ pub struct CollisionSpec {
     /// Self-collision of one body (not built: refused when true).
     #[serde(rename = "self")]
     pub self_collision: bool,
+    /// Redos of a step whose end state meets a contact the step did not
+    /// press (detection at the step's end, `app::contact::ContactStage::settle`);
+    /// 0: detect once, ahead. Default 1: the drop rests with one redo, while
+    /// more rounds chase the contact area's jumps and chatter again
+    /// (docs/collision.md).
+    pub rounds: u32,
 }
 
 impl Default for CollisionSpec {
@@ -146,6 +152,7 @@ impl Default for CollisionSpec {
             slots: p.slots,
             stiffness: None,
             self_collision: false,
+            rounds: 1,
         }
     }
 }
