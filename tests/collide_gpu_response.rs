@@ -284,3 +284,51 @@ fn frames_drop_on_the_gpu_matches_the_cpu() {
     assert!(e < PROBE_TOL, "frames drop: probe gap {e:.2e} of the fall");
     volumes_close(&vc, &vg, VOLUME_TOL, "frames drop");
 }
+
+/// The step redone at its end-state detection (`[collision] rounds = 1`) on
+/// the GPU: the saved state goes back up to the device (`restore_state`),
+/// steps are redone, and the box falls onto the held one and stays there with
+/// its energy bounded (the CPU test's bounds: `tests/collide_response.rs`).
+/// The paths are not compared step by step: the redo's threshold decision
+/// flips on f32 round-off, and the trajectories part after it
+/// (docs/collision.md, "Resting contact").
+#[test]
+fn a_drop_with_redone_steps_runs_on_the_gpu() {
+    let Some(gpu) = common::gpu() else {
+        return;
+    };
+    for (tag, model) in [
+        ("hex", "kind = \"hexfem\"\nlevels = 0"),
+        (
+            "frames",
+            "kind = \"frames\"\nframes = 4\nframe_type = \"affine\"",
+        ),
+    ] {
+        let collision = "enabled = true\nresolution = 32\nrounds = 1";
+        let text = common::drop::drop_scene_with(model, collision, 40, "");
+        let sc = Scene::from_str(&text, "<drop>").unwrap();
+        let dir = std::env::temp_dir().join(format!("voxframe-collide-gpu-redo-{tag}"));
+        let r = run(
+            &sc,
+            &dir,
+            &Exec::Gpu(gpu.gpu.clone()),
+            &RunOptions::default(),
+        )
+        .unwrap();
+        let redone: f64 = series(&r, "redone").iter().sum();
+        let y = upper_y(&r);
+        let mgh = 0.04 * 0.04 * 0.03 * 1000.0 * 9.81 * 0.05;
+        let top = r.energy.iter().cloned().fold(f64::MIN, f64::max);
+        eprintln!(
+            "{tag}: {redone} steps redone, fall {:.4} m, energy max {top:.2e} J",
+            -y[y.len() - 1]
+        );
+        assert!(redone > 0.0, "{tag}");
+        // Fell the 5 cm gap, not through the lower box (at most a voxel).
+        assert!(
+            y[y.len() - 1] < -0.04 && y[y.len() - 1] > -0.06,
+            "{tag}: {y:?}"
+        );
+        assert!(top <= 0.02 * mgh, "{tag}: energy rose to {top}");
+    }
+}

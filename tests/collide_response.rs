@@ -39,7 +39,7 @@ const HEX: &str = "kind = \"hexfem\"\nlevels = 0";
 fn a_dropped_box_rests_on_the_held_one_and_falls_through_without_collision() {
     let steps = 100;
     let on = run_scene(
-        &drop_scene(HEX, "enabled = true\nresolution = 32", steps),
+        &drop_scene(HEX, "enabled = true\nresolution = 32\nrounds = 1", steps),
         "drop-on",
     );
     let off = run_scene(&drop_scene(HEX, "enabled = false", steps), "drop-off");
@@ -55,12 +55,14 @@ fn a_dropped_box_rests_on_the_held_one_and_falls_through_without_collision() {
     assert_eq!(c["bodies"], 2);
     assert_eq!(c["overflow"], 0);
     assert_eq!(c["volume"].as_array().unwrap().len(), steps + 1);
-    // At rest (docs/collision.md, "Resting contact"): one pair in contact at
-    // every one of the last 20 detections, its volume steady below 4 × the
-    // rest volume `m g v / E` the default stiffness sets (2.35e-8 m³;
-    // measured 4.5e-9 to 2.6e-8). Detecting once per step (`rounds = 0`, the
-    // code before `ContactStage::settle`) chatters with period two between
-    // about 4.5e-7 m³ and 0: 7 of the last 20 found no contact.
+    // With a step redone at its end-state detection (`rounds = 1`), at rest
+    // (docs/collision.md, "Resting contact"): one pair in contact at every
+    // one of the last 20 detections, its volume steady below 4 × the rest
+    // volume `m g v / E` the default stiffness sets (2.35e-8 m³; measured
+    // 4.5e-9 to 2.6e-8). Detecting once per step (`rounds = 0`, the default)
+    // chatters with period two between about 4.5e-7 m³ and 0: 7 of the last
+    // 20 find no contact. This trajectory is sensitive to `SETTLE_TOL` (5 %
+    // or 100 % chatter again now and then): a measured case, not a bound.
     let series = |key: &str| -> Vec<f64> {
         c[key]
             .as_array()
@@ -157,6 +159,8 @@ cg_tolerance = 1e-10
 [collision]
 enabled = true
 resolution = 32
+# The step redone at its end-state detection keeps momentum too.
+rounds = 1
 "#;
     let sc = Scene::from_str(text, "head_on.toml").unwrap();
     let mut p = app::init(&sc, &Exec::Cpu).unwrap();
@@ -189,14 +193,23 @@ resolution = 32
     for k in 0..40 {
         cs.detect(&mut sim, &rest, k as f64 * 0.002).unwrap();
         touched += cs.pairs.last().copied().unwrap_or(0);
-        sim.step(SolverMode::Dynamic).unwrap();
+        let saved = sim.save_state().unwrap();
+        let info = sim.step(SolverMode::Dynamic).unwrap();
+        // Redone at its end-state detection, as the run loop does.
+        let t = (k + 1) as f64 * 0.002;
+        cs.settle(&mut sim, &rest, t, &saved, (info, 0.0), |s| {
+            Ok((s.step(SolverMode::Dynamic)?, 0.0))
+        })
+        .unwrap();
         let pk = momentum(&sim);
         worst = worst.max((pk[0] - p0[0]).abs() / p0[0]);
         assert!(pk[1].abs() + pk[2].abs() < 0.01 * p0[0], "{pk:?}");
     }
     let got = split(&sim) / p0[0];
     eprintln!("momentum error {worst:.2e}, long block got {got:.3} of it, {touched} contact steps");
-    assert!(touched > 0);
+    let redone: usize = cs.redone.iter().sum();
+    eprintln!("steps redone {redone}");
+    assert!(touched > 0 && redone > 0);
     // The contact happened: the long block carries a good share of the momentum.
     assert!(got > 0.3, "{got}");
     assert!(worst < 0.01, "{worst}");

@@ -137,9 +137,9 @@ pub struct CollisionSpec {
     pub self_collision: bool,
     /// Redos of a step whose end state meets a contact the step did not
     /// press (detection at the step's end, `app::contact::ContactStage::settle`);
-    /// 0: detect once, ahead. Default 1: the drop rests with one redo, while
-    /// more rounds chase the contact area's jumps and chatter again
-    /// (docs/collision.md).
+    /// 0 (default): detect once, ahead. 1 rests the CPU drop, but the redo's
+    /// threshold decision flips on the GPU's f32 round-off, so the paths part
+    /// (docs/collision.md, "Resting contact"): opt-in until that is solved.
     pub rounds: u32,
 }
 
@@ -152,7 +152,7 @@ impl Default for CollisionSpec {
             slots: p.slots,
             stiffness: None,
             self_collision: false,
-            rounds: 1,
+            rounds: 0,
         }
     }
 }
