@@ -31,6 +31,23 @@
 //! | weights k=4 sub=1 | 7.07M | 203 | 88.6 (87.3) | distance 47.2 s, levels 40.4 s, kernels+gradients 1.0 s |
 //! | placement (20 frames, 5 Lloyd) | 7.07M | > 900 (did not finish) | 9.1 (11.5) | 25 propagations |
 //!
+//! Release build against scikit-fmm (`scripts/skfmm_blob.py`, the same
+//! ellipsoid, speed = 1/compliance, 20 seeds, order 2, best of 3), CPU,
+//! session 11, load average ~3 (a helper's build on both cores, so the
+//! rayon split over labels could not show: 1 and 2 threads gave the same
+//! times):
+//!
+//! | voxels | ours fmm2 (s) | µs/voxel | scikit-fmm order 2 (s) | µs/voxel |
+//! |---|---|---|---|---|
+//! | 1.28M | 2.0–3.6 | 1.6–2.8 | 0.34 | 0.27 |
+//! | 7.07M | 27.6–34.9 | 3.9–4.9 | 4.37 | 0.62 |
+//!
+//! Not yet as fast as scikit-fmm per voxel (issue #19's target): ours also
+//! builds the label supports (a k + 1 = 2 slot Dijkstra on the 26-neighbour
+//! graph, ~40% of the time in `perf`) and solves two labels per voxel with
+//! distance-2 second-order updates and a polish pass (~60%); scikit-fmm
+//! solves one travel time on the 6-neighbour stencil.
+//!
 //! GPU rows, Vulkan lavapipe (llvmpipe, 2 cores; a software adapter, so these
 //! are not GPU performance), `VOXFRAME_BENCH_CPU=0`, after the tiled k ≤ 4
 //! relaxation with active tiles/voxels (third session):
