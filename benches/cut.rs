@@ -100,6 +100,28 @@ fn main() {
             "{name}: one cut of {n} voxels: {total:.1} ms in all (contact + removal + updates); updates [debris, map, surface, model] = {:.1?} ms",
             stage.update_ms[0]
         );
+        if *name == "frames" {
+            // The frames model's own split (shape functions locally, then
+            // integration points, mass, state, surface), and what a full
+            // rebuild of the shape functions on the cut map costs.
+            let r = &stage.updates[0];
+            println!(
+                "frames: shape functions updated on {} voxels (full rebuild: {}), [shape, model] = {:.1?} ms",
+                r["shape_updated_voxels"],
+                r["shape_full_rebuild"],
+                r["ms"]
+            );
+            let mut st = voxframe::stages::Stages::new();
+            let t = Instant::now();
+            let full =
+                voxframe::app::frames::shapes(&sc, &exec, &p.grid, &p.lame.compliance, &mut st)
+                    .unwrap();
+            println!(
+                "frames: shape functions rebuilt on the cut map: {:.1} ms (placement included: {:.1} ms)",
+                full.shape.seconds.iter().sum::<f64>() * 1e3,
+                t.elapsed().as_secs_f64() * 1e3
+            );
+        }
         // Full steps with a blade descending through the rest of the section.
         let steps = 10;
         let t = Instant::now();

@@ -16,6 +16,9 @@ use crate::voxel::VoxelGrid;
 pub struct Shapes {
     pub placement: Placement,
     pub shape: ShapeResult,
+    /// The compliance the shape functions were computed on (a cut's local
+    /// update needs the removed voxels' old values).
+    pub compliance: Vec<f32>,
 }
 
 impl Shapes {
@@ -163,7 +166,11 @@ pub fn shapes(
             shape.unreached
         );
     }
-    Ok(Shapes { placement, shape })
+    Ok(Shapes {
+        placement,
+        shape,
+        compliance: compliance.to_vec(),
+    })
 }
 
 /// The scene's pins plus one per `[[fixed]]` region, with frame indices into

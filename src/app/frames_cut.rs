@@ -5,9 +5,12 @@
 //! kept where they are (no new placement, so the motion stays continuous),
 //! and the state is carried over ([`FrameModel::carry_state_from`]).
 //!
-//! The weights are recomputed over the whole map, not only the region the
-//! cut can influence: correct, and what a local update must equal, but not
-//! the local cost the thesis aims at (see docs/cutting.md).
+//! The shape functions are updated only where the cut can change them
+//! ([`shape::local`]: equal to a rebuild, bit for bit outside the updated
+//! region), or rebuilt over the whole map where that is not exact (harmonic
+//! weights, fast marching, the GPU path). Integration points and mass are
+//! rebuilt: their region splitting is a global greedy order (see
+//! docs/cutting.md for the costs).
 
 use super::frames::{params, pins, shape_params, FrameSim};
 use super::sim::CutInput;
@@ -17,6 +20,10 @@ use crate::frames::FrameModel;
 use crate::sampling::FrameOrigin;
 use crate::shape;
 
+/// Environment variable that forces the full rebuild of the shape
+/// functions after a cut (`= 1`), the reference the local update must equal.
+pub const REBUILD_ENV: &str = "VOXFRAME_SHAPE_REBUILD";
+
 /// What a frame-model cut changed (report.json `cut.models[]`).
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct FrameCutReport {
@@ -25,6 +32,13 @@ pub struct FrameCutReport {
     pub frames_added: usize,
     pub integration_points: usize,
     pub unreached_voxels: usize,
+    /// Voxels whose weights were recomputed (the whole map on a full rebuild).
+    pub shape_updated_voxels: usize,
+    /// Why the shape functions were rebuilt over the whole map, if they were.
+    pub shape_full_rebuild: Option<String>,
+    /// Milliseconds: shape functions, then model (integration points, mass,
+    /// state, surface attachment).
+    pub ms: [f64; 2],
 }
 
 impl FrameSim {
@@ -113,7 +127,53 @@ impl FrameSim {
                 (false, _) => sp.pins.push((r, f)),
             }
         }
-        let shape = shape::compute(cut.exec, grid, cut.compliance, &p.frames, &sp)?;
+        let t0 = std::time::Instant::now();
+        let mut relabel = vec![crate::distance::NONE; old.frames.len()];
+        for (j, f) in from.iter().enumerate() {
+            if let Some(f) = *f {
+                relabel[f] = j as u32;
+            }
+        }
+        let prev = shape::local::Old {
+            shape: &self.shapes.shape,
+            compliance: &self.shapes.compliance,
+            frames: &old.frames,
+            relabel: &relabel,
+        };
+        // `VOXFRAME_SHAPE_REBUILD=1`: the reference path (a full rebuild
+        // after every cut), for tests and benches that compare the two.
+        let forced = std::env::var_os(REBUILD_ENV).is_some_and(|v| v == "1");
+        let local = match forced {
+            true => None,
+            false => shape::local::update(
+                cut.exec,
+                grid,
+                cut.compliance,
+                cut.removed,
+                &prev,
+                &p.frames,
+                &sp,
+            )?,
+        };
+        let shape = match local {
+            Some(l) => {
+                rep.shape_updated_voxels = l.region.len();
+                l.shape
+            }
+            None => {
+                rep.shape_updated_voxels = grid.len();
+                rep.shape_full_rebuild = Some(
+                    match forced {
+                        true => "VOXFRAME_SHAPE_REBUILD=1",
+                        false => shape::local::unsupported(cut.exec, &sp)
+                            .unwrap_or("no level fields or pin map kept"),
+                    }
+                    .into(),
+                );
+                shape::compute(cut.exec, grid, cut.compliance, &p.frames, &sp)?
+            }
+        };
+        let t1 = std::time::Instant::now();
         let mut model = FrameModel::build(
             cut.exec,
             grid,
@@ -138,6 +198,11 @@ impl FrameSim {
         self.model = model;
         self.shapes.placement = p;
         self.shapes.shape = shape;
+        self.shapes.compliance = cut.compliance.to_vec();
+        rep.ms = [
+            (t1 - t0).as_secs_f64() * 1e3,
+            t1.elapsed().as_secs_f64() * 1e3,
+        ];
         Ok(rep)
     }
 }

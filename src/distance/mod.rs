@@ -51,6 +51,7 @@ pub mod eikonal;
 pub mod fmm;
 pub mod graph;
 pub mod relax;
+pub mod update;
 
 use crate::error::{Error, Result};
 use crate::gpu::Exec;

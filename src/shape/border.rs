@@ -78,9 +78,25 @@ pub fn point_sources(grid: &VoxelGrid, compliance: &[f32], frames: &[[f64; 3]]) 
 /// crossing is exact for a border between two frames mirrored across it.
 /// CPU only (the border kernels are computed on the host on both paths).
 pub fn crossing_seeds(grid: &VoxelGrid, compliance: &[f32], f0: &DistanceField) -> Vec<Source> {
-    let k = f0.k;
-    let n = compliance.len();
     let lat = Lattice::new(grid.dims);
+    let mut out = Vec::new();
+    for i in 0..compliance.len() {
+        crossing_seeds_at(&lat, grid.spacing, compliance, f0, i, &mut out);
+    }
+    out
+}
+
+/// The seeds [`crossing_seeds`] gives voxel `i` (from the field at `i` and
+/// its 26 neighbours only, for local updates).
+pub fn crossing_seeds_at(
+    lat: &Lattice,
+    h: f64,
+    compliance: &[f32],
+    f0: &DistanceField,
+    i: usize,
+    out: &mut Vec<Source>,
+) {
+    let k = f0.k;
     let delta = |i: usize, f: u32| -> Option<f64> {
         let s = (0..k).find(|&s| f0.cell[i * k + s] == f)?;
         let d_f = f0.distance[i * k + s] as f64;
@@ -89,40 +105,35 @@ pub fn crossing_seeds(grid: &VoxelGrid, compliance: &[f32], f0: &DistanceField) 
             .map(|t| f0.distance[i * k + t] as f64)?;
         (d_f.is_finite() && d_g.is_finite()).then_some(d_f - d_g)
     };
-    let mut out = Vec::new();
-    for i in 0..n {
-        if !(compliance[i] > 0.0) {
-            continue;
+    if !(compliance[i] > 0.0) {
+        return;
+    }
+    for s in 0..k {
+        let f = f0.cell[i * k + s];
+        if f == NONE {
+            break;
         }
-        for s in 0..k {
-            let f = f0.cell[i * k + s];
-            if f == NONE {
-                break;
+        let Some(di) = delta(i, f) else { continue };
+        let mut best = f64::INFINITY;
+        lat.for_26(i, |j, l2| {
+            if !(compliance[j] > 0.0) {
+                return;
             }
-            let Some(di) = delta(i, f) else { continue };
-            let mut best = f64::INFINITY;
-            lat.for_26(i, |j, l2| {
-                if !(compliance[j] > 0.0) {
-                    return;
+            if let Some(dj) = delta(j, f) {
+                if (di < 0.0) != (dj < 0.0) {
+                    let w = edge_cost(h, compliance[i] as f64, compliance[j] as f64, l2);
+                    best = best.min(di.abs() / (di.abs() + dj.abs()) * w);
                 }
-                if let Some(dj) = delta(j, f) {
-                    if (di < 0.0) != (dj < 0.0) {
-                        let w =
-                            edge_cost(grid.spacing, compliance[i] as f64, compliance[j] as f64, l2);
-                        best = best.min(di.abs() / (di.abs() + dj.abs()) * w);
-                    }
-                }
+            }
+        });
+        if best.is_finite() {
+            out.push(Source {
+                voxel: i as u32,
+                label: f,
+                dist: best as f32,
             });
-            if best.is_finite() {
-                out.push(Source {
-                    voxel: i as u32,
-                    label: f,
-                    dist: best as f32,
-                });
-            }
         }
     }
-    out
 }
 
 /// Adjacent cell pairs `(min, max)` of slot 0 of `f0` over material face neighbours.
@@ -169,13 +180,30 @@ pub fn kernels_cpu(
 ) -> Vec<f32> {
     let k = f0.k;
     let n = f0.distance.len() / k;
-    let adj = adjacency(dims, f0);
-    // Frame-to-border distance of each adjacent pair.
+    let span = spans(dims, f0, level, |f| frame_voxel.get(f as usize).copied());
+    let mut out = vec![0.0f32; n * k];
+    for i in 0..n {
+        kernel_at(f0, level, &span, i, &mut out[i * k..(i + 1) * k]);
+    }
+    out
+}
+
+/// Frame-to-border distance `L_fg` of each adjacent cell pair `(min, max)`;
+/// `frame_voxel(f)` is the voxel holding frame `f`.
+pub fn spans(
+    dims: [usize; 3],
+    f0: &DistanceField,
+    level: &DistanceField,
+    frame_voxel: impl Fn(u32) -> Option<usize>,
+) -> HashMap<(u32, u32), f64> {
     let mut span: HashMap<(u32, u32), f64> = HashMap::new();
-    for &(a, b) in &adj {
-        let ab = level.of(frame_voxel[a as usize], b).map(|x| x as f64);
-        let ba = level.of(frame_voxel[b as usize], a).map(|x| x as f64);
-        let half = f0.of(frame_voxel[a as usize], b).map(|d| 0.5 * d as f64);
+    for (a, b) in adjacency(dims, f0) {
+        let (Some(va), Some(vb)) = (frame_voxel(a), frame_voxel(b)) else {
+            continue;
+        };
+        let ab = level.of(va, b).map(|x| x as f64);
+        let ba = level.of(vb, a).map(|x| x as f64);
+        let half = f0.of(va, b).map(|d| 0.5 * d as f64);
         let l = match (ab, ba) {
             (Some(x), Some(y)) => 0.5 * (x + y),
             (Some(x), None) | (None, Some(x)) => x,
@@ -188,31 +216,40 @@ pub fn kernels_cpu(
             span.insert((a, b), l);
         }
     }
-    let mut out = vec![0.0f32; n * k];
-    for i in 0..n {
-        let f = f0.cell[i * k];
-        if f == NONE {
-            continue;
-        }
-        let mut tmin = 1.0f64;
-        for s in 1..k {
-            let g = f0.cell[i * k + s];
-            if g == NONE {
-                break;
-            }
-            let Some(&l) = span.get(&(f.min(g), f.max(g))) else {
-                continue;
-            };
-            let t = level
-                .of(i, g)
-                .map(|b| b as f64 / l)
-                .unwrap_or(f64::INFINITY);
-            tmin = tmin.min(t);
-            out[i * k + s] = (0.5 * (1.0 - t)).max(0.0) as f32;
-        }
-        out[i * k] = (0.5 + 0.5 * tmin.max(0.0)) as f32;
+    span
+}
+
+/// The border kernels of voxel `i` into `out` (its `k` slots).
+pub fn kernel_at(
+    f0: &DistanceField,
+    level: &DistanceField,
+    span: &HashMap<(u32, u32), f64>,
+    i: usize,
+    out: &mut [f32],
+) {
+    let k = f0.k;
+    out.fill(0.0);
+    let f = f0.cell[i * k];
+    if f == NONE {
+        return;
     }
-    out
+    let mut tmin = 1.0f64;
+    for s in 1..k {
+        let g = f0.cell[i * k + s];
+        if g == NONE {
+            break;
+        }
+        let Some(&l) = span.get(&(f.min(g), f.max(g))) else {
+            continue;
+        };
+        let t = level
+            .of(i, g)
+            .map(|b| b as f64 / l)
+            .unwrap_or(f64::INFINITY);
+        tmin = tmin.min(t);
+        out[s] = (0.5 * (1.0 - t)).max(0.0) as f32;
+    }
+    out[0] = (0.5 + 0.5 * tmin.max(0.0)) as f32;
 }
 
 #[cfg(test)]

@@ -27,55 +27,98 @@ pub fn seeds_cpu(
     let lat = Lattice::new(dims);
     let k = f0.k;
     let n = compliance.len();
-    // Per slot: (delta, bracket id) or None.
+    // Per slot: (delta, bracket id), NaN where none.
     let mut delta = vec![(f64::NAN, 0u32); n * k];
     for i in 0..n {
-        if !(compliance[i] > 0.0) {
-            continue;
-        }
         for s in 0..k {
-            if f0.cell[i * k + s] == NONE {
-                break;
-            }
-            let b = bracket(f0, levels, i, s);
-            let (dlo, dhi, id) = (b.d_lo, b.d_hi, b.id);
-            if dlo.is_finite() && dhi.is_finite() {
-                delta[i * k + s] = (dhi - dlo, id);
-            }
+            delta[i * k + s] = delta_at(compliance, f0, levels, i, s);
         }
     }
     let mut out = Vec::new();
     for i in 0..n {
-        for s in 0..k {
-            let (di, id) = delta[i * k + s];
-            if di.is_nan() {
-                continue;
-            }
-            let f = f0.cell[i * k + s];
-            let mut hit = false;
-            lat.for_26(i, |j, _| {
-                if hit {
-                    return;
-                }
-                for t in 0..k {
-                    if f0.cell[j * k + t] == f {
-                        let (dj, jd) = delta[j * k + t];
-                        if jd == id && !dj.is_nan() && ((di < 0.0) != (dj < 0.0)) {
-                            hit = true;
-                        }
-                    }
-                }
-            });
-            if hit {
-                out.push(Source {
-                    voxel: i as u32,
-                    label: f,
-                    dist: (0.5 * di.abs()) as f32,
-                });
-            }
-        }
+        seeds_of(&lat, f0, |j, t| delta[j * k + t], i, &mut out);
     }
     out
+}
+
+/// The seeds [`seeds_cpu`] gives voxel `i` (the same arithmetic, computed
+/// from the fields at `i` and its 26 neighbours only): a local update
+/// re-derives the seeds of the voxels whose neighbourhood changed.
+pub fn seeds_at(
+    lat: &Lattice,
+    compliance: &[f32],
+    f0: &DistanceField,
+    levels: &[DistanceField],
+    i: usize,
+    out: &mut Vec<Source>,
+) {
+    seeds_of(
+        lat,
+        f0,
+        |j, t| delta_at(compliance, f0, levels, j, t),
+        i,
+        out,
+    );
+}
+
+/// `(d_hi − d_lo, bracket id)` of slot `s` at voxel `i`, NaN where the voxel
+/// is empty, the slot unused or a bracket distance infinite.
+#[inline]
+fn delta_at(
+    compliance: &[f32],
+    f0: &DistanceField,
+    levels: &[DistanceField],
+    i: usize,
+    s: usize,
+) -> (f64, u32) {
+    let k = f0.k;
+    if !(compliance[i] > 0.0) || (0..=s).any(|t| f0.cell[i * k + t] == NONE) {
+        return (f64::NAN, 0);
+    }
+    let b = bracket(f0, levels, i, s);
+    if b.d_lo.is_finite() && b.d_hi.is_finite() {
+        (b.d_hi - b.d_lo, b.id)
+    } else {
+        (f64::NAN, 0)
+    }
+}
+
+fn seeds_of(
+    lat: &Lattice,
+    f0: &DistanceField,
+    delta: impl Fn(usize, usize) -> (f64, u32),
+    i: usize,
+    out: &mut Vec<Source>,
+) {
+    let k = f0.k;
+    for s in 0..k {
+        let (di, id) = delta(i, s);
+        if di.is_nan() {
+            continue;
+        }
+        let f = f0.cell[i * k + s];
+        let mut hit = false;
+        lat.for_26(i, |j, _| {
+            if hit {
+                return;
+            }
+            for t in 0..k {
+                if f0.cell[j * k + t] == f {
+                    let (dj, jd) = delta(j, t);
+                    if jd == id && !dj.is_nan() && ((di < 0.0) != (dj < 0.0)) {
+                        hit = true;
+                    }
+                }
+            }
+        });
+        if hit {
+            out.push(Source {
+                voxel: i as u32,
+                label: f,
+                dist: (0.5 * di.abs()) as f32,
+            });
+        }
+    }
 }
 
 /// GPU seeds of level `levels.len() + 1` as a packed k-slot state (frozen

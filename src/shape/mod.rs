@@ -30,6 +30,7 @@ pub mod gradient;
 pub mod harmonic;
 pub mod inspect;
 pub mod iso_seed;
+pub mod local;
 pub mod normalize;
 pub mod voronoi;
 pub mod weights;
@@ -135,6 +136,11 @@ pub struct ShapeResult {
     pub weights: Weights,
     /// The k-nearest frame distance (slot 0: distance and Voronoi cell).
     pub distance: DistanceField,
+    /// CPU path: the isosurface-level fields (Voronoi) or the cell-border
+    /// field (border), kept for [`local::update`]; empty on the GPU path.
+    pub levels: Vec<DistanceField>,
+    /// Per-voxel pin frame (`NONE` where not pinned), as applied.
+    pub pins: Vec<u32>,
     /// Propagation passes (GPU) or heap pops (CPU) per isosurface level.
     pub level_iterations: Vec<u64>,
     /// Harmonic smoothing passes (0 for Voronoi).
@@ -234,6 +240,7 @@ pub fn compute(
         r.harmonic_passes = passes;
         r.seconds[2] += t0.elapsed().as_secs_f64();
     }
+    r.pins = pins;
     r.unreached = (0..grid.len())
         .filter(|&i| grid.is_material(i) && r.weights.frame[i * r.weights.k] == NONE)
         .count();
@@ -278,6 +285,7 @@ pub fn voronoi_cpu(
     Ok(ShapeResult {
         weights: w,
         distance: f0,
+        levels,
         level_iterations: iters,
         seconds: [
             (t1 - t0).as_secs_f64(),
@@ -335,6 +343,7 @@ pub fn border_cpu(
         weights: w,
         distance: f0,
         level_iterations: vec![level.iterations],
+        levels: vec![level],
         seconds: [
             (t1 - t0).as_secs_f64(),
             (t2 - t1).as_secs_f64(),

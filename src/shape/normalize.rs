@@ -20,24 +20,31 @@ pub fn normalize_cpu(f0: &DistanceField, kernel: &[f32], pins: &[u32]) -> Weight
         gradient: vec![[0.0; 3]; n * k],
     };
     for i in 0..n {
-        if pins[i] != NONE {
-            w.frame[i * k] = pins[i];
-            w.weight[i * k] = 1.0;
-            continue;
-        }
-        let sum: f64 = (0..k).map(|s| kernel[i * k + s] as f64).sum();
-        if !(sum > 0.0) {
-            continue;
-        }
-        let mut t = 0;
-        for s in 0..k {
-            let v = kernel[i * k + s];
-            if f0.cell[i * k + s] != NONE && v > 0.0 {
-                w.frame[i * k + t] = f0.cell[i * k + s];
-                w.weight[i * k + t] = (v as f64 / sum) as f32;
-                t += 1;
-            }
-        }
+        normalize_at(f0, &kernel[i * k..(i + 1) * k], pins[i], i, &mut w);
     }
     w
+}
+
+/// Writes voxel `i`'s normalised slots into `w` (its slots must be unused on
+/// entry) from its kernels `kernel` and pin frame `pin`.
+pub fn normalize_at(f0: &DistanceField, kernel: &[f32], pin: u32, i: usize, w: &mut Weights) {
+    let k = f0.k;
+    if pin != NONE {
+        w.frame[i * k] = pin;
+        w.weight[i * k] = 1.0;
+        return;
+    }
+    let sum: f64 = kernel.iter().map(|&v| v as f64).sum();
+    if !(sum > 0.0) {
+        return;
+    }
+    let mut t = 0;
+    for s in 0..k {
+        let v = kernel[s];
+        if f0.cell[i * k + s] != NONE && v > 0.0 {
+            w.frame[i * k + t] = f0.cell[i * k + s];
+            w.weight[i * k + t] = (v as f64 / sum) as f32;
+            t += 1;
+        }
+    }
 }

@@ -128,12 +128,19 @@ pub fn kernels_cpu(f0: &DistanceField, levels: &[DistanceField]) -> Vec<f32> {
     let n = f0.distance.len() / k;
     let mut out = vec![0.0f32; n * k];
     for i in 0..n {
-        for s in 0..k {
-            if f0.cell[i * k + s] == NONE {
-                break;
-            }
-            out[i * k + s] = evaluate(&bracket(f0, levels, i, s), levels.len()) as f32;
-        }
+        kernel_at(f0, levels, i, &mut out[i * k..(i + 1) * k]);
     }
     out
+}
+
+/// The kernels of voxel `i` into `out` (its `k` slots).
+pub fn kernel_at(f0: &DistanceField, levels: &[DistanceField], i: usize, out: &mut [f32]) {
+    let k = f0.k;
+    out.fill(0.0);
+    for s in 0..k {
+        if f0.cell[i * k + s] == NONE {
+            break;
+        }
+        out[s] = evaluate(&bracket(f0, levels, i, s), levels.len()) as f32;
+    }
 }
