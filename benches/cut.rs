@@ -2,7 +2,9 @@
 //! of 1 cm) clamped at one end, hexfem at `levels` 3 (VOXFRAME_CUT_LEVELS), a
 //! blade slicing it. Prints, CPU path:
 //! - one local update for a cut of 1000 voxels (map, surface re-mesh, model),
-//!   split into its parts, hexfem and frames;
+//!   split into its parts, hexfem and frames (frames twice: with the local
+//!   shape-function update, and with the full rebuild it must equal,
+//!   `VOXFRAME_SHAPE_REBUILD=1`);
 //! - the full step (model step, contact, cut and updates) with a descending blade.
 //!
 //! `cargo bench --bench cut`. Collision response is not in these figures (see
@@ -53,9 +55,19 @@ fn main() {
             "frames",
             "kind = \"frames\"\nframes = 20\nframe_type = \"affine\"\nintegration_points = 200\nstrain = \"corotational\"".to_string(),
         ),
+        // The same with the shape functions rebuilt after every cut (the
+        // path before the local update), for the before/after figures.
+        (
+            "frames-rebuild",
+            "kind = \"frames\"\nframes = 20\nframe_type = \"affine\"\nintegration_points = 200\nstrain = \"corotational\"".to_string(),
+        ),
     ];
     let exec = Exec::Cpu;
     for (name, m) in &models {
+        match *name {
+            "frames-rebuild" => std::env::set_var(voxframe::app::frames_cut::REBUILD_ENV, "1"),
+            _ => std::env::remove_var(voxframe::app::frames_cut::REBUILD_ENV),
+        }
         let sc = scene(m);
         let t0 = Instant::now();
         let mut p = init(&sc, &exec).unwrap();
@@ -100,26 +112,16 @@ fn main() {
             "{name}: one cut of {n} voxels: {total:.1} ms in all (contact + removal + updates); updates [debris, map, surface, model] = {:.1?} ms",
             stage.update_ms[0]
         );
-        if *name == "frames" {
-            // The frames model's own split (shape functions locally, then
-            // integration points, mass, state, surface), and what a full
-            // rebuild of the shape functions on the cut map costs.
+        if name.starts_with("frames") {
+            // The frames model's own split: shape functions (locally, or
+            // rebuilt for "frames-rebuild"), then integration points, mass,
+            // state and surface attachment.
             let r = &stage.updates[0];
             println!(
-                "frames: shape functions updated on {} voxels (full rebuild: {}), [shape, model] = {:.1?} ms",
+                "{name}: shape functions updated on {} voxels (full rebuild: {}), [shape, model] = {:.1?} ms",
                 r["shape_updated_voxels"],
                 r["shape_full_rebuild"],
                 r["ms"]
-            );
-            let mut st = voxframe::stages::Stages::new();
-            let t = Instant::now();
-            let full =
-                voxframe::app::frames::shapes(&sc, &exec, &p.grid, &p.lame.compliance, &mut st)
-                    .unwrap();
-            println!(
-                "frames: shape functions rebuilt on the cut map: {:.1} ms (placement included: {:.1} ms)",
-                full.shape.seconds.iter().sum::<f64>() * 1e3,
-                t.elapsed().as_secs_f64() * 1e3
             );
         }
         // Full steps with a blade descending through the rest of the section.

@@ -1,7 +1,10 @@
 //! Issue 16, frames: after a cut the shape functions are updated locally
 //! (`shape::local::update`) and must equal a rebuild from the new map
 //! (`shape::compute`): weights to 1e-6 and gradients to 1e-6 per voxel
-//! width inside the updated region, every slot bit for bit outside it.
+//! width inside the updated region, every slot bit for bit outside it, and
+//! the distance fields bit for bit everywhere (they are continued from
+//! their f64 values). Measured: the weights come out bit-identical inside
+//! the region too (largest difference printed, 0 on every case here).
 //! A bar, a heterogeneous block with pins, a cut that leaves a frameless
 //! component (a frame is added) and one that removes a frame's voxel.
 
@@ -164,6 +167,11 @@ fn compare(g: &VoxelGrid, region: &[u32], loc: &ShapeResult, full: &ShapeResult)
         bad.len(),
         bad.join("\n")
     );
+    // The fields are continued from their f64 values: bit-identical everywhere.
+    assert!(
+        off.iter().all(|&n| n == 0),
+        "field slots off the rebuild: {off:?}"
+    );
 }
 
 fn bar() -> VoxelGrid {
@@ -195,6 +203,7 @@ fn kinds() -> Vec<ShapeParams> {
     };
     vec![
         vor(1),
+        vor(2),
         ShapeParams {
             kind: Kind::Border,
             ..Default::default()
@@ -217,40 +226,6 @@ fn bar_notch_equals_rebuild() {
         );
         assert!(upd < all, "{:?}: the whole bar was updated", p.kind);
     }
-}
-
-/// Voronoi with two levels is not updated locally (see `shape::local`: an
-/// ulp of the first level's field can flip a second-level seed): the update
-/// says so and the caller rebuilds.
-#[test]
-fn two_level_voronoi_falls_back() {
-    let g = bar();
-    let fr = bar_frames(&g);
-    let p = ShapeParams {
-        kind: Kind::Voronoi,
-        subdivisions: 2,
-        ..Default::default()
-    };
-    let c0 = lame::compute_cpu(&g).compliance;
-    let before = shape::compute(&Exec::Cpu, &g, &c0, &fr, &p).unwrap();
-    let cut = slab(&g, 11..=11, 2);
-    let mut g1 = g.clone();
-    let mut c1 = c0.clone();
-    for &v in &cut {
-        g1.clear(v);
-        c1[v] = 0.0;
-    }
-    let relabel: Vec<u32> = (0..fr.len() as u32).collect();
-    let old = Old {
-        shape: &before,
-        compliance: &c0,
-        frames: &fr,
-        relabel: &relabel,
-    };
-    assert!(local::unsupported(&Exec::Cpu, &p).is_some());
-    assert!(local::update(&Exec::Cpu, &g1, &c1, &cut, &old, &fr, &p)
-        .unwrap()
-        .is_none());
 }
 
 /// A heterogeneous block (a stiff inclusion, a soft layer) with nine frames,
@@ -334,7 +309,7 @@ fn removed_frame_goes() {
 /// clamped bar cut in two by a descending blade, once with the local update
 /// and once with the full rebuild (`VOXFRAME_SHAPE_REBUILD=1`). The same voxels
 /// go at the same steps, every event is updated locally (on part of the map),
-/// and the motion agrees.
+/// and the tip ends at the same place, bit for bit.
 #[test]
 fn run_loop_cut_equals_the_rebuild_path() {
     use voxframe::app::cut::CutStage;
@@ -447,5 +422,6 @@ box = [[-1.0, -1.0, -1.0], [0.005, 1.0, 1.0]]
         "tip: local {:?}, rebuild {:?} (|diff| {d:.2e} of {m:.2e})",
         a.tip, b.tip
     );
-    assert!(m > 0.0 && d <= 1e-4 * m, "tip {:?} vs {:?}", a.tip, b.tip);
+    // Bit-identical shape functions give the same model, hence the same motion.
+    assert!(m > 0.0 && d == 0.0, "tip {:?} vs {:?}", a.tip, b.tip);
 }

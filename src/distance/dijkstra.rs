@@ -150,8 +150,11 @@ impl Slots {
         }
         false
     }
-    /// Sorted f32 output.
-    pub fn into_field(self, iterations: u64, seconds: f64) -> DistanceField {
+    /// Sorted f32 output and the f64 values it was rounded from (same slot
+    /// order, `+inf` where unused), which a local update needs to continue
+    /// the propagation bit for bit ([`super::update`]).
+    pub fn into_field_exact(self, iterations: u64, seconds: f64) -> (DistanceField, Vec<f64>) {
+        let mut exact = vec![f64::INFINITY; self.dist.len()];
         let (n, k) = (self.dist.len() / self.k.max(1), self.k);
         let mut f = DistanceField::unreached(n, k);
         for v in 0..n {
@@ -166,11 +169,12 @@ impl Slots {
             for (j, &s) in idx.iter().enumerate() {
                 f.distance[v * k + j] = self.dist[s] as f32;
                 f.cell[v * k + j] = self.label[s];
+                exact[v * k + j] = self.dist[s];
             }
         }
         f.iterations = iterations;
         f.seconds = seconds;
-        f
+        (f, exact)
     }
 }
 
@@ -185,6 +189,17 @@ pub fn dijkstra_cpu(
     if k == 1 {
         return nearest_cpu(grid, compliance, sources);
     }
+    dijkstra_exact(grid, compliance, sources, k).0
+}
+
+/// [`dijkstra_cpu`] with the f64 values of every slot (the slot path for
+/// every `k`: `nearest_cpu` gives the same field for `k = 1`).
+pub fn dijkstra_exact(
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    sources: &[Source],
+    k: usize,
+) -> (DistanceField, Vec<f64>) {
     let t0 = std::time::Instant::now();
     let lat = Lattice::new(grid.dims);
     let h = grid.spacing;
@@ -222,7 +237,7 @@ pub fn dijkstra_cpu(
             }
         });
     }
-    slots.into_field(pops, t0.elapsed().as_secs_f64())
+    slots.into_field_exact(pops, t0.elapsed().as_secs_f64())
 }
 
 /// [`dijkstra_cpu`] for `k = 1` (the placement's field): plain arrays instead

@@ -220,6 +220,18 @@ pub fn frame_voxel(grid: &VoxelGrid, f: usize, p: [f64; 3]) -> Result<usize> {
     Ok(v)
 }
 
+/// CPU graph distance from `sources` ([`dijkstra::dijkstra_exact`]): the
+/// field of [`from_sources`] and the f64 value of each slot.
+pub fn from_sources_exact(
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    sources: &[Source],
+    k: usize,
+) -> Result<(DistanceField, Vec<f64>)> {
+    check(grid, compliance, sources, k)?;
+    Ok(dijkstra::dijkstra_exact(grid, compliance, sources, k))
+}
+
 /// k-nearest distance field from `sources` with the method of `params`.
 pub fn from_sources(
     exec: &Exec,

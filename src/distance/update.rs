@@ -25,9 +25,13 @@
 //! into voxels outside `R` while they enter those voxels' `k` best (pruned
 //! insertion: where a label does not enter, no voxel behind it can gain it).
 //!
-//! The new values in `R` start from f32 boundary values instead of the f64
-//! path from the source: they match a rebuild to f32 rounding (a few ulps),
-//! not bit for bit; outside the changed set they are the old bits.
+//! Every comparison and every boundary value uses the f64 values the f32
+//! field was rounded from (`old_exact`, [`super::dijkstra::dijkstra_exact`]),
+//! so the new values in `R` are the same f64 sums as a rebuild's, in the same
+//! order: bit for bit, and the f64 values are returned for the next update.
+//! (Seeding from the f32 values instead gave a few ulps off the rebuild, and
+//! the isosurface seeds, which test the sign of a difference of distances,
+//! flipped at near-ties: weights off by 7e-2 on a two-level bar notch.)
 
 use super::dijkstra::{Entry, MonoQueue};
 use super::graph::{edge_cost, Lattice};
@@ -56,6 +60,8 @@ pub struct Change<'a> {
 /// `R` that an added source entered).
 pub struct Updated {
     pub field: DistanceField,
+    /// The f64 value of each slot of `field`.
+    pub exact: Vec<f64>,
     pub changed: Vec<u32>,
     /// Voxels of `R` (recomputed from scratch).
     pub recomputed: usize,
@@ -146,23 +152,24 @@ impl Local {
 }
 
 /// Would `(d, l)` enter the old list of voxel `v` (outside `R`)?
-fn enters(old: &DistanceField, v: usize, d: f64, l: u32) -> bool {
+fn enters(old: &DistanceField, oe: &[f64], v: usize, d: f64, l: u32) -> bool {
     let k = old.k;
     let s = v * k..(v + 1) * k;
     if let Some(t) = s.clone().find(|&t| old.cell[t] == l) {
-        return d < old.distance[t] as f64;
+        return d < oe[t];
     }
     let last = (v + 1) * k - 1;
-    old.cell[last] == NONE || better(d, l, old.distance[last] as f64, old.cell[last])
+    old.cell[last] == NONE || better(d, l, oe[last], old.cell[last])
 }
 
 /// Updates `old` (labels already in the new numbering, gone frames at
-/// [`DEAD`] and above) for `change`; `sources_at(v, out)` appends the new
-/// sources at voxel `v`.
+/// [`DEAD`] and above; `oe` its f64 slot values) for `change`;
+/// `sources_at(v, out)` appends the new sources at voxel `v`.
 pub fn update(
     dims: [usize; 3],
     h: f64,
     old: &DistanceField,
+    oe: &[f64],
     change: &Change,
     mut sources_at: impl FnMut(usize, &mut Vec<Source>),
 ) -> Updated {
@@ -193,20 +200,20 @@ pub fn update(
     for src in change.removed_sources {
         let v = src.voxel as usize;
         if let Some(s) = (v * k..(v + 1) * k).find(|&s| old.cell[s] == src.label) {
-            if old.distance[s] as f64 >= src.dist as f64 - eps(src.dist as f64) {
+            if oe[s] >= src.dist as f64 - eps(src.dist as f64) {
                 mark(s, &mut bad, &mut stack);
             }
         }
     }
     while let Some(s) = stack.pop() {
-        let (u, l, du) = (s / k, old.cell[s], old.distance[s] as f64);
+        let (u, l, du) = (s / k, old.cell[s], oe[s]);
         let cu = oc[u] as f64;
         lat.for_26(u, |v, l2| {
             if !(oc[v] > 0.0) {
                 return;
             }
             if let Some(t) = (v * k..(v + 1) * k).find(|&t| old.cell[t] == l) {
-                let dv = old.distance[t] as f64;
+                let dv = oe[t];
                 if !bad[t] && dv >= du + edge_cost(h, cu, oc[v] as f64, l2) - eps(dv) {
                     bad[t] = true;
                     stack.push(t);
@@ -233,7 +240,7 @@ pub fn update(
         (v * k..(v + 1) * k)
             .filter(|&s| old.cell[s] != NONE)
             .map(|s| Slot {
-                d: old.distance[s] as f64,
+                d: oe[s],
                 l: old.cell[s],
                 st: St::Held,
             })
@@ -265,7 +272,7 @@ pub fn update(
                 if old.cell[s] == NONE {
                     break;
                 }
-                let d = old.distance[s] as f64 + w;
+                let d = oe[s] + w;
                 if loc.offer(id, d, old.cell[s]) {
                     heap.push(Entry {
                         d,
@@ -281,7 +288,7 @@ pub fn update(
         if in_r(v, &loc) {
             continue; // offered through `sources_at`
         }
-        if loc.at[v] == u32::MAX && !enters(old, v, s.dist as f64, s.label) {
+        if loc.at[v] == u32::MAX && !enters(old, oe, v, s.dist as f64, s.label) {
             continue;
         }
         let init = held(v);
@@ -316,7 +323,7 @@ pub fn update(
             let d = e.d + edge_cost(h, cv, cu, l2);
             let id = if loc.at[u] != u32::MAX {
                 loc.at[u] as usize
-            } else if enters(old, u, d, e.label) {
+            } else if enters(old, oe, u, d, e.label) {
                 let init = held(u);
                 loc.activate(u, init.into_iter())
             } else {
@@ -333,11 +340,13 @@ pub fn update(
     }
     // 5. Write back.
     let mut field = old.clone();
+    let mut exact = oe.to_vec();
     let mut changed: Vec<u32> = change.removed.iter().map(|&v| v as u32).collect();
     for &v in change.removed {
         for s in v * k..(v + 1) * k {
             field.distance[s] = f32::INFINITY;
             field.cell[s] = NONE;
+            exact[s] = f64::INFINITY;
         }
     }
     for (id, &v) in loc.voxel.iter().enumerate() {
@@ -350,10 +359,10 @@ pub fn update(
         s.sort_by(|a, b| a.d.total_cmp(&b.d).then(a.l.cmp(&b.l)));
         let mut diff = id < region.len();
         for j in 0..k {
-            let (d, l) = s
-                .get(j)
-                .map_or((f32::INFINITY, NONE), |x| (x.d as f32, x.l));
+            let (e, l) = s.get(j).map_or((f64::INFINITY, NONE), |x| (x.d, x.l));
+            let d = e as f32;
             let t = v * k + j;
+            exact[t] = e;
             if field.cell[t] != l || field.distance[t].to_bits() != d.to_bits() {
                 diff = true;
             }
@@ -369,6 +378,7 @@ pub fn update(
     field.iterations = pops;
     Updated {
         field,
+        exact,
         changed,
         recomputed: region.len(),
         pops,

@@ -25,19 +25,16 @@
 //! stops at another iterate), fast marching (each frame's support comes from
 //! the `k + 1` nearest frames and the eikonal update is not a monotone
 //! per-edge relaxation, so the cone argument does not hold), the GPU path
-//! (its fields are f32 relaxations, not kept on the host), Voronoi
-//! `subdivisions > 1`, and a result without its level fields or pin map.
+//! (its fields are f32 relaxations, not kept on the host), and a result
+//! without its level fields, their f64 values ([`ShapeResult::exact`]) or
+//! pin map.
 //!
-//! **Limit of exactness.** Inside `R` the distances start from the f32
-//! values just outside it, so they match a rebuild to a few ulps, not bit
-//! for bit. The level seeds test the sign of a difference of two distances;
-//! at a near-tie an ulp flips a seed. With level seeds read from the frame
-//! field only (Voronoi 1 level, border) this was not seen on the tests'
-//! cuts (`tests/cut_frames_local.rs`, weights within 1.2e-7); a second level
-//! reads the first level's field, which differs from the rebuild in more
-//! slots, and a bar notch flipped a seed (weights off by 7e-2), so
-//! `subdivisions > 1` falls back. Exact in principle would need the f64
-//! Dijkstra values kept per slot.
+//! **Bit for bit.** The distance fields are continued from their f64 values,
+//! so they come out bit-identical to a rebuild's everywhere; the seeds, the
+//! kernels and the normalisation are the same per-voxel arithmetic. The
+//! weights inside the region are therefore expected to be bit-identical
+//! too; the tests hold them to 1e-6 there (the bound) and report
+//! the largest difference.
 
 use super::{border, gradient, iso_seed, normalize, pin_map, voronoi, Kind, ShapeParams};
 use super::{ShapeResult, Weights};
@@ -76,7 +73,6 @@ pub fn unsupported(exec: &Exec, params: &ShapeParams) -> Option<&'static str> {
         (Exec::Gpu(_), _, _) => Some("GPU path"),
         (_, Kind::Harmonic, _) => Some("harmonic weights"),
         (_, _, Method::FastMarching { .. }) => Some("fast-marching distance"),
-        (_, Kind::Voronoi, _) if params.subdivisions > 1 => Some("Voronoi subdivisions > 1"),
         _ => None,
     }
 }
@@ -103,6 +99,8 @@ pub fn update(
     if unsupported(exec, params).is_some()
         || s.pins.len() != n
         || s.levels.len() != nlev
+        || s.exact.len() != nlev + 1
+        || s.exact.iter().any(|e| e.len() != n * k)
         || s.distance.k != k
         || s.weights.k != k
         || old.relabel.len() != old.frames.len()
@@ -142,13 +140,14 @@ pub fn update(
         removed_sources: &rm,
         added_sources: &add,
     };
-    let u0 = update::update(grid.dims, h, &f0_old, &ch, |v, out| {
+    let u0 = update::update(grid.dims, h, &f0_old, &s.exact[0], &ch, |v, out| {
         out.extend(by_voxel.get(&(v as u32)).into_iter().flatten())
     });
     let distance_region = u0.recomputed;
     let mut changed = vec![false; n];
     u0.changed.iter().for_each(|&v| changed[v as usize] = true);
     let f0 = u0.field;
+    let mut exact = vec![u0.exact];
     let t1 = std::time::Instant::now();
 
     // 2. Level fields.
@@ -174,12 +173,13 @@ pub fn update(
             added_sources: &add,
             ..ch
         };
-        let u = update::update(grid.dims, h, lo, &ch, |v, out| {
+        let u = update::update(grid.dims, h, lo, &s.exact[l + 1], &ch, |v, out| {
             seeds(nc, &f0, &levels, v, out)
         });
         u.changed.iter().for_each(|&v| changed[v as usize] = true);
         iters.push(u.pops);
         levels.push(u.field);
+        exact.push(u.exact);
     }
     let t2 = std::time::Instant::now();
 
@@ -280,6 +280,7 @@ pub fn update(
             weights: w,
             distance: f0,
             levels,
+            exact,
             pins,
             level_iterations: iters,
             harmonic_passes: 0,

@@ -139,6 +139,10 @@ pub struct ShapeResult {
     /// CPU path: the isosurface-level fields (Voronoi) or the cell-border
     /// field (border), kept for [`local::update`]; empty on the GPU path.
     pub levels: Vec<DistanceField>,
+    /// CPU graph distance: the f64 values of `distance`'s slots, then of
+    /// each level's (8 bytes per slot), so that [`local::update`] continues
+    /// the propagation bit for bit; empty on the other paths.
+    pub exact: Vec<Vec<f64>>,
     /// Per-voxel pin frame (`NONE` where not pinned), as applied.
     pub pins: Vec<u32>,
     /// Propagation passes (GPU) or heap pops (CPU) per isosurface level.
@@ -257,7 +261,16 @@ pub fn voronoi_cpu(
 ) -> Result<ShapeResult> {
     let k = params.max_influences;
     let t0 = std::time::Instant::now();
-    let f0 = distance::compute(&Exec::Cpu, grid, compliance, frames, k, &params.distance)?;
+    let mut exact = Vec::new();
+    let f0 = match params.distance.method {
+        distance::Method::Dijkstra => {
+            let src = distance::sources(grid, compliance, frames, &params.distance)?;
+            let (f, e) = distance::from_sources_exact(grid, compliance, &src, k)?;
+            exact.push(e);
+            f
+        }
+        _ => distance::compute(&Exec::Cpu, grid, compliance, frames, k, &params.distance)?,
+    };
     let t1 = std::time::Instant::now();
     let mut levels: Vec<DistanceField> = Vec::new();
     let mut iters = Vec::new();
@@ -270,7 +283,9 @@ pub fn voronoi_cpu(
                 distance::fmm::fmm_support_cpu(grid, compliance, &f0, &seeds, order)
             }
             distance::Method::Dijkstra => {
-                distance::from_sources(&Exec::Cpu, grid, compliance, &seeds, k, &params.distance)?
+                let (f, e) = distance::from_sources_exact(grid, compliance, &seeds, k)?;
+                exact.push(e);
+                f
             }
         };
         iters.push(f.iterations);
@@ -286,6 +301,7 @@ pub fn voronoi_cpu(
         weights: w,
         distance: f0,
         levels,
+        exact,
         level_iterations: iters,
         seconds: [
             (t1 - t0).as_secs_f64(),
@@ -317,7 +333,15 @@ pub fn border_cpu(
         }
         _ => distance::sources(grid, compliance, frames, &params.distance)?,
     };
-    let f0 = distance::from_sources(&Exec::Cpu, grid, compliance, &src, k, &params.distance)?;
+    let mut exact = Vec::new();
+    let f0 = match params.distance.method {
+        distance::Method::Dijkstra => {
+            let (f, e) = distance::from_sources_exact(grid, compliance, &src, k)?;
+            exact.push(e);
+            f
+        }
+        _ => distance::from_sources(&Exec::Cpu, grid, compliance, &src, k, &params.distance)?,
+    };
     let t1 = std::time::Instant::now();
     let seeds = border::crossing_seeds(grid, compliance, &f0);
     let level = match params.distance.method {
@@ -325,7 +349,9 @@ pub fn border_cpu(
             distance::fmm::fmm_support_cpu(grid, compliance, &f0, &seeds, order)
         }
         distance::Method::Dijkstra => {
-            distance::from_sources(&Exec::Cpu, grid, compliance, &seeds, k, &params.distance)?
+            let (f, e) = distance::from_sources_exact(grid, compliance, &seeds, k)?;
+            exact.push(e);
+            f
         }
     };
     let t2 = std::time::Instant::now();
@@ -344,6 +370,7 @@ pub fn border_cpu(
         distance: f0,
         level_iterations: vec![level.iterations],
         levels: vec![level],
+        exact,
         seconds: [
             (t1 - t0).as_secs_f64(),
             (t2 - t1).as_secs_f64(),
