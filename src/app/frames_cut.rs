@@ -6,8 +6,8 @@
 //! and the state is carried over ([`FrameModel::carry_state_from`]).
 //!
 //! The shape functions are updated only where the cut can change them
-//! ([`shape::local`]: equal to a rebuild, bit for bit outside the updated
-//! region), or rebuilt over the whole map where that is not exact (harmonic
+//! ([`shape::local`]: equal to a rebuild bit for bit, the distance fields
+//! continued from their f64 values), or rebuilt over the whole map where that is not exact (harmonic
 //! weights, fast marching, the GPU path). Integration points and mass are
 //! rebuilt: their region splitting is a global greedy order (see
 //! docs/cutting.md for the costs).

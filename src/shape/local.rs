@@ -1,6 +1,7 @@
 //! Shape functions after a cut, updated where the cut can change them
-//! (issue 16): the result equals [`super::compute`] on the new map, to f32
-//! rounding inside the returned region and bit for bit outside it.
+//! (issue 16): the result equals [`super::compute`] on the new map, bit for
+//! bit outside the returned region (the old slots, renumbered) and, through
+//! the f64 distance values, inside it too (the tests' bound there is 1e-6).
 //!
 //! Stage by stage (CPU, graph metric, Voronoi or border kernels):
 //! 1. **Frame distance.** [`distance::update::update`] (exact; why in its
