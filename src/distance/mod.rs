@@ -51,6 +51,7 @@ pub mod eikonal;
 pub mod fmm;
 pub mod graph;
 pub mod relax;
+pub mod update;
 
 use crate::error::{Error, Result};
 use crate::gpu::Exec;
@@ -217,6 +218,18 @@ pub fn frame_voxel(grid: &VoxelGrid, f: usize, p: [f64; 3]) -> Result<usize> {
         )));
     }
     Ok(v)
+}
+
+/// CPU graph distance from `sources` ([`dijkstra::dijkstra_exact`]): the
+/// field of [`from_sources`] and the f64 value of each slot.
+pub fn from_sources_exact(
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    sources: &[Source],
+    k: usize,
+) -> Result<(DistanceField, Vec<f64>)> {
+    check(grid, compliance, sources, k)?;
+    Ok(dijkstra::dijkstra_exact(grid, compliance, sources, k))
 }
 
 /// k-nearest distance field from `sources` with the method of `params`.

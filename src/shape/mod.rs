@@ -30,6 +30,7 @@ pub mod gradient;
 pub mod harmonic;
 pub mod inspect;
 pub mod iso_seed;
+pub mod local;
 pub mod normalize;
 pub mod voronoi;
 pub mod weights;
@@ -135,6 +136,15 @@ pub struct ShapeResult {
     pub weights: Weights,
     /// The k-nearest frame distance (slot 0: distance and Voronoi cell).
     pub distance: DistanceField,
+    /// CPU path: the isosurface-level fields (Voronoi) or the cell-border
+    /// field (border), kept for [`local::update`]; empty on the GPU path.
+    pub levels: Vec<DistanceField>,
+    /// CPU graph distance: the f64 values of `distance`'s slots, then of
+    /// each level's (8 bytes per slot), so that [`local::update`] continues
+    /// the propagation bit for bit; empty on the other paths.
+    pub exact: Vec<Vec<f64>>,
+    /// Per-voxel pin frame (`NONE` where not pinned), as applied.
+    pub pins: Vec<u32>,
     /// Propagation passes (GPU) or heap pops (CPU) per isosurface level.
     pub level_iterations: Vec<u64>,
     /// Harmonic smoothing passes (0 for Voronoi).
@@ -234,6 +244,7 @@ pub fn compute(
         r.harmonic_passes = passes;
         r.seconds[2] += t0.elapsed().as_secs_f64();
     }
+    r.pins = pins;
     r.unreached = (0..grid.len())
         .filter(|&i| grid.is_material(i) && r.weights.frame[i * r.weights.k] == NONE)
         .count();
@@ -250,7 +261,16 @@ pub fn voronoi_cpu(
 ) -> Result<ShapeResult> {
     let k = params.max_influences;
     let t0 = std::time::Instant::now();
-    let f0 = distance::compute(&Exec::Cpu, grid, compliance, frames, k, &params.distance)?;
+    let mut exact = Vec::new();
+    let f0 = match params.distance.method {
+        distance::Method::Dijkstra => {
+            let src = distance::sources(grid, compliance, frames, &params.distance)?;
+            let (f, e) = distance::from_sources_exact(grid, compliance, &src, k)?;
+            exact.push(e);
+            f
+        }
+        _ => distance::compute(&Exec::Cpu, grid, compliance, frames, k, &params.distance)?,
+    };
     let t1 = std::time::Instant::now();
     let mut levels: Vec<DistanceField> = Vec::new();
     let mut iters = Vec::new();
@@ -263,7 +283,9 @@ pub fn voronoi_cpu(
                 distance::fmm::fmm_support_cpu(grid, compliance, &f0, &seeds, order)
             }
             distance::Method::Dijkstra => {
-                distance::from_sources(&Exec::Cpu, grid, compliance, &seeds, k, &params.distance)?
+                let (f, e) = distance::from_sources_exact(grid, compliance, &seeds, k)?;
+                exact.push(e);
+                f
             }
         };
         iters.push(f.iterations);
@@ -278,6 +300,8 @@ pub fn voronoi_cpu(
     Ok(ShapeResult {
         weights: w,
         distance: f0,
+        levels,
+        exact,
         level_iterations: iters,
         seconds: [
             (t1 - t0).as_secs_f64(),
@@ -309,7 +333,15 @@ pub fn border_cpu(
         }
         _ => distance::sources(grid, compliance, frames, &params.distance)?,
     };
-    let f0 = distance::from_sources(&Exec::Cpu, grid, compliance, &src, k, &params.distance)?;
+    let mut exact = Vec::new();
+    let f0 = match params.distance.method {
+        distance::Method::Dijkstra => {
+            let (f, e) = distance::from_sources_exact(grid, compliance, &src, k)?;
+            exact.push(e);
+            f
+        }
+        _ => distance::from_sources(&Exec::Cpu, grid, compliance, &src, k, &params.distance)?,
+    };
     let t1 = std::time::Instant::now();
     let seeds = border::crossing_seeds(grid, compliance, &f0);
     let level = match params.distance.method {
@@ -317,7 +349,9 @@ pub fn border_cpu(
             distance::fmm::fmm_support_cpu(grid, compliance, &f0, &seeds, order)
         }
         distance::Method::Dijkstra => {
-            distance::from_sources(&Exec::Cpu, grid, compliance, &seeds, k, &params.distance)?
+            let (f, e) = distance::from_sources_exact(grid, compliance, &seeds, k)?;
+            exact.push(e);
+            f
         }
     };
     let t2 = std::time::Instant::now();
@@ -335,6 +369,8 @@ pub fn border_cpu(
         weights: w,
         distance: f0,
         level_iterations: vec![level.iterations],
+        levels: vec![level],
+        exact,
         seconds: [
             (t1 - t0).as_secs_f64(),
             (t2 - t1).as_secs_f64(),
