@@ -83,7 +83,7 @@ impl CutStage {
                 *tool,
                 |v| {
                     let x = grid.centre(v);
-                    let u = sim.displacement(x).unwrap_or([0.0; 3]);
+                    let u = sim.embedded_displacement(x).unwrap_or([0.0; 3]);
                     [0, 1, 2].map(|a| x[a] + u[a])
                 },
                 margin,

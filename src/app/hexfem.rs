@@ -261,6 +261,11 @@ impl Simulation for HexSim {
     fn displacement(&self, p: [f64; 3]) -> Option<[f64; 3]> {
         self.model.probe_near(p)
     }
+    fn embedded_displacement(&self, p: [f64; 3]) -> Option<[f64; 3]> {
+        // The recovery solves the coarse cell's modes per call: 13 s a step
+        // over the 96k-voxel bench block's candidates.
+        self.model.corner_displacement(p)
+    }
     fn deform(&self, rest: &[[f32; 3]]) -> Vec<[f32; 3]> {
         self.deform_at(rest, &self.model.u)
     }

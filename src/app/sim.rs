@@ -205,6 +205,13 @@ pub trait Simulation {
     fn restore_state(&mut self, _saved: &SavedState) -> Result<()> {
         Err(Error::Model("this model cannot restore a state".into()))
     }
+    /// The displacement at `p` of the field the surface and the collision
+    /// move by (hexfem: the trilinear corner field, without the condensed
+    /// modes' recovery that [`Self::displacement`] adds): what the cutting
+    /// stage reads at every voxel centre near a tool, each step. A query.
+    fn embedded_displacement(&self, p: [f64; 3]) -> Option<[f64; 3]> {
+        self.displacement(p)
+    }
     /// An upper bound of the displacement of any material point (m), which
     /// bounds where the deformed body can meet a tool.
     fn displacement_bound(&self) -> f64;
