@@ -42,6 +42,10 @@
 //! | 1.28M | 2.0–3.6 | 1.6–2.8 | 0.34 | 0.27 |
 //! | 7.07M | 27.6–34.9 | 3.9–4.9 | 4.37 | 0.62 |
 //!
+//! Later, on a quiet machine (load 0.4–0.8; this VM's speed also varied, the
+//! same scikit-fmm run took 0.53 s there): 1.28M voxels, 1 thread 4.8 and
+//! 5.3 s, 2 threads 3.7 and 4.1 s (1.3×, the Dijkstra support stays serial).
+//!
 //! Not yet as fast as scikit-fmm per voxel (issue #19's target): ours also
 //! builds the label supports (a k + 1 = 2 slot Dijkstra on the 26-neighbour
 //! graph, ~40% of the time in `perf`) and solves two labels per voxel with
