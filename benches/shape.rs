@@ -52,6 +52,12 @@
 //! distance-2 second-order updates and a polish pass (~60%); scikit-fmm
 //! solves one travel time on the 6-neighbour stencil.
 //!
+//! Dragon init (issue #19's "≤ 30 s"), release, CPU, 2 threads, quiet machine
+//! (load 0.0–0.9), session 11: placement 11.9 s + weights k=4 73.3 s
+//! (distance 35.1 s, levels 36.3 s, kernels+gradients 2.0 s) = 85 s; the
+//! 1.28M ellipsoid: 0.87 + 8.26 s. Not met: both fast-marching passes
+//! dominate (see the scikit-fmm table above).
+//!
 //! GPU rows, Vulkan lavapipe (llvmpipe, 2 cores; a software adapter, so these
 //! are not GPU performance), `VOXFRAME_BENCH_CPU=0`, after the tiled k ≤ 4
 //! relaxation with active tiles/voxels (third session):
