@@ -335,3 +335,66 @@ translate = [0.06, 0.0, 0.0]"#,
     assert!((d - 0.045).abs() < 0.005, "{d}");
     assert_eq!(r["cut"]["removed_voxels"], 0);
 }
+
+/// The default stiffness takes the modulus of the material a contact
+/// presses, not the body's stiffest: a box pressing the soft skin of a block
+/// whose core is 1e5 times stiffer gets the same `K` as on an all-soft block
+/// (the skin's `E / (v · A)`), 1e5 times less than on an all-stiff one. With
+/// the body's largest modulus, a blade on the steak's flesh was as stiff as
+/// on its bone (1.1e9 Pa of pressure, 67 J of penalty energy:
+/// docs/cutting.md).
+#[test]
+fn default_stiffness_takes_the_pressed_material() {
+    let stiffness = |core: f64, skin: f64| -> f64 {
+        let text = format!(
+            r#"
+name = "skin"
+[volume]
+shape = "box"
+size = [0.05, 0.03, 0.03]
+voxel = 0.01
+[material]
+young = {skin:e}
+poisson = 0.3
+density = 1000.0
+[[material.label]]
+value = 2
+young = {core:e}
+[[material.region]]
+box = [[0.02, -1.0, -1.0], [1.0, 1.0, 1.0]]
+label = 2
+[model]
+kind = "hexfem"
+levels = 0
+[solver]
+mode = "dynamic"
+dt = 0.005
+steps = 1
+gravity = [0.0, 0.0, 0.0]
+[collision]
+enabled = true
+resolution = 32
+[[obstacle]]
+shape = "box"
+box = [[-0.1, -0.1, -0.1], [0.003, 0.1, 0.1]]
+"#
+        );
+        let sc = Scene::from_str(&text, "skin.toml").unwrap();
+        let p = app::init(&sc, &Exec::Cpu).unwrap();
+        let rest = p.surface.visual.positions.clone();
+        let mut sim = HexSim::build(&sc, &Exec::Cpu, &p.grid, &rest).unwrap();
+        let mut cs = ContactStage::new(&sc, &p.grid, &p.surface.visual)
+            .unwrap()
+            .unwrap();
+        cs.detect(&mut sim, &rest, 0.0).unwrap();
+        assert_eq!(cs.terms.len(), 1, "one contact, the box on the skin");
+        cs.terms[0].stiffness
+    };
+    let soft = stiffness(1e5, 1e5);
+    let mixed = stiffness(1e10, 1e5);
+    let hard = stiffness(1e10, 1e10);
+    eprintln!("K: soft {soft:.4e}, stiff core {mixed:.4e}, all stiff {hard:.4e} N/m^5");
+    assert!(soft > 0.0);
+    assert!((mixed - soft).abs() <= 1e-9 * soft, "{mixed} vs {soft}");
+    assert!((hard / soft - 1e5).abs() < 1e-3 * 1e5, "{}", hard / soft);
+}

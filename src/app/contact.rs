@@ -21,8 +21,35 @@ pub struct Body {
     pub vertices: Vec<usize>,
     /// The body's surface, local indices (positions set per detection).
     pub mesh: TriMesh,
-    /// Largest Young's modulus of its voxels (Pa), for the default stiffness.
+    /// Largest Young's modulus of its voxels (Pa): the default stiffness's
+    /// modulus where a vertex has no material voxel beside it.
     pub young: f64,
+    /// Per local vertex, the mean Young's modulus of the material voxels
+    /// beside it (Pa, 0 where none): the default stiffness takes the
+    /// material a contact presses, not the body's stiffest (a bone inside
+    /// flesh would make a blade on the flesh 10⁶ times too stiff).
+    pub vertex_young: Vec<f64>,
+}
+
+impl Body {
+    /// The modulus a contact presses: the mean of [`Self::vertex_young`]
+    /// weighted by `|dV/dx|` at each vertex (`gradient`, local order), else
+    /// [`Self::young`].
+    pub fn contact_young(&self, gradient: &[[f64; 3]]) -> f64 {
+        let (mut w, mut e) = (0.0, 0.0);
+        for (g, &y) in gradient.iter().zip(&self.vertex_young) {
+            let a = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+            if y > 0.0 && a > 0.0 {
+                w += a;
+                e += a * y;
+            }
+        }
+        if w > 0.0 {
+            e / w
+        } else {
+            self.young
+        }
+    }
 }
 
 /// Splits `surface` into bodies: triangles joined by shared vertices form
@@ -49,9 +76,10 @@ pub fn bodies(grid: &VoxelGrid, surface: &TriMesh) -> Vec<Body> {
     }
     let (comp, _) = crate::cut::removal::components(grid);
     let h = grid.spacing;
-    // Material component next to a vertex (marching-cubes vertices lie on
-    // the faces between material and empty voxels).
-    let near = |p: [f32; 3]| -> Option<u32> {
+    // The material voxels around a vertex (marching-cubes vertices lie on
+    // the faces between material and empty voxels), at most 8.
+    let around = |p: [f32; 3]| -> Vec<usize> {
+        let mut out = Vec::new();
         for dx in [-0.25, 0.25] {
             for dy in [-0.25, 0.25] {
                 for dz in [-0.25, 0.25] {
@@ -61,15 +89,25 @@ pub fn bodies(grid: &VoxelGrid, surface: &TriMesh) -> Vec<Body> {
                         p[2] as f64 + dz * h,
                     ];
                     if let Some(v) = grid.voxel_at(q) {
-                        if comp[v] != u32::MAX {
-                            return Some(comp[v]);
+                        if comp[v] != u32::MAX && !out.contains(&v) {
+                            out.push(v);
                         }
                     }
                 }
             }
         }
-        None
+        out
     };
+    let vertex_young = |p: [f32; 3]| -> f64 {
+        let a = around(p);
+        if a.is_empty() {
+            0.0
+        } else {
+            a.iter().map(|&v| grid.young[v] as f64).sum::<f64>() / a.len() as f64
+        }
+    };
+    // Material component next to a vertex.
+    let near = |p: [f32; 3]| around(p).first().map(|&v| comp[v]);
     // Body key of each shell: its material component, else the shell itself.
     let mut key_of_root: std::collections::HashMap<usize, (u8, usize)> = Default::default();
     let mut keys: Vec<(u8, usize)> = Vec::new();
@@ -115,6 +153,7 @@ pub fn bodies(grid: &VoxelGrid, surface: &TriMesh) -> Vec<Body> {
             vertices: Vec::new(),
             mesh: TriMesh::default(),
             young,
+            vertex_young: Vec::new(),
         })
         .collect();
     let mut local = vec![(usize::MAX, 0u32); n];
@@ -126,6 +165,7 @@ pub fn bodies(grid: &VoxelGrid, surface: &TriMesh) -> Vec<Body> {
                 local[v] = (b, body.vertices.len() as u32);
                 body.vertices.push(v);
                 body.mesh.positions.push(surface.positions[v]);
+                body.vertex_young.push(vertex_young(surface.positions[v]));
             }
             local[v].1
         });
@@ -280,8 +320,9 @@ impl ContactStage {
             }
             let young = [*i, *j]
                 .iter()
-                .filter(|&&k| k < nb)
-                .map(|&k| bodies[k].young)
+                .enumerate()
+                .filter(|&(_, &k)| k < nb)
+                .map(|(side, &k)| bodies[k].contact_young(&c.gradient[side]))
                 .fold(0.0, f64::max);
             let pen = Penalty::new(c, self.stiffness, young, self.voxel);
             out.energy += pen.energy();

@@ -167,8 +167,10 @@ impl CollisionSpec {
     }
 }
 
-/// The default penalty of a pair: `K = E / (v · A)` with `E` the stiffer
-/// body's Young's modulus, `v` the voxel edge and `A = |dV/dx|` the pair's
+/// The default penalty of a pair: `K = E / (v · A)` with `E` the Young's
+/// modulus of the material the contact presses (per body, the mean over the
+/// pressed surface vertices of their voxels' moduli, weighted by `|dV/dx|`;
+/// the stiffer body's), `v` the voxel edge and `A = |dV/dx|` the pair's
 /// contact area (the gradient's norm, at least one voxel face). A penetration
 /// `δ` over the contact gives `V ≈ A δ` and a total force
 /// `K V A = E A δ / v` (N): one voxel of penetration costs a pressure `E`,

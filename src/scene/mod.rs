@@ -116,7 +116,7 @@
 //! - `[collision]`: `enabled` = `false`; `resolution` = `64` pixels along the
 //!   longest side of each pair's overlap box; `slots` = `32` crossings per pixel
 //!   (more drop the pixel, counted in report.json); `stiffness` = per pair
-//!   `E / (voxel · A)` ([`default_stiffness`]); `self` = `false` (self-collision
+//!   `E / (voxel · A)`, `E` the pressed material's modulus ([`default_stiffness`]); `self` = `false` (self-collision
 //!   is not built; `true` is refused). `enabled` runs the penalty response
 //!   (`app::contact`) on either path, in dynamic mode (static is refused).
 //!   Tools then push through it too.
