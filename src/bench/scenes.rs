@@ -114,7 +114,14 @@ pub fn cantilever(voxel: f64, ref_voxel: f64) -> Result<Validation> {
     })
 }
 
-/// Young's modulus slabs along x: one `[[material.region]]` per voxel column.
+/// Young's modulus slabs along x: one `[[material.region]]` per voxel column,
+/// each of the harmonic mean of `young` over the column, `h / ∫ dx/E`. The
+/// series compliance along x, what a plate in traction measures, is then the
+/// same at every voxel size: a column that straddles a material border is
+/// neither all one nor all the other, so the scene and its finer reference
+/// describe one plate (sampled at the column centres, the rigid middle third
+/// of the 0.2 m plate was 6 cm long at 1 cm voxels and 7 cm at 5 mm ones, and
+/// that alone put level-0 hexfem 9.9 % off its reference).
 fn slabs(l: f64, size: [f64; 3], voxel: f64, young: impl Fn(f64) -> f64) -> String {
     let n = (l / voxel).round() as usize;
     let mut s = String::new();
@@ -125,7 +132,7 @@ fn slabs(l: f64, size: [f64; 3], voxel: f64, young: impl Fn(f64) -> f64) -> Stri
             "\n[[material.region]]\nbox = [[{x0}, 0.0, 0.0], [{x1}, {}, {}]]\nyoung = {:.6e}\n",
             size[1],
             size[2],
-            young(0.5 * (x0 + x1))
+            (x1 - x0) / integrate_compliance(&young, x0, x1)
         );
     }
     s
