@@ -398,3 +398,36 @@ box = [[-0.1, -0.1, -0.1], [0.003, 0.1, 0.1]]
     assert!((mixed - soft).abs() <= 1e-9 * soft, "{mixed} vs {soft}");
     assert!((hard / soft - 1e5).abs() < 1e-3 * 1e5, "{}", hard / soft);
 }
+
+/// Resolution convergence of the resting contact (issue 15; Faure et al.
+/// 2008 recorded the resting kinetic energy against the LDI resolution): the
+/// drop above with its steps redone at the end-state detection (`rounds =
+/// 1`), at rest over steps 61-100. A coarse image loses the contact now and
+/// then (the box hops off and falls back); the count of detections that find
+/// none falls as the resolution rises and is 0 from 32 px on. The rest
+/// penetration itself is set by the default stiffness (`V = m g v / E` at
+/// every resolution, docs/collision.md), so it is not what converges.
+#[test]
+fn resting_contact_converges_with_resolution() {
+    let lost: Vec<usize> = [8, 16, 32]
+        .iter()
+        .map(|&px| {
+            let text = drop_scene(
+                HEX,
+                &format!("enabled = true\nresolution = {px}\nrounds = 1"),
+                100,
+            );
+            let r = run_scene(&text, &format!("drop-res-{px}"));
+            let pairs = r["collision"]["pairs"].as_array().unwrap().clone();
+            let n = pairs[61..=100]
+                .iter()
+                .filter(|p| p.as_f64().unwrap() == 0.0)
+                .count();
+            eprintln!("{px} px: {n} of 40 resting detections without contact");
+            n
+        })
+        .collect();
+    assert!(lost[0] > 0, "the coarse image chatters: {lost:?}");
+    assert!(lost.windows(2).all(|w| w[1] <= w[0]), "{lost:?}");
+    assert_eq!(lost[2], 0, "{lost:?}");
+}
