@@ -86,65 +86,83 @@ impl MonoQueue {
     }
 }
 
-/// Per-voxel k best (tentative or final) labels of Dijkstra.
+/// One slot of [`Slots`]: a tentative or final `(distance, label)`.
+#[derive(Clone, Copy)]
+pub(crate) struct Slot {
+    pub dist: f64,
+    pub label: u32,
+    pub done: bool,
+}
+
+/// Per-voxel k best (tentative or final) labels of Dijkstra, a voxel's `k`
+/// slots side by side (16 bytes each, one cache line per voxel at `k = 4`).
+/// Separate distance, label and done arrays touched three lines per offer,
+/// and offers are 45 % of the k = 4 weights' time (`perf`, 1.28M voxels);
+/// side by side the weights stage ran 10-35 % faster in alternated runs.
 pub(crate) struct Slots {
     pub k: usize,
-    pub dist: Vec<f64>,
-    pub label: Vec<u32>,
-    pub done: Vec<bool>,
+    pub slot: Vec<Slot>,
 }
 
 impl Slots {
     pub fn new(n: usize, k: usize) -> Self {
         Slots {
             k,
-            dist: vec![f64::INFINITY; n * k],
-            label: vec![NONE; n * k],
-            done: vec![false; n * k],
+            slot: vec![
+                Slot {
+                    dist: f64::INFINITY,
+                    label: NONE,
+                    done: false,
+                };
+                n * k
+            ],
         }
     }
     /// Offers a tentative `(d, label)` at `v`; true if it should be pushed.
+    #[inline]
     pub fn offer(&mut self, v: usize, d: f64, label: u32) -> bool {
-        let r = v * self.k..(v + 1) * self.k;
-        if let Some(s) = r.clone().find(|&s| self.label[s] == label) {
-            if self.done[s] || !(d < self.dist[s]) {
+        let r = &mut self.slot[v * self.k..(v + 1) * self.k];
+        if let Some(s) = r.iter_mut().find(|s| s.label == label) {
+            if s.done || !(d < s.dist) {
                 return false;
             }
-            self.dist[s] = d;
+            s.dist = d;
             return true;
         }
         // Worst non-final slot (free slots first).
         let mut worst: Option<usize> = None;
-        for s in r {
-            if self.done[s] {
+        for (i, s) in r.iter().enumerate() {
+            if s.done {
                 continue;
             }
             match worst {
-                None => worst = Some(s),
+                None => worst = Some(i),
                 Some(w) => {
-                    if self.label[s] == NONE
-                        || (self.label[w] != NONE
-                            && better(self.dist[w], self.label[w], self.dist[s], self.label[s]))
+                    let w = &r[w];
+                    if s.label == NONE
+                        || (w.label != NONE && better(w.dist, w.label, s.dist, s.label))
                     {
-                        worst = Some(s)
+                        worst = Some(i)
                     }
                 }
             }
         }
         let Some(w) = worst else { return false };
-        if self.label[w] != NONE && !better(d, label, self.dist[w], self.label[w]) {
+        let w = &mut r[w];
+        if w.label != NONE && !better(d, label, w.dist, w.label) {
             return false;
         }
-        self.dist[w] = d;
-        self.label[w] = label;
+        w.dist = d;
+        w.label = label;
         true
     }
     /// Accepts a popped entry if it is still current; true when accepted.
+    #[inline]
     pub fn accept(&mut self, e: &Entry) -> bool {
         let v = e.voxel as usize;
-        for s in v * self.k..(v + 1) * self.k {
-            if self.label[s] == e.label && !self.done[s] && self.dist[s] == e.d {
-                self.done[s] = true;
+        for s in &mut self.slot[v * self.k..(v + 1) * self.k] {
+            if s.label == e.label && !s.done && s.dist == e.d {
+                s.done = true;
                 return true;
             }
         }
@@ -154,22 +172,23 @@ impl Slots {
     /// order, `+inf` where unused), which a local update needs to continue
     /// the propagation bit for bit ([`super::update`]).
     pub fn into_field_exact(self, iterations: u64, seconds: f64) -> (DistanceField, Vec<f64>) {
-        let mut exact = vec![f64::INFINITY; self.dist.len()];
-        let (n, k) = (self.dist.len() / self.k.max(1), self.k);
+        let mut exact = vec![f64::INFINITY; self.slot.len()];
+        let (n, k) = (self.slot.len() / self.k.max(1), self.k);
         let mut f = DistanceField::unreached(n, k);
+        let mut idx: Vec<Slot> = Vec::with_capacity(k);
         for v in 0..n {
-            let mut idx: Vec<usize> = (v * k..(v + 1) * k)
-                .filter(|&s| self.label[s] != NONE && self.done[s])
-                .collect();
-            idx.sort_by(|&a, &b| {
-                self.dist[a]
-                    .total_cmp(&self.dist[b])
-                    .then(self.label[a].cmp(&self.label[b]))
-            });
-            for (j, &s) in idx.iter().enumerate() {
-                f.distance[v * k + j] = self.dist[s] as f32;
-                f.cell[v * k + j] = self.label[s];
-                exact[v * k + j] = self.dist[s];
+            idx.clear();
+            idx.extend(
+                self.slot[v * k..(v + 1) * k]
+                    .iter()
+                    .copied()
+                    .filter(|s| s.label != NONE && s.done),
+            );
+            idx.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.label.cmp(&b.label)));
+            for (j, s) in idx.iter().enumerate() {
+                f.distance[v * k + j] = s.dist as f32;
+                f.cell[v * k + j] = s.label;
+                exact[v * k + j] = s.dist;
             }
         }
         f.iterations = iterations;
