@@ -7,7 +7,8 @@
 //!   `VOXFRAME_SHAPE_REBUILD=1`);
 //! - the full step (model step, contact, cut and updates) with a descending blade.
 //!
-//! `cargo bench --bench cut`. Collision response is not in these figures (see
+//! `cargo bench --bench cut` (`VOXFRAME_CUT_MODELS=hexfem,frames,frames-rebuild`
+//! picks the rows). Collision response is not in these figures (see
 //! docs/cutting.md).
 
 use std::time::Instant;
@@ -63,7 +64,10 @@ fn main() {
         ),
     ];
     let exec = Exec::Cpu;
-    for (name, m) in &models {
+    // `VOXFRAME_CUT_MODELS=hexfem,frames` picks the rows (all by default).
+    let only = std::env::var("VOXFRAME_CUT_MODELS").ok();
+    let wanted = |n: &str| only.as_deref().is_none_or(|o| o.split(',').any(|x| x == n));
+    for (name, m) in models.iter().filter(|(n, _)| wanted(n)) {
         match *name {
             "frames-rebuild" => std::env::set_var(voxframe::app::frames_cut::REBUILD_ENV, "1"),
             _ => std::env::remove_var(voxframe::app::frames_cut::REBUILD_ENV),

@@ -52,7 +52,9 @@ use super::model::Material;
 use crate::voxel::VoxelGrid;
 
 /// How coarse elements (levels ≥ 1) are condensed from their voxels.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum CoarseElement {
     /// Trilinear prolongation only (Nesme et al. 2009); locks in bending.
@@ -370,7 +372,6 @@ fn system(
     let mut big = vec![0.0; w * w];
     let mut kv = vec![0.0; 576];
     let lw = 3 * LOCAL;
-    let mut kl = vec![0.0; lw * lw];
     for &v in voxels {
         let v = v as usize;
         let o = offset(v);
@@ -405,10 +406,14 @@ fn system(
                 }
             }
         }
-        kv.iter_mut().for_each(|x| *x = 0.0);
-        mat.voxel_stiffness(v, &mut kv);
-        kl.iter_mut().for_each(|x| *x = 0.0);
-        hex::project_add(&q, &kv, &mut kl);
+        let lame_h = [mat.lambda[v], mat.mu[v], mat.h];
+        let kl = super::prolong::projected(kind, n, o, lame_h, || {
+            kv.iter_mut().for_each(|x| *x = 0.0);
+            mat.voxel_stiffness(v, &mut kv);
+            let mut kl = vec![0.0; lw * lw];
+            hex::project_add(&q, &kv, &mut kl);
+            kl
+        });
         for ci in 0..cols {
             for a in 0..3 {
                 let (src, dst) = ((3 * ci + a) * lw, (3 * node[ci] + a) * w);

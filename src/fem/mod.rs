@@ -70,6 +70,7 @@ pub mod local;
 pub mod model;
 pub mod neo;
 pub mod point_load;
+pub(crate) mod prolong;
 pub mod shared_k;
 pub mod stvk;
 pub mod topology;
