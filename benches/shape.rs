@@ -58,6 +58,14 @@
 //! 1.28M ellipsoid: 0.87 + 8.26 s. Not met: both fast-marching passes
 //! dominate (see the scikit-fmm table above).
 //!
+//! Session 12, the k slots of a voxel side by side (`distance::dijkstra::Slots`,
+//! bit-identical maps), release, CPU, 2 threads, one pair on a quiet machine
+//! (old binary, then new): weights k=4 80.8 → 65.7 s (distance 39.8 → 31.7 s,
+//! levels 39.6 → 33.0 s); placement 18.0 and 8.6 s (it does not use the slots:
+//! the machine's own variation). Dragon init about 74 s; ≤ 30 s is not met. The
+//! weights row runs Voronoi with graph distance (`ShapeParams::default()`):
+//! its two parts are k = 4 Dijkstra passes, not fast marching.
+//!
 //! GPU rows, Vulkan lavapipe (llvmpipe, 2 cores; a software adapter, so these
 //! are not GPU performance), `VOXFRAME_BENCH_CPU=0`, after the tiled k ≤ 4
 //! relaxation with active tiles/voxels (third session):
