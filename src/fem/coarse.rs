@@ -451,14 +451,21 @@ fn system(
 
 /// `kout += K_cc − K_cb K_bb⁺ K_bc` of the `w`×`w` `k` (corner DOFs 0-23, mode
 /// DOFs after), by eliminating the modes one by one. A pivot that falls below
-/// 1e-12 of its diagonal is a bubble combination without energy on these
-/// voxels (e.g. a rotation of a single voxel); its row and column vanish with
-/// it, so it is dropped (the pseudo-inverse).
+/// 1e-12 of the largest diagonal is a bubble combination without energy on
+/// these voxels (e.g. a rotation of a single voxel); its row and column vanish
+/// with it, so it is dropped (the pseudo-inverse).
 fn condense_modes(k: &mut [f64], w: usize, kout: &mut [f64]) {
     let diag: Vec<f64> = (0..w).map(|i| k[i * w + i]).collect();
+    // Against the element's largest diagonal, not the mode's own: a mode
+    // without energy on these voxels has a diagonal of round-off (5.7e-14
+    // against 5.4e3 on a level-1 block), which passed a test relative to
+    // itself and was condensed through a noise pivot. The result then hung on
+    // the rounding: summing a voxel's λ and μ parts separately moved the
+    // block's compression by 35 % (`fem_topology::stiff_inclusions…`).
+    let dmax = diag.iter().cloned().fold(0.0, f64::max);
     for i in 24..w {
         let piv = k[i * w + i];
-        if !(piv > 1e-12 * diag[i]) {
+        if !(piv > 1e-12 * dmax) {
             continue;
         }
         let col: Vec<f64> = (0..w).map(|r| k[r * w + i] / piv).collect();
