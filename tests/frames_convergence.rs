@@ -250,6 +250,29 @@ fn measure() {
     }
 }
 
+/// The refined-limit bounds against Timoshenko (ν = 0 beams): within 7 % at
+/// 9 frames and 2 % at 16 (mid-span and tip), falling.
+fn assert_converges(beam: &Beam, h: f64) {
+    let r = beam.timoshenko(h);
+    let err: Vec<f64> = [9, 16]
+        .iter()
+        .map(|&n| {
+            let model = format!("kind = \"frames\"\nframes = {n}");
+            let d = deflection(beam, h, &model, h).unwrap();
+            let e = [0, 1].map(|k| d[k] / r[k] - 1.0);
+            eprintln!(
+                "{n} frames: mid {:+.2}% tip {:+.2}%",
+                100.0 * e[0],
+                100.0 * e[1]
+            );
+            e[0].abs().max(e[1].abs())
+        })
+        .collect();
+    assert!(err[1] < err[0], "not falling: {err:?}");
+    assert!(err[0] < 0.07, "9 frames: {err:?}");
+    assert!(err[1] < 0.02, "16 frames: {err:?}");
+}
+
 /// The defaults converge in the refined-voxel limit: a scene naming only
 /// `kind = "frames"` and `frames = N` (affine frames, medial placement, border
 /// weights, per-voxel integration with 4 samples per voxel and enhanced strain,
@@ -274,24 +297,27 @@ fn defaults_converge_refined() {
         nu: 0.0,
     };
     let h = 0.01;
-    let r = beam.timoshenko(h);
-    let err: Vec<f64> = [9, 16]
-        .iter()
-        .map(|&n| {
-            let model = format!("kind = \"frames\"\nframes = {n}");
-            let d = deflection(&beam, h, &model, h).unwrap();
-            let e = [0, 1].map(|k| d[k] / r[k] - 1.0);
-            eprintln!(
-                "{n} frames: mid {:+.2}% tip {:+.2}%",
-                100.0 * e[0],
-                100.0 * e[1]
-            );
-            e[0].abs().max(e[1].abs())
-        })
-        .collect();
-    assert!(err[1] < err[0], "not falling: {err:?}");
-    assert!(err[0] < 0.07, "9 frames: {err:?}");
-    assert!(err[1] < 0.02, "16 frames: {err:?}");
+    assert_converges(&beam, h);
+}
+
+/// A rectangular section, 40 × 8 × 4 voxels (0.2 × 0.04 × 0.02 m, h = 5 mm,
+/// ν = 0), bending across its width, against Timoshenko, with the same
+/// bounds as the square beam above. Its depth ridge is a sheet; medial
+/// placement now puts its frames on the principal line and the weights are
+/// the axis's over each section (`sampling::axis`, `shape::axial`).
+/// Measured: −3.5/−5.0% (9), +0.6/+0.5% (16), mid/tip; main gave −18% at
+/// 9 frames (ν = 0.3, docs/bench/frames_accuracy.md). Turned on its side
+/// (40 × 4 × 8, bending across the thickness) 16 frames give +1.4/+1.0%.
+#[test]
+fn rectangular_section_converges() {
+    let beam = Beam {
+        l: 0.2,
+        b: 0.04,
+        c: 0.02,
+        nu: 0.0,
+    };
+    let h = 0.005;
+    assert_converges(&beam, h);
 }
 
 /// Weight diagnostic (`VOXFRAME_CONV_DUMP=1`, beam of `VOXFRAME_CONV_BEAMS`'s

@@ -227,6 +227,7 @@ pub(crate) fn shape_params(scene: &Scene, pins: Vec<(PinRegion, u32)>) -> ShapeP
         max_influences: scene.shape.max_influences as usize,
         distance: distance_params(scene),
         pins,
+        axial: scene.shape.placement == scene::Placement::Medial,
         ..Default::default()
     }
 }

@@ -144,7 +144,22 @@ fn slabs(l: f64, size: [f64; 3], voxel: f64, young: impl Fn(f64) -> f64) -> Stri
 /// is near-rigid (E = 1e9). The 1-D estimate `u(x) = σ ∫ dx/E` is reported as
 /// the analytic column (it ignores the clamp's lateral constraint).
 pub fn plate(voxel: f64, ref_voxel: f64, rigid_middle: bool) -> Result<Validation> {
-    let size = [0.2, 0.1, 0.02];
+    let pts: Vec<[f64; 3]> = [0.05, 0.1, 0.15, 0.185]
+        .iter()
+        .flat_map(|&x| [[x, 0.05, 0.01], [x, 0.02, 0.01]])
+        .collect();
+    plate_sized([0.2, 0.1, 0.02], &pts, voxel, ref_voxel, rigid_middle)
+}
+
+/// [`plate`] of another size, probed at `pts` (the same moduli along the
+/// length, clamp and 2 N traction).
+pub fn plate_sized(
+    size: [f64; 3],
+    pts: &[[f64; 3]],
+    voxel: f64,
+    ref_voxel: f64,
+    rigid_middle: bool,
+) -> Result<Validation> {
     let l = size[0];
     let force = 2.0;
     let young = move |x: f64| {
@@ -155,11 +170,6 @@ pub fn plate(voxel: f64, ref_voxel: f64, rigid_middle: bool) -> Result<Validatio
         }
     };
     let clamp = voxel.max(ref_voxel);
-    let xs = [0.05, 0.1, 0.15, 0.185];
-    let pts: Vec<[f64; 3]> = xs
-        .iter()
-        .flat_map(|&x| [[x, 0.05, 0.01], [x, 0.02, 0.01]])
-        .collect();
     let name = if rigid_middle {
         "plate_rigid_middle"
     } else {
@@ -183,7 +193,7 @@ pub fn plate(voxel: f64, ref_voxel: f64, rigid_middle: bool) -> Result<Validatio
                 size[2],
                 size[1],
                 size[2],
-                probes(&pts)
+                probes(pts)
             ),
         )
     };

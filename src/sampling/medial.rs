@@ -171,7 +171,17 @@ pub fn taken<'a>(
     frames: impl IntoIterator<Item = &'a [f64; 3]>,
     p: [f64; 3],
 ) -> bool {
-    let r2 = (0.99 * grid.spacing).powi(2);
+    taken_within(grid, frames, p, 1.0)
+}
+
+/// Whether a frame of `frames` lies closer than `voxels` voxels to `p`.
+pub fn taken_within<'a>(
+    grid: &VoxelGrid,
+    frames: impl IntoIterator<Item = &'a [f64; 3]>,
+    p: [f64; 3],
+    voxels: f64,
+) -> bool {
+    let r2 = ((voxels - 0.01) * grid.spacing).powi(2);
     frames
         .into_iter()
         .any(|f| (0..3).map(|a| (f[a] - p[a]).powi(2)).sum::<f64>() < r2)

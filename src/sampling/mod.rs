@@ -20,6 +20,11 @@
 //! `warnings`). With no frame at all the first goes to the centre of the largest
 //! component.
 //!
+//! **Medial placement** (`ridge_ratio > 0`) inserts frames on the ridge of the
+//! depth below the surface ([`medial`]), and in a straight flat part (a plate,
+//! a beam of rectangular section, whose ridge is a sheet) on its principal
+//! line ([`axis`]), two voxels apart; Lloyd then moves them along it.
+//!
 //! **Lloyd** minimises the compliance-space CVT energy
 //! `E = Σ_material d_c(p, frame(p))² · h³`. Each iteration moves every unlocked
 //! frame to the voxel of its cell nearest the cell's *compliance-space
@@ -28,6 +33,7 @@
 //! if E decreases; otherwise Lloyd stops. `lloyd_energy` lists E before the first
 //! and after each accepted iteration, so it is strictly decreasing.
 
+pub mod axis;
 pub mod local;
 pub mod medial;
 pub mod rigid;
@@ -267,10 +273,43 @@ pub fn place(
         } else {
             Vec::new()
         };
-    let on_ridge = if params.ridge_ratio > 0.0 {
-        medial::ridge(grid, &depth)
+    // Straight flat parts put their frames on their principal line
+    // (`axis`), other parts on the ridge of their depth.
+    let axes = if params.ridge_ratio > 0.0 {
+        let held: std::collections::HashSet<u32> =
+            params.fixed_regions.iter().flatten().copied().collect();
+        let excluded: Vec<bool> = (0..n)
+            .map(|i| mask[i] || held.contains(&(i as u32)))
+            .collect();
+        axis::Axes::find(grid, &rigid::components(grid.dims, &material), &excluded)
+    } else {
+        axis::Axes::default()
+    };
+    let on_ridge: Vec<bool> = if params.ridge_ratio > 0.0 {
+        let r = medial::ridge(grid, &depth);
+        (0..n)
+            .map(|i| match axes.of(i) {
+                Some(_) => axes.on_axis(i),
+                None => r[i],
+            })
+            .collect()
     } else {
         vec![false; n]
+    };
+    let snap = |i: usize| match axes.of(i) {
+        Some(a) => a.project(grid.centre(i)),
+        None => medial::snap(grid, &depth, &on_ridge, i),
+    };
+    // Frames on an axis stay two voxels apart: one voxel apart, each owned a
+    // whole section at weight 1, its weights had no gradient there, and the
+    // translations of such frames cost no energy (a singular system).
+    let taken = |frames: &mut dyn Iterator<Item = &[f64; 3]>, i: usize, p: [f64; 3]| {
+        let r = if axes.of(i).is_some() {
+            axis::SPACING
+        } else {
+            1.0
+        };
+        medial::taken_within(grid, frames, p, r)
     };
     if pl.frames.is_empty() && params.frames > 0 {
         let comps = rigid::components(grid.dims, &material);
@@ -279,7 +318,7 @@ pub fn place(
         };
         let v = rigid::central_voxel(grid, big, |_| 1.0).unwrap();
         let at = if on_ridge[v as usize] {
-            medial::snap(grid, &depth, &on_ridge, v as usize)
+            snap(v as usize)
         } else {
             grid.centre(v as usize)
         };
@@ -308,14 +347,27 @@ pub fn place(
                 .filter(|&i| material[i] && d[i].is_finite() && keep(i))
                 .max_by(|&a, &b| d[a].total_cmp(&d[b]).then(b.cmp(&a)))
         };
-        let any = farthest(&|_| true);
         // A ridge voxel whose snapped position lies within a voxel of a frame
         // is no candidate: on the plateau of depth near a beam's end many ridge
         // voxels snap to one point, and stacked frames made singular systems.
-        let free_ridge = |i: usize| {
-            on_ridge[i]
-                && !medial::taken(grid, &pl.frames, medial::snap(grid, &depth, &on_ridge, i))
+        // An axis point is a candidate only where the new frame would own its
+        // voxel: a frame on the line runs along voxel edges, `0.7 h` from its
+        // voxels' centres, and next to a near-rigid part (a distance of
+        // almost nothing) the rigid frame's cell swallowed it (no weight
+        // anywhere, a singular system).
+        let owns = |i: usize, p: [f64; 3]| {
+            let c = grid.centre(i);
+            let r = (0..3).map(|a| (c[a] - p[a]).powi(2)).sum::<f64>().sqrt();
+            axes.of(i).is_none() || d[i] as f64 > compliance[i] as f64 * r
         };
+        let free_ridge = |i: usize| {
+            on_ridge[i] && {
+                let p = snap(i);
+                !taken(&mut pl.frames.iter(), i, p) && owns(i, p)
+            }
+        };
+        // A part with an axis takes frames on its axis only.
+        let any = farthest(&|i| axes.of(i).is_none() || free_ridge(i));
         let best = match (farthest(&free_ridge), any) {
             (Some(r), Some(a)) if d[r] as f64 >= params.ridge_ratio * d[a] as f64 && d[r] > 0.0 => {
                 Some(r)
@@ -324,17 +376,14 @@ pub fn place(
         };
         let Some(v) = best.filter(|&v| d[v] > 0.0) else {
             pl.warnings.push(format!(
-                "only {} frames could be placed: every reachable voxel holds one",
+                "only {} frames could be placed: every reachable voxel holds one \
+                 (a straight flat part's axis holds one every two voxels)",
                 pl.frames.len()
             ));
             break;
         };
         let f = pl.frames.len();
-        let at = if on_ridge[v] {
-            medial::snap(grid, &depth, &on_ridge, v)
-        } else {
-            grid.centre(v)
-        };
+        let at = if on_ridge[v] { snap(v) } else { grid.centre(v) };
         push(&mut pl, at, v as u32, false, false, FrameOrigin::Sampled);
         let src = distance::sources(grid, compliance, &pl.frames[f..], &dp)?
             .into_iter()
@@ -373,19 +422,25 @@ pub fn place(
                 continue;
             }
             let wc = |i: usize| (compliance[i] as f64).powi(3);
-            let v = if depth.is_empty() || params.medial_pull <= 0.0 {
+            let on_line = axes.of(pl.voxel[f] as usize).is_some();
+            let v = if on_line {
+                axes.lloyd(grid, &members[f], wc).or(Some(pl.voxel[f]))
+            } else if depth.is_empty() || params.medial_pull <= 0.0 {
                 rigid::central_voxel(grid, &members[f], wc)
             } else {
                 medial::pulled_voxel(grid, &members[f], wc, &depth, params.medial_pull)
             }
             .unwrap();
             if v != pl.voxel[f] {
-                let at = on_ridge[v as usize]
-                    .then(|| medial::snap(grid, &depth, &on_ridge, v as usize))
-                    .filter(|&p| {
-                        let others = moved.frames.iter().enumerate().filter(|&(g, _)| g != f);
-                        !medial::taken(grid, others.map(|x| x.1), p)
-                    });
+                let at = on_ridge[v as usize].then(|| snap(v as usize)).filter(|&p| {
+                    let mut others = moved
+                        .frames
+                        .iter()
+                        .enumerate()
+                        .filter(|&(g, _)| g != f)
+                        .map(|x| x.1);
+                    !taken(&mut others, v as usize, p)
+                });
                 // A ridge voxel whose snapped point is taken: the frame stays
                 // (its voxel centre would put it half a voxel off the axis of
                 // an even section, tilting its cell borders).

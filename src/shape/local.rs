@@ -98,6 +98,10 @@ pub fn update(
     };
     let s = old.shape;
     if unsupported(exec, params).is_some()
+        || s.axial_voxels > 0
+        || (params.axial
+            && super::axial::representatives(grid, &pin_map(grid, &params.pins, frames.len())?)
+                .is_some())
         || s.pins.len() != n
         || s.levels.len() != nlev
         || s.exact.len() != nlev + 1
@@ -285,6 +289,7 @@ pub fn update(
             pins,
             level_iterations: iters,
             harmonic_passes: 0,
+            axial_voxels: 0,
             unreached,
             seconds: [
                 (t1 - t0).as_secs_f64(),

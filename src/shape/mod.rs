@@ -25,6 +25,7 @@
 //! assert!((w0 - 0.5).abs() < 1e-6);
 //! ```
 
+pub mod axial;
 pub mod border;
 pub mod gradient;
 pub mod harmonic;
@@ -114,6 +115,11 @@ pub struct ShapeParams {
     pub harmonic_tolerance: f32,
     /// Harmonic: pass limit.
     pub harmonic_max_passes: u32,
+    /// Straight flat parts take their axis's weights over each section
+    /// ([`axial`]); the scene pipeline sets it with medial placement, which
+    /// puts such parts' frames on the axis.
+    #[serde(default)]
+    pub axial: bool,
 }
 
 impl Default for ShapeParams {
@@ -126,6 +132,7 @@ impl Default for ShapeParams {
             pins: Vec::new(),
             harmonic_tolerance: 1e-6,
             harmonic_max_passes: 100_000,
+            axial: false,
         }
     }
 }
@@ -149,6 +156,8 @@ pub struct ShapeResult {
     pub level_iterations: Vec<u64>,
     /// Harmonic smoothing passes (0 for Voronoi).
     pub harmonic_passes: u32,
+    /// Voxels that took their axis's weights ([`axial`]).
+    pub axial_voxels: usize,
     /// Material voxels no frame reaches (they get no weights).
     pub unreached: usize,
     /// Seconds: (distance, levels, weights).
@@ -243,6 +252,15 @@ pub fn compute(
         r.weights = w;
         r.harmonic_passes = passes;
         r.seconds[2] += t0.elapsed().as_secs_f64();
+    }
+    if params.axial {
+        if let Some(rep) = axial::representatives(grid, &pins) {
+            let t0 = std::time::Instant::now();
+            r.axial_voxels = axial::project(&rep, &mut r.weights);
+            let material: Vec<bool> = compliance.iter().map(|&c| c > 0.0).collect();
+            gradient::gradient_cpu(grid.dims, grid.spacing, &material, &mut r.weights);
+            r.seconds[2] += t0.elapsed().as_secs_f64();
+        }
     }
     r.pins = pins;
     r.unreached = (0..grid.len())

@@ -1,0 +1,245 @@
+//! The axis of straight, flat, elongated parts (plates, beams of rectangular
+//! section), where medial placement puts their sampled frames.
+//!
+//! Why: the depth ridge of [`super::medial`] is a curve in a beam of square
+//! section, and frames snapped to it lie on the beam's axis. In a flat part
+//! the ridge is a sheet (a plate two voxels thick is all ridge), and the
+//! compliance-space CVT spreads frames across it: on the bench's graded plate
+//! (0.2 × 0.1 × 0.02 m, E from 1e6 down to 1e5 Pa) six of eight frames went to
+//! the soft end, side by side across the width. Their hats then vary across
+//! the plate and affine frames lock in traction (10 % L2 off fine hexfem at
+//! 8 frames). Frames on the principal line instead give cell borders that are
+//! cross-sections, where the border weights are constant.
+//!
+//! A part takes an axis when its principal extents satisfy `e₁ ≥ 1.8 e₂` and
+//! `e₂ ≥ 1.5 e₃` (elongated, with a flat section: a square section keeps its
+//! ridge) and its principal line through the centroid stays in the material
+//! over 95 % of its length (straight). Its axis voxels are those whose centre
+//! lies within `0.75 h` of the line (one voxel where the line runs through
+//! centres, four where it runs along their edges), near-rigid and held voxels
+//! excepted; a frame on one sits at the centre's projection on the line.
+
+use crate::voxel::VoxelGrid;
+
+/// Principal extents ratios that make a part flat and elongated.
+const ELONGATED: f64 = 1.8;
+const FLAT: f64 = 1.5;
+/// Least distance between frames on an axis, in voxels (see `place`).
+pub const SPACING: f64 = 2.0;
+/// Share of the principal line that must lie in the part's material.
+const STRAIGHT: f64 = 0.95;
+
+/// One part's line `c + t e`, `t ∈ [t0, t1]` (its voxel centres' projections).
+#[derive(Clone, Debug)]
+pub struct Axis {
+    pub centre: [f64; 3],
+    pub direction: [f64; 3],
+    pub t0: f64,
+    pub t1: f64,
+}
+
+/// The axes of a voxel map's parts, with each voxel's part axis.
+#[derive(Clone, Debug, Default)]
+pub struct Axes {
+    pub axes: Vec<Axis>,
+    /// Per voxel: the index of its part's axis, or `u32::MAX`.
+    of: Vec<u32>,
+    /// Per voxel: an axis voxel that may carry a frame.
+    on: Vec<bool>,
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+impl Axis {
+    /// The part's axis, when it is straight, flat and elongated.
+    pub fn of_part(grid: &VoxelGrid, part: &[u32]) -> Option<Axis> {
+        if part.len() < 8 {
+            return None;
+        }
+        let n = part.len() as f64;
+        let mut c = [0.0; 3];
+        for &v in part {
+            let x = grid.centre(v as usize);
+            (0..3).for_each(|a| c[a] += x[a] / n);
+        }
+        let mut m = glam::DMat3::ZERO;
+        for &v in part {
+            let x = grid.centre(v as usize);
+            let d = glam::DVec3::new(x[0] - c[0], x[1] - c[1], x[2] - c[2]);
+            m += glam::DMat3::from_cols(d * d.x, d * d.y, d * d.z);
+        }
+        let (_, vecs) = crate::frames::linalg::sym_eigen(m);
+        let dirs = [0, 1, 2].map(|k| vecs.col(k).to_array());
+        let h = grid.spacing;
+        let range = |e: [f64; 3]| {
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for &v in part {
+                let x = grid.centre(v as usize);
+                let t = dot([x[0] - c[0], x[1] - c[1], x[2] - c[2]], e);
+                lo = lo.min(t);
+                hi = hi.max(t);
+            }
+            (lo, hi)
+        };
+        let mut ext: Vec<(f64, usize)> = (0..3)
+            .map(|k| {
+                let (lo, hi) = range(dirs[k]);
+                (hi - lo + h, k)
+            })
+            .collect();
+        ext.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        if ext[0].0 < ELONGATED * ext[1].0 || ext[1].0 < FLAT * ext[2].0 {
+            return None;
+        }
+        let e = dirs[ext[0].1];
+        let (t0, t1) = range(e);
+        let set: std::collections::HashSet<u32> = part.iter().copied().collect();
+        let samples = ((t1 - t0) / (0.5 * h)).ceil().max(1.0) as usize;
+        let inside = (0..=samples)
+            .filter(|&s| {
+                let t = t0 + (t1 - t0) * s as f64 / samples as f64;
+                let p = [0, 1, 2].map(|a| c[a] + t * e[a]);
+                grid.voxel_at(p).is_some_and(|v| set.contains(&(v as u32)))
+            })
+            .count();
+        (inside as f64 >= STRAIGHT * (samples + 1) as f64).then_some(Axis {
+            centre: c,
+            direction: e,
+            t0,
+            t1,
+        })
+    }
+
+    /// Abscissa of `p` along the axis.
+    pub fn t(&self, p: [f64; 3]) -> f64 {
+        dot([0, 1, 2].map(|a| p[a] - self.centre[a]), self.direction)
+    }
+
+    /// The projection of `p` on the line.
+    pub fn project(&self, p: [f64; 3]) -> [f64; 3] {
+        let t = self.t(p);
+        [0, 1, 2].map(|a| self.centre[a] + t * self.direction[a])
+    }
+
+    fn distance(&self, p: [f64; 3]) -> f64 {
+        let q = self.project(p);
+        (0..3).map(|a| (p[a] - q[a]).powi(2)).sum::<f64>().sqrt()
+    }
+}
+
+impl Axes {
+    /// The axes of `parts` (the material's connected components); voxels in
+    /// `excluded` (near-rigid, held) never carry an axis frame.
+    pub fn find(grid: &VoxelGrid, parts: &[Vec<u32>], excluded: &[bool]) -> Axes {
+        let n = grid.len();
+        let mut out = Axes {
+            axes: Vec::new(),
+            of: vec![u32::MAX; n],
+            on: vec![false; n],
+        };
+        for part in parts {
+            let Some(axis) = Axis::of_part(grid, part) else {
+                continue;
+            };
+            let k = out.axes.len() as u32;
+            for &v in part {
+                let i = v as usize;
+                out.of[i] = k;
+                out.on[i] = !excluded[i] && axis.distance(grid.centre(i)) <= 0.75 * grid.spacing;
+            }
+            out.axes.push(axis);
+        }
+        out
+    }
+
+    /// The axis of voxel `i`'s part.
+    pub fn of(&self, i: usize) -> Option<&Axis> {
+        self.axes.get(*self.of.get(i)? as usize)
+    }
+
+    /// Whether a frame may sit on voxel `i`'s axis point.
+    pub fn on_axis(&self, i: usize) -> bool {
+        self.on.get(i).copied().unwrap_or(false)
+    }
+
+    /// Lloyd's move on an axis: the axis voxel of `cell` whose projection is
+    /// nearest the projection of the cell's `weight`-weighted centroid.
+    pub fn lloyd(
+        &self,
+        grid: &VoxelGrid,
+        cell: &[u32],
+        weight: impl Fn(usize) -> f64,
+    ) -> Option<u32> {
+        let axis = self.of(*cell.first()? as usize)?;
+        let (mut c, mut w) = ([0.0; 3], 0.0);
+        for &v in cell {
+            let (x, k) = (grid.centre(v as usize), weight(v as usize));
+            (0..3).for_each(|a| c[a] += k * x[a]);
+            w += k;
+        }
+        if !(w > 0.0) {
+            return None;
+        }
+        let t = axis.t(c.map(|x| x / w));
+        cell.iter()
+            .copied()
+            .filter(|&v| self.on_axis(v as usize))
+            .min_by(|&a, &b| {
+                let da = (axis.t(grid.centre(a as usize)) - t).abs();
+                let db = (axis.t(grid.centre(b as usize)) - t).abs();
+                da.total_cmp(&db).then(a.cmp(&b))
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::voxel::{Material, VoxelGrid};
+
+    fn block(dims: [usize; 3]) -> (VoxelGrid, Vec<u32>) {
+        let mut g = VoxelGrid::empty(dims, 0.01, [0.0; 3]);
+        for i in 0..g.len() {
+            g.set(i, Material::default(), 1);
+        }
+        let all = (0..g.len() as u32).collect();
+        (g, all)
+    }
+
+    #[test]
+    fn a_plate_has_its_long_line_a_square_beam_none() {
+        let (g, all) = block([20, 10, 2]);
+        let a = Axis::of_part(&g, &all).expect("a plate is flat and elongated");
+        assert!(a.direction[0].abs() > 1.0 - 1e-9);
+        assert!((a.centre[1] - 0.05).abs() < 1e-12 && (a.centre[2] - 0.01).abs() < 1e-12);
+        let axes = Axes::find(&g, std::slice::from_ref(&all), &vec![false; g.len()]);
+        // The line runs along voxel edges: four voxels per abscissa.
+        assert_eq!((0..g.len()).filter(|&i| axes.on_axis(i)).count(), 20 * 4);
+        let (g, all) = block([20, 4, 4]);
+        assert!(
+            Axis::of_part(&g, &all).is_none(),
+            "a square section keeps its ridge"
+        );
+        let (g, all) = block([12, 10, 2]);
+        assert!(Axis::of_part(&g, &all).is_none(), "not elongated");
+    }
+
+    #[test]
+    fn a_bent_part_has_no_axis() {
+        // A flat arc (a C of 30 x 12 x 2 voxels, 3 voxels wide): elongated and
+        // flat, but its principal line runs through the hole.
+        let (mut g, _) = block([30, 12, 2]);
+        let mut part = Vec::new();
+        for i in 0..g.len() {
+            let [x, y, _] = g.coords(i);
+            if x < 3 || x >= 27 || y < 3 {
+                part.push(i as u32);
+            } else {
+                g.clear(i);
+            }
+        }
+        assert!(Axis::of_part(&g, &part).is_none());
+    }
+}
