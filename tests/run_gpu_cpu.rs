@@ -12,13 +12,20 @@ use voxframe::scene::Scene;
 
 /// A 0.2 m cantilever, 10 × 3 × 3 voxels of 2 cm, clamped at x = 0, under gravity.
 fn beam(model: &str, mode: &str) -> Scene {
+    beam_sized(model, mode, [0.2, 0.06, 0.06], 0.02)
+}
+
+/// [`beam`] with another section (`size[1] × size[2]`, probes on its axis)
+/// and voxel size.
+fn beam_sized(model: &str, mode: &str, size: [f64; 3], voxel: f64) -> Scene {
+    let (y, z) = (0.5 * size[1], 0.5 * size[2]);
     let text = format!(
         r#"
 name = "beam"
 [volume]
 shape = "box"
-size = [0.2, 0.06, 0.06]
-voxel = 0.02
+size = [{}, {}, {}]
+voxel = {voxel}
 [material]
 young = 2e5
 poisson = 0.3
@@ -36,11 +43,12 @@ rayleigh_stiffness = 0.0
 box = [[-0.01, -0.01, -0.01], [0.02, 0.07, 0.07]]
 [[probe]]
 name = "tip"
-point = [0.19, 0.03, 0.03]
+point = [0.19, {y}, {z}]
 [[probe]]
 name = "mid"
-point = [0.11, 0.03, 0.03]
-"#
+point = [0.11, {y}, {z}]
+"#,
+        size[0], size[1], size[2]
     );
     Scene::from_str(&text, "<beam>").unwrap()
 }
@@ -153,6 +161,36 @@ fn frames_static_matches() {
     );
     let e = compare(&s, "frames-static");
     assert!(e < TOL, "frames static: {e:.2e}");
+}
+
+/// A flat bar (20 × 4 × 2 voxels of 1 cm) has an axis: its frames sit on the line
+/// and its voxels take the line's weights over each section
+/// (`sampling::axis`, `shape::axial`, run on the host for both paths). The
+/// scene defaults otherwise.
+#[test]
+fn frames_flat_bar_dynamic_matches() {
+    let s = beam_sized(
+        "kind = \"frames\"\nframes = 4",
+        "dynamic",
+        [0.2, 0.04, 0.02],
+        0.01,
+    );
+    assert_oscillates(&s, "frames-flat");
+    let r = run(
+        &s,
+        &std::env::temp_dir().join("voxframe-run-flat-axis"),
+        &Exec::Cpu,
+        &RunOptions::default(),
+    )
+    .unwrap();
+    // Each of the 20 sections takes the weights of one of its 8 voxels.
+    assert_eq!(
+        r.extra["model"]["axial_voxels"], 140,
+        "{}",
+        r.extra["model"]
+    );
+    let e = compare(&s, "frames-flat-dyn");
+    assert!(e < TOL, "frames flat bar dynamic: {e:.2e}");
 }
 
 /// The frame defaults (per-voxel integration, corotational Hooke, enhanced
