@@ -166,7 +166,12 @@ impl FrameSim {
                     match forced {
                         true => "VOXFRAME_SHAPE_REBUILD=1",
                         false => shape::local::unsupported(cut.exec, &sp)
-                            .unwrap_or("no level fields or pin map kept"),
+                            .or((prev.shape.axial_voxels > 0).then_some(
+                                "axial weights of a straight flat part (shape::axial)",
+                            ))
+                            .unwrap_or(
+                                "no level fields or pin map kept, or a part that became straight and flat",
+                            ),
                     }
                     .into(),
                 );

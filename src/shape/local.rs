@@ -26,9 +26,11 @@
 //! stops at another iterate), fast marching (each frame's support comes from
 //! the `k + 1` nearest frames and the eikonal update is not a monotone
 //! per-edge relaxation, so the cone argument does not hold), the GPU path
-//! (its fields are f32 relaxations, not kept on the host), and a result
+//! (its fields are f32 relaxations, not kept on the host), a result
 //! without its level fields, their f64 values ([`ShapeResult::exact`]) or
-//! pin map.
+//! pin map, and axial weights ([`super::axial`]) before or after the cut
+//! (a section's weights come from its axis voxel, which the cut's region
+//! need not contain).
 //!
 //! **Bit for bit.** The distance fields are continued from their f64 values,
 //! so they come out bit-identical to a rebuild's everywhere; the seeds, the
