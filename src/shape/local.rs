@@ -101,9 +101,6 @@ pub fn update(
     let s = old.shape;
     if unsupported(exec, params).is_some()
         || s.axial_voxels > 0
-        || (params.axial
-            && super::axial::representatives(grid, &pin_map(grid, &params.pins, frames.len())?)
-                .is_some())
         || s.pins.len() != n
         || s.levels.len() != nlev
         || s.exact.len() != nlev + 1
@@ -117,6 +114,10 @@ pub fn update(
     }
     super::check(params, frames)?;
     let pins = pin_map(grid, &params.pins, frames.len())?;
+    // A part the cut left straight and flat takes axial weights on a rebuild.
+    if params.axial && super::axial::representatives(grid, &pins).is_some() {
+        return Ok(None);
+    }
     let rl = |l: u32| match l {
         NONE => NONE,
         l if old.relabel[l as usize] != NONE => old.relabel[l as usize],
