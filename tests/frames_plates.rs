@@ -70,15 +70,18 @@ fn graded_plate_within_three_percent() {
     }
 }
 
-/// Soft–rigid–soft thirds (the middle at 1e9 Pa): not within the issue's
-/// 3 % at this voxel size, where the axis holds eight frames (two voxels
-/// apart); bounded at 5 % so that the locking the axis rule removed cannot
-/// return. Measured: 3.09 % at 8 frames (5.9 % at 6); before, the bench's
-/// plate was 25 % off at 8 frames per voxel.
+/// Soft–rigid–soft thirds (the middle at 1e9 Pa): within the 3 %
+/// at 6 and 8 frames. The weights of the plate are 1-D hats linear in
+/// compliance along its axis (`shape::axial::write_hats`). Measured: 1.69 %
+/// at 8 frames; with the copied Voronoi weights of each section it was
+/// 3.09 % (5.9 % at 6), and before the axis rule the bench's plate was 25 %
+/// off at 8 frames per voxel.
 #[test]
-fn rigid_middle_plate_bounded() {
-    let e = plate_error(true, 8);
-    assert!(e < 0.05, "8 frames: {:.2}%", 100.0 * e);
+fn rigid_middle_plate_within_three_percent() {
+    for n in [6, 8] {
+        let e = plate_error(true, n);
+        assert!(e < 0.03, "{n} frames: {:.2}%", 100.0 * e);
+    }
 }
 
 /// The table of docs/bench/frames_accuracy.md ("Straight flat parts"):

@@ -257,6 +257,7 @@ pub fn compute(
         if let Some(rep) = axial::representatives(grid, &pins) {
             let t0 = std::time::Instant::now();
             r.axial_voxels = axial::project(&rep, &mut r.weights);
+            axial::write_hats(grid, compliance, frames, &pins, &rep, &mut r.weights);
             let material: Vec<bool> = compliance.iter().map(|&c| c > 0.0).collect();
             gradient::gradient_cpu(grid.dims, grid.spacing, &material, &mut r.weights);
             r.seconds[2] += t0.elapsed().as_secs_f64();
