@@ -1,5 +1,6 @@
-//! The axis of straight, flat, elongated parts (plates, beams of rectangular
-//! section), where medial placement puts their sampled frames.
+//! The axis of straight elongated parts with a flat or a wide section
+//! (plates, beams of rectangular section, thick beams), where medial
+//! placement puts their sampled frames.
 //!
 //! Why: the depth ridge of [`super::medial`] is a curve in a beam of square
 //! section, and frames snapped to it lie on the beam's axis. In a flat part
@@ -9,11 +10,16 @@
 //! the soft end, side by side across the width. Their hats then vary across
 //! the plate and affine frames lock in traction (10 % L2 off fine hexfem at
 //! 8 frames). Frames on the principal line instead give cell borders that are
-//! cross-sections, where the border weights are constant.
+//! cross-sections, where the border weights are constant. A wide square
+//! section does the same once frames are closer than its width: on a
+//! 0.5 × 0.1² m cantilever ten voxels across, 16 frames went in pairs
+//! two and a half voxels off the axis and the beam was 22 % stiff (0.6 % on
+//! the axis). A section under six voxels across keeps its ridge, which holds
+//! its frames within a voxel of the axis already.
 //!
-//! A part takes an axis when its principal extents satisfy `e₁ ≥ 1.8 e₂` and
-//! `e₂ ≥ 1.5 e₃` (elongated, with a flat section: a square section keeps its
-//! ridge) and its principal line through the centroid stays in the material
+//! A part takes an axis when its principal extents satisfy `e₁ ≥ 1.8 e₂`
+//! (elongated) and `e₂ ≥ 1.5 e₃` or `e₃ ≥ 6 h` (a flat or a wide section),
+//! and its principal line through the centroid stays in the material
 //! over 95 % of its length (straight). Its axis voxels are those whose centre
 //! lies within `0.75 h` of the line (one voxel where the line runs through
 //! centres, four where it runs along their edges), near-rigid and held voxels
@@ -21,9 +27,11 @@
 
 use crate::voxel::VoxelGrid;
 
-/// Principal extents ratios that make a part flat and elongated.
+/// Principal extents ratios that make a part elongated and its section flat.
 const ELONGATED: f64 = 1.8;
 const FLAT: f64 = 1.5;
+/// Voxels across that make a square section wide (see the module doc).
+const WIDE: f64 = 6.0;
 /// Least distance between frames on an axis, in voxels (see `place`).
 pub const SPACING: f64 = 2.0;
 /// Share of the principal line that must lie in the part's material.
@@ -53,7 +61,8 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 
 impl Axis {
-    /// The part's axis, when it is straight, flat and elongated.
+    /// The part's axis, when it is straight and elongated, with a flat or a
+    /// wide section.
     pub fn of_part(grid: &VoxelGrid, part: &[u32]) -> Option<Axis> {
         if part.len() < 8 {
             return None;
@@ -90,7 +99,9 @@ impl Axis {
             })
             .collect();
         ext.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-        if ext[0].0 < ELONGATED * ext[1].0 || ext[1].0 < FLAT * ext[2].0 {
+        let flat = ext[1].0 >= FLAT * ext[2].0;
+        let wide = ext[2].0 >= WIDE * h;
+        if ext[0].0 < ELONGATED * ext[1].0 || !(flat || wide) {
             return None;
         }
         let e = dirs[ext[0].1];
@@ -209,7 +220,7 @@ mod tests {
     }
 
     #[test]
-    fn a_plate_has_its_long_line_a_square_beam_none() {
+    fn a_plate_and_a_wide_beam_have_their_long_line_a_narrow_beam_none() {
         let (g, all) = block([20, 10, 2]);
         let a = Axis::of_part(&g, &all).expect("a plate is flat and elongated");
         assert!(a.direction[0].abs() > 1.0 - 1e-9);
@@ -220,7 +231,15 @@ mod tests {
         let (g, all) = block([20, 4, 4]);
         assert!(
             Axis::of_part(&g, &all).is_none(),
-            "a square section keeps its ridge"
+            "a narrow square section keeps its ridge"
+        );
+        let (g, all) = block([20, 6, 6]);
+        let a = Axis::of_part(&g, &all).expect("a wide square section has an axis");
+        assert!(a.direction[0].abs() > 1.0 - 1e-9);
+        let (g, all) = block([10, 6, 6]);
+        assert!(
+            Axis::of_part(&g, &all).is_none(),
+            "a wide block is not elongated"
         );
         let (g, all) = block([12, 10, 2]);
         assert!(Axis::of_part(&g, &all).is_none(), "not elongated");
