@@ -300,6 +300,23 @@ fn defaults_converge_refined() {
     assert_converges(&beam, h);
 }
 
+/// A wide square section, 50 × 10 × 10 voxels (0.5 × 0.1² m, h = 0.01,
+/// ν = 0), against Timoshenko with the same bounds: ten voxels across, it has
+/// an axis (`sampling::axis`). Measured: −4.3/−5.8% (9), −0.6/−0.8% (16),
+/// +0.2/+0.3% (25, 18 placed), mid/tip; with the frames on its depth ridge
+/// the 16 frames went in pairs off the axis and it was −22/−23% (−24/−26% at
+/// 25, docs/bench/frames_accuracy.md, "Square sections").
+#[test]
+fn wide_square_section_converges() {
+    let beam = Beam {
+        l: 0.5,
+        b: 0.1,
+        c: 0.1,
+        nu: 0.0,
+    };
+    assert_converges(&beam, 0.01);
+}
+
 /// A rectangular section, 40 × 8 × 4 voxels (0.2 × 0.04 × 0.02 m, h = 5 mm,
 /// ν = 0), bending across its width, against Timoshenko, with the same
 /// bounds as the square beam above. Its depth ridge is a sheet; medial
