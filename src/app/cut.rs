@@ -30,16 +30,22 @@ pub struct CutStage {
     /// [`Self::apply_step`] (`[collision] enabled`; see [`select::contact`]),
     /// taken by it; `None`: the pressure is estimated from the overlap.
     pub response: Option<Vec<super::contact::ToolPress>>,
+    /// `Some(m)`: every component of the map holds at least `m` voxels, so
+    /// the debris search may start from the cut ([`crate::cut::debris`]).
+    pub components_over: Option<usize>,
 }
 
 impl CutStage {
     pub fn new(p: &Prepared, tools: usize, law: PressureLaw, params: CutParams) -> Self {
+        let min = params.min_component_voxels;
+        let components_over = removal::debris(&p.grid, min).is_empty().then_some(min);
         CutStage {
             params,
             law,
             log: CutLog::new(&p.grid),
             pressure: vec![Vec::new(); tools],
             volume: vec![Vec::new(); tools],
+            components_over,
             ..Default::default()
         }
     }
@@ -100,17 +106,15 @@ impl CutStage {
             return Ok(0);
         }
         let t0 = std::time::Instant::now();
-        // Debris: what the cut leaves in components too small to keep.
-        let mut after = p.grid.clone();
-        cut.iter().for_each(|&v| after.clear(v));
-        if after.material_count() == 0 {
+        let left = p.grid.material_count() - cut.iter().filter(|&&v| p.grid.is_material(v)).count();
+        if left == 0 {
             return Err(Error::Model(format!(
                 "cut at step {step} removed all the material"
             )));
         }
-        let debris = removal::debris(&after, self.params.min_component_voxels);
+        let debris = self.debris(&p.grid, &cut);
         let t1 = std::time::Instant::now();
-        if debris.len() == after.material_count() {
+        if debris.len() == left {
             return Err(Error::Model(format!(
                 "cut at step {step} left only components under {} voxels",
                 self.params.min_component_voxels
@@ -153,6 +157,23 @@ impl CutStage {
         self.update_ms
             .push([ms(t0, t1), ms(t1, t2), ms(t2, t3), ms(t3, t4)]);
         Ok(all.len())
+    }
+
+    /// Debris: what cutting the sorted `cut` from `grid` leaves in components
+    /// too small to keep. Local when every component was big enough, and the
+    /// floods stay under an eighth of the map; else the global pass.
+    fn debris(&mut self, grid: &crate::voxel::VoxelGrid, cut: &[usize]) -> Vec<usize> {
+        let min = self.params.min_component_voxels;
+        let local = match self.components_over {
+            Some(m) if m >= min => crate::cut::debris::local(grid, cut, min, grid.len() / 8),
+            _ => None,
+        };
+        self.components_over = Some(min);
+        local.unwrap_or_else(|| {
+            let mut after = grid.clone();
+            cut.iter().for_each(|&v| after.clear(v));
+            removal::debris(&after, min)
+        })
     }
 
     /// report.json's `cut` object, closing the bookkeeping on the final map.

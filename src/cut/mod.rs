@@ -5,6 +5,7 @@
 //! - [`removal`]: the removal rule (a flood from the touched voxels through
 //!   those whose deformed centre lies inside the blade), connected components,
 //!   debris and mass.
+//! - [`debris`]: the debris search from the cut's neighbourhood.
 //! - [`CutLog`]: the bookkeeping written to report.json's `cut` object.
 //!
 //! The models' updates live with the models: `HexModel::remove_voxels`
@@ -12,6 +13,7 @@
 //! run loop's [`crate::app::sim::Simulation::remove_voxels`] that also
 //! re-attaches the surface.
 
+pub mod debris;
 pub mod removal;
 pub mod select;
 pub mod tool;
