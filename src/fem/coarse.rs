@@ -152,8 +152,24 @@ pub(crate) fn element_matrices(
         condense_modes(&mut big, sys.w, kout);
         return;
     }
-    let mut sys = system(mat, grid, at, kind, Some(mout));
-    condense_modes(&mut sys.big, sys.w, kout);
+    let key = super::element_memo::key(mat, grid, at, kind);
+    let m = super::element_memo::matrices(key, || condensed(mat, grid, at, kind));
+    kout.iter_mut().zip(&m.0).for_each(|(o, x)| *o += x);
+    mout.iter_mut().zip(&m.1).for_each(|(o, x)| *o += x);
+}
+
+/// The incompatible-mode element's stiffness and lumped masses, condensed
+/// from its voxels (what [`element_matrices`] memoises).
+pub(crate) fn condensed(
+    mat: &Material,
+    grid: &VoxelGrid,
+    at: &Cell,
+    kind: CoarseElement,
+) -> (Vec<f64>, [f64; 8]) {
+    let (mut k, mut m) = (vec![0.0; 576], [0.0; 8]);
+    let mut sys = system(mat, grid, at, kind, Some(&mut m));
+    condense_modes(&mut sys.big, sys.w, &mut k);
+    (k, m)
 }
 
 /// The policy of the fine space where the cell is condensed from its fine

@@ -62,6 +62,7 @@ pub(crate) mod condensed;
 pub mod cutting;
 pub mod direct;
 pub mod dynamics;
+pub(crate) mod element_memo;
 pub mod gather;
 pub(crate) mod gpu;
 pub mod gpu_surface;
