@@ -20,7 +20,7 @@
 
 use super::topology::{neighbours as around, TopoElement, Topology};
 use crate::voxel::VoxelGrid;
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 
 fn cell_of(grid: &VoxelGrid, v: usize, level: u32, anchor: [usize; 3]) -> [usize; 3] {
     let c = grid.coords(v);
@@ -31,7 +31,6 @@ fn cell_of(grid: &VoxelGrid, v: usize, level: u32, anchor: [usize; 3]) -> [usize
 /// `removed`), from `old`. Returns the new topology and its voxel → element map.
 pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology, Vec<u32>) {
     let level = old.level;
-    let n = 1usize << level;
     let changed: BTreeSet<[usize; 3]> = removed
         .iter()
         .map(|&v| cell_of(grid, v, level, old.anchor))
@@ -105,30 +104,9 @@ pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology,
     for (e, el) in elements.iter().enumerate() {
         by_cell.entry(el.cell).or_default().push(e as u32);
     }
-    // Elements touching each element across its cell's faces (boundary voxels only).
-    let mut touch: HashMap<u32, BTreeSet<u32>> = HashMap::new();
-    let mut touches = |e: u32, elements: &[TopoElement]| -> BTreeSet<u32> {
-        touch
-            .entry(e)
-            .or_insert_with(|| {
-                let mut s = BTreeSet::new();
-                for &v in &elements[e as usize].voxels {
-                    let c = grid.coords(v as usize);
-                    let c = [0, 1, 2].map(|a| c[a] + old.anchor[a]);
-                    if (0..3).all(|a| c[a] % n != 0 && c[a] % n != n - 1) {
-                        continue;
-                    }
-                    around(grid, v as usize, |w| {
-                        let f = elem_of[w];
-                        if f != u32::MAX && f != e {
-                            s.insert(f);
-                        }
-                    });
-                }
-                s
-            })
-            .clone()
-    };
+    // Element pairs of neighbouring cells whose voxels touch, per cell pair.
+    let mut touching: HashSet<(u32, u32)> = HashSet::new();
+    let mut pairs_done: HashSet<[[usize; 3]; 2]> = HashSet::new();
     let mut freed: BTreeSet<u32> = BTreeSet::new();
     for el in &elements[..kept] {
         for k in 0..8 {
@@ -159,6 +137,16 @@ pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology,
                 slots.push((e, k));
             }
         }
+        for i in 0..slots.len() {
+            for j in i + 1..slots.len() {
+                let mut pair = [slots[i].0, slots[j].0].map(|e| elements[e as usize].cell);
+                pair.sort_unstable();
+                if pair[0] != pair[1] && pairs_done.insert(pair) {
+                    let (lv, an) = (level, old.anchor);
+                    super::cell_touch::touching(grid, lv, an, &elem_of, pair, &mut touching);
+                }
+            }
+        }
         let mut class: Vec<usize> = (0..slots.len()).collect();
         fn find(c: &mut [usize], mut a: usize) -> usize {
             while c[a] != a {
@@ -168,9 +156,9 @@ pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology,
             a
         }
         for i in 0..slots.len() {
-            let ti = touches(slots[i].0, &elements);
             for j in i + 1..slots.len() {
-                if ti.contains(&slots[j].0) {
+                let (a, b) = (slots[i].0, slots[j].0);
+                if touching.contains(&(a.min(b), a.max(b))) {
                     let (a, b) = (find(&mut class, i), find(&mut class, j));
                     class[a.max(b)] = a.min(b);
                 }
