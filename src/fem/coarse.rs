@@ -430,13 +430,25 @@ fn system(
             hex::project_add(&q, &kv, &mut kl);
             kl
         });
+        // Columns in runs of consecutive nodes (the trilinear eight, then
+        // at most two adjacent modes per axis), added as slices.
+        let mut runs: Vec<(usize, usize, usize)> = Vec::with_capacity(4);
+        for cj in 0..cols {
+            match runs.last_mut() {
+                Some((s, d, len)) if node[cj] == *d / 3 + *len / 3 && cj == *s / 3 + *len / 3 => {
+                    *len += 3
+                }
+                _ => runs.push((3 * cj, 3 * node[cj], 3)),
+            }
+        }
         for ci in 0..cols {
             for a in 0..3 {
                 let (src, dst) = ((3 * ci + a) * lw, (3 * node[ci] + a) * w);
-                for cj in 0..cols {
-                    for b in 0..3 {
-                        big[dst + 3 * node[cj] + b] += kl[src + 3 * cj + b];
-                    }
+                for &(s, d, len) in &runs {
+                    let out = &mut big[dst + d..dst + d + len];
+                    out.iter_mut()
+                        .zip(&kl[src + s..src + s + len])
+                        .for_each(|(o, x)| *o += x);
                 }
             }
         }
