@@ -140,7 +140,7 @@ impl CutStage {
         let t2 = std::time::Instant::now();
         maps.remove_voxels(&all)?;
         p.surface.visual = maps.visual_mesh();
-        *rest = p.surface.visual.positions.clone();
+        let before = std::mem::replace(rest, p.surface.visual.positions.clone());
         let t3 = std::time::Instant::now();
         let rep = sim.remove_voxels(&CutInput {
             scene,
@@ -149,6 +149,7 @@ impl CutStage {
             compliance: &p.lame.compliance,
             removed: &all,
             surface_rest: rest,
+            surface_rest_before: &before,
             surface_triangles: &p.surface.visual.triangles,
         })?;
         self.updates.push(rep);

@@ -309,12 +309,18 @@ impl Simulation for HexSim {
     }
     fn remove_voxels(&mut self, cut: &super::sim::CutInput) -> Result<serde_json::Value> {
         let rep = self.model.remove_voxels(cut.removed)?;
-        // New cut faces' vertices (and every other one: element indices moved)
-        // are re-attached to the hierarchy they now lie in.
+        // New cut faces' vertices, and those whose element changed, are
+        // located again; the others keep theirs under the element's new index.
+        let old = std::mem::take(&mut self.attach);
         self.attach = cut
             .surface_rest
             .iter()
-            .map(|p| self.model.locate_near(p.map(|x| x as f64)))
+            .enumerate()
+            .map(|(v, p)| {
+                let kept = cut.surface_rest_before.get(v) == Some(p);
+                crate::fem::cutting::kept_attachment(kept, old.get(v), &rep.element_map)
+                    .unwrap_or_else(|| self.model.locate_near(p.map(|x| x as f64)))
+            })
             .collect();
         // The cut rebuilt the model's GPU state: bind the surface to it again.
         self.model
@@ -408,3 +414,7 @@ impl Simulation for HexSim {
             .fold(0.0, f64::max)
     }
 }
+
+#[cfg(test)]
+#[path = "hexfem_attach_test.rs"]
+mod attach_test;

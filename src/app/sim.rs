@@ -17,6 +17,9 @@ pub struct CutInput<'a> {
     pub removed: &'a [usize],
     /// Rest positions of the surface after the local re-mesh, to re-attach.
     pub surface_rest: &'a [[f32; 3]],
+    /// The rest positions before the re-mesh: a vertex at the same index and
+    /// position may keep its attachment where the model did not change.
+    pub surface_rest_before: &'a [[f32; 3]],
     /// Its triangles (hexfem rebuilds its GPU index buffer from them).
     pub surface_triangles: &'a [[u32; 3]],
 }

@@ -14,6 +14,7 @@
 //! condensed afresh.
 
 use super::coarse::{self, CoarseElement};
+use super::gpu_surface::Attachment;
 use super::hex;
 use super::local;
 use super::model::{voxel_interpolation, HexModel};
@@ -29,6 +30,10 @@ pub struct RemovalReport {
     pub updated: usize,
     pub nodes_before: usize,
     pub nodes_after: usize,
+    /// Per element before, its index after where its voxels did not change
+    /// (`u32::MAX` where they did).
+    #[serde(skip)]
+    pub element_map: Vec<u32>,
 }
 
 impl HexModel {
@@ -56,6 +61,7 @@ impl HexModel {
             removed_voxels: removed,
             elements_before: old_top.elements.len(),
             nodes_before: old_top.node_count,
+            element_map: vec![u32::MAX; old_top.elements.len()],
             ..Default::default()
         };
         if self.grid.material_count() == 0 {
@@ -97,6 +103,7 @@ impl HexModel {
             let old = &old_top.elements[o];
             let ko = &mut k[e * 576..(e + 1) * 576];
             if old.voxels == el.voxels {
+                rep.element_map[o] = e as u32;
                 ko.copy_from_slice(&old_k[o * 576..(o + 1) * 576]);
                 mass[e] = old_m[o];
             } else {
@@ -145,5 +152,25 @@ impl HexModel {
         rep.elements_after = ne;
         rep.nodes_after = top.node_count;
         Ok(rep)
+    }
+}
+
+/// The attachment a surface vertex keeps after a removal, when it did not move
+/// (`same_place`): an attachment is a function of the point and of the
+/// elements around it, and the voxel [`HexModel::locate`] picked is still the
+/// first material one of its search where its element kept its voxels.
+/// `None`: locate the vertex again.
+pub fn kept_attachment(
+    same_place: bool,
+    old: Option<&Attachment>,
+    element_map: &[u32],
+) -> Option<Attachment> {
+    match old? {
+        _ if !same_place => None,
+        None => Some(None),
+        Some((e, w)) => {
+            let n = *element_map.get(*e)?;
+            (n != u32::MAX).then_some(Some((n as usize, *w)))
+        }
     }
 }
