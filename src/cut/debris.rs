@@ -14,7 +14,6 @@
 
 use crate::fem::topology::neighbours;
 use crate::voxel::VoxelGrid;
-use std::collections::{HashMap, HashSet};
 
 /// The voxels of components under `min_voxels` once the sorted material
 /// voxels `cut` are cleared from `grid` (the map before the cut), sorted:
@@ -27,23 +26,20 @@ pub fn local(
     min_voxels: usize,
     budget: usize,
 ) -> Option<Vec<usize>> {
-    let alive = |w: usize| cut.binary_search(&w).is_err();
-    // Per visited voxel: whether its component is kept (true) or debris.
-    let mut known: HashMap<usize, bool> = HashMap::new();
+    // Per voxel, flat: what the search knows of it.
+    let mut state = vec![UNSEEN; grid.len()];
+    cut.iter().for_each(|&v| state[v] = CUT);
     let mut out = Vec::new();
     let (mut visited, mut stack, mut flood) = (0usize, Vec::new(), Vec::new());
+    let mut seeds = Vec::new();
     for &v in cut {
-        let mut seeds = Vec::new();
-        neighbours(grid, v, |w| {
-            if alive(w) {
-                seeds.push(w);
-            }
-        });
-        for s in seeds {
-            if known.contains_key(&s) {
+        seeds.clear();
+        neighbours(grid, v, |w| seeds.push(w));
+        for &s in &seeds {
+            if state[s] != UNSEEN {
                 continue;
             }
-            let kept = fill(grid, s, min_voxels, &alive, &known, &mut stack, &mut flood);
+            let kept = fill(grid, s, min_voxels, &mut state, &mut stack, &mut flood);
             visited += flood.len();
             if visited > budget {
                 return None;
@@ -51,22 +47,29 @@ pub fn local(
             if !kept {
                 out.extend(&flood);
             }
-            known.extend(flood.drain(..).map(|w| (w, kept)));
+            let mark = if kept { KEPT } else { DEBRIS };
+            flood.iter().for_each(|&w| state[w] = mark);
         }
     }
     out.sort_unstable();
     Some(out)
 }
 
-/// Floods `flood` from `s` through alive material voxels not in `known`;
-/// stops, returning `true` (kept), once it holds `min_voxels` voxels or
-/// meets a kept one; `false` when its component ends under `min_voxels`.
+const UNSEEN: u8 = 0;
+const CUT: u8 = 1;
+const KEPT: u8 = 2;
+const DEBRIS: u8 = 3;
+const FLOODED: u8 = 4;
+
+/// Floods `flood` from `s` through unseen material voxels (marking them
+/// `FLOODED`); stops, returning `true` (kept), once it holds `min_voxels`
+/// voxels or meets a kept one; `false` when its component ends under
+/// `min_voxels`.
 fn fill(
     grid: &VoxelGrid,
     s: usize,
     min_voxels: usize,
-    alive: &impl Fn(usize) -> bool,
-    known: &HashMap<usize, bool>,
+    state: &mut [u8],
     stack: &mut Vec<usize>,
     flood: &mut Vec<usize>,
 ) -> bool {
@@ -74,23 +77,21 @@ fn fill(
     flood.clear();
     stack.push(s);
     flood.push(s);
-    let mut seen: HashSet<usize> = HashSet::from([s]);
+    state[s] = FLOODED;
     let mut kept = false;
     while let Some(v) = stack.pop() {
         if flood.len() >= min_voxels || kept {
             return true;
         }
-        neighbours(grid, v, |w| {
-            if kept || !alive(w) || seen.contains(&w) {
-                return;
+        neighbours(grid, v, |w| match state[w] {
+            _ if kept => {}
+            KEPT => kept = true,
+            UNSEEN => {
+                state[w] = FLOODED;
+                flood.push(w);
+                stack.push(w);
             }
-            if known.get(&w) == Some(&true) {
-                kept = true;
-                return;
-            }
-            seen.insert(w);
-            flood.push(w);
-            stack.push(w);
+            _ => {}
         });
     }
     kept || flood.len() >= min_voxels

@@ -52,8 +52,17 @@ impl HexModel {
             }
         }
         let removed = gone.len();
-        let old_top = self.levels.last().unwrap().clone();
-        let old_vox_el = self.voxel_element.clone();
+        // Taken, not copied (a copy of every element's voxels per cut): the
+        // new level replaces it and `derive` rebuilds the voxel map.
+        let empty = super::topology::Topology {
+            level: 0,
+            elements: Vec::new(),
+            node_count: 0,
+            node_lattice: Vec::new(),
+            anchor: [0; 3],
+        };
+        let old_top = std::mem::replace(self.levels.last_mut().unwrap(), empty);
+        let old_vox_el = std::mem::take(&mut self.voxel_element);
         let old_k = std::mem::take(&mut self.matrices.stiffness);
         let old_m = std::mem::take(&mut self.matrices.mass);
         let (old_u, old_v) = (std::mem::take(&mut self.u), std::mem::take(&mut self.v));
@@ -68,7 +77,6 @@ impl HexModel {
             return Err(Error::Model("hexfem: removal left no material".into()));
         }
         let (top, _) = local::update(&old_top, &self.grid, &gone);
-        *self.levels.last_mut().unwrap() = top.clone();
         let level = self.params.levels;
         let ne = top.elements.len();
         let mut k = vec![0.0; ne * 576];
@@ -140,6 +148,9 @@ impl HexModel {
                 }
             }
         }
+        rep.elements_after = ne;
+        rep.nodes_after = top.node_count;
+        *self.levels.last_mut().unwrap() = top;
         self.matrices.stiffness = k;
         self.matrices.mass = mass;
         self.derive()?;
@@ -149,8 +160,6 @@ impl HexModel {
         if let Some(g) = &self.gpu {
             g.write_state(&self.u, &self.v);
         }
-        rep.elements_after = ne;
-        rep.nodes_after = top.node_count;
         Ok(rep)
     }
 }
