@@ -18,7 +18,8 @@
 //! order of elements and nodes (tests/fem_topology.rs). Children lists of
 //! re-split elements are left empty: finer levels are not maintained.
 
-use super::topology::{neighbours as around, TopoElement, Topology};
+use super::cell_split::split_cell;
+use super::topology::{TopoElement, Topology};
 use crate::voxel::VoxelGrid;
 use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 
@@ -52,34 +53,10 @@ pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology,
             elem_of[v as usize] = e as u32;
         }
     }
-    for (cell, olds) in &old_in_cell {
-        let mut left: Vec<u32> = olds
-            .iter()
-            .flat_map(|&e| old.elements[e].voxels.iter().copied())
-            .filter(|&v| grid.is_material(v as usize))
-            .collect();
-        left.sort_unstable();
-        for &s in &left {
-            if elem_of[s as usize] != u32::MAX {
-                continue;
-            }
+    for cell in old_in_cell.keys() {
+        for voxels in split_cell(grid, *cell, level, old.anchor) {
             let id = elements.len() as u32;
-            elem_of[s as usize] = id;
-            let mut stack = vec![s as usize];
-            let mut voxels = Vec::new();
-            while let Some(v) = stack.pop() {
-                voxels.push(v as u32);
-                around(grid, v, |w| {
-                    if elem_of[w] == u32::MAX
-                        && grid.is_material(w)
-                        && cell_of(grid, w, level, old.anchor) == *cell
-                    {
-                        elem_of[w] = id;
-                        stack.push(w);
-                    }
-                });
-            }
-            voxels.sort_unstable();
+            voxels.iter().for_each(|&v| elem_of[v as usize] = id);
             elements.push(TopoElement {
                 cell: *cell,
                 nodes: [u32::MAX; 8],

@@ -57,6 +57,7 @@
 
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
+pub(crate) mod cell_split;
 pub(crate) mod cell_touch;
 pub mod coarse;
 pub(crate) mod condensed;
