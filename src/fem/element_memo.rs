@@ -62,17 +62,12 @@ pub(crate) fn key(mat: &Material, grid: &VoxelGrid, at: &Cell, kind: CoarseEleme
 /// The memoised `compute()` for `key`.
 pub(crate) fn matrices(key: Vec<u64>, compute: impl FnOnce() -> (Vec<f64>, [f64; 8])) -> Matrices {
     static CACHE: OnceLock<Mutex<HashMap<Vec<u64>, Matrices>>> = OnceLock::new();
-    let cache = CACHE.get_or_init(Default::default);
-    if let Some(m) = cache.lock().unwrap().get(&key) {
-        return m.clone();
-    }
-    let m = Arc::new(compute());
-    let mut c = cache.lock().unwrap();
-    if c.len() < MAX_ENTRIES {
-        c.entry(key).or_insert(m).clone()
-    } else {
-        m
-    }
+    super::prolong::memoised(
+        CACHE.get_or_init(Default::default),
+        MAX_ENTRIES,
+        key,
+        compute,
+    )
 }
 
 #[cfg(test)]

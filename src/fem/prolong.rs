@@ -38,13 +38,28 @@ pub(crate) fn projected(
         lame_h[1].to_bits(),
         lame_h[2].to_bits(),
     );
-    let cache = CACHE.get_or_init(Default::default);
+    memoised(
+        CACHE.get_or_init(Default::default),
+        MAX_ENTRIES,
+        key,
+        compute,
+    )
+}
+
+/// `cache[key]`, else `compute()`, stored while the cache holds under `max`
+/// entries (the lock is not held while computing).
+pub(crate) fn memoised<K: std::hash::Hash + Eq, V>(
+    cache: &Mutex<HashMap<K, Arc<V>>>,
+    max: usize,
+    key: K,
+    compute: impl FnOnce() -> V,
+) -> Arc<V> {
     if let Some(k) = cache.lock().unwrap().get(&key) {
         return k.clone();
     }
     let k = Arc::new(compute());
     let mut c = cache.lock().unwrap();
-    if c.len() < MAX_ENTRIES {
+    if c.len() < max {
         c.entry(key).or_insert(k).clone()
     } else {
         k
