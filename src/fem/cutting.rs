@@ -14,6 +14,7 @@
 //! condensed afresh.
 
 use super::coarse::{self, CoarseElement};
+use super::gpu_surface::Attachment;
 use super::hex;
 use super::local;
 use super::model::{voxel_interpolation, HexModel};
@@ -29,6 +30,10 @@ pub struct RemovalReport {
     pub updated: usize,
     pub nodes_before: usize,
     pub nodes_after: usize,
+    /// Per element before, its index after where its voxels did not change
+    /// (`u32::MAX` where they did).
+    #[serde(skip)]
+    pub element_map: Vec<u32>,
 }
 
 impl HexModel {
@@ -47,8 +52,17 @@ impl HexModel {
             }
         }
         let removed = gone.len();
-        let old_top = self.levels.last().unwrap().clone();
-        let old_vox_el = self.voxel_element.clone();
+        // Taken, not copied (a copy of every element's voxels per cut): the
+        // new level replaces it and `derive` rebuilds the voxel map.
+        let empty = super::topology::Topology {
+            level: 0,
+            elements: Vec::new(),
+            node_count: 0,
+            node_lattice: Vec::new(),
+            anchor: [0; 3],
+        };
+        let old_top = std::mem::replace(self.levels.last_mut().unwrap(), empty);
+        let old_vox_el = std::mem::take(&mut self.voxel_element);
         let old_k = std::mem::take(&mut self.matrices.stiffness);
         let old_m = std::mem::take(&mut self.matrices.mass);
         let (old_u, old_v) = (std::mem::take(&mut self.u), std::mem::take(&mut self.v));
@@ -56,13 +70,13 @@ impl HexModel {
             removed_voxels: removed,
             elements_before: old_top.elements.len(),
             nodes_before: old_top.node_count,
+            element_map: vec![u32::MAX; old_top.elements.len()],
             ..Default::default()
         };
         if self.grid.material_count() == 0 {
             return Err(Error::Model("hexfem: removal left no material".into()));
         }
         let (top, _) = local::update(&old_top, &self.grid, &gone);
-        *self.levels.last_mut().unwrap() = top.clone();
         let level = self.params.levels;
         let ne = top.elements.len();
         let mut k = vec![0.0; ne * 576];
@@ -97,6 +111,7 @@ impl HexModel {
             let old = &old_top.elements[o];
             let ko = &mut k[e * 576..(e + 1) * 576];
             if old.voxels == el.voxels {
+                rep.element_map[o] = e as u32;
                 ko.copy_from_slice(&old_k[o * 576..(o + 1) * 576]);
                 mass[e] = old_m[o];
             } else {
@@ -133,6 +148,9 @@ impl HexModel {
                 }
             }
         }
+        rep.elements_after = ne;
+        rep.nodes_after = top.node_count;
+        *self.levels.last_mut().unwrap() = top;
         self.matrices.stiffness = k;
         self.matrices.mass = mass;
         self.derive()?;
@@ -142,8 +160,26 @@ impl HexModel {
         if let Some(g) = &self.gpu {
             g.write_state(&self.u, &self.v);
         }
-        rep.elements_after = ne;
-        rep.nodes_after = top.node_count;
         Ok(rep)
+    }
+}
+
+/// The attachment a surface vertex keeps after a removal, when it did not move
+/// (`same_place`): an attachment is a function of the point and of the
+/// elements around it, and the voxel [`HexModel::locate`] picked is still the
+/// first material one of its search where its element kept its voxels.
+/// `None`: locate the vertex again.
+pub fn kept_attachment(
+    same_place: bool,
+    old: Option<&Attachment>,
+    element_map: &[u32],
+) -> Option<Attachment> {
+    match old? {
+        _ if !same_place => None,
+        None => Some(None),
+        Some((e, w)) => {
+            let n = *element_map.get(*e)?;
+            (n != u32::MAX).then_some(Some((n as usize, *w)))
+        }
     }
 }

@@ -18,9 +18,10 @@
 //! order of elements and nodes (tests/fem_topology.rs). Children lists of
 //! re-split elements are left empty: finer levels are not maintained.
 
-use super::topology::{neighbours as around, TopoElement, Topology};
+use super::cell_split::split_cell;
+use super::topology::{TopoElement, Topology};
 use crate::voxel::VoxelGrid;
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 
 fn cell_of(grid: &VoxelGrid, v: usize, level: u32, anchor: [usize; 3]) -> [usize; 3] {
     let c = grid.coords(v);
@@ -31,7 +32,6 @@ fn cell_of(grid: &VoxelGrid, v: usize, level: u32, anchor: [usize; 3]) -> [usize
 /// `removed`), from `old`. Returns the new topology and its voxel → element map.
 pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology, Vec<u32>) {
     let level = old.level;
-    let n = 1usize << level;
     let changed: BTreeSet<[usize; 3]> = removed
         .iter()
         .map(|&v| cell_of(grid, v, level, old.anchor))
@@ -53,34 +53,10 @@ pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology,
             elem_of[v as usize] = e as u32;
         }
     }
-    for (cell, olds) in &old_in_cell {
-        let mut left: Vec<u32> = olds
-            .iter()
-            .flat_map(|&e| old.elements[e].voxels.iter().copied())
-            .filter(|&v| grid.is_material(v as usize))
-            .collect();
-        left.sort_unstable();
-        for &s in &left {
-            if elem_of[s as usize] != u32::MAX {
-                continue;
-            }
+    for cell in old_in_cell.keys() {
+        for voxels in split_cell(grid, *cell, level, old.anchor) {
             let id = elements.len() as u32;
-            elem_of[s as usize] = id;
-            let mut stack = vec![s as usize];
-            let mut voxels = Vec::new();
-            while let Some(v) = stack.pop() {
-                voxels.push(v as u32);
-                around(grid, v, |w| {
-                    if elem_of[w] == u32::MAX
-                        && grid.is_material(w)
-                        && cell_of(grid, w, level, old.anchor) == *cell
-                    {
-                        elem_of[w] = id;
-                        stack.push(w);
-                    }
-                });
-            }
-            voxels.sort_unstable();
+            voxels.iter().for_each(|&v| elem_of[v as usize] = id);
             elements.push(TopoElement {
                 cell: *cell,
                 nodes: [u32::MAX; 8],
@@ -105,30 +81,9 @@ pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology,
     for (e, el) in elements.iter().enumerate() {
         by_cell.entry(el.cell).or_default().push(e as u32);
     }
-    // Elements touching each element across its cell's faces (boundary voxels only).
-    let mut touch: HashMap<u32, BTreeSet<u32>> = HashMap::new();
-    let mut touches = |e: u32, elements: &[TopoElement]| -> BTreeSet<u32> {
-        touch
-            .entry(e)
-            .or_insert_with(|| {
-                let mut s = BTreeSet::new();
-                for &v in &elements[e as usize].voxels {
-                    let c = grid.coords(v as usize);
-                    let c = [0, 1, 2].map(|a| c[a] + old.anchor[a]);
-                    if (0..3).all(|a| c[a] % n != 0 && c[a] % n != n - 1) {
-                        continue;
-                    }
-                    around(grid, v as usize, |w| {
-                        let f = elem_of[w];
-                        if f != u32::MAX && f != e {
-                            s.insert(f);
-                        }
-                    });
-                }
-                s
-            })
-            .clone()
-    };
+    // Element pairs of neighbouring cells whose voxels touch, per cell pair.
+    let mut touching: HashSet<(u32, u32)> = HashSet::new();
+    let mut pairs_done: HashSet<[[usize; 3]; 2]> = HashSet::new();
     let mut freed: BTreeSet<u32> = BTreeSet::new();
     for el in &elements[..kept] {
         for k in 0..8 {
@@ -159,6 +114,16 @@ pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology,
                 slots.push((e, k));
             }
         }
+        for i in 0..slots.len() {
+            for j in i + 1..slots.len() {
+                let mut pair = [slots[i].0, slots[j].0].map(|e| elements[e as usize].cell);
+                pair.sort_unstable();
+                if pair[0] != pair[1] && pairs_done.insert(pair) {
+                    let (lv, an) = (level, old.anchor);
+                    super::cell_touch::touching(grid, lv, an, &elem_of, pair, &mut touching);
+                }
+            }
+        }
         let mut class: Vec<usize> = (0..slots.len()).collect();
         fn find(c: &mut [usize], mut a: usize) -> usize {
             while c[a] != a {
@@ -168,9 +133,9 @@ pub fn update(old: &Topology, grid: &VoxelGrid, removed: &[usize]) -> (Topology,
             a
         }
         for i in 0..slots.len() {
-            let ti = touches(slots[i].0, &elements);
             for j in i + 1..slots.len() {
-                if ti.contains(&slots[j].0) {
+                let (a, b) = (slots[i].0, slots[j].0);
+                if touching.contains(&(a.min(b), a.max(b))) {
                     let (a, b) = (find(&mut class, i), find(&mut class, j));
                     class[a.max(b)] = a.min(b);
                 }

@@ -57,11 +57,14 @@
 
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
+pub(crate) mod cell_split;
+pub(crate) mod cell_touch;
 pub mod coarse;
 pub(crate) mod condensed;
 pub mod cutting;
 pub mod direct;
 pub mod dynamics;
+pub(crate) mod element_memo;
 pub mod gather;
 pub(crate) mod gpu;
 pub mod gpu_surface;
