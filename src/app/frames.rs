@@ -381,7 +381,7 @@ impl Simulation for FrameSim {
             "lloyd_energy": self.shapes.placement.lloyd_energy,
             "placement_warnings": self.shapes.placement.warnings,
             "unreached_voxels": self.shapes.shape.unreached,
-            // Voxels of straight flat parts that took their axis's weights.
+            // Voxels of straight parts that took their axis's weights.
             "axial_voxels": self.shapes.shape.axial_voxels,
             "integration_fit_residual": self.model.samples.mean_fit_residual,
         })

@@ -167,7 +167,7 @@ impl FrameSim {
                         true => "VOXFRAME_SHAPE_REBUILD=1",
                         false => shape::local::unsupported(cut.exec, &sp)
                             .or((prev.shape.axial_voxels > 0).then_some(
-                                "axial weights of a straight flat part (shape::axial)",
+                                "axial weights of a straight part with an axis (shape::axial)",
                             ))
                             .unwrap_or(
                                 "no level fields or pin map kept, or a part that became straight and flat",

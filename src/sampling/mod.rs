@@ -21,9 +21,10 @@
 //! component.
 //!
 //! **Medial placement** (`ridge_ratio > 0`) inserts frames on the ridge of the
-//! depth below the surface ([`medial`]), and in a straight flat part (a plate,
-//! a beam of rectangular section, whose ridge is a sheet) on its principal
-//! line ([`axis`]), two voxels apart; Lloyd then moves them along it.
+//! depth below the surface ([`medial`]), and in a straight elongated part with
+//! a flat section (a plate, a beam of rectangular section, whose ridge is a
+//! sheet) or a wide one (six voxels across or more) on its principal line
+//! ([`axis`]), two voxels apart; Lloyd then moves them along it.
 //!
 //! **Lloyd** minimises the compliance-space CVT energy
 //! `E = Σ_material d_c(p, frame(p))² · h³`. Each iteration moves every unlocked
@@ -273,7 +274,7 @@ pub fn place(
         } else {
             Vec::new()
         };
-    // Straight flat parts put their frames on their principal line
+    // Straight parts with an axis put their frames on their principal line
     // (`axis`), other parts on the ridge of their depth.
     let axes = if params.ridge_ratio > 0.0 {
         let held: std::collections::HashSet<u32> =
@@ -377,7 +378,7 @@ pub fn place(
         let Some(v) = best.filter(|&v| d[v] > 0.0) else {
             pl.warnings.push(format!(
                 "only {} frames could be placed: every reachable voxel holds one \
-                 (a straight flat part's axis holds one every two voxels)",
+                 (a straight part's axis holds one every two voxels)",
                 pl.frames.len()
             ));
             break;

@@ -1,4 +1,4 @@
-//! Axial weights of straight flat parts: every voxel of a part that has an
+//! Axial weights of straight parts with an axis: every voxel of a part that has an
 //! axis ([`crate::sampling::axis`]) takes the weights of the axis voxel at its
 //! abscissa, so the weights are constant over each cross-section, like the
 //! 1-D shape functions of a beam (the thesis's 0.8 % at 9 frames used

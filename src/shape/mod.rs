@@ -115,7 +115,7 @@ pub struct ShapeParams {
     pub harmonic_tolerance: f32,
     /// Harmonic: pass limit.
     pub harmonic_max_passes: u32,
-    /// Straight flat parts take their axis's weights over each section
+    /// Straight parts with an axis take their axis's weights over each section
     /// ([`axial`]); the scene pipeline sets it with medial placement, which
     /// puts such parts' frames on the axis.
     #[serde(default)]
