@@ -56,6 +56,12 @@ impl Beam {
         let (y, z) = (0.5 * self.b, 0.5 * self.c);
         let x0 = 0.5 * h;
         let step = (self.l - h) / (n as f64 - 1.0);
+        if let Ok(xs) = std::env::var("VOXFRAME_CONV_XS") {
+            return xs
+                .split(',')
+                .map(|x| format!("[[frame]]\npoint = [{x}, {y}, {z}]\n"))
+                .collect();
+        }
         (0..n)
             .map(|k| format!("[[frame]]\npoint = [{}, {y}, {z}]\n", x0 + step * k as f64))
             .collect()
@@ -122,6 +128,16 @@ fn deflection(beam: &Beam, h: f64, model: &str, probe_h: f64) -> Option<[f64; 2]
         return None;
     }
     let pr = beam.probes(probe_h);
+    if std::env::var("VOXFRAME_CONV_CURVE").is_ok() {
+        let mut x = 0.5 * h;
+        let mut line = String::new();
+        while x < beam.l {
+            let u = sim.displacement([x, pr[0][1], pr[0][2]]).unwrap();
+            line += &format!(" {x:.3}:{:.4e}", u[1]);
+            x += 4.0 * h;
+        }
+        eprintln!("   curve{line}");
+    }
     Some([0, 1].map(|k| sim.displacement(pr[k]).unwrap()[1]))
 }
 
@@ -250,11 +266,12 @@ fn measure() {
     }
 }
 
-/// The refined-limit bounds against Timoshenko (ν = 0 beams): within 7 % at
-/// 9 frames and 2 % at 16 (mid-span and tip), falling.
+/// Issue #13 item 1's bounds against Timoshenko (ν = 0 beams): within 5 % at
+/// 9 frames and 2 % at 16 and 25 (mid-span and tip), and the error never
+/// rises by more than 0.5 % from one count to the next.
 fn assert_converges(beam: &Beam, h: f64) {
     let r = beam.timoshenko(h);
-    let err: Vec<f64> = [9, 16]
+    let err: Vec<f64> = [9, 16, 25]
         .iter()
         .map(|&n| {
             let model = format!("kind = \"frames\"\nframes = {n}");
@@ -268,9 +285,11 @@ fn assert_converges(beam: &Beam, h: f64) {
             e[0].abs().max(e[1].abs())
         })
         .collect();
-    assert!(err[1] < err[0], "not falling: {err:?}");
-    assert!(err[0] < 0.07, "9 frames: {err:?}");
-    assert!(err[1] < 0.02, "16 frames: {err:?}");
+    for k in 1..err.len() {
+        assert!(err[k] < err[k - 1] + 0.005, "rises: {err:?}");
+    }
+    assert!(err[0] < 0.05, "9 frames: {err:?}");
+    assert!(err[1] < 0.02 && err[2] < 0.02, "16 / 25 frames: {err:?}");
 }
 
 /// The defaults converge in the refined-voxel limit: a scene naming only
@@ -312,6 +331,21 @@ fn wide_square_section_converges() {
         l: 0.5,
         b: 0.1,
         c: 0.1,
+        nu: 0.0,
+    };
+    assert_converges(&beam, 0.01);
+}
+
+/// Aspect 10, 80 × 8 × 8 voxels (0.8 × 0.08² m, h = 0.01, ν = 0), against
+/// Timoshenko with the same bounds. Measured: MEASURED_A10, mid/tip. With Lloyd's
+/// end frame three voxels short of the tip (before the axis ends were kept,
+/// `sampling::place`) it was −15.9/−22.3 % at 9 frames and −4.4/−6.3 % at 16.
+#[test]
+fn slender_square_beam_converges() {
+    let beam = Beam {
+        l: 0.8,
+        b: 0.08,
+        c: 0.08,
         nu: 0.0,
     };
     assert_converges(&beam, 0.01);

@@ -14,11 +14,16 @@
 //! section does the same once frames are closer than its width: on a
 //! 0.5 × 0.1² m cantilever ten voxels across, 16 frames went in pairs
 //! two and a half voxels off the axis and the beam was 22 % stiff (0.6 % on
-//! the axis). A section under six voxels across keeps its ridge, which holds
-//! its frames within a voxel of the axis already.
+//! the axis). Five voxels across are enough once the end frames sit at the
+//! axis's ends (`place`): the bench's 0.8 × 0.1² m cantilever at 2 cm
+//! (ν = 0, against Timoshenko) went from −8.2 / −12.0 % (mid / tip) at 9
+//! frames on its ridge to +0.9 / +0.6 % on the axis. A section four voxels
+//! across keeps its ridge, which holds its frames on the axis already (the
+//! 0.4 × 0.08² m beam at 2 cm: +1.5 / −0.4 % at 9 frames on the ridge,
+//! +3.5 / +2.5 % on an axis, where only 10 fit).
 //!
 //! A part takes an axis when its principal extents satisfy `e₁ ≥ 1.8 e₂`
-//! (elongated) and `e₂ ≥ 1.5 e₃` or `e₃ ≥ 6 h` (a flat or a wide section),
+//! (elongated) and `e₂ ≥ 1.5 e₃` or `e₃ ≥ 5 h` (a flat or a wide section),
 //! and its principal line through the centroid stays in the material
 //! over 95 % of its length (straight). Its axis voxels are those whose centre
 //! lies within `0.75 h` of the line (one voxel where the line runs through
@@ -31,7 +36,7 @@ use crate::voxel::VoxelGrid;
 const ELONGATED: f64 = 1.8;
 const FLAT: f64 = 1.5;
 /// Voxels across that make a square section wide (see the module doc).
-const WIDE: f64 = 6.0;
+const WIDE: f64 = 5.0;
 /// Least distance between frames on an axis, in voxels (see `place`).
 pub const SPACING: f64 = 2.0;
 /// Share of the principal line that must lie in the part's material.
@@ -173,6 +178,27 @@ impl Axes {
     /// Whether a frame may sit on voxel `i`'s axis point.
     pub fn on_axis(&self, i: usize) -> bool {
         self.on.get(i).copied().unwrap_or(false)
+    }
+
+    /// Per axis, its frame-carrying voxels of least and greatest abscissa:
+    /// where the end frames of its part go (see `place`).
+    pub fn ends(&self, grid: &VoxelGrid) -> Vec<[u32; 2]> {
+        let mut best: Vec<Option<[(f64, u32); 2]>> = vec![None; self.axes.len()];
+        for i in (0..self.on.len()).filter(|&i| self.on[i]) {
+            let k = self.of[i] as usize;
+            let t = self.axes[k].t(grid.centre(i));
+            let e = best[k].get_or_insert([(t, i as u32); 2]);
+            if t < e[0].0 {
+                e[0] = (t, i as u32);
+            }
+            if t > e[1].0 {
+                e[1] = (t, i as u32);
+            }
+        }
+        best.into_iter()
+            .flatten()
+            .map(|e| [e[0].1, e[1].1])
+            .collect()
     }
 
     /// Lloyd's move on an axis: the axis voxel of `cell` whose projection is

@@ -222,10 +222,11 @@ mod tests {
 
     /// Medial placement keeps frames a voxel apart: on a 25 × 5 × 5 beam with 16
     /// frames, seven of them used to snap to one point of the depth plateau
-    /// near an end (a singular frame system).
+    /// near an end (a singular frame system). (That beam now has an axis,
+    /// `super::super::axis`; its 25 × 4 × 4 neighbour keeps the ridge.)
     #[test]
     fn medial_frames_are_distinct() {
-        let g = beam(25, 5);
+        let g = beam(25, 4);
         let lf = lame::compute_cpu(&g);
         let p = SamplingParams {
             frames: 16,

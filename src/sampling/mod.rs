@@ -23,8 +23,10 @@
 //! **Medial placement** (`ridge_ratio > 0`) inserts frames on the ridge of the
 //! depth below the surface ([`medial`]), and in a straight elongated part with
 //! a flat section (a plate, a beam of rectangular section, whose ridge is a
-//! sheet) or a wide one (six voxels across or more) on its principal line
-//! ([`axis`]), two voxels apart; Lloyd then moves them along it.
+//! sheet) or a wide one (five voxels across or more) on its principal line
+//! ([`axis`]), two voxels apart. The frame whose cell holds an end of the
+//! axis (a free end: held voxels are not on it) moves to that end and stays;
+//! Lloyd then moves the others along it.
 //!
 //! **Lloyd** minimises the compliance-space CVT energy
 //! `E = Σ_material d_c(p, frame(p))² · h³`. Each iteration moves every unlocked
@@ -402,6 +404,46 @@ pub fn place(
         };
         pl.propagations += 1;
     }
+    // The frame whose cell holds an end of an axis goes to that end, and
+    // Lloyd leaves it there. Lloyd's centroid would put it half a cell short
+    // of the end, and the part behind it would move with that one affine
+    // frame at weight 1: a blend of hats bends only with frame gradients off
+    // the field's true slope, so such a tail sheared and held its frame like a
+    // spring (a 0.8 × 0.08² m cantilever at 9 frames: −22 % at the tip with
+    // the last frame three voxels short of the end, −0.1 % at the end).
+    let mut at_end = vec![false; pl.frames.len()];
+    let ends = axes.ends(grid);
+    if !ends.is_empty() {
+        let cells = field.cells();
+        let mut moved = pl.clone();
+        for &v in ends.iter().flatten() {
+            let Some(&f) = cells.get(v as usize).filter(|&&f| f != distance::NONE) else {
+                continue;
+            };
+            let f = f as usize;
+            if pl.locked[f] || at_end[f] || axes.of(pl.voxel[f] as usize).is_none() {
+                continue;
+            }
+            at_end[f] = true;
+            let p = snap(v as usize);
+            let mut others = moved
+                .frames
+                .iter()
+                .enumerate()
+                .filter(|&(g, _)| g != f)
+                .map(|x| x.1);
+            if moved.voxel[f] != v && !taken(&mut others, v as usize, p) {
+                moved.voxel[f] = v;
+                moved.frames[f] = p;
+            }
+        }
+        if moved.voxel != pl.voxel {
+            (field, local) = moved_field(exec, grid, compliance, &dp, &local, &pl, &moved)?;
+            pl.propagations += 1;
+            moved.propagations = pl.propagations;
+            pl = moved;
+        }
+    }
     // Lloyd relaxation.
     let mut e = energy(grid, &field);
     pl.lloyd_energy.push(e);
@@ -419,7 +461,7 @@ pub fn place(
         let mut moved = pl.clone();
         let mut any = false;
         for f in 0..pl.frames.len() {
-            if pl.locked[f] || members[f].is_empty() {
+            if pl.locked[f] || at_end[f] || members[f].is_empty() {
                 continue;
             }
             let wc = |i: usize| (compliance[i] as f64).powi(3);
@@ -456,36 +498,13 @@ pub fn place(
         if !any {
             break;
         }
-        let (nf, trial) = match &local {
-            Some(l) => {
-                let mut t = l.clone();
-                let labels: Vec<u32> = (0..pl.frames.len())
-                    .filter(|&f| moved.voxel[f] != pl.voxel[f])
-                    .map(|f| f as u32)
-                    .collect();
-                let mut src = Vec::new();
-                for &f in &labels {
-                    let fr = [moved.frames[f as usize]];
-                    for s in distance::sources(grid, compliance, &fr, &dp)? {
-                        src.push(Source { label: f, ..s });
-                    }
-                }
-                t.moved(grid, compliance, &labels, &src);
-                (t.field(), Some(t))
-            }
-            None => (
-                distance::compute(exec, grid, compliance, &moved.frames, 1, &dp)?,
-                None,
-            ),
-        };
+        let (nf, trial) = moved_field(exec, grid, compliance, &dp, &local, &pl, &moved)?;
         pl.propagations += 1;
         let e2 = energy(grid, &nf);
         if !(e2 < e) {
             break;
         }
-        if trial.is_some() {
-            local = trial;
-        }
+        local = trial;
         moved.lloyd_energy.push(e2);
         moved.propagations = pl.propagations;
         pl = moved;
@@ -504,6 +523,38 @@ pub fn place(
     pl.distance = field;
     pl.seconds = t0.elapsed().as_secs_f64();
     Ok(pl)
+}
+
+/// The nearest-frame field after the frames of `old` moved to `moved`: the
+/// CPU graph metric updates only the moved frames' cells (its new state
+/// returned), other metrics recompute the field.
+fn moved_field(
+    exec: &Exec,
+    grid: &VoxelGrid,
+    compliance: &[f32],
+    dp: &DistanceParams,
+    local: &Option<local::Nearest>,
+    old: &Placement,
+    moved: &Placement,
+) -> Result<(DistanceField, Option<local::Nearest>)> {
+    let Some(l) = local else {
+        let f = distance::compute(exec, grid, compliance, &moved.frames, 1, dp)?;
+        return Ok((f, None));
+    };
+    let mut t = l.clone();
+    let labels: Vec<u32> = (0..old.frames.len())
+        .filter(|&f| moved.voxel[f] != old.voxel[f])
+        .map(|f| f as u32)
+        .collect();
+    let mut src = Vec::new();
+    for &f in &labels {
+        let fr = [moved.frames[f as usize]];
+        for s in distance::sources(grid, compliance, &fr, dp)? {
+            src.push(Source { label: f, ..s });
+        }
+    }
+    t.moved(grid, compliance, &labels, &src);
+    Ok((t.field(), Some(t)))
 }
 
 /// The central voxel of `comp` when none of the frames placed so far (their

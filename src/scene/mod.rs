@@ -84,9 +84,10 @@
 //!   `rigid_ratio` = `100` (> 1): E above ratio × E_min is near-rigid; `placement` =
 //!   `"medial"` (frames held to the medial axis of thick parts, `sampling::medial`;
 //!   a straight elongated part with a flat or a wide section, such as a plate, a
-//!   beam of rectangular section or one six voxels across, puts its frames on its
-//!   principal line two voxels apart and takes 1-D hats linear in compliance along
-//!   that line over each section, `sampling::axis`, `shape::axial`) | "cvt".
+//!   beam of rectangular section or one five voxels across, puts its frames on its
+//!   principal line two voxels apart, one at each free end, and takes 1-D hats
+//!   linear in compliance along that line over each section, `sampling::axis`,
+//!   `shape::axial`) | "cvt".
 //! - `[[frame]]`: `point` — user frames, kept fixed by placement.
 //! - `[[pin]]`: a region (box/sphere/label) and `frame` (index into `[[frame]]`):
 //!   the region's weights are pinned to that frame.
