@@ -297,9 +297,10 @@ fn assert_converges(beam: &Beam, h: f64) {
 /// weights, per-voxel integration with 4 samples per voxel and enhanced strain,
 /// corotational Hooke) on a 40 × 8 × 8-voxel cantilever (0.4 × 0.08² m,
 /// aspect 5, gravity, ν = 0 so that Timoshenko's deflection is the exact
-/// reference: it matched hexfem extrapolated to 0.03% on this beam) comes
-/// within 7% at 9 frames and 2% at 16, approaching from the stiff side.
-/// Measured: −4.9/−6.1% (9), −0.3/−0.7% (16), mid/tip. Before the border
+/// reference: it matched hexfem extrapolated to 0.03% on this beam) meets
+/// [`assert_converges`]. Measured: +0.2/+0.4% (9), +0.8/+0.7% (16), +0.8/+0.7%
+/// (25, 17 placed), mid/tip; −3.0/−4.9% and +0.4/−0.2% at 9 and 16 with the
+/// last frame two voxels short of the tip (`sampling::place`). Before the border
 /// weights' crossing seeds, the held frame on the axis and the 4-sample rule
 /// (docs/bench/frames_accuracy.md) the same scenes gave −14.6/−12.6% and
 /// −9.9/−7.4%: the weights varied by ~0.06 across each section, which locks.
@@ -321,8 +322,9 @@ fn defaults_converge_refined() {
 
 /// A wide square section, 50 × 10 × 10 voxels (0.5 × 0.1² m, h = 0.01,
 /// ν = 0), against Timoshenko with the same bounds: ten voxels across, it has
-/// an axis (`sampling::axis`). Measured: −4.3/−5.8% (9), −0.6/−0.8% (16),
-/// +0.2/+0.3% (25, 18 placed), mid/tip; with the frames on its depth ridge
+/// an axis (`sampling::axis`). Measured: −0.2/+0.0% (9), +0.2/+0.3% (16 and
+/// 25, 18 placed), mid/tip; −4.3/−5.8% at 9 with the last frame short of the
+/// tip (`sampling::place`); with the frames on its depth ridge
 /// the 16 frames went in pairs off the axis and it was −22/−23% (−24/−26% at
 /// 25, docs/bench/frames_accuracy.md, "Square sections").
 #[test]
@@ -337,7 +339,8 @@ fn wide_square_section_converges() {
 }
 
 /// Aspect 10, 80 × 8 × 8 voxels (0.8 × 0.08² m, h = 0.01, ν = 0), against
-/// Timoshenko with the same bounds. Measured: MEASURED_A10, mid/tip. With Lloyd's
+/// Timoshenko with the same bounds. Measured: −0.3/−0.1% (9), +0.2/+0.2% (16),
+/// +0.6/+0.4% (25), mid/tip. With Lloyd's
 /// end frame three voxels short of the tip (before the axis ends were kept,
 /// `sampling::place`) it was −15.9/−22.3 % at 9 frames and −4.4/−6.3 % at 16.
 #[test]
@@ -356,7 +359,8 @@ fn slender_square_beam_converges() {
 /// bounds as the square beam above. Its depth ridge is a sheet; medial
 /// placement now puts its frames on the principal line and the weights are
 /// the axis's over each section (`sampling::axis`, `shape::axial`).
-/// Measured: −3.5/−5.0% (9), +0.6/+0.5% (16), mid/tip; main gave −18% at
+/// Measured: +0.2/+0.3% (9), +0.6/+0.5% (16), +0.8/+0.8% (25), mid/tip
+/// (−3.5/−5.0% at 9 with the last frame short of the tip); main gave −18% at
 /// 9 frames (ν = 0.3, docs/bench/frames_accuracy.md). Turned on its side
 /// (40 × 4 × 8, bending across the thickness) 16 frames give +1.4/+1.0%.
 #[test]
