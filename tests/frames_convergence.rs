@@ -469,3 +469,59 @@ fn dump_weights() {
         }
     }
 }
+
+/// The shipped frame scenes place every frame they ask for, with no
+/// placement warning: the knee (femur and tibia near-rigid, 10 frames) once
+/// took an axis through its bones, whose free voxels held only two frames
+/// (`sampling::axis`, the free-share rule).
+#[test]
+fn shipped_frame_scenes_place_their_frames() {
+    let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets");
+    for file in [
+        "beam.toml",
+        "steak.toml",
+        "steak_cut.toml",
+        "knee/knee.toml",
+    ] {
+        let scene = Scene::from_file(dir.join(file)).unwrap();
+        let mut p = app::init(&scene, &Exec::Cpu).unwrap();
+        let sim = app::build_model(&scene, &Exec::Cpu, &mut p, &[]).unwrap();
+        let extra = sim.extra();
+        let placed = extra["frames"].as_array().map_or(0, |f| f.len());
+        assert_eq!(
+            placed, scene.model.frames as usize,
+            "{file}: {placed} frames placed"
+        );
+        assert_eq!(
+            extra["placement_warnings"]
+                .as_array()
+                .map_or(0, |w| w.len()),
+            0,
+            "{file}: {}",
+            extra["placement_warnings"]
+        );
+    }
+}
+
+/// `assets/beam.toml` names only `frames = 8`: its static tip deflection is
+/// within 2 % of Timoshenko's (1.108e-2 m; the asset's own comment). With
+/// its former 40 counted points and no enhanced strain it was 26 % stiff.
+#[test]
+fn shipped_beam_matches_timoshenko() {
+    let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets");
+    let scene = Scene::from_file(dir.join("beam.toml")).unwrap();
+    let mut p = app::init(&scene, &Exec::Cpu).unwrap();
+    let mut sim = app::build_model(&scene, &Exec::Cpu, &mut p, &[]).unwrap();
+    assert!(sim.step(SolverMode::Static).unwrap().converged);
+    let tip = sim.displacement(scene.probes[0].point).unwrap()[1];
+    let (e, nu, b, l): (f64, f64, f64, f64) = (5e7, 0.3, 0.1, 0.78);
+    let q = 1000.0 * 9.81 * b * b;
+    let kga = 10.0 * (1.0 + nu) / (12.0 + 11.0 * nu) * e / (2.0 * (1.0 + nu)) * b * b;
+    let timo = q * l.powi(4) / (8.0 * e * b.powi(4) / 12.0) + q * l * l / (2.0 * kga);
+    eprintln!("tip {tip:.4e}, Timoshenko {:.4e}", -timo);
+    assert!(
+        (-tip / timo - 1.0).abs() < 0.02,
+        "tip {tip} against {}",
+        -timo
+    );
+}

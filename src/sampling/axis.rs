@@ -25,7 +25,8 @@
 //! A part takes an axis when its principal extents satisfy `e₁ ≥ 1.8 e₂`
 //! (elongated) and `e₂ ≥ 1.5 e₃` or `e₃ ≥ 5 h` (a flat or a wide section),
 //! and its principal line through the centroid stays in the material
-//! over 95 % of its length (straight). Its axis voxels are those whose centre
+//! over 95 % of its length (straight), at least half of it through voxels
+//! that are neither near-rigid nor held. Its axis voxels are those whose centre
 //! lies within `0.75 h` of the line (one voxel where the line runs through
 //! centres, four where it runs along their edges), near-rigid and held voxels
 //! excepted; a frame on one sits at the centre's projection on the line.
@@ -39,6 +40,9 @@ const FLAT: f64 = 1.5;
 const WIDE: f64 = 5.0;
 /// Least distance between frames on an axis, in voxels (see `place`).
 pub const SPACING: f64 = 2.0;
+/// Share of the principal line's voxel stations that must hold a free axis
+/// voxel (not near-rigid, not held).
+const FREE: f64 = 0.5;
 /// Share of the principal line that must lie in the part's material.
 const STRAIGHT: f64 = 0.95;
 
@@ -159,11 +163,32 @@ impl Axes {
             let Some(axis) = Axis::of_part(grid, part) else {
                 continue;
             };
+            let h = grid.spacing;
+            let on: Vec<u32> = part
+                .iter()
+                .copied()
+                .filter(|&v| {
+                    let i = v as usize;
+                    !excluded[i] && axis.distance(grid.centre(i)) <= 0.75 * h
+                })
+                .collect();
+            // Mostly held or near-rigid along its line (a knee's bones): no
+            // beam to sample, and an axis would take only a frame or two.
+            let mut stations: Vec<i64> = on
+                .iter()
+                .map(|&v| (axis.t(grid.centre(v as usize)) / h).round() as i64)
+                .collect();
+            stations.sort_unstable();
+            stations.dedup();
+            if (stations.len() as f64) < FREE * ((axis.t1 - axis.t0) / h + 1.0) {
+                continue;
+            }
             let k = out.axes.len() as u32;
             for &v in part {
-                let i = v as usize;
-                out.of[i] = k;
-                out.on[i] = !excluded[i] && axis.distance(grid.centre(i)) <= 0.75 * grid.spacing;
+                out.of[v as usize] = k;
+            }
+            for &v in &on {
+                out.on[v as usize] = true;
             }
             out.axes.push(axis);
         }
