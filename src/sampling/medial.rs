@@ -244,6 +244,33 @@ mod tests {
         }
     }
 
+    /// On a straight beam with an axis (30 × 6 × 6 voxels), the frames whose
+    /// cells hold the axis's ends sit at its end voxels, not half a cell short
+    /// (a tail behind the last frame locks, `super::super::place`); a lone
+    /// frame stays at the centre.
+    #[test]
+    fn axis_end_frames_sit_at_the_ends() {
+        let g = beam(30, 6);
+        let lf = lame::compute_cpu(&g);
+        let p = |frames: usize| SamplingParams {
+            frames,
+            medial_pull: SamplingParams::MEDIAL_PULL,
+            ridge_ratio: SamplingParams::RIDGE_RATIO,
+            ..Default::default()
+        };
+        let pl = place(&Exec::Cpu, &g, &lf.compliance, &p(6)).unwrap();
+        let xs: Vec<f64> = pl.frames.iter().map(|f| f[0]).collect();
+        let (lo, hi) = xs
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+        assert!(lo == 0.5 && hi == 29.5, "end frames at {lo} and {hi}: {xs:?}");
+        for f in &pl.frames {
+            assert!((f[1] - 3.0).abs() < 1e-9 && (f[2] - 3.0).abs() < 1e-9, "{f:?}");
+        }
+        let one = place(&Exec::Cpu, &g, &lf.compliance, &p(1)).unwrap();
+        assert!((one.frames[0][0] - 15.0).abs() <= 1.0, "{:?}", one.frames);
+    }
+
     /// Medial placement puts every frame of a thick beam on its axis, also
     /// with an even section (between the four central rows); plain CVT
     /// placement does not.

@@ -416,7 +416,19 @@ pub fn place(
     if !ends.is_empty() {
         let cells = field.cells();
         let mut moved = pl.clone();
-        for &v in ends.iter().flatten() {
+        // A part's only frame stays where insertion put it.
+        let same = |a: Option<&axis::Axis>, b: Option<&axis::Axis>| match (a, b) {
+            (Some(a), Some(b)) => std::ptr::eq(a, b),
+            _ => false,
+        };
+        let several = |v: u32| {
+            let a = axes.of(v as usize);
+            (0..pl.frames.len())
+                .filter(|&g| same(axes.of(pl.voxel[g] as usize), a))
+                .count()
+                >= 2
+        };
+        for &v in ends.iter().flatten().filter(|&&v| several(v)) {
             let Some(&f) = cells.get(v as usize).filter(|&&f| f != distance::NONE) else {
                 continue;
             };
