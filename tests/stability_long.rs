@@ -7,7 +7,8 @@
 //! (a GPU steak step costs ~12 s on lavapipe: its Newton is 20 fixed full
 //! steps of up to 200 CG iterations). `VOXFRAME_LONG=1 cargo test --release
 //! --test stability_long -- --nocapture` runs the 2000-step runs the issue
-//! asks for, CPU and GPU (hours on a software adapter).
+//! asks for, CPU and GPU (hours on a software adapter);
+//! `VOXFRAME_LONG_ONLY=beam.toml,steak.toml` runs only those scenes.
 //!
 //! The combined hard case passes on both (issue #13 item 5; cause and fix
 //! in docs/bench/frames_accuracy.md, "Energy in the combined hard case");
@@ -18,6 +19,15 @@ mod common;
 use voxframe::bench::stability::ENERGY_TOL;
 use voxframe::bench::stability_long::{self as sl, LongRun, MIN_DET};
 use voxframe::gpu::Exec;
+
+/// The shipped scenes, or those `VOXFRAME_LONG_ONLY` names.
+fn scenes() -> Vec<String> {
+    let only = std::env::var("VOXFRAME_LONG_ONLY").unwrap_or_default();
+    sl::asset_files()
+        .into_iter()
+        .filter(|f| only.is_empty() || only.split(',').any(|o| o == f))
+        .collect()
+}
 
 fn long() -> bool {
     std::env::var("VOXFRAME_LONG").as_deref() == Ok("1")
@@ -57,9 +67,12 @@ fn steps(ci: usize) -> usize {
 
 #[test]
 fn shipped_scenes_cpu() {
-    let files = sl::asset_files();
-    assert!(files.len() >= 3, "assets: {files:?}");
-    for f in files {
+    assert!(
+        sl::asset_files().len() >= 3,
+        "assets: {:?}",
+        sl::asset_files()
+    );
+    for f in scenes() {
         let s = sl::asset(&f).unwrap();
         check(&sl::run(&f, &s, &Exec::Cpu, steps(200)).unwrap());
     }
@@ -68,7 +81,7 @@ fn shipped_scenes_cpu() {
 #[test]
 fn shipped_scenes_gpu() {
     let Some(g) = common::gpu() else { return };
-    for f in sl::asset_files() {
+    for f in scenes() {
         let s = sl::asset(&f).unwrap();
         check(&sl::run(&f, &s, &Exec::Gpu(g.gpu.clone()), steps(2)).unwrap());
     }

@@ -263,9 +263,15 @@ mod tests {
         let (lo, hi) = xs
             .iter()
             .fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
-        assert!(lo == 0.5 && hi == 29.5, "end frames at {lo} and {hi}: {xs:?}");
+        assert!(
+            lo == 0.5 && hi == 29.5,
+            "end frames at {lo} and {hi}: {xs:?}"
+        );
         for f in &pl.frames {
-            assert!((f[1] - 3.0).abs() < 1e-9 && (f[2] - 3.0).abs() < 1e-9, "{f:?}");
+            assert!(
+                (f[1] - 3.0).abs() < 1e-9 && (f[2] - 3.0).abs() < 1e-9,
+                "{f:?}"
+            );
         }
         let one = place(&Exec::Cpu, &g, &lf.compliance, &p(1)).unwrap();
         assert!((one.frames[0][0] - 15.0).abs() <= 1.0, "{:?}", one.frames);
