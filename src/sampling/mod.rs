@@ -314,6 +314,16 @@ pub fn place(
         };
         medial::taken_within(grid, frames, p, r)
     };
+    // Whether a frame of `moved` other than `f` is too near `p` (on voxel `i`).
+    let taken_by_others = |moved: &Placement, f: usize, i: usize, p: [f64; 3]| {
+        let mut others = moved
+            .frames
+            .iter()
+            .enumerate()
+            .filter(|&(g, _)| g != f)
+            .map(|x| x.1);
+        taken(&mut others, i, p)
+    };
     if pl.frames.is_empty() && params.frames > 0 {
         let comps = rigid::components(grid.dims, &material);
         let Some(big) = comps.first() else {
@@ -438,13 +448,7 @@ pub fn place(
             }
             at_end[f] = true;
             let p = snap(v as usize);
-            let mut others = moved
-                .frames
-                .iter()
-                .enumerate()
-                .filter(|&(g, _)| g != f)
-                .map(|x| x.1);
-            if moved.voxel[f] != v && !taken(&mut others, v as usize, p) {
+            if moved.voxel[f] != v && !taken_by_others(&moved, f, v as usize, p) {
                 moved.voxel[f] = v;
                 moved.frames[f] = p;
             }
@@ -487,15 +491,9 @@ pub fn place(
             }
             .unwrap();
             if v != pl.voxel[f] {
-                let at = on_ridge[v as usize].then(|| snap(v as usize)).filter(|&p| {
-                    let mut others = moved
-                        .frames
-                        .iter()
-                        .enumerate()
-                        .filter(|&(g, _)| g != f)
-                        .map(|x| x.1);
-                    !taken(&mut others, v as usize, p)
-                });
+                let at = on_ridge[v as usize]
+                    .then(|| snap(v as usize))
+                    .filter(|&p| !taken_by_others(&moved, f, v as usize, p));
                 // A ridge voxel whose snapped point is taken: the frame stays
                 // (its voxel centre would put it half a voxel off the axis of
                 // an even section, tilting its cell borders).
